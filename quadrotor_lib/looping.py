@@ -258,7 +258,7 @@ def solve_looping(
     """Build :func:`looping_problem` and solve it with :func:`solve_sqp`.
 
     The initial guess is :func:`looping_initial_guess` (the flat trajectory of the
-    reference path), which is dynamically consistent and already loops.
+    reference path), which already loops and is nearly dynamically consistent.
     """
     problem = looping_problem(params, horizon, min_altitude, design)
     x_guess, u_guess = looping_initial_guess(problem, params)
@@ -268,7 +268,10 @@ def solve_looping(
 def looping_initial_guess(
     problem: OptimalControlProblem, params: QuadrotorParams | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Dynamically consistent initial guess: :func:`flat_trajectory` of the reference path.
+    """Initial guess: :func:`flat_trajectory` of the reference path.
+
+    It is dynamically consistent (exact Euler flight) wherever the flat thrusts lie in the
+    bounds; at N=250 about 30 of the 500 thrusts are clipped, around the start of the loop.
 
     With a ``min_altitude`` bound the reference altitude is lifted onto the bound first.
     """
@@ -287,9 +290,13 @@ class LoopMetrics:
     rotation : float
         Final minus initial body angle in rad (:math:`2\\pi` for one loop).
     closure_error : float
+        How closely the path comes back to its start once the body has turned through
+        :math:`2\\pi` - ``rotation_tol``: the smallest distance to the initial position
+        from that instant on, in m (inf if the body never turns that far).
+    final_position_error : float
         Distance between the final and the initial position in m.
     closes : bool
-        ``closure_error`` below the tolerance used.
+        ``closure_error <= closure_tol``.
     min_altitude : float
         Smallest :math:`p_y` in m.
     max_tracking_error : float
@@ -302,6 +309,7 @@ class LoopMetrics:
 
     rotation: float
     closure_error: float
+    final_position_error: float
     closes: bool
     min_altitude: float
     max_tracking_error: float
@@ -317,7 +325,7 @@ def loop_metrics(
 ) -> LoopMetrics:
     """Metrics of a trajectory ``states`` of shape (T+1, 6) (or (6, T+1), as the simulator returns).
 
-    ``reference`` (same shape) gives the tracking errors, compared over the common length.
+    ``reference`` (same layout) gives the tracking errors, compared over the common length.
     """
     X = np.asarray(states, dtype=float)
     if X.ndim != 2 or NX not in X.shape:
@@ -326,8 +334,11 @@ def loop_metrics(
         X = X.T
     if not np.all(np.isfinite(X)):
         raise ValueError("states must be finite (no NaN or inf)")
-    rotation = float(X[-1, 4] - X[0, 4])
-    closure = float(np.hypot(X[-1, 0] - X[0, 0], X[-1, 2] - X[0, 2]))
+    turned = X[:, 4] - X[0, 4]
+    rotation = float(turned[-1])
+    dist = np.hypot(X[:, 0] - X[0, 0], X[:, 2] - X[0, 2])
+    after = np.flatnonzero(turned >= 2 * np.pi - rotation_tol)
+    closure = float(dist[after[0] :].min()) if after.size else float("inf")
     max_err = rms_err = float("nan")
     if reference is not None:
         ref = np.asarray(reference, dtype=float)
@@ -340,6 +351,7 @@ def loop_metrics(
     return LoopMetrics(
         rotation=rotation,
         closure_error=closure,
+        final_position_error=float(dist[-1]),
         closes=closes,
         min_altitude=float(X[:, 2].min()),
         max_tracking_error=max_err,

@@ -109,17 +109,15 @@ def continuous_dynamics(x: np.ndarray, u: np.ndarray, params: QuadrotorParams | 
     x, u = _split(x, u)
     theta = x[..., 4]
     thrust = u[..., 0] + u[..., 1]
-    return np.stack(
-        [
-            x[..., 1],
-            -thrust * np.sin(theta) / p.mass,
-            x[..., 3],
-            thrust * np.cos(theta) / p.mass - p.gravity,
-            x[..., 5],
-            p.arm * (u[..., 0] - u[..., 1]) / p.inertia,
-        ],
-        axis=-1,
+    components = np.broadcast_arrays(
+        x[..., 1],
+        -thrust * np.sin(theta) / p.mass,
+        x[..., 3],
+        thrust * np.cos(theta) / p.mass - p.gravity,
+        x[..., 5],
+        p.arm * (u[..., 0] - u[..., 1]) / p.inertia,
     )
+    return np.stack(components, axis=-1)
 
 
 def next_state(x: np.ndarray, u: np.ndarray, params: QuadrotorParams | None = None) -> np.ndarray:

@@ -17,13 +17,14 @@ with :math:`A_k, B_k` the dynamics Jacobians, through :func:`qpsolvers.solve_pro
 per bounded entry with the exact L1 weight :math:`\rho` (an elastic QP).
 
 **Hessian.** ``hessian="exact"`` (default) uses the Lagrangian Hessian
-:math:`H = \nabla^2 J - \sum_k \nabla^2 (\lambda_{k+1}^\top F)(x_k, u_k)`; it is block
-diagonal by stage, and each stage block that is not positive semidefinite is projected
-(eigenvalues clipped to ``regularization``), which keeps every QP convex while leaving
-the exact Hessian untouched wherever it already is convex. ``"gauss-newton"`` drops the
-constraint curvature (:math:`H = \nabla^2 J`). On the looping the exact Hessian converges
-in fewer iterations (locally superlinearly, where Gauss-Newton is linear because the
-reference is not dynamically feasible), so it is the default.
+:math:`H = \nabla^2 J - \sum_k \nabla^2 (\lambda_{k+1}^\top F)(x_k, u_k)`, block diagonal
+by stage. Its stage blocks are often indefinite while the QP is still convex on the
+constraint null space, so the step is accepted by an inertia-free curvature test,
+:math:`d^\top H d \ge \kappa \|d\|^2`; when the test (or the QP solver) fails, the
+iteration is redone with the Gauss-Newton Hessian :math:`H = \nabla^2 J` (the cost
+Hessian, convex by construction). ``"gauss-newton"`` uses the latter throughout. On the
+looping the exact Hessian needs 4 iterations where Gauss-Newton needs 10 (it converges
+only linearly because the reference is not dynamically feasible), so it is the default.
 
 **Globalization.** Backtracking (Armijo) line search on the exact L1 merit function
 :math:`\phi_\mu(w) = J(w) + \mu\,(\|c(w)\|_1 + \|\text{bound violation}\|_1)` with
@@ -67,8 +68,6 @@ class SQPOptions:
         Converged also when a full step has inf-norm below this (and primal is met).
     hessian : {"exact", "gauss-newton"}
         Hessian approximation (``"exact"`` needs ``problem.dynamics_hessian``).
-    regularization : float
-        Smallest eigenvalue given to a projected (non-convex) Hessian block.
     qp_solver : str
         qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...).
     qp_options : dict
@@ -95,7 +94,6 @@ class SQPOptions:
     tol_stationarity: float = 1e-6
     tol_step: float = 1e-9
     hessian: str = "exact"
-    regularization: float = 1e-6
     qp_solver: str = "clarabel"
     qp_options: dict = field(default_factory=dict)
     adaptive_qp_tolerance: bool = True
@@ -142,7 +140,7 @@ class SQPIteration:
     qp_status: str
     qp_solves: int
     qp_rows: int
-    hessian_projected: bool
+    hessian_fallback: bool
     qp_time: float
     assembly_time: float
     line_search_time: float
@@ -289,22 +287,15 @@ class OCPQP:
         return w[self.x_idx], w[self.u_idx]
 
     # ----------------------------------------------------------------- pieces
-    def hessian_blocks(self, problem: OptimalControlProblem, X, U, lam, exact: bool, project: bool, reg: float):
-        """Stage blocks (N, nx+nu, nx+nu) of the Lagrangian Hessian; ``project`` clips
-        the eigenvalues of every non-convex block to ``reg``."""
-        nx, nu, N = self.nx, self.nu, self.N
-        blocks = np.zeros((N, nx + nu, nx + nu))
+    def hessian_blocks(self, problem: OptimalControlProblem, X, U, lam, exact: bool) -> np.ndarray:
+        """Stage blocks (N, nx+nu, nx+nu) of the Lagrangian Hessian (``exact``) or of the
+        cost alone (Gauss-Newton)."""
+        nx = self.nx
+        blocks = np.zeros((self.N, nx + self.nu, nx + self.nu))
         blocks[:, :nx, :nx] = 2.0 * problem.Q
         blocks[:, nx:, nx:] = 2.0 * problem.R
         if exact:
             blocks -= problem.dynamics_hessian(X[:-1], U, lam[1:])
-        if exact and project:
-            eigmin = np.linalg.eigvalsh(blocks)[:, 0]
-            bad = np.flatnonzero(eigmin < 0.0)
-            if bad.size:
-                vals, vecs = np.linalg.eigh(blocks[bad])
-                vals = np.maximum(vals, reg)
-                blocks[bad] = np.einsum("kij,kj,klj->kil", vecs, vals, vecs)
         return blocks
 
     def hessian_matrix(self, problem: OptimalControlProblem, blocks: np.ndarray) -> sp.csc_matrix:
@@ -390,7 +381,7 @@ def _qp_status(solution) -> str:
 
 
 def _clarabel_tolerances(kkt: float) -> dict:
-    tol = float(np.clip(1e-2 * kkt, 1e-10, 1e-6))
+    tol = float(np.clip(1e-2 * kkt, 1e-10, 1e-8))
     return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}
 
 
@@ -403,7 +394,7 @@ class _Subproblem:
     status: str
     solves: int
     rows: int
-    projected: bool
+    fallback: bool
     time: float
 
 
@@ -433,7 +424,7 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_p
 
     Hessian: the exact Hessian is used as is when the step has positive curvature
     (:math:`d^\\top H d \\ge \\kappa \\|d\\|^2`, an inertia-free test) and the QP solver
-    succeeds; otherwise the QP is solved again with the convexified (projected) blocks.
+    succeeds; otherwise the QP is solved again with the Gauss-Newton Hessian.
     """
     t0 = time.perf_counter()
     rho = problem.state_bound_penalty or 0.0
@@ -446,11 +437,11 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_p
         in_qp = np.ones(qp.n_bounds, dtype=bool)
     else:
         in_qp = gaps <= opts.bound_screening * qp.bound_scale
-    project = False
+    exact = opts.hessian == "exact"
     solves = 0
     status = "not solved"
     while True:
-        P = qp.hessian_matrix(problem, blocks_fn(project))
+        P = qp.hessian_matrix(problem, blocks_fn(exact))
         rows = np.flatnonzero(in_qp)
         G, h, q_s = qp.inequalities(rows, gaps, rho)
         n_s = q_s.size
@@ -467,9 +458,11 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_p
             ok = eq_res <= 1e-6 * (1.0 + np.abs(b).max(initial=0.0)) and (
                 curvature >= opts.curvature_threshold * float(d @ d)
             )
+            if not ok:
+                status = f"{status} (rejected: equality residual {eq_res:.1e}, curvature {curvature:.1e})"
         if not ok:
-            if opts.hessian == "exact" and not project:
-                project = True
+            if exact:
+                exact = False
                 continue
             break
         # rows left out of the QP must hold at the new point
@@ -486,8 +479,8 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_p
         z[rows] = np.maximum(z_sol[: rows.size], 0.0) if z_sol.size else 0.0
         slack = sol.x[qp.n_w :]
         return _Subproblem(d, np.asarray(sol.y, dtype=float).reshape(qp.N + 1, qp.nx), z, slack, status, solves,
-                           rows.size, project, time.perf_counter() - t0)
-    return _Subproblem(None, None, None, None, status, solves, int(in_qp.sum()), project, time.perf_counter() - t0)
+                           rows.size, not exact and opts.hessian == "exact", time.perf_counter() - t0)
+    return _Subproblem(None, None, None, None, status, solves, int(in_qp.sum()), True, time.perf_counter() - t0)
 
 
 def solve_sqp(
@@ -605,8 +598,8 @@ def solve_sqp(
         if it == opts.max_iterations:
             break
 
-        def blocks_fn(project: bool, X=X, U=U, lam=lam):
-            return qp.hessian_blocks(problem, X, U, lam, exact, project, opts.regularization)
+        def blocks_fn(use_exact: bool, X=X, U=U, lam=lam):
+            return qp.hessian_blocks(problem, X, U, lam, use_exact)
 
         t_qp = time.perf_counter()
         sub = _subproblem(qp, problem, opts, blocks_fn, grad, C, defects, gaps, z, kkt)
@@ -615,14 +608,16 @@ def solve_sqp(
             message = f"QP subproblem at iteration {it} not solved by {opts.qp_solver}: {sub.status}"
             history.append(
                 SQPIteration(it, obj, merit(obj, defects, viol, penalty), primal, stationarity, complementarity, kkt,
-                             np.nan, 0.0, penalty, sub.status, sub.solves, sub.rows, sub.projected,
+                             np.nan, 0.0, penalty, sub.status, sub.solves, sub.rows, sub.fallback,
                              sub.time, t_qp - t_asm, 0.0)
             )
             break
         d = sub.d
         # ------------------------------------------------------------ merit line search
         t_ls = time.perf_counter()
-        penalty = max(penalty, opts.penalty_margin * max(np.abs(sub.lam).max(), np.abs(sub.z).max(initial=0.0)))
+        # penalty above the multipliers; allowed to relax (halfway) so it cannot run away
+        need = opts.penalty_margin * max(np.abs(sub.lam).max(), np.abs(sub.z[~qp.bound_soft]).max(initial=0.0))
+        penalty = need if penalty < need else max(need, 0.5 * (penalty + need))
         phi0 = merit(obj, defects, viol, penalty)
         slope = float(grad @ d) - penalty * (np.abs(defects).sum() + viol.sum())
         if rho_soft:
@@ -633,7 +628,8 @@ def solve_sqp(
             X_new, U_new, defects_new, obj_new, viol_new = evaluate(w_new)
             phi_new = merit(obj_new, defects_new, viol_new, penalty)
             if not opts.line_search or (
-                np.isfinite(phi_new) and phi_new <= phi0 + opts.armijo * alpha * min(slope, 0.0)
+                np.isfinite(phi_new)
+                and phi_new <= phi0 + opts.armijo * alpha * min(slope, 0.0) + 1e-12 * max(1.0, abs(phi0))
             ):
                 break
             alpha *= opts.backtracking
@@ -642,7 +638,7 @@ def solve_sqp(
         t_ls_end = time.perf_counter()
         history.append(
             SQPIteration(it, obj, phi0, primal, stationarity, complementarity, kkt, float(np.abs(d).max()), alpha,
-                         penalty, sub.status, sub.solves, sub.rows, sub.projected, sub.time, t_qp - t_asm,
+                         penalty, sub.status, sub.solves, sub.rows, sub.fallback, sub.time, t_qp - t_asm,
                          t_ls_end - t_ls)
         )
         if opts.verbose:
