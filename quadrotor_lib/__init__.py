@@ -2,7 +2,9 @@
 
 from .looping import LoopingDesign, LoopMetrics, loop_metrics, looping_problem, looping_reference, solve_looping
 from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
+from .mpc import MPCController, MPCStats, MPCWeights
 from .ocp import OptimalControlProblem
+from .simulator import SimulationError, push_steps, simulate
 from .sqp import OCPQP, SQPIteration, SQPOptions, SQPResult, solve_sqp
 
 __all__ = [
@@ -23,4 +25,10 @@ __all__ = [
     "looping_problem",
     "solve_looping",
     "loop_metrics",
+    "MPCController",
+    "MPCStats",
+    "MPCWeights",
+    "simulate",
+    "push_steps",
+    "SimulationError",
 ]

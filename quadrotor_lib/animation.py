@@ -32,7 +32,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, FancyArrowPatch
 
 from .model import NU, NX, QuadrotorParams
-from .plotting import COLORS, OKABE_ITO, as_time_major, state_label, style_context
+from .plotting import COLORS, OKABE_ITO, as_time_major, freeze_layout, state_label, style_context
 
 __all__ = [
     "draw_quadrotor",
@@ -290,8 +290,7 @@ def animate_robot(
         # constrained layout on every frame would double the rendering time
         glyph: list[Artist] = draw_quadrotor(ax, X[0], None if U is None or len(U) == 0 else U[0], p,
                                              body_scale=body_scale)
-        fig.draw_without_rendering()
-        fig.set_layout_engine("none")
+        freeze_layout(fig)
 
     def update(k: int) -> list[Artist]:
         for artist in glyph:
@@ -464,7 +463,9 @@ def filmstrip(
 ) -> Figure:
     """Static picture of a trajectory: body snapshots coloured by time along the path.
 
-    Made for print: a new figure is 12 cm wide with 9 pt text.
+    Made for print: a new figure is 12 cm wide with 9 pt text. Its layout is computed
+    once and frozen (see :func:`~quadrotor_lib.plotting.freeze_layout`) so that saving it
+    repeatedly gives identical files.
 
     Parameters
     ----------
@@ -538,7 +539,8 @@ def filmstrip(
     reach = p.arm * body_scale * 1.3 + (thrust_length * 0.5 if U is not None else 0.0)
     lo, hi = _limits([pos] + ([R] if R is not None else []), reach)
     with style_context():
-        if ax is None:
+        own = ax is None
+        if own:
             if figsize is None:
                 aspect = float(np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.4, 2.0))
                 axes_width = 4.72 - (1.35 if colorbar else 0.65)
@@ -570,7 +572,7 @@ def filmstrip(
             cb.set_label("$t$ [s]")
         if title:
             ax.set_title(title)
-    return fig
+    return freeze_layout(fig) if own else fig
 
 
 def _arrow_handler_map() -> dict[type, Any]:

@@ -192,9 +192,9 @@ class MPCController:
 
     def reference_window(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Reference states (N+1, 6) and controls (N, 2) seen at step ``i``."""
-        n = len(self.reference_states)
-        xs = self.reference_states[np.minimum(np.arange(i, i + self.horizon + 1), n - 1)]
-        us = self.reference_controls[np.minimum(np.arange(i, i + self.horizon), n - 1)]
+        last_x, last_u = len(self.reference_states) - 1, len(self.reference_controls) - 1
+        xs = self.reference_states[np.minimum(np.arange(i, i + self.horizon + 1), last_x)]
+        us = self.reference_controls[np.minimum(np.arange(i, i + self.horizon), last_u)]
         return xs, us
 
     def _warm_start(self, z: np.ndarray, i: int, x_ref: np.ndarray, u_ref: np.ndarray):

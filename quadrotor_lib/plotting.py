@@ -13,6 +13,8 @@ Trajectories may be given time-first, shape ``(T+1, 6)``, or state-first, shape
 
 :func:`save_figure` writes PDF and PNG files whose bytes depend only on the figure
 (no creation date or software stamp), so regenerating a report figure does not change it.
+Figures created here are laid out once (constrained layout) and then frozen, see
+:func:`freeze_layout`.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ __all__ = [
     "plot_path",
     "plot_solve_times",
     "save_figure",
+    "freeze_layout",
 ]
 
 #: The Okabe--Ito colour-blind-safe palette.
@@ -208,6 +211,21 @@ def _check_params(params: QuadrotorParams | None) -> QuadrotorParams:
     return params
 
 
+def freeze_layout(fig: Figure) -> Figure:
+    """Run the figure's layout engine once and keep the result (engine set to ``"none"``).
+
+    Matplotlib's constrained layout does not settle on figures with equal-aspect axes or
+    colour bars and moves the axes a little on every draw, so repeated saves would differ.
+    Every figure created by this package is frozen before it is returned; call
+    ``fig.set_layout_engine("constrained")`` before adding elements that need room.
+    """
+    engine = fig.get_layout_engine()
+    if engine is not None and type(engine).__name__ != "PlaceHolderLayoutEngine":
+        fig.draw_without_rendering()
+        fig.set_layout_engine("none")
+    return fig
+
+
 def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axes]:
     if ax is not None:
         return ax.get_figure(root=True), ax
@@ -319,7 +337,7 @@ def plot_states_controls(
             ax.set_ylim(p.u_min - 0.06 * span, p.u_max + 0.06 * span)
             ax.set_ylabel(control_label(j))
         for ax in axes.flat:
-            for k, tp in enumerate(push_times or ()):
+            for k, tp in enumerate(() if push_times is None else np.ravel(push_times)):
                 h = ax.axvline(float(tp), **_PUSH_STYLE, label="push" if k == 0 else None)
                 handles.setdefault("push", h)
             ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
@@ -334,7 +352,7 @@ def plot_states_controls(
         )
         if title:
             fig.suptitle(title)
-    return fig
+    return freeze_layout(fig)
 
 
 # ----------------------------------------------------------------------------- SQP convergence
@@ -422,7 +440,7 @@ def plot_convergence(
             title = f"SQP: {status.replace('_', ' ')}, {getattr(result, 'iterations', len(history))} iterations"
         if title:
             fig.suptitle(title)
-    return fig
+    return freeze_layout(fig)
 
 
 # ----------------------------------------------------------------------------- paths
@@ -463,6 +481,7 @@ def plot_path(
     Figure
     """
     with style_context():
+        own = ax is None
         fig, ax = _new_axes(ax, figsize)
         pts = []
         if reference is not None:
@@ -496,7 +515,7 @@ def plot_path(
         ax.legend(loc="best")
         if title:
             ax.set_title(title)
-    return fig
+    return freeze_layout(fig) if own else fig
 
 
 # ----------------------------------------------------------------------------- solve times
@@ -544,6 +563,7 @@ def plot_solve_times(
     period_ms = 1e3 * float(period)
     data = {name: 1e3 * np.asarray(v, dtype=float).ravel() for name, v in times_s.items()}
     with style_context():
+        own = ax is None
         fig, ax = _new_axes(ax, figsize)
         finite = [v[np.isfinite(v) & (v > 0)] for v in data.values()]
         finite = [v for v in finite if v.size]
@@ -579,7 +599,7 @@ def plot_solve_times(
         ax.legend(loc="upper left" if kind == "series" else "best")
         if title:
             ax.set_title(title)
-    return fig
+    return freeze_layout(fig) if own else fig
 
 
 # ----------------------------------------------------------------------------- saving
@@ -603,8 +623,10 @@ def save_figure(
     """Save ``fig`` as ``directory/stem.<format>`` for each format, byte-reproducibly.
 
     Date and software stamps are removed from the metadata (PDF ``CreationDate`` and
-    ``ModDate``, PNG ``Software``, SVG ``Date``, PS ``CreationDate``), and SVG ids are
-    salted with a fixed string, so saving the same figure twice gives identical bytes.
+    ``ModDate``, PNG ``Software``, SVG ``Date``, PS ``CreationDate``), SVG ids are
+    salted with a fixed string, and a figure still under a layout engine is laid out
+    once and frozen first (:func:`freeze_layout`), so saving the same figure twice, or
+    the same plot built twice, gives identical bytes.
 
     Parameters
     ----------
@@ -625,6 +647,7 @@ def save_figure(
     """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
+    freeze_layout(fig)
     written = []
     rc = {k: STYLE[k] for k in ("pdf.fonttype", "ps.fonttype", "svg.fonttype", "svg.hashsalt")}
     with mpl.rc_context(rc):

@@ -1,0 +1,47 @@
+# One-command set-up and runs. `make` = main job, `make test` = tests (both bootstrap .venv).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+NOTEBOOKS := notebooks/part1_trajectory_optimization.ipynb notebooks/part2_mpc.ipynb notebooks/bonus_positive_altitude.ipynb
+export MPLBACKEND := Agg
+export PYTHONHASHSEED := 0
+
+.PHONY: all setup tex notebooks report test lint benchmark clean
+
+all: setup notebooks report
+
+$(VENV)/.installed: environment.txt pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r environment.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	touch $@
+
+setup: $(VENV)/.installed
+
+tex:
+	bash tools/ensure_tex.sh
+
+# Re-execute the notebooks in place: regenerates figures/ (and the macros the report quotes).
+notebooks: setup
+	$(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
+	  --ExecutePreprocessor.timeout=900 --ExecutePreprocessor.record_timing=False $(NOTEBOOKS)
+
+report: tex
+	$(PY) tools/report.py build
+
+lint: setup
+	$(VENV)/bin/ruff check quadrotor_lib tests benchmarks tools
+
+test: setup tex lint
+	$(VENV)/bin/pytest tests -q
+	$(VENV)/bin/pytest --nbval --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider $(NOTEBOOKS) -q
+	$(PY) tools/report.py check
+
+# Benchmarks (not part of the tests): timings and the 100-seed robustness study -> benchmarks/results/
+benchmark: setup
+	$(PY) benchmarks/bench_sqp.py
+	$(PY) benchmarks/bench_mpc.py
+
+clean:
+	rm -rf report/build .pytest_cache

@@ -1,0 +1,108 @@
+"""Build the LaTeX report and check that the committed PDF is up to date.
+
+``python tools/report.py build``  compiles report/report.tex with latexmk (pdfLaTeX) in a
+build folder, copies the PDF to report/report.pdf and records the SHA-256 of every input
+(report sources, figures, generated tables and macros) in report/report.inputs.sha256.
+
+``python tools/report.py check``  recomputes those hashes and fails when the committed PDF
+is stale, then compiles a clean copy in a temporary folder and fails on LaTeX errors,
+undefined references or citations and missing files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REPORT = ROOT / "report"
+HASH_FILE = REPORT / "report.inputs.sha256"
+INPUT_GLOBS = [
+    "report/*.tex",
+    "report/*.bib",
+    "figures/*.pdf",
+    "figures/*.tex",
+    "benchmarks/results/*.tex",
+    "benchmarks/results/*.pdf",
+]
+BAD_LOG = [
+    r"^! ",
+    r"LaTeX Warning: Reference .* undefined",
+    r"LaTeX Warning: Citation .* undefined",
+    r"LaTeX Warning: There were undefined references",
+    r"File `.*' not found",
+    r"LaTeX Error",
+]
+
+
+def input_files() -> list[Path]:
+    files = {p for g in INPUT_GLOBS for p in ROOT.glob(g)}
+    return sorted(files)
+
+
+def digest() -> str:
+    lines = []
+    for path in input_files():
+        lines.append(f"{hashlib.sha256(path.read_bytes()).hexdigest()}  {path.relative_to(ROOT).as_posix()}")
+    return "\n".join(lines) + "\n"
+
+
+def require_latexmk() -> None:
+    if shutil.which("latexmk") is None:
+        sys.exit(
+            "latexmk not found. Install TeX Live from Debian's packages:\n"
+            "  sudo apt-get install -y latexmk texlive-latex-recommended texlive-latex-extra "
+            "texlive-fonts-recommended"
+        )
+
+
+def compile_in(folder: Path) -> tuple[int, str]:
+    cmd = ["latexmk", "-pdf", "-interaction=nonstopmode", "-halt-on-error", "-outdir=build", "report.tex"]
+    proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+    log_path = folder / "build" / "report.log"
+    log = log_path.read_text(errors="replace") if log_path.exists() else proc.stdout + proc.stderr
+    return proc.returncode, log
+
+
+def log_problems(log: str) -> list[str]:
+    return [line for line in log.splitlines() if any(re.search(p, line) for p in BAD_LOG)]
+
+
+def build() -> None:
+    require_latexmk()
+    code, log = compile_in(REPORT)
+    problems = log_problems(log)
+    if code != 0 or problems:
+        sys.exit("LaTeX build failed:\n" + "\n".join(problems[:40] or log.splitlines()[-40:]))
+    shutil.copy(REPORT / "build" / "report.pdf", REPORT / "report.pdf")
+    HASH_FILE.write_text(digest())
+    print(f"wrote {REPORT / 'report.pdf'} and {HASH_FILE.name}")
+
+
+def check() -> None:
+    errors = []
+    if not (REPORT / "report.pdf").exists():
+        errors.append("report/report.pdf is missing: run `make report`")
+    if not HASH_FILE.exists() or HASH_FILE.read_text() != digest():
+        errors.append("report/report.pdf is stale: its inputs changed since it was built (run `make report`)")
+    require_latexmk()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for sub in ("report", "figures", "benchmarks/results"):
+            shutil.copytree(ROOT / sub, tmp / sub, ignore=shutil.ignore_patterns("build", "report.pdf"))
+        code, log = compile_in(tmp / "report")
+        problems = log_problems(log)
+        if code != 0 or problems:
+            errors.append("clean LaTeX build failed:\n  " + "\n  ".join(problems[:40] or log.splitlines()[-40:]))
+    if errors:
+        sys.exit("\n".join(errors))
+    print("report: clean build OK, committed PDF up to date")
+
+
+if __name__ == "__main__":
+    {"build": build, "check": check}[sys.argv[1] if len(sys.argv) > 1 else "build"]()
