@@ -5,6 +5,10 @@ PY := $(VENV)/bin/python
 NOTEBOOKS := notebooks/part1_trajectory_optimization.ipynb notebooks/part2_mpc.ipynb notebooks/bonus_positive_altitude.ipynb
 export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
+# one BLAS thread: on a 2-core shared machine multithreaded BLAS only adds contention
+export OPENBLAS_NUM_THREADS := 1
+export OMP_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
 
 .PHONY: all setup tex notebooks report test lint benchmark clean
 

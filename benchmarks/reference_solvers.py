@@ -169,7 +169,7 @@ def solve_slsqp(problem: OptimalControlProblem, x_guess, u_guess, maxiter: int =
     ul, uh = problem.control_bounds()
     lo = np.concatenate([xl.ravel(), ul.ravel()])
     hi = np.concatenate([xh.ravel(), uh.ravel()])
-    bounds = [(None if not np.isfinite(a) else a, None if not np.isfinite(b) else b) for a, b in zip(lo, hi)]
+    bounds = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None) for a, b in zip(lo, hi, strict=True)]
     v0 = np.concatenate([np.asarray(x_guess).ravel(), np.asarray(u_guess).ravel()])
     t0 = time.perf_counter()
     res = minimize(cost, v0, jac=grad, method="SLSQP", bounds=bounds,

@@ -207,6 +207,7 @@ def animate_robot(
     body_scale: float = 1.0,
     figsize: tuple[float, float] | None = None,
     dpi: float = 100,
+    t0: float = 0.0,
 ) -> manimation.FuncAnimation:
     """Animate a quadrotor trajectory in real time.
 
@@ -236,12 +237,21 @@ def animate_robot(
         Figure size in inches; default about 6 in wide with the data's aspect ratio.
     dpi : float
         Figure resolution (frames of ``to_jshtml`` and the GIF are rendered at it).
+    t0 : float
+        Time of the first state in s, for the time label.
 
     Returns
     -------
     FuncAnimation
         Display with :func:`show_animation` in Jupyter, or save with :func:`save_gif` /
-        :func:`save_mp4`. Its figure is a pyplot figure; :func:`show_animation` closes it.
+        :func:`save_mp4`. Its figure is a pyplot figure (``plt.show()`` plays it in an
+        interactive backend); :func:`show_animation` closes it, so call that in the same
+        notebook cell to avoid a static copy of the figure below the player.
+
+    Examples
+    --------
+    >>> anim = animate_robot(x, u, reference=x_ref)  # doctest: +SKIP
+    >>> show_animation(anim)  # doctest: +SKIP
     """
     p = _check_params(params)
     X = as_time_major(x, NX, "x")
@@ -263,7 +273,8 @@ def animate_robot(
         ref = np.asarray(reference, dtype=float)
         R = as_time_major(ref, NX, "reference")[:, [0, 2]] if NX in ref.shape else as_time_major(ref, 2, "reference")
     pos = X[:, [0, 2]]
-    reach = p.arm * body_scale * 1.3 + (_THRUST_ARROW_ARMS * p.arm if U is not None else 0.0)
+    u_peak = float(np.nanmax(U, initial=0.0)) / p.u_max if U is not None and U.size and p.u_max > 0 else 0.0
+    reach = p.arm * body_scale * 1.3 + _THRUST_ARROW_ARMS * p.arm * min(max(u_peak, 0.0), 1.0)
     lo, hi = _limits([pos] + ([R] if R is not None else []), reach)
     if figsize is None:
         aspect = float(np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.4, 2.0))
@@ -273,7 +284,8 @@ def animate_robot(
         fig, ax = plt.subplots(figsize=figsize, dpi=dpi, layout="constrained")
         if R is not None:
             ax.plot(R[:, 0], R[:, 1], **_REFERENCE_KW, label="reference", zorder=2)
-        (trail,) = ax.plot([], [], color=_TRAIL_COLOR, linewidth=1.6, label="flown path", zorder=3)
+        (trail,) = ax.plot([], [], color=_TRAIL_COLOR, linewidth=1.6, label="flown path" if show_trail else None,
+                           zorder=3)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal", adjustable="box")
@@ -300,7 +312,7 @@ def animate_robot(
             trail.set_data(pos[: k + 1, 0], pos[: k + 1, 1])
         control = None if U is None or len(U) == 0 else U[min(k, len(U) - 1)]
         glyph.extend(draw_quadrotor(ax, X[k], control, p, body_scale=body_scale))
-        time_text.set_text(f"$t$ = {k * step_dt:5.2f} s")
+        time_text.set_text(f"$t$ = {t0 + k * step_dt:5.2f} s")
         return [trail, time_text, *glyph]
 
     return manimation.FuncAnimation(
@@ -572,7 +584,9 @@ def filmstrip(
             cb.set_label("$t$ [s]")
         if title:
             ax.set_title(title)
-    return freeze_layout(fig) if own else fig
+        if own:
+            freeze_layout(fig)
+    return fig
 
 
 def _arrow_handler_map() -> dict[type, Any]:

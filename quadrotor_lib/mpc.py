@@ -115,8 +115,8 @@ class MPCController:
     weights : MPCWeights, optional
     slack_penalty : float
         L1 weight :math:`\\rho` of the soft altitude constraint.
-    qp_solver : str
-        qpsolvers backend for the QPs.
+    qp_solver : str, optional
+        qpsolvers backend for the QPs (overrides ``sqp_options.qp_solver``; default Clarabel).
     sqp_options : SQPOptions, optional
         SQP settings. Default: Gauss-Newton Hessian (the standard choice for tracking a
         feasible plan: the residuals are small, so it is nearly exact, and every QP is
@@ -133,7 +133,7 @@ class MPCController:
         plan: SQPResult | tuple[np.ndarray, np.ndarray] | None = None,
         weights: MPCWeights | None = None,
         slack_penalty: float = 1e4,
-        qp_solver: str = "clarabel",
+        qp_solver: str | None = None,
         sqp_options: SQPOptions | None = None,
     ) -> None:
         p = params or QuadrotorParams()
@@ -173,7 +173,9 @@ class MPCController:
             state_bound_penalty=slack_penalty if min_altitude is not None else None, name="mpc",
         )
         self.qp = OCPQP(self.problem)
-        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, qp_solver=qp_solver)
+        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20)
+        if qp_solver is not None:
+            base = replace(base, qp_solver=qp_solver)
         if mode == "rti":
             self.sqp_options = replace(base, max_iterations=1, line_search=False)
         else:

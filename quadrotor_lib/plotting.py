@@ -352,7 +352,8 @@ def plot_states_controls(
         )
         if title:
             fig.suptitle(title)
-    return freeze_layout(fig)
+        freeze_layout(fig)
+    return fig
 
 
 # ----------------------------------------------------------------------------- SQP convergence
@@ -440,7 +441,8 @@ def plot_convergence(
             title = f"SQP: {status.replace('_', ' ')}, {getattr(result, 'iterations', len(history))} iterations"
         if title:
             fig.suptitle(title)
-    return freeze_layout(fig)
+        freeze_layout(fig)
+    return fig
 
 
 # ----------------------------------------------------------------------------- paths
@@ -515,7 +517,9 @@ def plot_path(
         ax.legend(loc="best")
         if title:
             ax.set_title(title)
-    return freeze_layout(fig) if own else fig
+        if own:
+            freeze_layout(fig)
+    return fig
 
 
 # ----------------------------------------------------------------------------- solve times
@@ -599,7 +603,9 @@ def plot_solve_times(
         ax.legend(loc="upper left" if kind == "series" else "best")
         if title:
             ax.set_title(title)
-    return freeze_layout(fig) if own else fig
+        if own:
+            freeze_layout(fig)
+    return fig
 
 
 # ----------------------------------------------------------------------------- saving

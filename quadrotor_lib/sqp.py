@@ -380,6 +380,14 @@ def _qp_status(solution) -> str:
     return str(status) if status is not None else ("found" if solution.found else "failed")
 
 
+# First-order backends stop at 1e-3..1e-5 by default, far too loose for the SQP's
+# equality-residual check; these defaults make them usable by name (override in qp_options).
+_BACKEND_DEFAULTS: dict[str, dict] = {
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
+    "proxqp": {"eps_abs": 1e-9},
+}
+
+
 def _clarabel_tolerances(kkt: float) -> dict:
     tol = float(np.clip(1e-2 * kkt, 1e-10, 1e-8))
     return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}
@@ -430,6 +438,8 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_p
     rho = problem.state_bound_penalty or 0.0
     b = -defects.ravel()
     qp_kwargs = dict(opts.qp_options)
+    for key, value in _BACKEND_DEFAULTS.get(opts.qp_solver, {}).items():
+        qp_kwargs.setdefault(key, value)
     if opts.qp_solver == "clarabel" and opts.adaptive_qp_tolerance:
         for key, value in _clarabel_tolerances(kkt).items():
             qp_kwargs.setdefault(key, value)

@@ -1,3 +1,4 @@
+# ruff: noqa: E501
 """Write the three notebooks' sources (cells only, no outputs). Run once; `make notebooks` executes them."""
 
 from pathlib import Path
@@ -263,8 +264,8 @@ display(Image(filename=str(FIG / "part2_mpc.gif")))
 """),
     code("""
 # NBVAL_IGNORE_OUTPUT
-fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1],
-                          title="Part 2: MPC under pushes (seed 0)")
+fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
+                          title="Part 2: MPC under pushes (seed 0), t = 0.8-4 s")
 plotting.save_figure(fig, "part2_filmstrip", FIG)
 plt.show()
 """),
@@ -371,8 +372,8 @@ display(Image(filename=str(FIG / "bonus_mpc.gif")))
 """),
     code("""
 # NBVAL_IGNORE_OUTPUT
-fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1],
-                          title="Bonus: MPC with p_y >= 0 under pushes (seed 0)")
+fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
+                          title="Bonus: MPC with p_y >= 0 under pushes (seed 0), t = 0.8-4 s")
 plotting.save_figure(fig, "bonus_filmstrip", FIG)
 plt.show()
 """),

@@ -1,0 +1,214 @@
+"""Helpers shared by the benchmark scripts: machine description, formatting, file writers.
+
+Importing this module pins the BLAS thread pools to one thread (unless the variables are
+already set). On a small, shared machine a multi-threaded OpenBLAS spins its threads
+against the other load: SciPy's SLSQP at N=25 took 3 s with the default threads and
+9 ms with one thread here, and IPOPT (MUMPS) was about 1.5x slower. The benchmark
+compares single-threaded solvers, so every script imports this module before NumPy.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import numbers
+import os
+import platform
+import re
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+for _name in BLAS_THREAD_VARIABLES:
+    os.environ.setdefault(_name, "1")
+
+BENCH_DIR = Path(__file__).resolve().parent
+ROOT = BENCH_DIR.parent
+RESULTS_DIR = BENCH_DIR / "results"
+for _path in (str(ROOT), str(BENCH_DIR)):
+    if _path not in sys.path:
+        sys.path.insert(0, _path)
+
+PACKAGES = ("numpy", "scipy", "qpsolvers", "clarabel", "osqp", "piqp", "proxsuite", "casadi", "matplotlib")
+
+
+# ----------------------------------------------------------------------------- output directory
+def output_directory(quick: bool, explicit: str | None, prefix: str) -> Path:
+    """``explicit`` if given, a fresh temporary folder for ``--quick``, else benchmarks/results."""
+    if explicit:
+        out = Path(explicit)
+    elif quick:
+        out = Path(tempfile.mkdtemp(prefix=prefix))
+    else:
+        out = RESULTS_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+# ----------------------------------------------------------------------------- machine
+def cpu_model() -> str:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor() or "unknown"
+    for key in ("model name", "Model", "Hardware", "cpu model"):
+        m = re.search(rf"^{key}\s*:\s*(.+)$", text, re.MULTILINE)
+        if m:
+            return m.group(1).strip()
+    return platform.processor() or "unknown"
+
+
+def package_version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def machine_info() -> dict[str, str]:
+    """Architecture, CPU, cores, load, Python and package versions, BLAS thread settings."""
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count() or 1
+    try:
+        load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        load = "unknown"
+    info = {
+        "architecture (uname -m)": platform.machine(),
+        "cpu model": cpu_model(),
+        "cores (os.cpu_count)": str(os.cpu_count()),
+        "cores usable (affinity)": str(usable),
+        "load average at start (1, 5, 15 min)": load,
+        "os": f"{platform.system()} {platform.release()}",
+        "python": platform.python_version(),
+    }
+    info.update({name: package_version(name) for name in PACKAGES})
+    info["BLAS threads"] = ", ".join(f"{v}={os.environ.get(v, '')}" for v in BLAS_THREAD_VARIABLES)
+    info["date"] = time.strftime("%Y-%m-%d %H:%M %Z")
+    return info
+
+
+def machine_markdown(info: Mapping[str, str]) -> str:
+    lines = ["| item | value |", "| --- | --- |"]
+    lines += [f"| {k} | {v} |" for k, v in info.items()]
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- numbers
+def fmt(x, digits: int = 3) -> str:
+    """Plain text: ``digits`` significant digits, scientific for very small or large values."""
+    if x is None:
+        return "n/a"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, numbers.Integral):
+        return str(int(x))
+    x = float(x)
+    if math.isnan(x):
+        return "n/a"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x == 0:
+        return "0"
+    if abs(x) < 1e-3 or abs(x) >= 1e6:
+        return f"{x:.{max(digits - 1, 0)}e}"
+    decimals = max(digits - 1 - int(math.floor(math.log10(abs(x)))), 0)
+    return f"{x:.{decimals}f}"
+
+
+def tex_num(x, digits: int = 3) -> str:
+    """LaTeX: like :func:`fmt`, scientific values as ``$a\\times10^{b}$``."""
+    s = fmt(x, digits)
+    m = re.fullmatch(r"(-?[0-9.]+)e([+-])0*([0-9]+)", s)
+    if m:
+        exp = ("-" if m.group(2) == "-" else "") + m.group(3)
+        return f"${m.group(1)}\\times10^{{{exp}}}$"
+    if s == "n/a":
+        return "--"
+    if s in ("inf", "-inf"):
+        return "$\\infty$" if s == "inf" else "$-\\infty$"
+    if s.startswith("-"):  # a minus sign, not a hyphen
+        return f"${s}$"
+    return s
+
+
+def macro_value(x, digits: int = 3) -> str:
+    """Macro body: a number usable in text and math (scientific values wrapped in ensuremath)."""
+    s = tex_num(x, digits)
+    if s.startswith("$") and s.endswith("$"):
+        return "\\ensuremath{" + s[1:-1] + "}"
+    return s
+
+
+def tex_escape(s: str) -> str:
+    repl = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+            "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+    return "".join(repl.get(c, c) for c in str(s))
+
+
+# ----------------------------------------------------------------------------- writers
+def write_csv(path: Path, rows: Sequence[Mapping], fieldnames: Sequence[str] | None = None) -> None:
+    if fieldnames is None:
+        fieldnames = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fieldnames, extrasaction="ignore", lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fieldnames})
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def tex_tabular(colspec: str, header: Sequence, groups: Sequence[Sequence[Sequence[str]]],
+                comment: str = "", tabcolsep: str | None = None) -> str:
+    """A booktabs ``tabular`` (to ``\\input`` inside a table); ``groups`` are separated by midrules.
+
+    ``header`` is one row of cells, or a list of rows (e.g. names, then units).
+    """
+    lines = []
+    if comment:
+        lines += [f"% {line}" for line in comment.splitlines()]
+    header_rows = [header] if isinstance(header[0], str) else header
+    if tabcolsep:  # local to the enclosing table environment
+        lines.append(f"\\setlength{{\\tabcolsep}}{{{tabcolsep}}}")
+    lines += [f"\\begin{{tabular}}{{{colspec}}}", "\\toprule"]
+    lines += [" & ".join(h) + " \\\\" for h in header_rows]
+    lines.append("\\midrule")
+    for g, rows in enumerate(groups):
+        if g:
+            lines.append("\\midrule")
+        lines += [" & ".join(r) + " \\\\" for r in rows]
+    lines += ["\\bottomrule", "\\end{tabular}", ""]
+    return "\n".join(lines)
+
+
+_MACRO_NAME = re.compile(r"^[A-Za-z]+$")
+_NEWCOMMAND = re.compile(r"\\newcommand\{\\([A-Za-z]+)\}")
+
+
+def write_macros(path: Path, macros: Mapping[str, str], source: str) -> None:
+    """``\\newcommand`` per macro (names: letters only). Fails on a name that another
+    generated macro file of the report (figures/*_macros.tex, results/*_macros.tex) defines."""
+    for name in macros:
+        if not _MACRO_NAME.match(name):
+            raise ValueError(f"macro name {name!r} must consist of letters only")
+    others = set()
+    for other in list((ROOT / "figures").glob("*_macros.tex")) + list(RESULTS_DIR.glob("*_macros.tex")):
+        if other.name != path.name:
+            others |= set(_NEWCOMMAND.findall(other.read_text()))
+    clash = sorted(set(macros) & others)
+    if clash:
+        raise ValueError(f"macros already defined by another generated file: {clash}")
+    lines = [f"% Generated file, do not edit. {source}"]
+    lines += [f"\\newcommand{{\\{name}}}{{{value}}}" for name, value in macros.items()]
+    path.write_text("\n".join(lines) + "\n")

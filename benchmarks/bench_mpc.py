@@ -1,0 +1,460 @@
+#!/usr/bin/env python
+"""Part-2 benchmark: per-step MPC solve times in the disturbed 10 s run, and the robustness study.
+
+Run from the repository root::
+
+    python benchmarks/bench_mpc.py            # full run (2 x 100 seeds) -> benchmarks/results/
+    python benchmarks/bench_mpc.py --quick    # smoke run (5 seeds) -> a temporary folder
+
+1. One disturbed 10 s run (seed 0, ``simulate(np.zeros(6), ctrl, 250, disturbance=True,
+   seed=0)``) per controller, all in the same process one after the other: our MPC in RTI
+   mode (Clarabel, OSQP, PIQP, ProxQP) and SQP mode (Clarabel), and an IPOPT NMPC
+   (:class:`IpoptNMPC`) solving the same OCP to convergence at every step. All track the
+   same plan (the Part-1 optimal looping). Every controller is called once before its run
+   (untimed warm-up, then reset), so the first step does not carry import or cache costs.
+   Solve time is the wall time of the whole controller call.
+2. :func:`~quadrotor_lib.robustness.robustness_study` over 100 seeds on 2 processes, without
+   and with the soft altitude bound ``min_altitude=0.0`` (Bonus).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
+import numpy as np
+from reference_solvers import IpoptOCP
+
+from quadrotor_lib.looping import loop_metrics, looping_initial_guess, looping_problem
+from quadrotor_lib.model import NU, NX, QuadrotorParams, hover_thrust
+from quadrotor_lib.mpc import MPCController
+from quadrotor_lib.robustness import robustness_study, summarize
+from quadrotor_lib.simulator import simulate
+from quadrotor_lib.sqp import SQPOptions, solve_sqp
+
+STEPS = 250
+SEED = 0
+# Tolerances the first-order backends need: the SQP rejects a QP step whose equality
+# residual exceeds 1e-6 (1 + |b|), which OSQP and ProxQP miss at their defaults.
+OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9}
+PROXQP_OPTIONS = {"eps_abs": 1e-9}
+
+
+class IpoptNMPC:
+    """Nonlinear MPC by IPOPT: the OCP of an :class:`MPCController` solved to convergence each step.
+
+    One :class:`~reference_solvers.IpoptOCP` is built from ``mpc.problem`` (same horizon,
+    weights ``Q``, ``R``, ``Q_terminal``, thrust bounds); at each step the measured state and
+    the reference window ``mpc.reference_window(i)`` are its parameters. The primal guess is
+    the previous solution shifted by one step (last knot from the reference), with the
+    measured state as first knot. With ``warm_multipliers`` the multipliers are shifted the
+    same way and IPOPT starts from them (``warm_start_init_point``, small ``mu_init``).
+    Returns the first control clipped to the thrust bounds; an IPOPT failure is counted
+    and its last iterate is still applied when finite (hover otherwise).
+    """
+
+    def __init__(self, mpc: MPCController, warm_multipliers: bool = False, **ipopt_kwargs) -> None:
+        self.mpc, self.params, self.N = mpc, mpc.params, mpc.horizon
+        self.warm_multipliers = warm_multipliers
+        t0 = time.perf_counter()
+        self.nlp = IpoptOCP(mpc.problem, mpc.params, warm_start=warm_multipliers, **ipopt_kwargs)
+        self.build_time = time.perf_counter() - t0
+        self.reset()
+
+    def reset(self) -> None:
+        self._X = self._U = None
+        self.nlp.lam_x = self.nlp.lam_g = None
+        self.solve_times: list[float] = []
+        self.iterations: list[int] = []
+        self.failed: list[bool] = []
+        self.statuses: list[str] = []
+
+    def _shift_multipliers(self) -> None:
+        nx, ns, N = NX, NX + NU, self.N
+        lam_g = np.asarray(self.nlp.lam_g, dtype=float).ravel().reshape(N + 1, nx)
+        self.nlp.lam_g = np.vstack([lam_g[1:], lam_g[-1:]]).ravel()
+        lam_x = np.asarray(self.nlp.lam_x, dtype=float).ravel()
+        body = lam_x[: N * ns].reshape(N, ns)
+        self.nlp.lam_x = np.concatenate([np.vstack([body[1:], body[-1:]]).ravel(), lam_x[N * ns:]])
+
+    def __call__(self, z: np.ndarray, i: int) -> np.ndarray:
+        t0 = time.perf_counter()
+        z = np.asarray(z, dtype=float)
+        x_ref, u_ref = self.mpc.reference_window(int(i))
+        if self._X is None:
+            X, U = x_ref.copy(), u_ref.copy()
+        else:
+            X = np.vstack([self._X[1:], x_ref[-1:]])
+            U = np.vstack([self._U[1:], u_ref[-1:]])
+        X[0] = z
+        warm = self.warm_multipliers and self.nlp.lam_g is not None
+        if warm:
+            self._shift_multipliers()
+        res = self.nlp.solve(z, x_ref, u_ref, X, U, warm_multipliers=warm)
+        finite = bool(np.all(np.isfinite(res.controls)) and np.all(np.isfinite(res.states)))
+        if finite:
+            self._X, self._U = res.states, res.controls
+            u = res.controls[0]
+        else:
+            self._X, self._U = X, U
+            u = U[0] if i > 0 else np.full(NU, hover_thrust(self.params))
+        u = np.clip(u, self.params.u_min, self.params.u_max)
+        self.solve_times.append(time.perf_counter() - t0)
+        self.iterations.append(res.iterations)
+        self.failed.append(not res.success)
+        self.statuses.append(res.status)
+        return u
+
+
+# ----------------------------------------------------------------------------- closed loop
+def controllers(plan, reference: MPCController) -> list[dict]:
+    """The controllers of the comparison: label, object, whether it goes in the report table/figure."""
+    def mpc(**kw):
+        return MPCController(plan=plan, **kw)
+
+    def rti(qp_solver, qp_options):
+        return mpc(mode="rti", sqp_options=SQPOptions(hessian="gauss-newton", qp_solver=qp_solver,
+                                                      qp_options=qp_options))
+
+    return [
+        {"key": "rti_clarabel", "label": "RTI (Clarabel)", "ctrl": mpc(mode="rti"), "main": True},
+        {"key": "sqp_clarabel", "label": "SQP (Clarabel)", "ctrl": mpc(mode="sqp"), "main": True},
+        {"key": "rti_osqp", "label": "RTI (OSQP)", "ctrl": rti("osqp", OSQP_OPTIONS), "main": True,
+         "options": OSQP_OPTIONS},
+        {"key": "rti_piqp", "label": "RTI (PIQP)", "ctrl": mpc(mode="rti", qp_solver="piqp"), "main": True},
+        {"key": "rti_proxqp", "label": "RTI (ProxQP)", "ctrl": rti("proxqp", PROXQP_OPTIONS), "main": True,
+         "options": PROXQP_OPTIONS},
+        {"key": "rti_osqp_default", "label": "RTI (OSQP, default tolerances)", "ctrl": rti("osqp", {}),
+         "main": False},
+        {"key": "rti_proxqp_default", "label": "RTI (ProxQP, default tolerances)", "ctrl": rti("proxqp", {}),
+         "main": False},
+        {"key": "ipopt", "label": "IPOPT NMPC", "ctrl": IpoptNMPC(reference), "main": True},
+        {"key": "ipopt_warm", "label": "IPOPT NMPC (warm multipliers)",
+         "ctrl": IpoptNMPC(reference, warm_multipliers=True), "main": True},
+    ]
+
+
+def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
+    ctrl = entry["ctrl"]
+    ctrl(np.zeros(NX), 0)  # untimed warm-up call
+    ctrl.reset()
+    t0 = time.perf_counter()
+    _, z, u = simulate(np.zeros(NX), ctrl, STEPS, disturbance=True, seed=SEED)
+    wall = time.perf_counter() - t0
+    if isinstance(ctrl, IpoptNMPC):
+        times, iters, failures = np.array(ctrl.solve_times), np.array(ctrl.iterations), int(sum(ctrl.failed))
+    else:
+        st = ctrl.stats
+        times, iters, failures = np.array(st.solve_time), np.array(st.sqp_iterations), st.failures
+    m = loop_metrics(z, reference_states[: STEPS + 1])
+    return {
+        "key": entry["key"], "label": entry["label"], "main": entry["main"],
+        "median_ms": 1e3 * float(np.median(times)),
+        "p99_ms": 1e3 * float(np.percentile(times, 99)),
+        "max_ms": 1e3 * float(times.max()),
+        "mean_ms": 1e3 * float(times.mean()),
+        "steps_over_period": int((times > QuadrotorParams().dt).sum()),
+        "mean_iterations": float(iters.mean()),
+        "failures": failures,
+        "completed": m.completed,
+        "closure_error": m.closure_error,
+        "max_tracking_error": m.max_tracking_error,
+        "rms_tracking_error": m.rms_tracking_error,
+        "min_altitude": m.min_altitude,
+        "u_min": float(u.min()), "u_max": float(u.max()),
+        "wall_s": wall,
+        "times": times, "u": u, "z": z,
+    }
+
+
+# ----------------------------------------------------------------------------- robustness
+SUMMARY_ROWS = [
+    # key of summarize() (plus mean_max_tracking_error), label, scale of the shown value
+    ("runs", "runs", None),
+    ("completion_rate", "loop completed [%]", 100.0),
+    ("max_closure_error", "max closure error [m]", 1.0),
+    ("final_within_closure_tol", "final position within 0.3 m [%]", 100.0),
+    ("max_tracking_error", "max tracking error [m]", 1.0),
+    ("mean_max_tracking_error", "mean of per-run max tracking error [m]", 1.0),
+    ("mean_rms_tracking_error", "mean RMS tracking error [m]", 1.0),
+    ("min_altitude", "min altitude [m]", 1.0),
+    ("median_solve_time", "median solve time [ms]", 1e3),
+    ("max_solve_time", "max solve time [ms]", 1e3),
+    ("qp_failures", "QP failures (all runs)", None),
+    ("thrust_range", "thrust range [N]", None),
+    ("all_finite", "all states and controls finite", None),
+]
+
+
+def robustness(n_runs: int, processes: int) -> dict:
+    studies = {}
+    for key, kwargs in (("free", {}), ("bonus", {"min_altitude": 0.0})):
+        print(f"robustness study {key} ({n_runs} seeds, {processes} processes) ...", flush=True)
+        t0 = time.perf_counter()
+        records = robustness_study(n_runs, processes=processes, progress=True, **kwargs)
+        wall = time.perf_counter() - t0
+        s = summarize(records)
+        s["mean_max_tracking_error"] = float(np.mean([r.max_tracking_error for r in records]))
+        studies[key] = {"records": records, "summary": s, "wall_s": wall, "kwargs": kwargs}
+    return studies
+
+
+def summary_cell(s: dict, key: str, tex: bool = False) -> str:
+    num = bc.tex_num if tex else bc.fmt
+    if key == "thrust_range":
+        return f"[{s['u_min']:.2f}, {s['u_max']:.2f}]"
+    value = s[key]
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    scale = dict((k, sc) for k, _, sc in SUMMARY_ROWS)[key]
+    if scale is None:
+        return str(value)
+    if scale == 100.0:  # a rate shown in percent
+        return f"{100 * value:.3g}"
+    return num(scale * value)
+
+
+# ----------------------------------------------------------------------------- outputs
+LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "steps_over_period", "mean_iterations",
+               "failures", "completed", "closure_error", "max_tracking_error", "rms_tracking_error", "min_altitude",
+               "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s"]
+
+
+def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) -> None:
+    by = {r["key"]: r for r in runs}
+    ip = by["ipopt"]
+    for r in runs:
+        r["max_du_ipopt"] = float(np.abs(r["u"] - ip["u"]).max())
+        r["median_over_ipopt"] = r["median_ms"] / ip["median_ms"]
+    bc.write_csv(out / "mpc_benchmark.csv", runs, LOOP_FIELDS)
+    header = ["controller", "median [ms]", "p99 [ms]", "max [ms]", "steps > 40 ms", "median / IPOPT",
+              "mean iterations", "failures", "loop completed", "max tracking error [m]", "RMS tracking error [m]",
+              "max abs(u - u_IPOPT) [N]"]
+    body = [[r["label"], bc.fmt(r["median_ms"]), bc.fmt(r["p99_ms"]), bc.fmt(r["max_ms"]), r["steps_over_period"],
+             bc.fmt(r["median_over_ipopt"]), bc.fmt(r["mean_iterations"]), r["failures"],
+             "yes" if r["completed"] else "no", bc.fmt(r["max_tracking_error"]), bc.fmt(r["rms_tracking_error"]),
+             bc.fmt(r["max_du_ipopt"], 2)] for r in runs]
+    md = [
+        "# Part 2: MPC solve times in the disturbed 10 s run", "",
+        f"Seed {SEED}, {STEPS} steps of 40 ms, horizon N=50, all controllers tracking the Part-1 optimal plan, run "
+        "one after the other in the same process. Solve time = wall time of the controller call (warm start, "
+        "solve, bookkeeping); each controller is called once before its run (untimed). *Iterations*: SQP "
+        "iterations (QPs) for our MPC, IPOPT iterations for the NMPC. *Failures*: steps where our QP failed "
+        "(fallback applied) or IPOPT did not report success. Tracking error: position distance to "
+        "`ctrl.reference_states[:251]`. max abs(u - u_IPOPT): applied thrusts against the IPOPT NMPC run "
+        "(same pushes).", "",
+        bc.markdown_table(header, body), "",
+        f"Backend options: OSQP `{OSQP_OPTIONS}`, ProxQP `{PROXQP_OPTIONS}` (Gauss-Newton Hessian, like the default "
+        "MPC). The rows *default tolerances* show why: our SQP rejects their steps (equality residual above "
+        "1e-6 (1 + |b|)) and the controller falls back to the shifted previous plan.", "",
+        f"IPOPT NMPC: `IpoptOCP` built once (build {1e3 * plan_info['ipopt_build_s']:.0f} ms, excluded), tol 1e-10, "
+        "MUMPS, primal warm start from the shifted previous solution; the *warm multipliers* variant also shifts "
+        "the multipliers and sets IPOPT's warm_start_init_point (mu_init 1e-4).", "",
+        f"Ratio RTI (Clarabel) median / IPOPT NMPC median: **{by['rti_clarabel']['median_over_ipopt']:.3g}** "
+        f"(against the warm-multiplier IPOPT: "
+        f"{by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.3g}).", "",
+        f"Plan: Part-1 SQP, {plan_info['iterations']} iterations, {plan_info['status']}.", "",
+        "Per-step times: `mpc_solve_times.csv` (ms), figure `mpc_solve_times.pdf`/`.png`.", "",
+        "## Machine", "", bc.machine_markdown(info), "",
+        "The machine is shared with other work while this runs, so the timings are noisy (the p99 and max "
+        "especially); the ratios are measured in one run.", "",
+    ]
+    (out / "mpc_benchmark.md").write_text("\n".join(md))
+    tex_rows = [[bc.tex_escape(r["label"]), bc.tex_num(r["median_ms"]), bc.tex_num(r["p99_ms"]),
+                 bc.tex_num(r["max_ms"]), bc.tex_num(r["median_over_ipopt"]), bc.tex_num(r["mean_iterations"]),
+                 str(r["failures"]), bc.tex_num(r["max_tracking_error"]), bc.tex_num(r["rms_tracking_error"])]
+                for r in runs if r["main"]]
+    tex = bc.tex_tabular(
+        "lrrrrrrrr",
+        [["", "\\multicolumn{4}{c}{Solve time per step}", "", "", "\\multicolumn{2}{c}{Position error}"],
+         ["\\cmidrule(lr){2-5}\\cmidrule(lr){8-9} Controller", "Median", "p99", "Max", "/\\,IPOPT", "Iter.", "Fail.",
+          "Max", "RMS"],
+         ["", "[ms]", "[ms]", "[ms]", "median", "", "", "[m]", "[m]"]],
+        [tex_rows[:-2], tex_rows[-2:]], tabcolsep="4pt",
+        comment="Generated by benchmarks/bench_mpc.py. Per-step solve times, disturbed 10 s run, seed 0.",
+    )
+    (out / "mpc_benchmark.tex").write_text(tex)
+
+    # per-step series and figure
+    cols = {"step": np.arange(STEPS)}
+    cols.update({f"{r['key']}_ms": 1e3 * r["times"] for r in runs})
+    rows = [{k: (int(v[i]) if k == "step" else f"{v[i]:.4f}") for k, v in cols.items()} for i in range(STEPS)]
+    bc.write_csv(out / "mpc_solve_times.csv", rows, list(cols))
+    series = {r["label"]: r["times"] for r in runs if r["main"]}
+    plot_times(series, out)
+
+
+def plot_times(series: dict, out: Path) -> None:
+    try:
+        from quadrotor_lib.plotting import plot_solve_times, save_figure
+    except ImportError:
+        plot_solve_times = save_figure = None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if plot_solve_times is not None:
+        fig = plot_solve_times(series, period=QuadrotorParams().dt, figsize=(7.0, 3.6))
+        # plot_solve_times makes head room for an in-axes legend; with this many series it would
+        # take half the axes, so the legend goes below the axes and the limits follow the data
+        ax = fig.axes[0]
+        values = np.concatenate([1e3 * np.asarray(t) for t in series.values()] + [[1e3 * QuadrotorParams().dt]])
+        values = values[np.isfinite(values) & (values > 0)]
+        ax.set_ylim(values.min() / 1.5, values.max() * 1.5)
+        handles, labels = ax.get_legend_handles_labels()
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize="small",
+                  frameon=False)
+        save_figure(fig, "mpc_solve_times", out)
+    else:  # fallback when the plotting module is missing
+        fig, ax = plt.subplots(figsize=(7.0, 4.2))
+        for name, t in series.items():
+            ax.plot(1e3 * np.asarray(t), linewidth=1.0, label=name)
+        ax.axhline(1e3 * QuadrotorParams().dt, color="k", linestyle="--", label="control period 40 ms")
+        ax.set_yscale("log")
+        ax.set_xlabel("control step")
+        ax.set_ylabel("solve time [ms]")
+        ax.legend(fontsize=7)
+        fig.savefig(out / "mpc_solve_times.pdf", metadata={"CreationDate": None})
+        fig.savefig(out / "mpc_solve_times.png", dpi=150)
+    plt.close(fig)
+
+
+ROBUST_FIELDS = ["study", "min_altitude_bound"]
+
+
+def write_robustness(out: Path, studies: dict, info: dict) -> None:
+    rows = []
+    for key, st in studies.items():
+        bound = st["kwargs"].get("min_altitude")
+        for rec in st["records"]:
+            rows.append({"study": key, "min_altitude_bound": "none" if bound is None else bound, **asdict(rec)})
+    bc.write_csv(out / "robustness.csv", rows)
+    free, bonus = studies["free"]["summary"], studies["bonus"]["summary"]
+    header = ["metric", "Part 2 (no altitude bound)", "Bonus (soft p_y >= 0)"]
+    body = [[label, summary_cell(free, key), summary_cell(bonus, key)] for key, label, _ in SUMMARY_ROWS]
+    md = ["# Robustness study", "",
+          "Disturbed 10 s runs from the origin under MPC (RTI, Clarabel, defaults), seeds 0..n-1, "
+          "`robustness_study(n, processes=2, progress=True)`; a loop is completed when the body turns at least "
+          "2 pi - 0.3 rad and the path then comes back within 0.3 m of the start. Solve times are measured on "
+          "2 worker processes on a 2-core machine shared with other work (inflated and noisy).", "",
+          bc.markdown_table(header, body), ""]
+    for key, name in (("free", "Part 2"), ("bonus", "Bonus")):
+        recs = studies[key]["records"]
+        bad = [r.seed for r in recs if not r.completed]
+        worst = sorted(recs, key=lambda r: -r.max_tracking_error)[:3]
+        md.append(f"- {name}: study wall time {studies[key]['wall_s']:.0f} s; seeds not completed: "
+                  f"{bad if bad else 'none'}; largest max tracking errors: "
+                  + ", ".join(f"seed {r.seed} ({r.max_tracking_error:.3f} m)" for r in worst))
+    md += ["", "One row per run in `robustness.csv` (column *study*: free / bonus).", "",
+           "## Machine", "", bc.machine_markdown(info), ""]
+    (out / "robustness.md").write_text("\n".join(md))
+    tex_body = [[bc.tex_escape(label).replace("p\\_y >= 0", "$p_y\\ge0$").replace("[%]", "[\\%]"),
+                 summary_cell(free, key, tex=True), summary_cell(bonus, key, tex=True)]
+                for key, label, _ in SUMMARY_ROWS if key != "all_finite"]
+    tex = bc.tex_tabular("lrr", ["", "Part 2", "Bonus ($p_y\\ge0$, soft)"], [tex_body],
+                         comment="Generated by benchmarks/bench_mpc.py. robustness_study over seeds 0..n-1.")
+    (out / "robustness.tex").write_text(tex)
+
+
+def write_macros(out: Path, runs: list[dict], studies: dict) -> dict:
+    by = {r["key"]: r for r in runs}
+    macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt)}
+    for key, prefix in (("rti_clarabel", "Rti"), ("sqp_clarabel", "SqpMpc"), ("ipopt", "IpoptMpc"),
+                        ("ipopt_warm", "IpoptMpcWarm"), ("rti_osqp", "OsqpRti"), ("rti_piqp", "PiqpRti"),
+                        ("rti_proxqp", "ProxqpRti")):
+        r = by[key]
+        macros.update({
+            f"{prefix}MedianMs": bc.macro_value(r["median_ms"]),
+            f"{prefix}PNinetyNineMs": bc.macro_value(r["p99_ms"]),
+            f"{prefix}MaxMs": bc.macro_value(r["max_ms"]),
+            f"{prefix}StepsOverPeriod": str(r["steps_over_period"]),
+            f"{prefix}MeanIterations": bc.macro_value(r["mean_iterations"]),
+            f"{prefix}Failures": str(r["failures"]),
+            f"{prefix}MaxTrackingError": bc.macro_value(r["max_tracking_error"]),
+            f"{prefix}RmsTrackingError": bc.macro_value(r["rms_tracking_error"]),
+        })
+    macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
+    macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
+    macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)
+    macros["SqpMpcIpoptMaxDu"] = bc.macro_value(by["sqp_clarabel"]["max_du_ipopt"], 2)
+    for key, prefix in (("free", "Robust"), ("bonus", "Bonus")):
+        s = studies[key]["summary"]
+        vals = {
+            "Runs": str(s["runs"]),
+            "CompletionRate": f"{100 * s['completion_rate']:.3g}",
+            "MaxClosureError": bc.macro_value(s["max_closure_error"]),
+            "FinalWithinTolRate": f"{100 * s['final_within_closure_tol']:.3g}",
+            "MaxTrackingError": bc.macro_value(s["max_tracking_error"]),
+            "MeanRmsTrackingError": bc.macro_value(s["mean_rms_tracking_error"]),
+            "MinAltitude": bc.macro_value(s["min_altitude"]),
+            "MaxSolveMs": bc.macro_value(1e3 * s["max_solve_time"]),
+            "MedianSolveMs": bc.macro_value(1e3 * s["median_solve_time"]),
+            "QpFailures": str(s["qp_failures"]),
+            "ThrustMin": f"{s['u_min']:.2f}",
+            "ThrustMax": f"{s['u_max']:.2f}",
+            "WallS": bc.macro_value(studies[key]["wall_s"]),
+        }
+        for name, v in vals.items():
+            if key == "free" and name == "CompletionRate":
+                macros["CompletionRate"] = v  # the report's name
+            macros[f"{prefix}{name}"] = v
+    bc.write_macros(out / "mpc_macros.tex", macros, "benchmarks/bench_mpc.py")
+    return macros
+
+
+def summary(runs: list[dict], studies: dict, out: Path) -> str:
+    by = {r["key"]: r for r in runs}
+    lines = ["", "=== MPC benchmark summary ===", f"disturbed 10 s run, seed {SEED} (median / p99 / max per-step ms, "
+             "max / RMS tracking error m):"]
+    for r in runs:
+        lines.append(f"  {r['label']:<34} {r['median_ms']:7.2f} / {r['p99_ms']:7.2f} / {r['max_ms']:7.2f} ms  "
+                     f"it {r['mean_iterations']:5.2f}  fail {r['failures']:3d}  err {r['max_tracking_error']:.3f} / "
+                     f"{r['rms_tracking_error']:.3f}  {'completed' if r['completed'] else 'NOT completed'}")
+    lines.append(f"RTI median / IPOPT NMPC median = {by['rti_clarabel']['median_ms'] / by['ipopt']['median_ms']:.2f} "
+                 f"(vs warm-multiplier IPOPT {by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.2f})")
+    for key, name in (("free", "robustness"), ("bonus", "robustness, soft p_y >= 0")):
+        s = studies[key]["summary"]
+        lines.append(f"{name}: {s['runs']} runs, completed {100 * s['completion_rate']:.0f} %, max closure "
+                     f"{s['max_closure_error']:.3f} m, final within 0.3 m {100 * s['final_within_closure_tol']:.0f} %, "
+                     f"max tracking {s['max_tracking_error']:.3f} m, min altitude {s['min_altitude']:.3f} m, "
+                     f"max solve {1e3 * s['max_solve_time']:.1f} ms, QP failures {s['qp_failures']}, thrust "
+                     f"[{s['u_min']:.2f}, {s['u_max']:.2f}] N ({studies[key]['wall_s']:.0f} s)")
+    lines.append(f"Results written to {out}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smoke run: 5 seeds, output to a temporary folder")
+    ap.add_argument("--seeds", type=int, default=None, help="runs of each robustness study (default 100, quick 5)")
+    ap.add_argument("--processes", type=int, default=2, help="worker processes of the robustness study")
+    ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
+    args = ap.parse_args(argv)
+    n_runs = args.seeds or (5 if args.quick else 100)
+    out = bc.output_directory(args.quick, args.output_dir, "bench_mpc_")
+    info = bc.machine_info()
+    p = QuadrotorParams()
+    plan_problem = looping_problem(p)
+    plan = solve_sqp(plan_problem, *looping_initial_guess(plan_problem, p))
+    entries = controllers(plan, MPCController(plan=plan))
+    ipopt_entry = next(e for e in entries if e["key"] == "ipopt")
+    plan_info = {"iterations": plan.iterations, "status": plan.status, "ipopt_build_s": ipopt_entry["ctrl"].build_time}
+    reference_states = entries[0]["ctrl"].reference_states
+    runs = []
+    for e in entries:
+        print(f"closed loop: {e['label']} ...", flush=True)
+        runs.append(closed_loop(e, reference_states))
+    write_closed_loop(out, runs, info, plan_info)
+    studies = robustness(n_runs, args.processes)
+    write_robustness(out, studies, info)
+    macros = write_macros(out, runs, studies)
+    print(summary(runs, studies, out))
+    return {"runs": runs, "studies": studies, "macros": macros, "output_dir": out}
+
+
+if __name__ == "__main__":
+    main()
