@@ -421,12 +421,12 @@ def _solve_qp(opts: SQPOptions, P, q, G, h, C, b, qp_kwargs):
     return sol, status
 
 
-def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_prev, kkt) -> _Subproblem:
+def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, kkt) -> _Subproblem:
     """Solve the SQP subproblem, with bound screening and Hessian safeguards.
 
     Bound screening: only bound rows whose gap is below ``bound_screening`` times their
-    scale (or that were active in the last QP) enter the QP. A QP solution that violates
-    a screened-out row gets that row added and is solved again, so the returned step
+    scale enter the QP. A QP solution that violates a screened-out row is solved again
+    with every row, so the returned step
     solves the QP with *all* bounds (a solution of a relaxation that is feasible for
     the full QP is optimal for it).
 
@@ -481,7 +481,7 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, z_p
             new_gap = gaps[out] - qp.bound_sign[out] * d[qp.bound_var[out]]
             violated = out[new_gap < -1e-9 * (1.0 + qp.bound_scale[out])]
             if violated.size:
-                # one more solve with every row: at most two QPs per iteration
+                # one more solve with every row (so at most 4 QPs with the Hessian fallback)
                 in_qp[:] = True
                 continue
         z = np.zeros(qp.n_bounds)
@@ -612,7 +612,7 @@ def solve_sqp(
             return qp.hessian_blocks(problem, X, U, lam, use_exact)
 
         t_qp = time.perf_counter()
-        sub = _subproblem(qp, problem, opts, blocks_fn, grad, C, defects, gaps, z, kkt)
+        sub = _subproblem(qp, problem, opts, blocks_fn, grad, C, defects, gaps, kkt)
         if sub.d is None:
             status = "qp_infeasible" if "infeasible" in sub.status.lower() else "qp_failed"
             message = f"QP subproblem at iteration {it} not solved by {opts.qp_solver}: {sub.status}"

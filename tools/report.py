@@ -70,7 +70,12 @@ def compile_in(folder: Path) -> tuple[int, str]:
 
 
 def log_problems(log: str) -> list[str]:
-    return [line for line in log.splitlines() if any(re.search(p, line) for p in BAD_LOG)]
+    """Errors, undefined references/citations, missing files, and boxes overfull by > 5 pt."""
+    problems = [line for line in log.splitlines() if any(re.search(p, line) for p in BAD_LOG)]
+    for match in re.finditer(r"Overfull \\[hv]box \((\d+(?:\.\d+)?)pt too (?:wide|high)\)[^\n]*", log):
+        if float(match.group(1)) > 5.0:
+            problems.append(match.group(0))
+    return problems
 
 
 def build() -> None:
