@@ -283,7 +283,9 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     cols.update({f"{r['key']}_ms": 1e3 * r["times"] for r in runs})
     rows = [{k: (int(v[i]) if k == "step" else f"{v[i]:.4f}") for k, v in cols.items()} for i in range(STEPS)]
     bc.write_csv(out / "mpc_solve_times.csv", rows, list(cols))
-    series = {r["label"]: r["times"] for r in runs if r["main"]}
+    # the figure shows the four that matter (the table has all of them)
+    plotted = ("rti_clarabel", "sqp_clarabel", "rti_piqp", "ipopt")
+    series = {r["label"]: r["times"] for r in runs if r["key"] in plotted}
     plot_times(series, out)
 
 
@@ -306,8 +308,7 @@ def plot_times(series: dict, out: Path) -> None:
         values = values[np.isfinite(values) & (values > 0)]
         ax.set_ylim(values.min() / 1.5, values.max() * 1.5)
         handles, labels = ax.get_legend_handles_labels()
-        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize="small",
-                  frameon=False)
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
         save_figure(fig, "mpc_solve_times", out)
     else:  # fallback when the plotting module is missing
         fig, ax = plt.subplots(figsize=(7.0, 4.2))

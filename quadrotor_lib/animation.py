@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, FancyArrowPatch
 
-from .model import NU, NX, QuadrotorParams
+from .model import NU, NX, QuadrotorParams, check_params
 from .plotting import COLORS, OKABE_ITO, as_time_major, freeze_layout, state_label, style_context
 
 __all__ = [
@@ -52,14 +52,6 @@ _REFERENCE_KW = {"color": "0.45", "linestyle": "--", "linewidth": 1.2}
 _THRUST_ARROW_ARMS = 4.0
 #: Colormap of the filmstrip: viridis without its pale yellow end (faint in print).
 _TIME_CMAP = ListedColormap(mpl.colormaps["viridis"](np.linspace(0.0, 0.85, 256)), name="viridis_print")
-
-
-def _check_params(params: QuadrotorParams | None) -> QuadrotorParams:
-    if params is None:
-        return QuadrotorParams()
-    if not isinstance(params, QuadrotorParams):
-        raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
-    return params
 
 
 def _pose(state: Any) -> tuple[float, float, float]:
@@ -126,7 +118,7 @@ def draw_quadrotor(
         The artists added to ``ax`` (body line, two masts, two propeller ellipses and up
         to two arrows), e.g. to remove them again in an animation.
     """
-    p = _check_params(params)
+    p = check_params(params)
     px, py, theta = _pose(state)
     half = p.arm * scale * body_scale
     arm = np.array([math.cos(theta), math.sin(theta)])
@@ -253,7 +245,7 @@ def animate_robot(
     >>> anim = animate_robot(x, u, reference=x_ref)  # doctest: +SKIP
     >>> show_animation(anim)  # doctest: +SKIP
     """
-    p = _check_params(params)
+    p = check_params(params)
     X = as_time_major(x, NX, "x")
     if len(X) < 1:
         raise ValueError("x must hold at least one state")
@@ -522,7 +514,7 @@ def filmstrip(
         raise ValueError(f"spacing must be 'arclength' or 'time', got {spacing!r}")
     if int(n_snapshots) < 1:
         raise ValueError(f"n_snapshots must be >= 1, got {n_snapshots!r}")
-    p = _check_params(params)
+    p = check_params(params)
     X = as_time_major(x, NX, "x")
     if len(X) < 1:
         raise ValueError("x must hold at least one state")

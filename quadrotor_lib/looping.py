@@ -33,7 +33,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import NU, NX, QuadrotorParams, dynamics_hessian, dynamics_jacobians, hover_thrust, next_state
+from .model import (
+    NU,
+    NX,
+    QuadrotorParams,
+    check_params,
+    dynamics_hessian,
+    dynamics_jacobians,
+    hover_thrust,
+    next_state,
+)
 from .ocp import OptimalControlProblem
 from .sqp import SQPOptions, SQPResult, solve_sqp
 
@@ -108,19 +117,11 @@ class LoopingDesign:
         return self.q_terminal * np.eye(NX)
 
 
-def _check_params(params: QuadrotorParams | None) -> QuadrotorParams:
-    if params is None:
-        return QuadrotorParams()
-    if not isinstance(params, QuadrotorParams):
-        raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
-    return params
-
-
 def looping_reference(
     params: QuadrotorParams | None = None, horizon: int = 250, design: LoopingDesign | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Reference states (N+1, 6) and controls (N, 2) of the looping, sampled every ``dt``."""
-    p = _check_params(params)
+    p = check_params(params)
     d = design or LoopingDesign()
     t = np.arange(horizon + 1) * p.dt
     tau = np.clip((t - d.t_start) / d.duration, 0.0, 1.0)
@@ -164,7 +165,7 @@ def flat_trajectory(
     states : ndarray, shape (N+1, 6)
     controls : ndarray, shape (N, 2)
     """
-    p = _check_params(params)
+    p = check_params(params)
     pos = np.asarray(positions, dtype=float)
     if pos.ndim != 2 or pos.shape[1] != 2 or len(pos) < 2:
         raise ValueError(f"positions must have shape (N+1, 2) with N >= 1, got {pos.shape}")
@@ -237,7 +238,7 @@ def looping_problem(
     State bounds are hard here: ``min_altitude`` adds :math:`p_y \\ge` ``min_altitude``
     at every knot.
     """
-    p = _check_params(params)
+    p = check_params(params)
     d = design or LoopingDesign()
     if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
         raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")

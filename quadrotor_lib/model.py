@@ -29,6 +29,7 @@ __all__ = [
     "STATE_UNITS",
     "CONTROL_NAMES",
     "QuadrotorParams",
+    "check_params",
     "continuous_dynamics",
     "next_state",
     "dynamics_jacobians",
@@ -85,6 +86,15 @@ class QuadrotorParams:
     def steps_per_second(self) -> int:
         """Number of Euler steps in one second (25 for the course ``dt``)."""
         return int(round(1.0 / self.dt))
+
+
+def check_params(params: QuadrotorParams | None) -> QuadrotorParams:
+    """Return ``params``, or the course defaults for ``None``; TypeError for anything else."""
+    if params is None:
+        return QuadrotorParams()
+    if not isinstance(params, QuadrotorParams):
+        raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+    return params
 
 
 def hover_thrust(params: QuadrotorParams | None = None) -> float:

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .looping import looping_initial_guess, looping_problem, quadrotor_ocp
-from .model import NU, NX, QuadrotorParams, hover_thrust
+from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
 from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
 
 __all__ = ["MPCController", "MPCStats", "MPCWeights"]
@@ -136,9 +136,7 @@ class MPCController:
         qp_solver: str | None = None,
         sqp_options: SQPOptions | None = None,
     ) -> None:
-        p = params or QuadrotorParams()
-        if not isinstance(p, QuadrotorParams):
-            raise TypeError(f"params must be a QuadrotorParams, got {type(p).__name__}")
+        p = check_params(params)
         if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
         if mode not in ("rti", "sqp"):

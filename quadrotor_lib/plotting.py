@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from . import model
-from .model import CONTROL_NAMES, NU, NX, STATE_NAMES, STATE_UNITS, QuadrotorParams
+from .model import CONTROL_NAMES, NU, NX, STATE_NAMES, STATE_UNITS, QuadrotorParams, check_params
 
 __all__ = [
     "OKABE_ITO",
@@ -203,14 +203,6 @@ def _positions(a: Any, name: str) -> np.ndarray:
     raise ValueError(f"{name} must be states (T, 6)/(6, T) or positions (T, 2)/(2, T), got shape {arr.shape}")
 
 
-def _check_params(params: QuadrotorParams | None) -> QuadrotorParams:
-    if params is None:
-        return QuadrotorParams()
-    if not isinstance(params, QuadrotorParams):
-        raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
-    return params
-
-
 def freeze_layout(fig: Figure) -> Figure:
     """Run the figure's layout engine once and keep the result (engine set to ``"none"``).
 
@@ -292,7 +284,7 @@ def plot_states_controls(
     -------
     Figure
     """
-    p = _check_params(params)
+    p = check_params(params)
     X = as_time_major(x, NX, "x")
     U = None if u is None else as_time_major(u, NU, "u")
     if t is None:
@@ -563,7 +555,7 @@ def plot_solve_times(
     if kind not in ("series", "hist"):
         raise ValueError(f"kind must be 'series' or 'hist', got {kind!r}")
     if period is None:
-        period = _check_params(params).dt
+        period = check_params(params).dt
     period_ms = 1e3 * float(period)
     data = {name: 1e3 * np.asarray(v, dtype=float).ravel() for name, v in times_s.items()}
     with style_context():

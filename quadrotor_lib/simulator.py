@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .model import NU, NX, QuadrotorParams, next_state
+from .model import NU, NX, QuadrotorParams, check_params, next_state
 
 __all__ = ["simulate", "push_steps", "SimulationError", "PUSHED_STATES"]
 
@@ -72,9 +72,7 @@ def simulate(
     SimulationError
         When the controller returns a wrong shape or a non-finite value (the message names the step).
     """
-    p = params or QuadrotorParams()
-    if not isinstance(p, QuadrotorParams):
-        raise TypeError(f"params must be a QuadrotorParams, got {type(p).__name__}")
+    p = check_params(params)
     z0 = np.asarray(z0, dtype=float)
     if z0.shape != (NX,):
         raise ValueError(f"z0 must have shape ({NX},), got {z0.shape}")

@@ -265,7 +265,7 @@ display(Image(filename=str(FIG / "part2_mpc.gif")))
     code("""
 # NBVAL_IGNORE_OUTPUT
 fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
-                          title="Part 2: MPC under pushes (seed 0), t = 0.8-4 s")
+                          title="Part 2: MPC with pushes, t = 0.8-4 s")
 plotting.save_figure(fig, "part2_filmstrip", FIG)
 plt.show()
 """),
@@ -287,7 +287,7 @@ print(f"completion rate: {summary['completion_rate']:.0%}")
 write_macros(FIG / "part2_macros.tex", {
     "PartTwoSeed": SEED,
     "PartTwoRotation": f"{m.rotation:.3f}",
-    "PartTwoClosure": f"{m.closure_error:.3f}",
+    "PartTwoClosure": f"{m.closure_error:.2g}",
     "PartTwoMaxErr": f"{m.max_tracking_error:.3f}",
     "PartTwoRmsErr": f"{m.rms_tracking_error:.3f}",
     "PartTwoFinalErr": f"{m.final_position_error:.3f}",
@@ -373,7 +373,7 @@ display(Image(filename=str(FIG / "bonus_mpc.gif")))
     code("""
 # NBVAL_IGNORE_OUTPUT
 fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
-                          title="Bonus: MPC with p_y >= 0 under pushes (seed 0), t = 0.8-4 s")
+                          title="Bonus: soft p_y >= 0, pushes, t = 0.8-4 s")
 plotting.save_figure(fig, "bonus_filmstrip", FIG)
 plt.show()
 """),
@@ -399,6 +399,8 @@ for name, cells in (("part1_trajectory_optimization", part1), ("part2_mpc", part
                     ("bonus_positive_altitude", bonus)):
     nb = nbf.v4.new_notebook()
     nb.cells = cells
+    for i, cell in enumerate(nb.cells):  # stable ids, so regenerating the sources changes no id
+        cell.id = f"{name.split('_')[0]}-{i:02d}"
     nb.metadata["kernelspec"] = {"display_name": "Python 3", "language": "python", "name": "python3"}
     nb.metadata["language_info"] = {"name": "python"}
     nbf.write(nb, HERE / f"{name}.ipynb")
