@@ -169,7 +169,7 @@ print(f"max distance to the reference circle: {m.max_tracking_error:.4f} m")
 print(f"thrust range: [{result.controls.min():.3f}, {result.controls.max():.3f}] N")
 print(f"max Euler residual: {residual:.1e}")
 print("loop completed:", m.completed)
-write_macros(FIG / "part1_macros.tex", {
+_ = write_macros(FIG / "part1_macros.tex", {
     "PartOneIterations": result.iterations,
     "PartOneCost": f"{result.cost:.2f}",
     "PartOneRotation": f"{m.rotation:.4f}",
@@ -180,7 +180,7 @@ write_macros(FIG / "part1_macros.tex", {
     "PartOneUmax": f"{result.controls.max():.2f}",
     "PartOneResidual": f"{residual:.0e}",
     "PartOnePrimal": f"{result.primal_infeasibility:.0e}",
-}, header="notebooks/part1_trajectory_optimization.ipynb");
+}, header="notebooks/part1_trajectory_optimization.ipynb")
 """),
     md(r"""
 The optimum turns the body through $2\pi$ while flying the circle, ends hovering at the origin,
@@ -284,7 +284,7 @@ for r in records:
           f"closure {r.closure_error:.3f} m, max error {r.max_tracking_error:.3f} m, failures {r.qp_failures}")
 summary = summarize(records)
 print(f"completion rate: {summary['completion_rate']:.0%}")
-write_macros(FIG / "part2_macros.tex", {
+_ = write_macros(FIG / "part2_macros.tex", {
     "PartTwoSeed": SEED,
     "PartTwoRotation": f"{m.rotation:.3f}",
     "PartTwoClosure": f"{m.closure_error:.2g}",
@@ -294,7 +294,7 @@ write_macros(FIG / "part2_macros.tex", {
     "PartTwoFailures": mpc.stats.failures,
     "PartTwoNotebookRuns": summary["runs"],
     "PartTwoNotebookRate": f"{100 * summary['completion_rate']:.0f}",
-}, header="notebooks/part2_mpc.ipynb");
+}, header="notebooks/part2_mpc.ipynb")
 """),
 ]
 
@@ -380,7 +380,7 @@ plt.show()
     code("""
 mf = ql.loop_metrics(free.states, problem.x_ref)
 mbd = ql.loop_metrics(bounded.states, problem.x_ref)
-write_macros(FIG / "bonus_macros.tex", {
+_ = write_macros(FIG / "bonus_macros.tex", {
     "BonusFreeMinAlt": f"{mf.min_altitude:.3f}",
     "BonusPlanMinAlt": f"{max(mbd.min_altitude, 0.0):.1e}" if mbd.min_altitude > -1e-9 else f"{mbd.min_altitude:.1e}",
     "BonusPlanCost": f"{bounded.cost:.2f}",
@@ -390,7 +390,7 @@ write_macros(FIG / "bonus_macros.tex", {
     "BonusUndisturbedMinAlt": f"{z0[2].min():.1e}",
     "BonusPushMinAlt": f"{mb.min_altitude:.3f}",
     "BonusPushCompleted": "yes" if mb.completed else "no",
-}, header="notebooks/bonus_positive_altitude.ipynb");
+}, header="notebooks/bonus_positive_altitude.ipynb")
 print("done")
 """),
 ]
