@@ -209,6 +209,6 @@ def write_macros(path: Path, macros: Mapping[str, str], source: str) -> None:
     clash = sorted(set(macros) & others)
     if clash:
         raise ValueError(f"macros already defined by another generated file: {clash}")
-    lines = [f"% Generated file, do not edit. {source}"]
-    lines += [f"\\newcommand{{\\{name}}}{{{value}}}" for name, value in macros.items()]
-    path.write_text("\n".join(lines) + "\n")
+    from quadrotor_lib import export  # imported late: this module pins BLAS threads before NumPy loads
+
+    export.write_macros(path, macros, header=source)

@@ -33,14 +33,17 @@ from quadrotor_lib.model import NU, NX, QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import robustness_study, summarize
 from quadrotor_lib.simulator import simulate
-from quadrotor_lib.sqp import SQPOptions, solve_sqp
+from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
 
 STEPS = 250
 SEED = 0
 # Tolerances the first-order backends need: the SQP rejects a QP step whose equality
 # residual exceeds 1e-6 (1 + |b|), which OSQP and ProxQP miss at their defaults.
-OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9}
-PROXQP_OPTIONS = {"eps_abs": 1e-9}
+OSQP_OPTIONS = BACKEND_DEFAULT_OPTIONS["osqp"]
+PROXQP_OPTIONS = BACKEND_DEFAULT_OPTIONS["proxqp"]
+# the backends' own defaults, passed explicitly (the library would otherwise tighten them)
+OSQP_SOLVER_DEFAULTS = {"eps_abs": 1e-3, "eps_rel": 1e-3}
+PROXQP_SOLVER_DEFAULTS = {"eps_abs": 1e-5}
 
 
 class IpoptNMPC:
@@ -127,9 +130,11 @@ def controllers(plan, reference: MPCController) -> list[dict]:
         {"key": "rti_piqp", "label": "RTI (PIQP)", "ctrl": mpc(mode="rti", qp_solver="piqp"), "main": True},
         {"key": "rti_proxqp", "label": "RTI (ProxQP)", "ctrl": rti("proxqp", PROXQP_OPTIONS), "main": True,
          "options": PROXQP_OPTIONS},
-        {"key": "rti_osqp_default", "label": "RTI (OSQP, default tolerances)", "ctrl": rti("osqp", {}),
+        {"key": "rti_osqp_default", "label": "RTI (OSQP, default tolerances)",
+         "ctrl": rti("osqp", OSQP_SOLVER_DEFAULTS),
          "main": False},
-        {"key": "rti_proxqp_default", "label": "RTI (ProxQP, default tolerances)", "ctrl": rti("proxqp", {}),
+        {"key": "rti_proxqp_default", "label": "RTI (ProxQP, default tolerances)",
+         "ctrl": rti("proxqp", PROXQP_SOLVER_DEFAULTS),
          "main": False},
         {"key": "ipopt", "label": "IPOPT NMPC", "ctrl": IpoptNMPC(reference), "main": True},
         {"key": "ipopt_warm", "label": "IPOPT NMPC (warm multipliers)",
@@ -248,8 +253,10 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "(same pushes).", "",
         bc.markdown_table(header, body), "",
         f"Backend options: OSQP `{OSQP_OPTIONS}`, ProxQP `{PROXQP_OPTIONS}` (Gauss-Newton Hessian, like the default "
-        "MPC). The rows *default tolerances* show why: our SQP rejects their steps (equality residual above "
-        "1e-6 (1 + |b|)) and the controller falls back to the shifted previous plan.", "",
+        "MPC; the library's defaults for these backends). The rows *default tolerances* pass the backends' own "
+        f"defaults explicitly (OSQP `{OSQP_SOLVER_DEFAULTS}`, ProxQP `{PROXQP_SOLVER_DEFAULTS}`): our SQP rejects "
+        "steps whose equality residual exceeds 1e-6 (1 + |b|), and the controller falls back to the shifted "
+        "previous plan on those steps.", "",
         f"IPOPT NMPC: `IpoptOCP` built once (build {1e3 * plan_info['ipopt_build_s']:.0f} ms, excluded), tol 1e-10, "
         "MUMPS, primal warm start from the shifted previous solution; the *warm multipliers* variant also shifts "
         "the multipliers and sets IPOPT's warm_start_init_point (mu_init 1e-4).", "",

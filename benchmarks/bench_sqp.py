@@ -30,20 +30,21 @@ from reference_solvers import IpoptOCP, solve_slsqp
 
 from quadrotor_lib.looping import looping_initial_guess, looping_problem
 from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.sqp import SQPOptions, solve_sqp
+from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
 
 HORIZONS = (250, 100, 50)
 SLSQP_HORIZONS = (100, 50)
-# qpsolvers backends of the SQP at N=250 and the options they need to converge. The SQP
-# rejects a QP step whose equality residual exceeds 1e-6 (1 + |b|): first-order OSQP and
-# ProxQP at their default tolerances (1e-3 and 1e-5 absolute) fail that test on the first QP.
+# qpsolvers backends of the SQP at N=250, with the options the library uses for them by
+# default (BACKEND_DEFAULT_OPTIONS). The SQP rejects a QP step whose equality residual exceeds
+# 1e-6 (1 + |b|): first-order OSQP and ProxQP at their *own* default tolerances (1e-3 and
+# 1e-5 absolute, passed explicitly below) fail that test on the first QP.
 BACKENDS = (
     ("clarabel", {}),
-    ("osqp", {"eps_abs": 1e-9, "eps_rel": 1e-9}),
+    ("osqp", BACKEND_DEFAULT_OPTIONS["osqp"]),
     ("piqp", {}),
-    ("proxqp", {"eps_abs": 1e-9}),
+    ("proxqp", BACKEND_DEFAULT_OPTIONS["proxqp"]),
 )
-DEFAULT_TOLERANCE_CHECKS = (("osqp", {}), ("proxqp", {}))
+DEFAULT_TOLERANCE_CHECKS = (("osqp", {"eps_abs": 1e-3, "eps_rel": 1e-3}), ("proxqp", {"eps_abs": 1e-5}))
 BACKEND_NAMES = {"clarabel": "Clarabel", "osqp": "OSQP", "piqp": "PIQP", "proxqp": "ProxQP"}
 
 

@@ -242,6 +242,13 @@ def looping_problem(
     d = design or LoopingDesign()
     if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
         raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+    if min_altitude is not None:
+        if isinstance(min_altitude, bool) or not isinstance(min_altitude, int | float | np.number):
+            raise TypeError(f"min_altitude must be a number or None, got {type(min_altitude).__name__}")
+        if not min_altitude <= 0.0:
+            raise ValueError(
+                f"min_altitude must be <= 0 (the looping starts at the origin, p_y = 0), got {min_altitude!r}"
+            )
     x_ref, u_ref = looping_reference(p, int(horizon), d)
     return quadrotor_ocp(
         p, int(horizon), np.zeros(NX), d.Q, d.R, d.Q_terminal, x_ref, u_ref, min_altitude=min_altitude,
@@ -259,7 +266,8 @@ def solve_looping(
     """Build :func:`looping_problem` and solve it with :func:`solve_sqp`.
 
     The initial guess is :func:`looping_initial_guess` (the flat trajectory of the
-    reference path), which already loops and is nearly dynamically consistent.
+    reference path), which already loops; it is dynamically consistent except where its
+    thrusts had to be clipped to the bounds.
     """
     problem = looping_problem(params, horizon, min_altitude, design)
     x_guess, u_guess = looping_initial_guess(problem, params)
@@ -329,7 +337,7 @@ def loop_metrics(
     ``reference`` (same layout) gives the tracking errors, compared over the common length.
     """
     X = np.asarray(states, dtype=float)
-    if X.ndim != 2 or NX not in X.shape:
+    if X.ndim != 2 or NX not in X.shape or X.size == 0:
         raise ValueError(f"states must have shape (T+1, 6) or (6, T+1), got {X.shape}")
     if X.shape[1] != NX:
         X = X.T
@@ -343,8 +351,10 @@ def loop_metrics(
     max_err = rms_err = float("nan")
     if reference is not None:
         ref = np.asarray(reference, dtype=float)
-        if ref.ndim == 2 and ref.shape[1] != NX:
+        if ref.ndim == 2 and ref.shape[1] != NX and ref.shape[0] == NX:
             ref = ref.T
+        if ref.ndim != 2 or ref.shape[1] != NX or len(ref) == 0:
+            raise ValueError(f"reference must have shape (T+1, 6) or (6, T+1), got {ref.shape}")
         n = min(len(ref), len(X))
         err = np.hypot(X[:n, 0] - ref[:n, 0], X[:n, 2] - ref[:n, 2])
         max_err, rms_err = float(err.max()), float(np.sqrt(np.mean(err**2)))

@@ -73,6 +73,10 @@ class QuadrotorParams:
     u_max: float = 10.0
 
     def __post_init__(self) -> None:
+        for name in ("mass", "inertia", "arm", "gravity", "dt", "u_min", "u_max"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+                raise TypeError(f"QuadrotorParams.{name} must be a number, got {type(value).__name__}")
         for name in ("mass", "inertia", "arm", "gravity", "dt"):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
@@ -84,8 +88,8 @@ class QuadrotorParams:
 
     @property
     def steps_per_second(self) -> int:
-        """Number of Euler steps in one second (25 for the course ``dt``)."""
-        return int(round(1.0 / self.dt))
+        """Number of Euler steps in one second (25 for the course ``dt``; at least 1)."""
+        return max(1, int(round(1.0 / self.dt)))
 
 
 def check_params(params: QuadrotorParams | None) -> QuadrotorParams:

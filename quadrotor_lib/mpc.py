@@ -19,10 +19,12 @@ manoeuvre. Past its end the reference holds the final hover.
   (the last knot repeats the reference).
 - **Real-time iteration** (``mode="rti"``): one SQP iteration (one QP, full step) per
   control step, the standard RTI scheme; ``mode="sqp"`` iterates to convergence (with
-  the merit line search, at most 20 iterations by default).
+  the merit line search, at most 20 iterations by default). A call whose time index does
+  not move forward (e.g. the first step of a new run) cold-starts from the reference.
 - **Soft altitude constraint**: with ``min_altitude``, :math:`p_y \ge y_{\min}` is an L1
-  exact penalty with weight :math:`\rho` (larger than any multiplier seen on the hard
-  problem, so it is exact whenever the hard problem is feasible); after a push the
+  exact penalty with weight :math:`\rho` (larger than the multipliers of the hard
+  problem at every knot the controls can influence, so it is exact whenever the hard
+  problem is feasible); after a push the
   predicted states may be unable to satisfy it, and a hard constraint would make the
   QP infeasible exactly when control matters most.
 - **Fallback**: if the QP fails, the controller applies the next control of the shifted
@@ -141,9 +143,17 @@ class MPCController:
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
         if mode not in ("rti", "sqp"):
             raise ValueError(f"mode must be 'rti' or 'sqp', got {mode!r}")
-        if not (np.isfinite(slack_penalty) and slack_penalty > 0):
+        if min_altitude is not None and not isinstance(min_altitude, int | float | np.number):
+            raise TypeError(f"min_altitude must be a number or None, got {type(min_altitude).__name__}")
+        if not isinstance(slack_penalty, int | float | np.number) or not (
+            np.isfinite(slack_penalty) and slack_penalty > 0
+        ):
             raise ValueError(f"slack_penalty must be a finite positive number, got {slack_penalty!r}")
         self.params, self.horizon, self.mode, self.min_altitude = p, int(horizon), mode, min_altitude
+        if weights is not None and not isinstance(weights, MPCWeights):
+            raise TypeError(f"weights must be an MPCWeights, got {type(weights).__name__}")
+        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
+            raise TypeError(f"sqp_options must be an SQPOptions, got {type(sqp_options).__name__}")
         self.weights = weights or MPCWeights()
         if plan is None:
             plan_problem = looping_problem(p, min_altitude=min_altitude)
@@ -151,11 +161,15 @@ class MPCController:
         if isinstance(plan, SQPResult):
             plan_x, plan_u = plan.states, plan.controls
         else:
+            if not isinstance(plan, tuple | list) or len(plan) != 2:
+                raise ValueError("plan must be an SQPResult or a pair (states, controls)")
             plan_x, plan_u = (np.asarray(a, dtype=float) for a in plan)
         if plan_x.ndim != 2 or plan_x.shape[1] != NX or plan_u.shape != (len(plan_x) - 1, NU):
             raise ValueError(
                 f"plan must be (states (T+1, {NX}), controls (T, {NU})), got {plan_x.shape}, {plan_u.shape}"
             )
+        if not (np.all(np.isfinite(plan_x)) and np.all(np.isfinite(plan_u))):
+            raise ValueError("plan states and controls must be finite (no NaN or inf)")
         hover_x = plan_x[-1].copy()
         hover_x[[1, 3, 5]] = 0.0
         hover_u = np.full(NU, hover_thrust(p))
@@ -198,9 +212,10 @@ class MPCController:
         return xs, us
 
     def _warm_start(self, z: np.ndarray, i: int, x_ref: np.ndarray, u_ref: np.ndarray):
-        if self._X is None:
+        # cold start on the first call, and when time does not move forward (a new run)
+        if self._X is None or self._last_i is None or i <= self._last_i:
             return x_ref.copy(), u_ref.copy(), None
-        shift = 1 if self._last_i is None else max(1, i - self._last_i)
+        shift = i - self._last_i
         shift = min(shift, self.horizon)
         X = np.vstack([self._X[shift:], x_ref[-shift:]])
         U = np.vstack([self._U[shift:], u_ref[-shift:]])

@@ -9,11 +9,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .looping import loop_metrics
-from .model import QuadrotorParams
+from .model import NX, QuadrotorParams, check_params
 from .mpc import MPCController
 from .simulator import simulate
 
-__all__ = ["RunRecord", "run_disturbed", "robustness_study", "summarize"]
+__all__ = ["RunRecord", "run_disturbed", "robustness_study", "summarize", "CLOSURE_TOL"]
+
+CLOSURE_TOL = 0.3  # m, the loop_metrics default used for "completed"
 
 
 @dataclass(frozen=True)
@@ -45,11 +47,15 @@ def run_disturbed(
     **controller_kwargs,
 ) -> tuple[RunRecord, tuple[np.ndarray, np.ndarray, np.ndarray], MPCController]:
     """One run of the course simulator from the origin under MPC; returns the record, (t, z, u), controller."""
-    p = params or QuadrotorParams()
-    ctrl = controller or MPCController(params=p, **controller_kwargs)
+    if controller is not None:
+        p = params or controller.params
+        ctrl = controller
+    else:
+        p = check_params(params)
+        ctrl = MPCController(params=p, **controller_kwargs)
     ctrl.reset()
     steps = int(round(duration / p.dt))
-    t, z, u = simulate(np.zeros(6), ctrl, steps, disturbance=disturbance, seed=seed, params=p)
+    t, z, u = simulate(np.zeros(NX), ctrl, steps, disturbance=disturbance, seed=seed, params=p)
     m = loop_metrics(z, ctrl.reference_states[: steps + 1])
     s = ctrl.stats.summary()
     record = RunRecord(
@@ -74,11 +80,13 @@ def run_disturbed(
 _WORKER: dict = {}
 
 
+def _init_worker(kwargs: dict) -> None:
+    """Pool initializer: one controller (and one plan solve) per worker process."""
+    _WORKER["ctrl"] = MPCController(**kwargs)
+
+
 def _worker_run(args) -> RunRecord:
-    seed, duration, kwargs = args
-    key = repr(sorted(kwargs.items()))
-    if _WORKER.get("key") != key:  # one controller (and one plan solve) per worker
-        _WORKER["key"], _WORKER["ctrl"] = key, MPCController(**kwargs)
+    seed, duration = args
     return run_disturbed(seed, duration, controller=_WORKER["ctrl"])[0]
 
 
@@ -99,16 +107,17 @@ def robustness_study(
     seeds = list(range(n_runs)) if seeds is None else [int(s) for s in seeds]
     if not seeds:
         raise ValueError("robustness_study needs at least one seed (n_runs >= 1)")
-    jobs = [(s, duration, controller_kwargs) for s in seeds]
+    jobs = [(s, duration) for s in seeds]
     processes = processes or min(len(seeds), os.cpu_count() or 1)
     if processes <= 1:
-        iterator = map(_worker_run, jobs)
+        ctrl = MPCController(**controller_kwargs)
+        iterator = (run_disturbed(s, d, controller=ctrl)[0] for s, d in jobs)
         if progress:
             from tqdm.auto import tqdm
 
             iterator = tqdm(iterator, total=len(jobs), desc="robustness")
         return list(iterator)
-    with ProcessPoolExecutor(max_workers=processes) as pool:
+    with ProcessPoolExecutor(max_workers=processes, initializer=_init_worker, initargs=(controller_kwargs,)) as pool:
         iterator = pool.map(_worker_run, jobs)
         if progress:
             from tqdm.auto import tqdm
@@ -126,7 +135,7 @@ def summarize(records: list[RunRecord]) -> dict[str, float]:
         "runs": len(records),
         "completion_rate": float(cols["completed"].mean()),
         "max_closure_error": float(cols["closure_error"].max()),
-        "final_within_closure_tol": float((cols["final_position_error"] <= 0.3).mean()),
+        "final_within_closure_tol": float((cols["final_position_error"] <= CLOSURE_TOL).mean()),
         "max_tracking_error": float(cols["max_tracking_error"].max()),
         "mean_rms_tracking_error": float(cols["rms_tracking_error"].mean()),
         "min_altitude": float(cols["min_altitude"].min()),

@@ -28,7 +28,7 @@ class SimulationError(ValueError):
 
 def push_steps(horizon_length: int, params: QuadrotorParams | None = None) -> np.ndarray:
     """Indices ``i`` at which a push is added to :math:`z_{i+1}` (every second from step 0)."""
-    p = params or QuadrotorParams()
+    p = check_params(params)
     return np.arange(0, horizon_length, p.steps_per_second)
 
 

@@ -27,8 +27,10 @@ looping the exact Hessian needs 4 iterations where Gauss-Newton needs 10 (it con
 only linearly because the reference is not dynamically feasible), so it is the default.
 
 **Globalization.** Backtracking (Armijo) line search on the exact L1 merit function
-:math:`\phi_\mu(w) = J(w) + \mu\,(\|c(w)\|_1 + \|\text{bound violation}\|_1)` with
-:math:`\mu \ge \text{margin}\cdot\|(\lambda, z)\|_\infty` raised from the QP multipliers.
+:math:`\phi_\mu(w) = J(w) + \mu\,(\|c(w)\|_1 + \|\text{bound violation}\|_1)`. The
+penalty is set from the QP multipliers, :math:`\mu \ge \text{margin}\cdot\|(\lambda, z)\|_\infty`
+(soft rows excluded); it is raised at once when too small and relaxed halfway towards
+that value when larger, so one early spike cannot freeze the line search later.
 
 **Convergence** on KKT measures at :math:`(w, \lambda, z)`: primal infeasibility
 (dynamics defects and bound violation, inf-norm) :math:`\le` ``tol_primal`` and either
@@ -49,7 +51,7 @@ import scipy.sparse as sp
 
 from .ocp import OptimalControlProblem
 
-__all__ = ["SQPOptions", "SQPIteration", "SQPResult", "OCPQP", "solve_sqp"]
+__all__ = ["SQPOptions", "SQPIteration", "SQPResult", "OCPQP", "solve_sqp", "BACKEND_DEFAULT_OPTIONS"]
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,7 @@ class SQPOptions:
     Attributes
     ----------
     max_iterations : int
-        Maximum number of SQP iterations (QP solves).
+        Maximum number of SQP iterations (each solves one to three QPs).
     tol_primal : float
         Tolerance on the primal infeasibility (inf-norm).
     tol_stationarity : float
@@ -109,13 +111,23 @@ class SQPOptions:
     def __post_init__(self) -> None:
         if self.hessian not in ("exact", "gauss-newton"):
             raise ValueError(f"hessian must be 'exact' or 'gauss-newton', got {self.hessian!r}")
-        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int | np.integer) or (
+            self.max_iterations < 1
+        ):
             raise ValueError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
         for name in ("tol_primal", "tol_stationarity", "tol_step", "min_step_length"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not 0 < self.backtracking < 1:
             raise ValueError(f"backtracking must be in (0, 1), got {self.backtracking!r}")
+        if not 0 < self.armijo < 1:
+            raise ValueError(f"armijo must be in (0, 1), got {self.armijo!r}")
+        if not self.penalty_margin >= 1:
+            raise ValueError(f"penalty_margin must be >= 1, got {self.penalty_margin!r}")
+        if not self.curvature_threshold >= 0:
+            raise ValueError(f"curvature_threshold must be >= 0, got {self.curvature_threshold!r}")
+        if self.bound_screening is not None and not self.bound_screening >= 0:
+            raise ValueError(f"bound_screening must be >= 0 or None, got {self.bound_screening!r}")
         if self.qp_solver not in qpsolvers.available_solvers:
             raise ValueError(
                 f"qp_solver {self.qp_solver!r} is not an installed qpsolvers backend; "
@@ -162,7 +174,7 @@ class SQPResult:
     message : str
         Human-readable detail of the status.
     iterations : int
-        Number of QPs solved.
+        Number of SQP iterations (steps taken from a solved QP).
     cost : float
         Objective at the final iterate.
     primal_infeasibility, stationarity : float
@@ -257,7 +269,8 @@ class OCPQP:
         ul, uh = problem.control_bounds()
         xl, xh = problem.state_bounds()
         var, sign, value, scale, soft = [], [], [], [], []
-        for idx, lo, hi, is_soft in ((self.u_idx, ul, uh, False), (self.x_idx, xl, xh, self.soft)):
+        # state bounds at k = 0 are left out: x_0 is fixed to the (checked) initial state
+        for idx, lo, hi, is_soft in ((self.u_idx, ul, uh, False), (self.x_idx[1:], xl[1:], xh[1:], self.soft)):
             idx, lo, hi = idx.ravel(), np.asarray(lo).ravel(), np.asarray(hi).ravel()
             width = np.where(np.isfinite(hi - lo), hi - lo, 1.0 + np.abs(np.where(np.isfinite(lo), lo, hi)))
             for bound, sgn in ((hi, 1.0), (lo, -1.0)):
@@ -382,7 +395,7 @@ def _qp_status(solution) -> str:
 
 # First-order backends stop at 1e-3..1e-5 by default, far too loose for the SQP's
 # equality-residual check; these defaults make them usable by name (override in qp_options).
-_BACKEND_DEFAULTS: dict[str, dict] = {
+BACKEND_DEFAULT_OPTIONS: dict[str, dict] = {
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
     "proxqp": {"eps_abs": 1e-9},
 }
@@ -438,7 +451,7 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, kkt
     rho = problem.state_bound_penalty or 0.0
     b = -defects.ravel()
     qp_kwargs = dict(opts.qp_options)
-    for key, value in _BACKEND_DEFAULTS.get(opts.qp_solver, {}).items():
+    for key, value in BACKEND_DEFAULT_OPTIONS.get(opts.qp_solver, {}).items():
         qp_kwargs.setdefault(key, value)
     if opts.qp_solver == "clarabel" and opts.adaptive_qp_tolerance:
         for key, value in _clarabel_tolerances(kkt).items():
@@ -465,8 +478,9 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, kkt
             d = sol.x[: qp.n_w]
             eq_res = np.abs(C @ d - b).max(initial=0.0)
             curvature = float(d @ (P @ d))
+            # the curvature test guards the exact Hessian only (Gauss-Newton is convex already)
             ok = eq_res <= 1e-6 * (1.0 + np.abs(b).max(initial=0.0)) and (
-                curvature >= opts.curvature_threshold * float(d @ d)
+                not exact or curvature >= opts.curvature_threshold * float(d @ d)
             )
             if not ok:
                 status = f"{status} (rejected: equality residual {eq_res:.1e}, curvature {curvature:.1e})"
@@ -481,7 +495,7 @@ def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, kkt
             new_gap = gaps[out] - qp.bound_sign[out] * d[qp.bound_var[out]]
             violated = out[new_gap < -1e-9 * (1.0 + qp.bound_scale[out])]
             if violated.size:
-                # one more solve with every row (so at most 4 QPs with the Hessian fallback)
+                # one more solve with every row (so at most 3 QPs with the Hessian fallback)
                 in_qp[:] = True
                 continue
         z = np.zeros(qp.n_bounds)

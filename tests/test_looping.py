@@ -235,3 +235,10 @@ def test_initial_guess_is_dynamically_consistent():
     assert 0 < clipped.sum() < HORIZON // 5
     # and it already loops
     assert x_guess[-1, 4] == pytest.approx(2 * math.pi)
+
+
+def test_min_altitude_above_the_start_is_rejected():
+    with pytest.raises(ValueError, match="min_altitude"):
+        looping_problem(min_altitude=0.1)
+    with pytest.raises(TypeError, match="min_altitude"):
+        looping_problem(min_altitude="a")

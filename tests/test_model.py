@@ -225,3 +225,8 @@ def test_hessian_is_linear_in_the_multiplier():
     only_linear = np.zeros((4, NX))
     only_linear[:, [0, 2, 4, 5]] = 1.0
     np.testing.assert_allclose(dynamics_hessian(X, U, only_linear, PARAMS), 0.0, atol=0)
+
+
+def test_params_reject_non_numbers():
+    with pytest.raises(TypeError, match="mass"):
+        QuadrotorParams(mass="a")

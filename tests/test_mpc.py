@@ -388,3 +388,34 @@ def test_summarize_empty_raises():
 def test_robustness_study_no_seeds_raises(plan):
     with pytest.raises(ValueError):
         robustness_study(seeds=[], processes=1, plan=plan)
+
+
+def test_second_run_without_reset_cold_starts(plan):
+    # a new run (time index back to 0) must not warm-start from the previous run's end
+    ctrl = MPCController(plan=plan)
+    _, z1, u1 = simulate(np.zeros(6), ctrl, 60, disturbance=True, seed=3)
+    _, z2, u2 = simulate(np.zeros(6), ctrl, 60, disturbance=True, seed=3)
+    np.testing.assert_allclose(u2, u1, atol=1e-9)
+
+
+def test_run_disturbed_uses_the_controllers_params():
+    from quadrotor_lib.looping import solve_looping
+    from quadrotor_lib.model import QuadrotorParams
+    from quadrotor_lib.robustness import run_disturbed
+
+    heavy = QuadrotorParams(mass=0.6)
+    plan = solve_looping(heavy)
+    ctrl = MPCController(params=heavy, plan=plan)
+    record, (_, z, _), _ = run_disturbed(0, duration=2.0, disturbance=False, controller=ctrl)
+    # simulated with the controller's (heavier) model, the MPC reproduces its own plan exactly
+    assert record.max_tracking_error < 1e-6
+    np.testing.assert_allclose(z.T, plan.states[: z.shape[1]], atol=1e-6)
+
+
+def test_bad_option_types_are_named(plan):
+    with pytest.raises(TypeError, match="sqp_options"):
+        MPCController(plan=plan, sqp_options={"max_iterations": 3})
+    with pytest.raises(TypeError, match="weights"):
+        MPCController(plan=plan, weights={"q": 1})
+    with pytest.raises(ValueError, match="plan"):
+        MPCController(plan=(plan.states, plan.controls, None))

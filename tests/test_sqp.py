@@ -558,3 +558,19 @@ def test_problem_is_not_modified(pendulum_solution):
     np.testing.assert_array_equal(problem.x_ref, x_ref)
     np.testing.assert_array_equal(x_guess, 0.0)
     np.testing.assert_array_equal(u_guess, 0.0)
+
+
+def test_gauss_newton_step_with_zero_curvature_is_accepted():
+    # a zero cost makes the Gauss-Newton Hessian zero along every step: the curvature test
+    # guards the exact Hessian only, so this convex (feasibility) problem must still solve
+    zero = np.zeros((2, 2))
+    problem = double_integrator(Q=zero, R=np.zeros((1, 1)), Q_terminal=zero)
+    result = solve_sqp(problem, x_guess=np.zeros((DI_N + 1, 2)), options=SQPOptions(hessian="gauss-newton"))
+    assert result.status != "qp_failed", result.message
+    assert result.primal_infeasibility <= 1e-8
+
+
+@pytest.mark.parametrize("field", ["armijo", "penalty_margin", "curvature_threshold", "bound_screening"])
+def test_sqp_options_reject_bad_values(field):
+    with pytest.raises(ValueError, match=field):
+        SQPOptions(**{field: -1.0})

@@ -21,12 +21,12 @@ SETUP = """
 %matplotlib inline
 from pathlib import Path
 
-import numpy as np
 import matplotlib.pyplot as plt
+import numpy as np
 from IPython.display import Image, display
 
 import quadrotor_lib as ql
-from quadrotor_lib import plotting, animation
+from quadrotor_lib import animation, plotting
 from quadrotor_lib.export import write_macros
 
 FIG = Path("../figures")
@@ -165,7 +165,7 @@ residual = np.abs(problem.dynamics_defects(result.states, result.controls)).max(
 print(f"body rotation: {m.rotation:.4f} rad (2 pi = {2 * np.pi:.4f})")
 print(f"final position error: {m.final_position_error:.2e} m")
 print(f"min altitude: {m.min_altitude:.4f} m")
-print(f"max distance to the reference circle: {m.max_tracking_error:.4f} m")
+print(f"max distance to the time-synchronised reference: {m.max_tracking_error:.4f} m")
 print(f"thrust range: [{result.controls.min():.3f}, {result.controls.max():.3f}] N")
 print(f"max Euler residual: {residual:.1e}")
 print("loop completed:", m.completed)
