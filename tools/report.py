@@ -56,7 +56,7 @@ def require_latexmk() -> None:
     if shutil.which("latexmk") is None:
         sys.exit(
             "latexmk not found. Install TeX Live from Debian's packages:\n"
-            "  sudo apt-get install -y latexmk texlive-latex-recommended texlive-latex-extra "
+            "  sudo apt-get install -y latexmk lmodern texlive-latex-recommended texlive-latex-extra "
             "texlive-fonts-recommended"
         )
 
