@@ -434,6 +434,23 @@ def _solve_qp(opts: SQPOptions, P, q, G, h, C, b, qp_kwargs):
     return sol, status
 
 
+def _check_callbacks(problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, exact: bool) -> None:
+    """Call the user's dynamics callbacks once and check the shapes they return."""
+    N, nx, nu = problem.horizon, problem.nx, problem.nu
+    expected = {
+        "dynamics": (problem.dynamics(X[:-1], U), [(N, nx)]),
+        "dynamics_jacobians": (problem.dynamics_jacobians(X[:-1], U), [(N, nx, nx), (N, nx, nu)]),
+    }
+    if exact:
+        H = problem.dynamics_hessian(X[:-1], U, np.zeros((N, nx)))
+        expected["dynamics_hessian"] = ((H,), [(N, nx + nu, nx + nu)])
+    for name, (out, shapes) in expected.items():
+        outs = (out,) if isinstance(out, np.ndarray) else tuple(out)
+        got = [np.shape(o) for o in outs]
+        if got != shapes:
+            raise ValueError(f"problem.{name} must return arrays of shapes {shapes} for N={N} stages, got {got}")
+
+
 def _subproblem(qp: OCPQP, problem, opts, blocks_fn, grad, C, defects, gaps, kkt) -> _Subproblem:
     """Solve the SQP subproblem, with bound screening and Hessian safeguards.
 
@@ -587,6 +604,7 @@ def solve_sqp(
         return obj_ + mu * (np.abs(defects_).sum() + viol_.sum())
 
     w = qp.pack(X, U)
+    _check_callbacks(problem, X, U, exact)
     X, U, defects, obj, viol = evaluate(w)
     history: list[SQPIteration] = []
     penalty = 0.0

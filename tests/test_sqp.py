@@ -574,3 +574,12 @@ def test_gauss_newton_step_with_zero_curvature_is_accepted():
 def test_sqp_options_reject_bad_values(field):
     with pytest.raises(ValueError, match=field):
         SQPOptions(**{field: -1.0})
+
+
+def test_wrong_callback_shapes_are_named():
+    bad = double_integrator(dynamics_jacobians=lambda X, U: (np.zeros((len(X), 2, 2)), np.zeros((len(X), 1, 2))))
+    with pytest.raises(ValueError, match="dynamics_jacobians"):
+        solve_sqp(bad)
+    bad = double_integrator(dynamics=lambda X, U: X[:, :1])
+    with pytest.raises(ValueError, match="problem.dynamics must"):
+        solve_sqp(bad)
