@@ -43,7 +43,7 @@ from .model import (
     hover_thrust,
     next_state,
 )
-from .ocp import OptimalControlProblem
+from .ocp import OptimalControlProblem, check_positive_int
 from .sqp import SQPOptions, SQPResult, solve_sqp
 
 __all__ = [
@@ -125,9 +125,8 @@ def looping_reference(
     d = design or LoopingDesign()
     t = np.arange(horizon + 1) * p.dt
     tau = np.clip((t - d.t_start) / d.duration, 0.0, 1.0)
-    inside = (t > d.t_start) & (t < d.t_start + d.duration)
     s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-    ds = np.where(inside, 30 * tau**2 * (1 - tau) ** 2, 0.0) / d.duration
+    ds = 30 * tau**2 * (1 - tau) ** 2 / d.duration  # zero outside the loop (tau clipped to 0 or 1)
     phi = 2 * np.pi * s
     dphi = 2 * np.pi * ds
     R = d.radius
@@ -240,8 +239,7 @@ def looping_problem(
     """
     p = check_params(params)
     d = design or LoopingDesign()
-    if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
-        raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+    horizon = check_positive_int(horizon, "horizon")
     if min_altitude is not None:
         if isinstance(min_altitude, bool) or not isinstance(min_altitude, int | float | np.number):
             raise TypeError(f"min_altitude must be a number or None, got {type(min_altitude).__name__}")
@@ -249,9 +247,9 @@ def looping_problem(
             raise ValueError(
                 f"min_altitude must be <= 0 (the looping starts at the origin, p_y = 0), got {min_altitude!r}"
             )
-    x_ref, u_ref = looping_reference(p, int(horizon), d)
+    x_ref, u_ref = looping_reference(p, horizon, d)
     return quadrotor_ocp(
-        p, int(horizon), np.zeros(NX), d.Q, d.R, d.Q_terminal, x_ref, u_ref, min_altitude=min_altitude,
+        p, horizon, np.zeros(NX), d.Q, d.R, d.Q_terminal, x_ref, u_ref, min_altitude=min_altitude,
         name="looping" if min_altitude is None else f"looping (p_y >= {min_altitude:g})",
     )
 

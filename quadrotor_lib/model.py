@@ -103,7 +103,7 @@ def check_params(params: QuadrotorParams | None) -> QuadrotorParams:
 
 def hover_thrust(params: QuadrotorParams | None = None) -> float:
     """Thrust of each rotor that holds the quadrotor still, :math:`m g / 2`."""
-    params = params or QuadrotorParams()
+    params = check_params(params)
     return 0.5 * params.mass * params.gravity
 
 
@@ -119,7 +119,7 @@ def _split(x: np.ndarray, u: np.ndarray):
 
 def continuous_dynamics(x: np.ndarray, u: np.ndarray, params: QuadrotorParams | None = None) -> np.ndarray:
     r"""Time derivative :math:`f(x, u)` of the state, same shape as ``x``."""
-    p = params or QuadrotorParams()
+    p = check_params(params)
     x, u = _split(x, u)
     theta = x[..., 4]
     thrust = u[..., 0] + u[..., 1]
@@ -136,7 +136,7 @@ def continuous_dynamics(x: np.ndarray, u: np.ndarray, params: QuadrotorParams | 
 
 def next_state(x: np.ndarray, u: np.ndarray, params: QuadrotorParams | None = None) -> np.ndarray:
     r"""Explicit Euler step :math:`F(x, u) = x + \Delta t f(x, u)`."""
-    p = params or QuadrotorParams()
+    p = check_params(params)
     x, u = _split(x, u)
     return x + p.dt * continuous_dynamics(x, u, p)
 
@@ -148,7 +148,7 @@ def dynamics_jacobians(
 
     Returns arrays of shape ``(..., 6, 6)`` and ``(..., 6, 2)``.
     """
-    p = params or QuadrotorParams()
+    p = check_params(params)
     x, u = _split(x, u)
     batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
     s, c = np.sin(x[..., 4]), np.cos(x[..., 4])
@@ -178,7 +178,7 @@ def dynamics_hessian(
     the result is zero outside those rows and columns. Returns shape ``(..., 8, 8)``
     ordered as ``[x, u]``.
     """
-    p = params or QuadrotorParams()
+    p = check_params(params)
     x, u = _split(x, u)
     lam = np.asarray(lam, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1], lam.shape[:-1])

@@ -41,6 +41,7 @@ import numpy as np
 
 from .looping import looping_initial_guess, looping_problem, quadrotor_ocp
 from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
+from .ocp import check_positive_int
 from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
 
 __all__ = ["MPCController", "MPCStats", "MPCWeights"]
@@ -139,8 +140,7 @@ class MPCController:
         sqp_options: SQPOptions | None = None,
     ) -> None:
         p = check_params(params)
-        if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
-            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+        horizon = check_positive_int(horizon, "horizon")
         if mode not in ("rti", "sqp"):
             raise ValueError(f"mode must be 'rti' or 'sqp', got {mode!r}")
         if min_altitude is not None and not isinstance(min_altitude, int | float | np.number):
@@ -149,7 +149,7 @@ class MPCController:
             np.isfinite(slack_penalty) and slack_penalty > 0
         ):
             raise ValueError(f"slack_penalty must be a finite positive number, got {slack_penalty!r}")
-        self.params, self.horizon, self.mode, self.min_altitude = p, int(horizon), mode, min_altitude
+        self.params, self.horizon, self.mode, self.min_altitude = p, horizon, mode, min_altitude
         if weights is not None and not isinstance(weights, MPCWeights):
             raise TypeError(f"weights must be an MPCWeights, got {type(weights).__name__}")
         if sqp_options is not None and not isinstance(sqp_options, SQPOptions):

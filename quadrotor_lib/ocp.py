@@ -25,11 +25,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["OptimalControlProblem", "DynamicsFn", "JacobianFn", "HessianFn"]
+__all__ = ["OptimalControlProblem", "DynamicsFn", "JacobianFn", "HessianFn", "check_positive_int"]
 
 DynamicsFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 JacobianFn = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 HessianFn = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def check_positive_int(value, name: str) -> int:
+    """Return ``value`` as an int; ValueError naming ``name`` unless it is an integer >= 1."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name} must be >= 1 (an integer), got {value!r}")
+    return int(value)
 
 
 def _as_matrix(name: str, value, n: int) -> np.ndarray:
@@ -109,9 +116,7 @@ class OptimalControlProblem:
     def __post_init__(self) -> None:
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer):
             raise TypeError(f"horizon must be an integer, got {type(self.horizon).__name__}")
-        if self.horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
-        self.horizon = int(self.horizon)
+        self.horizon = check_positive_int(self.horizon, "horizon")
         x0 = np.asarray(self.x0, dtype=float)
         if x0.ndim != 1 or x0.size == 0:
             raise ValueError(f"x0 must be a non-empty 1-D array of shape (nx,), got shape {x0.shape}")

@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .model import NU, NX, QuadrotorParams, check_params, next_state
+from .ocp import check_positive_int
 
 __all__ = ["simulate", "push_steps", "SimulationError", "PUSHED_STATES"]
 
@@ -78,13 +79,11 @@ def simulate(
         raise ValueError(f"z0 must have shape ({NX},), got {z0.shape}")
     if not np.all(np.isfinite(z0)):
         raise ValueError("z0 must be finite (no NaN or inf)")
-    if isinstance(horizon_length, bool) or not isinstance(horizon_length, int | np.integer) or horizon_length < 1:
-        raise ValueError(f"horizon_length must be an integer >= 1, got {horizon_length!r}")
+    T = check_positive_int(horizon_length, "horizon_length")
     if not callable(controller):
         raise TypeError("controller must be callable as controller(z, i)")
     if disturbance and rng is None:
         rng = np.random.default_rng(seed)
-    T = int(horizon_length)
     t = np.arange(T + 1) * p.dt
     z = np.empty((NX, T + 1))
     u = np.zeros((NU, T))

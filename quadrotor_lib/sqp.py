@@ -351,10 +351,6 @@ class OCPQP:
         np.add.at(out, self.bound_var, self.bound_sign * z)
         return out
 
-    def bound_term(self, z: np.ndarray) -> np.ndarray:
-        """Contribution :math:`G^\\top z` of the bound multipliers to the Lagrangian gradient."""
-        return self.bound_multipliers(z)
-
     def inequalities(self, rows: np.ndarray, gaps: np.ndarray, rho: float):
         """Inequality block ``G [d; s] <= h`` for the bound rows ``rows`` (an index array).
 
@@ -621,7 +617,7 @@ def solve_sqp(
         gaps = qp.bound_gaps(w)
         # ------------------------------------------------------------ KKT measures at (w, lam, z)
         primal = max(float(np.abs(defects).max()), float(viol.max(initial=0.0)))
-        dual = grad + C.T @ lam.ravel() + qp.bound_term(z)
+        dual = grad + C.T @ lam.ravel() + qp.bound_multipliers(z)
         stationarity = float(np.abs(dual).max())
         comp = z * np.maximum(gaps, 0.0)
         if rho_soft:
