@@ -1,11 +1,12 @@
 # ruff: noqa: E501
 """Write the three notebooks' sources (cells only, no outputs). Run once; `make notebooks` executes them."""
 
+import sys
 from pathlib import Path
 
 import nbformat as nbf
 
-HERE = Path(__file__).resolve().parents[1] / "notebooks"
+HERE = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "notebooks"
 
 
 def md(s):
@@ -14,6 +15,27 @@ def md(s):
 
 def code(s):
     return nbf.v4.new_code_cell(s.strip())
+
+
+def mpc_media_cells(prefix, anim_title, film_title):
+    """Animation (GIF) and filmstrip cells of a closed-loop run held in z, u, mpc, steps."""
+    return [
+        code(f"""
+# NBVAL_IGNORE_OUTPUT
+anim = animation.animate_robot(z, u, dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
+                               fps_max=12.5, title="{anim_title}")
+animation.save_gif(anim, FIG / "{prefix}_mpc.gif")
+plt.close("all")
+display(Image(filename=str(FIG / "{prefix}_mpc.gif")))
+"""),
+        code(f"""
+# NBVAL_IGNORE_OUTPUT
+fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
+                          title="{film_title}")
+plotting.save_figure(fig, "{prefix}_filmstrip", FIG)
+plt.show()
+"""),
+    ]
 
 
 SETUP = """
@@ -254,21 +276,7 @@ fig = plotting.plot_states_controls(t, z, u, reference=mpc.reference_states[: st
 plotting.save_figure(fig, "part2_states_controls", FIG)
 plt.show()
 """),
-    code("""
-# NBVAL_IGNORE_OUTPUT
-anim = animation.animate_robot(z, u, dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
-                               fps_max=12.5, title="Part 2: MPC with pushes")
-animation.save_gif(anim, FIG / "part2_mpc.gif")
-plt.close("all")
-display(Image(filename=str(FIG / "part2_mpc.gif")))
-"""),
-    code("""
-# NBVAL_IGNORE_OUTPUT
-fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
-                          title="Part 2: MPC with pushes, t = 0.8-4 s")
-plotting.save_figure(fig, "part2_filmstrip", FIG)
-plt.show()
-"""),
+    *mpc_media_cells("part2", "Part 2: MPC with pushes", "Part 2: MPC with pushes, t = 0.8-4 s"),
     md(r"""
 ## A short robustness study
 
@@ -362,21 +370,7 @@ fig = plotting.plot_states_controls(t, z, u, reference=mpc.reference_states[: st
 plotting.save_figure(fig, "bonus_mpc_states_controls", FIG)
 plt.show()
 """),
-    code("""
-# NBVAL_IGNORE_OUTPUT
-anim = animation.animate_robot(z, u, dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
-                               fps_max=12.5, title="Bonus: MPC with p_y >= 0 and pushes")
-animation.save_gif(anim, FIG / "bonus_mpc.gif")
-plt.close("all")
-display(Image(filename=str(FIG / "bonus_mpc.gif")))
-"""),
-    code("""
-# NBVAL_IGNORE_OUTPUT
-fig = animation.filmstrip(z, u, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
-                          title="Bonus: soft p_y >= 0, pushes, t = 0.8-4 s")
-plotting.save_figure(fig, "bonus_filmstrip", FIG)
-plt.show()
-"""),
+    *mpc_media_cells("bonus", "Bonus: MPC with p_y >= 0 and pushes", "Bonus: soft p_y >= 0, pushes, t = 0.8-4 s"),
     code("""
 mf = ql.loop_metrics(free.states, problem.x_ref)
 mbd = ql.loop_metrics(bounded.states, problem.x_ref)
