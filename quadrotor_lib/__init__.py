@@ -1,10 +1,18 @@
-"""Planar quadrotor looping: model, generic OCP, sparse SQP, MPC, simulator and plots."""
+"""Planar quadrotor looping: model, generic OCP, sparse SQP, MPC, simulator and plots.
 
-from .looping import LoopingDesign, LoopMetrics, loop_metrics, looping_problem, looping_reference, solve_looping
+Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``sqp`` (solver)
+→ ``quadrotor`` / ``looping`` (problem builders, the Part-1 design) → ``mpc`` (controller)
+→ ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``plotting`` / ``animation``.
+"""
+
+from .disturbance import PushModel
+from .looping import LoopingDesign, looping_problem, looping_reference, solve_looping
+from .metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
 from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
-from .mpc import MPCController, MPCStats, MPCWeights
+from .mpc import MPCController, MPCStats, MPCWeights, altitude_backoff
 from .ocp import OptimalControlProblem
-from .simulator import SimulationError, push_steps, simulate
+from .quadrotor import flat_trajectory, quadrotor_ocp
+from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
 from .sqp import OCPQP, SQPIteration, SQPOptions, SQPResult, solve_sqp
 
 __all__ = [
@@ -19,16 +27,26 @@ __all__ = [
     "SQPIteration",
     "SQPResult",
     "solve_sqp",
+    "quadrotor_ocp",
+    "flat_trajectory",
     "LoopingDesign",
-    "LoopMetrics",
     "looping_reference",
     "looping_problem",
     "solve_looping",
+    "CLOSURE_TOL",
+    "ROTATION_TOL",
+    "LoopMetrics",
     "loop_metrics",
     "MPCController",
     "MPCStats",
     "MPCWeights",
+    "altitude_backoff",
+    "PushModel",
     "simulate",
+    "fly",
+    "Flight",
     "push_steps",
+    "wrap_angle",
+    "WrappedAngle",
     "SimulationError",
 ]

@@ -1,4 +1,4 @@
-r"""The looping manoeuvre: reference design, the Part-1 problem, and loop metrics.
+r"""The looping manoeuvre: reference design and the Part-1 (and Bonus) problem.
 
 Cost design
 -----------
@@ -33,29 +33,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import (
-    NU,
-    NX,
-    QuadrotorParams,
-    check_params,
-    dynamics_hessian,
-    dynamics_jacobians,
-    hover_thrust,
-    next_state,
-)
-from .ocp import OptimalControlProblem, check_positive_int
+from .checks import check_positive_int
+from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
+from .ocp import OptimalControlProblem
+from .quadrotor import flat_trajectory, quadrotor_ocp
 from .sqp import SQPOptions, SQPResult, solve_sqp
 
 __all__ = [
     "LoopingDesign",
     "looping_reference",
     "looping_problem",
-    "quadrotor_ocp",
-    "flat_trajectory",
     "looping_initial_guess",
     "solve_looping",
-    "LoopMetrics",
-    "loop_metrics",
 ]
 
 
@@ -137,95 +126,6 @@ def looping_reference(
     return x_ref, u_ref
 
 
-def flat_trajectory(
-    positions: np.ndarray, params: QuadrotorParams | None = None, theta0: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    r"""States and thrusts that make the *Euler* model follow a position sequence exactly.
-
-    The discrete quadrotor is differentially flat: from positions :math:`p_k` the Euler
-    equations give :math:`v_k = (p_{k+1} - p_k)/\Delta t`, the specific force
-    :math:`a_k + g e_y = (v_{k+1} - v_k)/\Delta t + g e_y` gives the body angle
-    :math:`\theta_k = \operatorname{atan2}(-a_{x,k}, a_{y,k} + g)` and the total thrust
-    :math:`m\|a_k + g e_y\|`, and two more differences give :math:`\omega_k` and the torque
-    :math:`I(\omega_{k+1} - \omega_k)/\Delta t = r(u_1 - u_2)`. Positions are held constant
-    past the end. Used as a dynamically consistent initial guess for the SQP; thrusts are
-    clipped to the bounds, so the guess is exact only where they are not.
-
-    Parameters
-    ----------
-    positions : ndarray, shape (N+1, 2)
-        Sequence :math:`(p_x, p_y)`.
-    params : QuadrotorParams, optional
-    theta0 : float
-        Branch of the unwrapped angle at the first knot (multiple of 2 pi is chosen near it).
-
-    Returns
-    -------
-    states : ndarray, shape (N+1, 6)
-    controls : ndarray, shape (N, 2)
-    """
-    p = check_params(params)
-    pos = np.asarray(positions, dtype=float)
-    if pos.ndim != 2 or pos.shape[1] != 2 or len(pos) < 2:
-        raise ValueError(f"positions must have shape (N+1, 2) with N >= 1, got {pos.shape}")
-    n = len(pos) - 1
-    ext = np.concatenate([pos, np.repeat(pos[-1:], 4, axis=0)])
-    vel = np.diff(ext, axis=0) / p.dt  # n+4
-    acc = np.diff(vel, axis=0) / p.dt  # n+3
-    theta = np.unwrap(np.arctan2(-acc[:, 0], acc[:, 1] + p.gravity))
-    theta += 2 * np.pi * np.round((theta0 - theta[0]) / (2 * np.pi))
-    thrust = p.mass * np.hypot(acc[:, 0], acc[:, 1] + p.gravity)
-    omega = np.diff(theta) / p.dt  # n+2
-    torque = p.inertia * np.diff(omega) / p.dt  # n+1
-    states = np.column_stack([pos[:, 0], vel[: n + 1, 0], pos[:, 1], vel[: n + 1, 1], theta[: n + 1], omega[: n + 1]])
-    diff = torque[:n] / p.arm
-    controls = np.column_stack([0.5 * (thrust[:n] + diff), 0.5 * (thrust[:n] - diff)])
-    return states, np.clip(controls, p.u_min, p.u_max)
-
-
-def quadrotor_ocp(
-    params: QuadrotorParams,
-    horizon: int,
-    x0: np.ndarray,
-    Q: np.ndarray,
-    R: np.ndarray,
-    Q_terminal: np.ndarray,
-    x_ref: np.ndarray,
-    u_ref: np.ndarray,
-    min_altitude: float | None = None,
-    state_bound_penalty: float | None = None,
-    name: str = "quadrotor",
-) -> OptimalControlProblem:
-    """An :class:`OptimalControlProblem` with the course quadrotor dynamics and thrust bounds.
-
-    ``min_altitude`` adds :math:`p_y \\ge` ``min_altitude`` on every state; it is hard unless
-    ``state_bound_penalty`` is given.
-    """
-    x_min = None
-    if min_altitude is not None:
-        if not np.isfinite(min_altitude):
-            raise ValueError(f"min_altitude must be a finite number or None, got {min_altitude!r}")
-        x_min = np.full((horizon + 1, NX), -np.inf)
-        x_min[:, 2] = min_altitude
-    return OptimalControlProblem(
-        horizon=horizon,
-        x0=x0,
-        dynamics=lambda X, U: next_state(X, U, params),
-        dynamics_jacobians=lambda X, U: dynamics_jacobians(X, U, params),
-        dynamics_hessian=lambda X, U, L: dynamics_hessian(X, U, L, params),
-        Q=Q,
-        R=R,
-        Q_terminal=Q_terminal,
-        x_ref=x_ref,
-        u_ref=u_ref,
-        u_min=np.full(NU, params.u_min),
-        u_max=np.full(NU, params.u_max),
-        x_min=x_min,
-        state_bound_penalty=state_bound_penalty,
-        name=name,
-    )
-
-
 def looping_problem(
     params: QuadrotorParams | None = None,
     horizon: int = 250,
@@ -286,84 +186,3 @@ def looping_initial_guess(
     lo, _ = problem.state_bounds()
     positions[:, 1] = np.maximum(positions[:, 1], lo[:, 2])
     return flat_trajectory(positions, params, theta0=float(problem.x0[4]))
-
-
-@dataclass(frozen=True)
-class LoopMetrics:
-    """Figures of merit of a flown or planned looping.
-
-    Attributes
-    ----------
-    rotation : float
-        Final minus initial body angle in rad (:math:`2\\pi` for one loop).
-    closure_error : float
-        How closely the path comes back to its start once the body has turned through
-        :math:`2\\pi` - ``rotation_tol``: the smallest distance to the initial position
-        from that instant on, in m (inf if the body never turns that far).
-    final_position_error : float
-        Distance between the final and the initial position in m.
-    closes : bool
-        ``closure_error <= closure_tol``.
-    min_altitude : float
-        Smallest :math:`p_y` in m.
-    max_tracking_error : float
-        Largest position distance to the reference in m (NaN without reference).
-    rms_tracking_error : float
-        Root mean square of that distance in m (NaN without reference).
-    completed : bool
-        ``rotation >= 2 pi - rotation_tol`` and ``closes``.
-    """
-
-    rotation: float
-    closure_error: float
-    final_position_error: float
-    closes: bool
-    min_altitude: float
-    max_tracking_error: float
-    rms_tracking_error: float
-    completed: bool
-
-
-def loop_metrics(
-    states: np.ndarray,
-    reference: np.ndarray | None = None,
-    closure_tol: float = 0.3,
-    rotation_tol: float = 0.3,
-) -> LoopMetrics:
-    """Metrics of a trajectory ``states`` of shape (T+1, 6) (or (6, T+1), as the simulator returns).
-
-    ``reference`` (same layout) gives the tracking errors, compared over the common length.
-    """
-    X = np.asarray(states, dtype=float)
-    if X.ndim != 2 or NX not in X.shape or X.size == 0:
-        raise ValueError(f"states must have shape (T+1, 6) or (6, T+1), got {X.shape}")
-    if X.shape[1] != NX:
-        X = X.T
-    if not np.all(np.isfinite(X)):
-        raise ValueError("states must be finite (no NaN or inf)")
-    turned = X[:, 4] - X[0, 4]
-    rotation = float(turned[-1])
-    dist = np.hypot(X[:, 0] - X[0, 0], X[:, 2] - X[0, 2])
-    after = np.flatnonzero(turned >= 2 * np.pi - rotation_tol)
-    closure = float(dist[after[0] :].min()) if after.size else float("inf")
-    max_err = rms_err = float("nan")
-    if reference is not None:
-        ref = np.asarray(reference, dtype=float)
-        if ref.ndim == 2 and ref.shape[1] != NX and ref.shape[0] == NX:
-            ref = ref.T
-        if ref.ndim != 2 or ref.shape[1] != NX or len(ref) == 0:
-            raise ValueError(f"reference must have shape (T+1, 6) or (6, T+1), got {ref.shape}")
-        n = min(len(ref), len(X))
-        err = np.hypot(X[:n, 0] - ref[:n, 0], X[:n, 2] - ref[:n, 2])
-        max_err, rms_err = float(err.max()), float(np.sqrt(np.mean(err**2)))
-    closes = closure <= closure_tol
-    return LoopMetrics(
-        rotation=rotation,
-        closure_error=closure,
-        final_position_error=float(dist[-1]),
-        closes=closes,
-        min_altitude=float(X[:, 2].min()),
-        max_tracking_error=max_err,
-        rms_tracking_error=rms_err,
-        completed=bool(closes and rotation >= 2 * np.pi - rotation_tol),
-    )

@@ -1,19 +1,52 @@
-r"""Real-time MPC that tracks the Part-1 looping plan.
+r"""Real-time MPC that tracks a plan (any feasible state/control trajectory of the quadrotor).
 
 At control step :math:`i`, with measured state :math:`\hat x`, the controller solves
 
 .. math::
 
     \min_{x, u}\; \sum_{k=0}^{N-1} \|x_k - x^\star_{i+k}\|_{Q}^2 + \|u_k - u^\star_{i+k}\|_{R}^2
-        + \|x_N - x^\star_{i+N}\|_{Q_N}^2 + \rho \sum_k \max(0, y_{\min} - p_{y,k})
+        + \|x_N - x^\star_{i+N}\|_{Q_N}^2
+        + \rho \sum_{k=1}^{N} \max(0,\; y_{\min} + b_k - p_{y,k})
 
-    \text{s.t.}\; x_0 = \hat x,\; x_{k+1} = F(x_k, u_k),\; 0 \le u_k \le 10,
+    \text{s.t.}\; x_0 = \hat x,\; x_{k+1} = F(x_k, u_k),\; u_{\min} \le u_k \le u_{\max},
 
-and applies :math:`u_0` (the receding-horizon control law). The reference
-:math:`(x^\star, u^\star)` is the Part-1 *optimal trajectory* (not the geometric
-reference it was designed from): it is dynamically feasible, so in the absence of
-pushes the MPC reproduces it with zero cost, and it carries the full timing of the
-manoeuvre. Past its end the reference holds the final hover.
+and applies :math:`u_0` (the receding-horizon control law). The plan
+:math:`(x^\star, u^\star)` is an explicit input (e.g. the Part-1 optimum from
+:func:`~quadrotor_lib.looping.solve_looping`); past its end the reference holds its final
+state as a hover.
+
+**Angle invariance.** :math:`\theta` and :math:`\theta + 2\pi n` are the same attitude. The
+measured angle is lifted to the branch nearest the reference angle of the current step,
+:math:`\theta \leftarrow \theta + 2\pi\,\mathrm{round}((\theta^\star_i - \theta)/2\pi)`, and the
+warm start is moved to the same branch, so a raw, wrapped or :math:`2\pi`-shifted
+measurement gives the same thrusts, and the controller always turns the short way to the
+reference attitude (never a full extra circle, e.g. at hover past the plan's end).
+
+**Robust altitude bound** (``min_altitude``). Pushes :math:`w` with :math:`|w_{v_y}| \le \bar w`
+(the :class:`~quadrotor_lib.disturbance.PushModel`) are added to the velocity right after
+the Euler step. The position one step ahead, :math:`p_{y,1} = p_y + \Delta t\, v_y`, is fixed
+by the measured state; the next one, :math:`p_{y,2} = p_{y,1} + \Delta t (v_{y,1} + w)`, is the
+first the thrust can act on, but a push on :math:`v_{y,1}` moves it by up to
+:math:`\Delta t\,\bar w` before any thrust can answer. So every knot that a push can reach is
+tightened (back-off) by the worst deviation the push causes before the controller has
+cancelled it: with the largest extra upward acceleration :math:`a_r = 2u_{\max}/m - g`
+(level attitude, the plan near hover where it is near the ground) the velocity error
+after :math:`l` corrective steps is :math:`\max(0, \bar w - l\,\Delta t\, a_r)`, so the position
+error :math:`m` steps after the push is
+
+.. math::
+
+    b(m) = \Delta t \sum_{l=0}^{m-1} \max(0,\; \bar w - l\,\Delta t\, a_r),
+
+non-decreasing in :math:`m` and constant once the push is cancelled. Knot :math:`k` gets
+:math:`b_k = b(k - j)`, where :math:`j` is the first knot whose velocity a push can hit
+(from the push schedule; every knot when it is unknown), and :math:`b_k = 0` before it. For
+the course (:math:`\bar w = 1` m/s, :math:`a_r = 30.2` m/s²) one corrective step suffices and
+:math:`b = \Delta t\,\bar w = 0.04` m. It is the smallest margin that works: :math:`b(1)` is the
+displacement no thrust can prevent, and :math:`b(m)` is what the fastest recovery leaves.
+The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers of the
+hard problem), so the QP is feasible after any push; when the hard problem is
+feasible the penalty is exact. A push bound of zero gives the nominal soft bound.
 
 - **Warm start**: the previous primal solution and costates are shifted by one step
   (the last knot repeats the reference).
@@ -21,12 +54,6 @@ manoeuvre. Past its end the reference holds the final hover.
   control step, the standard RTI scheme; ``mode="sqp"`` iterates to convergence (with
   the merit line search, at most 20 iterations by default). A call whose time index does
   not move forward (e.g. the first step of a new run) cold-starts from the reference.
-- **Soft altitude constraint**: with ``min_altitude``, :math:`p_y \ge y_{\min}` is an L1
-  exact penalty with weight :math:`\rho` (larger than the multipliers of the hard
-  problem at every knot the controls can influence, so it is exact whenever the hard
-  problem is feasible); after a push the
-  predicted states may be unable to satisfy it, and a hard constraint would make the
-  QP infeasible exactly when control matters most.
 - **Fallback**: if the QP fails, the controller applies the next control of the shifted
   previous plan (or hover when none) and counts the failure. The returned control is
   always finite and inside the thrust bounds.
@@ -39,14 +66,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .looping import looping_initial_guess, looping_problem, quadrotor_ocp
+from .checks import check_positive_int, check_real
+from .disturbance import PushModel
 from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
-from .ocp import check_positive_int
+from .quadrotor import ALTITUDE, altitude_bounds, quadrotor_ocp
 from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
 
-__all__ = ["MPCController", "MPCStats", "MPCWeights"]
+__all__ = ["MPCController", "MPCStats", "MPCWeights", "altitude_backoff"]
 
 _OK_STATUSES = ("converged", "max_iterations", "line_search_failed")
+THETA = 4  # index of the body angle in the state
 
 
 @dataclass(frozen=True)
@@ -99,11 +128,44 @@ class MPCStats:
         }
 
 
+def altitude_backoff(pushes: PushModel, params: QuadrotorParams | None = None, steps: int = 50) -> np.ndarray:
+    """Back-off :math:`b(m)`, :math:`m = 0, \\dots,` ``steps``, of the altitude bound ``m`` steps after a push.
+
+    See the module docstring: :math:`b(0) = 0` and
+    :math:`b(m) = \\Delta t \\sum_{l<m} \\max(0, \\bar w - l \\Delta t a_r)`, with :math:`\\bar w` the
+    push bound on :math:`v_y` and :math:`a_r = 2 u_{\\max}/m - g`.
+    """
+    p = check_params(params)
+    w = pushes.bound_array[1]
+    a_r = 2.0 * p.u_max / p.mass - p.gravity
+    if w > 0 and a_r <= 0:
+        raise ValueError("the thrust cannot accelerate the quadrotor upwards: no back-off keeps the altitude")
+    velocity_error = np.maximum(0.0, w - np.arange(steps) * p.dt * max(a_r, 0.0))
+    return np.concatenate([[0.0], p.dt * np.cumsum(velocity_error)])
+
+
+def _plan_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(plan, SQPResult):
+        plan_x, plan_u = plan.states, plan.controls
+    elif isinstance(plan, tuple | list) and len(plan) == 2:
+        plan_x, plan_u = (np.asarray(a, dtype=float) for a in plan)
+    else:
+        raise TypeError(f"plan must be an SQPResult or a pair (states, controls), got {type(plan).__name__}")
+    if plan_x.ndim != 2 or plan_x.shape[1] != NX or plan_u.shape != (len(plan_x) - 1, NU):
+        raise ValueError(f"plan must be (states (T+1, {NX}), controls (T, {NU})), got {plan_x.shape}, {plan_u.shape}")
+    if not (np.all(np.isfinite(plan_x)) and np.all(np.isfinite(plan_u))):
+        raise ValueError("plan states and controls must be finite (no NaN or inf)")
+    return np.array(plan_x), np.array(plan_u)
+
+
 class MPCController:
     """Receding-horizon controller callable as ``controller(z, i) -> u`` by :func:`simulate`.
 
     Parameters
     ----------
+    plan : SQPResult or (states (T+1, 6), controls (T, 2))
+        The trajectory to track, e.g. ``solve_looping()`` (Part 1) or
+        ``solve_looping(min_altitude=0.0)`` (Bonus).
     params : QuadrotorParams, optional
         Model parameters (course values by default).
     horizon : int
@@ -111,31 +173,37 @@ class MPCController:
     mode : {"rti", "sqp"}
         One SQP iteration per step, or SQP to convergence.
     min_altitude : float, optional
-        Soft lower bound on :math:`p_y` of every predicted state.
-    plan : SQPResult or tuple of arrays, optional
-        The trajectory to track, ``(states (T+1, 6), controls (T, 2))``. Default: the
-        Part-1 optimal looping, solved with the same ``min_altitude`` as a hard bound.
+        Lower bound :math:`y_{\\min}` on :math:`p_y`, soft and tightened against ``pushes``.
+    pushes : PushModel, optional
+        The disturbance the altitude bound is made robust to. Default: the course's
+        (:meth:`PushModel.course`); ``PushModel(bound=(0, 0, 0))`` gives the nominal bound.
+    constraint_horizon : int or None
+        The altitude bound is imposed on knots :math:`1..N_c` only (``None``: all
+        :math:`N`, the default). Fewer knots mean fewer QP rows but less room to plan the
+        recovery from a push that also turns the body (with :math:`N_c = 10` one run in a
+        hundred dipped 0.6 mm below the bound).
     weights : MPCWeights, optional
     slack_penalty : float
         L1 weight :math:`\\rho` of the soft altitude constraint.
     qp_solver : str, optional
         qpsolvers backend for the QPs (overrides ``sqp_options.qp_solver``; default Clarabel).
     sqp_options : SQPOptions, optional
-        SQP settings. Default: Gauss-Newton Hessian (the standard choice for tracking a
-        feasible plan: the residuals are small, so it is nearly exact, and every QP is
-        convex with no re-solve, which keeps the worst-case step time low), at most 20
-        iterations in ``"sqp"`` mode; ``"rti"`` mode forces one iteration and full steps.
+        SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
+        small, and every QP is convex with no re-solve), at most 20 iterations in
+        ``"sqp"`` mode; ``"rti"`` mode forces one iteration and full steps.
     """
 
     def __init__(
         self,
+        plan: SQPResult | tuple[np.ndarray, np.ndarray],
         params: QuadrotorParams | None = None,
         horizon: int = 50,
         mode: str = "rti",
         min_altitude: float | None = None,
-        plan: SQPResult | tuple[np.ndarray, np.ndarray] | None = None,
+        pushes: PushModel | None = None,
+        constraint_horizon: int | None = None,
         weights: MPCWeights | None = None,
-        slack_penalty: float = 1e4,
+        slack_penalty: float = 1e5,
         qp_solver: str | None = None,
         sqp_options: SQPOptions | None = None,
     ) -> None:
@@ -143,55 +211,39 @@ class MPCController:
         horizon = check_positive_int(horizon, "horizon")
         if mode not in ("rti", "sqp"):
             raise ValueError(f"mode must be 'rti' or 'sqp', got {mode!r}")
-        if min_altitude is not None and not isinstance(min_altitude, int | float | np.number):
-            raise TypeError(f"min_altitude must be a number or None, got {type(min_altitude).__name__}")
-        if not isinstance(slack_penalty, int | float | np.number) or not (
-            np.isfinite(slack_penalty) and slack_penalty > 0
-        ):
-            raise ValueError(f"slack_penalty must be a finite positive number, got {slack_penalty!r}")
-        self.params, self.horizon, self.mode, self.min_altitude = p, horizon, mode, min_altitude
+        if min_altitude is not None:
+            min_altitude = check_real(min_altitude, "min_altitude")
+        slack_penalty = check_real(slack_penalty, "slack_penalty", minimum=0.0, strict=True)
+        if pushes is not None and not isinstance(pushes, PushModel):
+            raise TypeError(f"pushes must be a PushModel or None, got {type(pushes).__name__}")
         if weights is not None and not isinstance(weights, MPCWeights):
             raise TypeError(f"weights must be an MPCWeights, got {type(weights).__name__}")
         if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
             raise TypeError(f"sqp_options must be an SQPOptions, got {type(sqp_options).__name__}")
+        self.params, self.horizon, self.mode, self.min_altitude = p, horizon, mode, min_altitude
+        n_c = horizon if constraint_horizon is None else check_positive_int(constraint_horizon, "constraint_horizon")
+        self.constraint_horizon = min(n_c, horizon)
+        self.pushes = pushes if pushes is not None else PushModel.course(p)
         self.weights = weights or MPCWeights()
-        if plan is None:
-            plan_problem = looping_problem(p, min_altitude=min_altitude)
-            plan = solve_sqp(plan_problem, *looping_initial_guess(plan_problem, p))
-        if isinstance(plan, SQPResult):
-            plan_x, plan_u = plan.states, plan.controls
-        else:
-            if not isinstance(plan, tuple | list) or len(plan) != 2:
-                raise ValueError("plan must be an SQPResult or a pair (states, controls)")
-            plan_x, plan_u = (np.asarray(a, dtype=float) for a in plan)
-        if plan_x.ndim != 2 or plan_x.shape[1] != NX or plan_u.shape != (len(plan_x) - 1, NU):
-            raise ValueError(
-                f"plan must be (states (T+1, {NX}), controls (T, {NU})), got {plan_x.shape}, {plan_u.shape}"
-            )
-        if not (np.all(np.isfinite(plan_x)) and np.all(np.isfinite(plan_u))):
-            raise ValueError("plan states and controls must be finite (no NaN or inf)")
+        plan_x, plan_u = _plan_arrays(plan)
         hover_x = plan_x[-1].copy()
         hover_x[[1, 3, 5]] = 0.0
-        hover_u = np.full(NU, hover_thrust(p))
-        pad = self.horizon + 1
+        pad = horizon + 1
         self.reference_states = np.vstack([plan_x, np.repeat(hover_x[None], pad, axis=0)])
-        self.reference_controls = np.vstack([plan_u, np.repeat(hover_u[None], pad, axis=0)])
+        self.reference_controls = np.vstack([plan_u, np.full((pad, NU), hover_thrust(p))])
         self.plan_length = len(plan_u)
-        N = self.horizon
+        self.backoff = altitude_backoff(self.pushes, p, horizon)
         w = self.weights
         self.problem = quadrotor_ocp(
-            p, N, plan_x[0].copy(), w.Q, w.R, w.Q_terminal, self.reference_states[: N + 1].copy(),
-            self.reference_controls[:N].copy(), min_altitude=min_altitude,
+            p, horizon, plan_x[0], w.Q, w.R, w.Q_terminal, self.reference_states[: horizon + 1],
+            self.reference_controls[:horizon], min_altitude=None if min_altitude is None else self.altitude_bound(0),
             state_bound_penalty=slack_penalty if min_altitude is not None else None, name="mpc",
         )
         self.qp = OCPQP(self.problem)
         base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20)
         if qp_solver is not None:
             base = replace(base, qp_solver=qp_solver)
-        if mode == "rti":
-            self.sqp_options = replace(base, max_iterations=1, line_search=False)
-        else:
-            self.sqp_options = base
+        self.sqp_options = replace(base, max_iterations=1, line_search=False) if mode == "rti" else base
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -211,39 +263,71 @@ class MPCController:
         us = self.reference_controls[np.minimum(np.arange(i, i + self.horizon), last_u)]
         return xs, us
 
+    def altitude_bound(self, i: int) -> np.ndarray:
+        """Tightened lower bound :math:`y_{\\min} + b_k` on :math:`p_{y,k}`, :math:`k = 0..N`, at step ``i``.
+
+        :math:`-\\infty` (no bound) past the constraint horizon :math:`N_c`.
+
+        Knot :math:`k` holds the state after step :math:`i+k-1`, whose velocity a push at that
+        step hits; the first such knot :math:`j` starts the back-off ramp :math:`b(k-j)`.
+        """
+        if self.min_altitude is None:
+            raise ValueError("altitude_bound needs min_altitude")
+        N = self.horizon
+        hit = self.pushes.is_push_step(i + np.arange(N))  # velocity of knot k = 1..N pushed
+        m = np.zeros(N + 1, dtype=int)
+        if not self.pushes.is_zero and hit.any():
+            j = 1 + int(np.argmax(hit))
+            m = np.clip(np.arange(N + 1) - j, 0, N)
+        bound = self.min_altitude + self.backoff[m]
+        bound[self.constraint_horizon + 1 :] = -np.inf
+        return bound
+
+    @staticmethod
+    def lift_angle(theta: float, reference: float) -> float:
+        """The angle :math:`\\theta + 2\\pi n` nearest ``reference``."""
+        return theta + 2 * np.pi * np.round((reference - theta) / (2 * np.pi))
+
     def _warm_start(self, z: np.ndarray, i: int, x_ref: np.ndarray, u_ref: np.ndarray):
         # cold start on the first call, and when time does not move forward (a new run)
         if self._X is None or self._last_i is None or i <= self._last_i:
-            return x_ref.copy(), u_ref.copy(), None
-        shift = i - self._last_i
-        shift = min(shift, self.horizon)
+            X, U = x_ref.copy(), u_ref.copy()
+            X[0] = z
+            return X, U, None
+        shift = min(i - self._last_i, self.horizon)
         X = np.vstack([self._X[shift:], x_ref[-shift:]])
         U = np.vstack([self._U[shift:], u_ref[-shift:]])
         lam = np.vstack([self._lam[shift:], np.repeat(self._lam[-1:], shift, axis=0)])
+        # the predicted angles follow the branch the measurement was lifted to
+        X[: self.horizon + 1 - shift, THETA] += 2 * np.pi * np.round((z[THETA] - X[0, THETA]) / (2 * np.pi))
         X[0] = z
         return X, U, lam
 
     # ------------------------------------------------------------------ control law
     def __call__(self, z: np.ndarray, i: int) -> np.ndarray:
         """Control for measured state ``z`` at time index ``i`` (always finite, within bounds)."""
-        z = np.asarray(z, dtype=float)
+        z = np.array(z, dtype=float)
         if z.shape != (NX,):
             raise ValueError(f"z must have shape ({NX},), got {z.shape}")
         if not np.all(np.isfinite(z)):
             raise ValueError(f"z must be finite, got {z}")
         if isinstance(i, bool) or not isinstance(i, int | np.integer) or i < 0:
             raise ValueError(f"i must be a non-negative integer time index, got {i!r}")
+        i = int(i)
         t0 = time.perf_counter()
         p, prob = self.params, self.problem
-        x_ref, u_ref = self.reference_window(int(i))
-        prob.x0[:] = z
-        prob.x_ref[:] = x_ref
-        prob.u_ref[:] = u_ref
-        X, U, lam = self._warm_start(z, int(i), x_ref, u_ref)
+        x_ref, u_ref = self.reference_window(i)
+        z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
+        X, U, lam = self._warm_start(z, i, x_ref, u_ref)
+        if self.min_altitude is None:
+            prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)
+        else:
+            x_min = altitude_bounds(self.horizon, self.altitude_bound(i))
+            prob.update(x0=z, x_ref=x_ref, u_ref=u_ref, x_min=x_min)
+            self.qp.update_bounds(prob)
         result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp)
-        ok = result.status in _OK_STATUSES and np.all(np.isfinite(result.controls)) and np.all(
-            np.isfinite(result.states)
-        )
+        finite = np.all(np.isfinite(result.controls)) and np.all(np.isfinite(result.states))
+        ok = bool(result.status in _OK_STATUSES and finite)
         if ok:
             self._X, self._U, self._lam = result.states, result.controls, result.costates
             u = result.controls[0]
@@ -252,18 +336,15 @@ class MPCController:
             u = U[0] if self._U is not None else np.full(NU, hover_thrust(p))
             self._X, self._U = X, U
             self._lam = lam if lam is not None else np.zeros((self.horizon + 1, NX))
-        self._last_i = int(i)
+        self._last_i = i
         u = np.clip(np.nan_to_num(u, nan=hover_thrust(p)), p.u_min, p.u_max)
         self.last_result = result
         st = self.stats
         st.solve_time.append(time.perf_counter() - t0)
         st.sqp_iterations.append(result.iterations)
-        st.qp_status.append(result.history[-1].qp_status if result.history else result.status)
+        st.qp_status.append(result.history[-1].qp_status if result.history else str(result.status))
         st.failed.append(not ok)
         st.cost.append(result.cost)
-        if prob.state_bound_penalty is not None and ok:
-            st.max_slack.append(float(prob.state_bound_violation(result.states).max()))
-        else:
-            st.max_slack.append(0.0)
+        soft = ok and self.min_altitude is not None
+        st.max_slack.append(float(prob.state_bound_violation(result.states)[:, ALTITUDE].max()) if soft else 0.0)
         return u
-

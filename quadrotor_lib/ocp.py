@@ -25,18 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["OptimalControlProblem", "DynamicsFn", "JacobianFn", "HessianFn", "check_positive_int"]
+from .checks import check_positive_int
+
+__all__ = ["OptimalControlProblem", "DynamicsFn", "JacobianFn", "HessianFn"]
 
 DynamicsFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 JacobianFn = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 HessianFn = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
-
-def check_positive_int(value, name: str) -> int:
-    """Return ``value`` as an int; ValueError naming ``name`` unless it is an integer >= 1."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name} must be >= 1 (an integer), got {value!r}")
-    return int(value)
 
 
 def _as_matrix(name: str, value, n: int) -> np.ndarray:
@@ -160,6 +156,66 @@ class OptimalControlProblem:
                 raise TypeError(f"{name} must be callable")
         if self.dynamics_hessian is not None and not callable(self.dynamics_hessian):
             raise TypeError("dynamics_hessian must be callable or None")
+
+    # ------------------------------------------------------------------ repeated solves
+    def update(
+        self,
+        *,
+        x0: np.ndarray | None = None,
+        x_ref: np.ndarray | None = None,
+        u_ref: np.ndarray | None = None,
+        x_min: np.ndarray | None = None,
+        x_max: np.ndarray | None = None,
+    ) -> OptimalControlProblem:
+        """Change the data of a problem that is solved again and again (MPC), with checks.
+
+        Only what changes between control steps can be updated: the initial state
+        :math:`\\hat x_0`, the references :math:`\bar x_k, \bar u_k` and the *values* of
+        existing state bounds. What stays frozen is everything a prebuilt QP structure
+        (:class:`~quadrotor_lib.solver.OCPQP`) depends on: the horizon and sizes, the
+        dynamics, the weights, the control bounds, *which* state bounds are finite, and
+        whether they are soft. A new bound array must therefore be finite exactly where the
+        old one is. Returns the problem itself, so calls can be chained.
+
+        Raises
+        ------
+        ValueError
+            On a wrong shape, a NaN, a change of the finite pattern of a bound, or (hard
+            bounds) an ``x0`` outside them; the problem is left unchanged then.
+        """
+        N, nx = self.horizon, self.nx
+        new: dict[str, np.ndarray] = {}
+        if x0 is not None:
+            arr = np.asarray(x0, dtype=float)
+            if arr.shape != (nx,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"x0 must be a finite array of shape ({nx},), got {arr.shape}")
+            new["x0"] = arr
+        if x_ref is not None:
+            new["x_ref"] = _as_trajectory("x_ref", x_ref, N + 1, nx)
+        if u_ref is not None:
+            new["u_ref"] = _as_trajectory("u_ref", u_ref, N, self.nu)
+        for name, value in (("x_min", x_min), ("x_max", x_max)):
+            if value is None:
+                continue
+            old = getattr(self, name)
+            if old is None:
+                raise ValueError(f"{name} can only be updated where the problem was built with one")
+            arr = _as_trajectory(name, value, N + 1, nx, allow_inf=True)
+            if not np.array_equal(np.isfinite(arr), np.isfinite(old)):
+                raise ValueError(f"{name} must stay finite exactly where it was (the QP structure is frozen)")
+            new[name] = arr
+        lo = new.get("x_min", self.x_min)
+        hi = new.get("x_max", self.x_max)
+        lo = np.full((N + 1, nx), -np.inf) if lo is None else lo
+        hi = np.full((N + 1, nx), np.inf) if hi is None else hi
+        if np.any(lo > hi):
+            raise ValueError("updated state bounds need x_min <= x_max")
+        start = new.get("x0", self.x0)
+        if self.state_bound_penalty is None and (np.any(start < lo[0] - 1e-12) or np.any(start > hi[0] + 1e-12)):
+            raise ValueError("x0 violates the hard state bounds x_min[0] <= x0 <= x_max[0]: the problem is infeasible")
+        for name, arr in new.items():
+            setattr(self, name, arr)
+        return self
 
     # ------------------------------------------------------------------ sizes
     @property

@@ -1,21 +1,60 @@
-"""Robustness study: the disturbed 10 s looping flown by MPC over many seeds, on a process pool."""
+"""Closed-loop studies: many disturbed flights of the MPC, on any ``concurrent.futures`` executor.
+
+A study is a list of :class:`RunSpec` (seed, push scale, horizon, ...), cut into chunks
+of consecutive specs; each chunk is one task that builds one controller from the plan
+and flies its runs (the controller is reset before each, so a run does not depend on the
+chunk it is in). The pushes of a run are drawn from ``numpy.random.default_rng(seed)``
+alone, so the records are the same on the local process pool (default), on a Dask
+cluster (``distributed.Client(...).get_executor()``) or inline, whatever the order in
+which the tasks complete: results are collected in submission order.
+"""
 
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from collections.abc import Iterable, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .looping import loop_metrics
-from .model import NX, QuadrotorParams, check_params
+from .checks import check_positive_int, check_real
+from .disturbance import PushModel
+from .metrics import CLOSURE_TOL, loop_metrics
+from .model import NX
 from .mpc import MPCController
-from .simulator import simulate
+from .simulator import Flight, WrappedAngle, fly
+from .sqp import SQPResult
 
-__all__ = ["RunRecord", "run_disturbed", "robustness_study", "summarize", "CLOSURE_TOL"]
+__all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
 
-CLOSURE_TOL = 0.3  # m, the loop_metrics default used for "completed"
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One closed-loop run: the looping flown from the origin for ``duration`` s.
+
+    Attributes
+    ----------
+    seed : int
+        Seed of the push generator of this run.
+    push_scale : float
+        Pushes uniform in :math:`[-s, s]` (1.0: the course); 0 or ``disturbance=False``: none.
+    horizon : int
+        MPC horizon :math:`N`.
+    wrapped : bool
+        The controller sees :math:`\\theta` wrapped to :math:`[-\\pi, \\pi)`.
+    duration : float
+        Flight time in s.
+    disturbance : bool
+        Push at all.
+    """
+
+    seed: int
+    push_scale: float = 1.0
+    horizon: int = 50
+    wrapped: bool = False
+    duration: float = 10.0
+    disturbance: bool = True
 
 
 @dataclass(frozen=True)
@@ -23,110 +62,188 @@ class RunRecord:
     """Figures of one closed-loop run (lengths in m, angles in rad, times in s)."""
 
     seed: int
+    push_scale: float
+    horizon: int
+    wrapped: bool
     completed: bool
     rotation: float
     closure_error: float
     final_position_error: float
+    deepest_below_start: float
     max_tracking_error: float
     rms_tracking_error: float
     min_altitude: float
     max_solve_time: float
     median_solve_time: float
+    p99_solve_time: float
     qp_failures: int
     u_min: float
     u_max: float
     finite: bool
 
 
-def run_disturbed(
-    seed: int,
-    duration: float = 10.0,
-    disturbance: bool = True,
-    params: QuadrotorParams | None = None,
-    controller: MPCController | None = None,
-    **controller_kwargs,
-) -> tuple[RunRecord, tuple[np.ndarray, np.ndarray, np.ndarray], MPCController]:
-    """One run of the course simulator from the origin under MPC; returns the record, (t, z, u), controller."""
-    if controller is not None:
-        p = params or controller.params
-        ctrl = controller
-    else:
-        p = check_params(params)
-        ctrl = MPCController(params=p, **controller_kwargs)
-    ctrl.reset()
-    steps = int(round(duration / p.dt))
-    t, z, u = simulate(np.zeros(NX), ctrl, steps, disturbance=disturbance, seed=seed, params=p)
-    m = loop_metrics(z, ctrl.reference_states[: steps + 1])
-    s = ctrl.stats.summary()
+def _plan_arrays(plan: SQPResult | tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(plan, SQPResult):
+        return plan.states, plan.controls
+    states, controls = plan
+    return np.asarray(states, dtype=float), np.asarray(controls, dtype=float)
+
+
+def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight]:
+    """Fly ``spec`` with ``controller`` (reset first); the controller's horizon must match ``spec.horizon``."""
+    if controller.horizon != spec.horizon:
+        raise ValueError(f"controller horizon {controller.horizon} differs from spec.horizon {spec.horizon}")
+    p = controller.params
+    controller.reset()
+    steps = int(round(spec.duration / p.dt))
+    pushes = PushModel.course(p, spec.push_scale) if spec.disturbance else None
+    law = WrappedAngle(controller) if spec.wrapped else controller
+    flight = fly(np.zeros(NX), law, steps, pushes=pushes, seed=spec.seed, params=p)
+    z, u = flight.states, flight.controls
+    m = loop_metrics(z, controller.reference_states[: steps + 1])
+    s = controller.stats.summary()
     record = RunRecord(
-        seed=int(seed),
+        seed=int(spec.seed),
+        push_scale=float(spec.push_scale),
+        horizon=int(spec.horizon),
+        wrapped=bool(spec.wrapped),
         completed=m.completed,
         rotation=m.rotation,
         closure_error=m.closure_error,
         final_position_error=m.final_position_error,
+        deepest_below_start=float(z[:, 2].min() - z[0, 2]),
         max_tracking_error=m.max_tracking_error,
         rms_tracking_error=m.rms_tracking_error,
         min_altitude=m.min_altitude,
         max_solve_time=s["max_solve_time"],
         median_solve_time=s["median_solve_time"],
+        p99_solve_time=s["p99_solve_time"],
         qp_failures=s["failures"],
         u_min=float(u.min()),
         u_max=float(u.max()),
         finite=bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u))),
     )
-    return record, (t, z, u), ctrl
+    return record, flight
 
 
-_WORKER: dict = {}
+def _run_chunk(plan: tuple[np.ndarray, np.ndarray], controller_kwargs: dict, specs: tuple[RunSpec, ...]):
+    """One task: one controller per horizon in the chunk, every run of the chunk in order."""
+    controllers: dict[int, MPCController] = {}
+    records = []
+    for spec in specs:
+        if spec.horizon not in controllers:
+            controllers[spec.horizon] = MPCController(plan, horizon=spec.horizon, **controller_kwargs)
+        records.append(run_one(controllers[spec.horizon], spec)[0])
+    return records
 
 
-def _init_worker(kwargs: dict) -> None:
-    """Pool initializer: one controller (and one plan solve) per worker process."""
-    _WORKER["ctrl"] = MPCController(**kwargs)
+def run_study(
+    plan: SQPResult | tuple[np.ndarray, np.ndarray],
+    specs: Sequence[RunSpec],
+    *,
+    executor: Executor | None = None,
+    processes: int | None = None,
+    chunk_size: int = 10,
+    progress: bool = False,
+    **controller_kwargs,
+) -> list[RunRecord]:
+    """Fly every spec and return one record per spec, in the order of ``specs``.
+
+    Parameters
+    ----------
+    plan : SQPResult or (states, controls)
+        The plan every controller tracks (solved once, by the caller).
+    specs : sequence of RunSpec
+    executor : concurrent.futures.Executor, optional
+        Where the chunks run, e.g. ``distributed.Client(...).get_executor()``. Default: a
+        local process pool with ``processes`` workers (all cores); ``processes=1`` runs inline.
+    chunk_size : int
+        Runs per task (one controller build per task).
+    progress : bool
+        Show a tqdm progress bar over the tasks.
+    **controller_kwargs
+        Passed to :class:`MPCController` (``min_altitude=0.0``, ``mode="sqp"``, ``params``, ...).
+    """
+    specs = list(specs)
+    if not specs:
+        raise ValueError("a study needs at least one run (specs is empty)")
+    if not all(isinstance(s, RunSpec) for s in specs):
+        raise TypeError("specs must be RunSpec objects")
+    if "horizon" in controller_kwargs:
+        raise TypeError("give the horizon in each RunSpec, not as a controller keyword")
+    chunk_size = check_positive_int(chunk_size, "chunk_size")
+    states, controls = _plan_arrays(plan)
+    plan_arrays = (np.array(states), np.array(controls))
+    chunks = [tuple(specs[k : k + chunk_size]) for k in range(0, len(specs), chunk_size)]
+    if executor is None and (processes or os.cpu_count() or 1) <= 1:
+        results = [_run_chunk(plan_arrays, controller_kwargs, c) for c in _progress(chunks, progress, len(chunks))]
+        return [r for chunk in results for r in chunk]
+    own = executor is None
+    pool = ProcessPoolExecutor(max_workers=min(len(chunks), processes or os.cpu_count() or 1)) if own else executor
+    try:
+        futures = [pool.submit(_run_chunk, plan_arrays, controller_kwargs, c) for c in chunks]
+        for _ in _progress(as_completed(futures), progress, len(futures)):
+            pass
+        return [r for f in futures for r in f.result()]
+    finally:
+        if own:
+            pool.shutdown()
 
 
-def _worker_run(args) -> RunRecord:
-    seed, duration = args
-    return run_disturbed(seed, duration, controller=_WORKER["ctrl"])[0]
+def _progress(iterable: Iterable, show: bool, total: int) -> Iterable:
+    if not show:
+        return iterable
+    from tqdm.auto import tqdm
+
+    return tqdm(iterable, total=total, desc="closed-loop runs")
 
 
 def robustness_study(
-    n_runs: int = 100,
-    seeds: list[int] | None = None,
+    plan: SQPResult | tuple[np.ndarray, np.ndarray],
+    seeds: Iterable[int] = range(100),
+    *,
+    push_scale: float = 1.0,
+    horizon: int = 50,
+    wrapped: bool = False,
     duration: float = 10.0,
+    disturbance: bool = True,
+    executor: Executor | None = None,
     processes: int | None = None,
     progress: bool = False,
     **controller_kwargs,
 ) -> list[RunRecord]:
-    """Fly the disturbed looping for many seeds (default 0..n_runs-1) and return one record per run.
-
-    Runs on a process pool (``processes`` workers, default: all cores, at most 2 used on
-    the course machine); ``progress=True`` shows a tqdm progress bar. Extra keyword
-    arguments go to :class:`MPCController` (e.g. ``min_altitude=0.0``, ``mode="sqp"``).
-    """
-    seeds = list(range(n_runs)) if seeds is None else [int(s) for s in seeds]
-    if not seeds:
-        raise ValueError("robustness_study needs at least one seed (n_runs >= 1)")
-    jobs = [(s, duration) for s in seeds]
-    processes = processes or min(len(seeds), os.cpu_count() or 1)
-    if processes <= 1:
-        ctrl = MPCController(**controller_kwargs)
-        iterator = (run_disturbed(s, d, controller=ctrl)[0] for s, d in jobs)
-        if progress:
-            from tqdm.auto import tqdm
-
-            iterator = tqdm(iterator, total=len(jobs), desc="robustness")
-        return list(iterator)
-    with ProcessPoolExecutor(max_workers=processes, initializer=_init_worker, initargs=(controller_kwargs,)) as pool:
-        iterator = pool.map(_worker_run, jobs)
-        if progress:
-            from tqdm.auto import tqdm
-
-            iterator = tqdm(iterator, total=len(jobs), desc="robustness")
-        return list(iterator)
+    """The disturbed looping flown once per seed (default seeds 0..99); see :func:`run_study`."""
+    seeds = [int(s) for s in seeds]
+    check_real(push_scale, "push_scale", minimum=0.0)
+    base = RunSpec(0, float(push_scale), check_positive_int(horizon, "horizon"), bool(wrapped), float(duration),
+                   bool(disturbance))
+    specs = [replace(base, seed=s) for s in seeds]
+    return run_study(plan, specs, executor=executor, processes=processes, progress=progress, **controller_kwargs)
 
 
-def summarize(records: list[RunRecord]) -> dict[str, float]:
+def sweep(
+    plan: SQPResult | tuple[np.ndarray, np.ndarray],
+    seeds: Iterable[int] = range(100),
+    *,
+    push_scales: Sequence[float] = (1.0,),
+    horizons: Sequence[int] = (50,),
+    executor: Executor | None = None,
+    processes: int | None = None,
+    progress: bool = False,
+    **controller_kwargs,
+) -> list[RunRecord]:
+    """Every combination of push scale, horizon and seed; group the records with :func:`summarize`."""
+    seeds = [int(s) for s in seeds]
+    specs = [
+        RunSpec(s, check_real(a, "push_scales", minimum=0.0), check_positive_int(n, "horizons"))
+        for a in push_scales
+        for n in horizons
+        for s in seeds
+    ]
+    return run_study(plan, specs, executor=executor, processes=processes, progress=progress, **controller_kwargs)
+
+
+def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
     """Aggregate figures: completion rate, worst errors and altitudes, solve times, failures."""
     if not records:
         raise ValueError("summarize needs at least one record")
@@ -136,13 +253,17 @@ def summarize(records: list[RunRecord]) -> dict[str, float]:
         "completion_rate": float(cols["completed"].mean()),
         "max_closure_error": float(cols["closure_error"].max()),
         "final_within_closure_tol": float((cols["final_position_error"] <= CLOSURE_TOL).mean()),
+        "max_final_position_error": float(cols["final_position_error"].max()),
+        "deepest_below_start": float(cols["deepest_below_start"].min()),
         "max_tracking_error": float(cols["max_tracking_error"].max()),
         "mean_rms_tracking_error": float(cols["rms_tracking_error"].mean()),
         "min_altitude": float(cols["min_altitude"].min()),
         "max_solve_time": float(cols["max_solve_time"].max()),
         "median_solve_time": float(np.median(cols["median_solve_time"])),
+        "p99_solve_time": float(np.median(cols["p99_solve_time"])),
         "qp_failures": int(cols["qp_failures"].sum()),
         "u_min": float(cols["u_min"].min()),
         "u_max": float(cols["u_max"].max()),
         "all_finite": bool(cols["finite"].all()),
     }
+

@@ -265,7 +265,11 @@ class OCPQP:
         self._c_indptr = np.concatenate([[0], np.cumsum(col_nnz)]).astype(np.int32)
         self.n_eq = (N + 1) * nx
 
-        # Bounds: one row per finite bound, sign * w[var] <= sign * value (upper: +1).
+        self.bound_var, self.bound_sign, self.bound_value, self.bound_scale, self.bound_soft = self._bound_rows(problem)
+        self.n_bounds = self.bound_var.size
+
+    def _bound_rows(self, problem: OptimalControlProblem):
+        """One row per finite bound, ``sign * w[var] <= sign * value`` (upper: +1): var, sign, value, scale, soft."""
         ul, uh = problem.control_bounds()
         xl, xh = problem.state_bounds()
         var, sign, value, scale, soft = [], [], [], [], []
@@ -280,12 +284,15 @@ class OCPQP:
                 value.append(bound[keep])
                 scale.append(width[keep])
                 soft.append(np.full(keep.sum(), is_soft))
-        self.bound_var = np.concatenate(var).astype(int)
-        self.bound_sign = np.concatenate(sign)
-        self.bound_value = np.concatenate(value)
-        self.bound_scale = np.concatenate(scale)
-        self.bound_soft = np.concatenate(soft).astype(bool)
-        self.n_bounds = self.bound_var.size
+        return (np.concatenate(var).astype(int), np.concatenate(sign), np.concatenate(value), np.concatenate(scale),
+                np.concatenate(soft).astype(bool))
+
+    def update_bounds(self, problem: OptimalControlProblem) -> None:
+        """Take new bound *values* from ``problem`` (same finite pattern, see ``OptimalControlProblem.update``)."""
+        var, sign, value, scale, _ = self._bound_rows(problem)
+        if not (np.array_equal(var, self.bound_var) and np.array_equal(sign, self.bound_sign)):
+            raise ValueError("the problem's bounds changed which entries are finite; build a new OCPQP")
+        self.bound_value, self.bound_scale = value, scale
 
     # ----------------------------------------------------------------- packing
     def pack(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:

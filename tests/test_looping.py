@@ -10,14 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadrotor_lib.looping import (
-    loop_metrics,
-    looping_initial_guess,
-    looping_problem,
-    looping_reference,
-    solve_looping,
-)
+from quadrotor_lib.looping import looping_initial_guess, looping_problem, looping_reference, solve_looping
+from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams
+from quadrotor_lib.simulator import wrap_angle
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 HAS_CASADI = importlib.util.find_spec("casadi") is not None
@@ -110,11 +106,21 @@ def test_loop_metrics_of_the_solution(loop):
     assert math.isnan(loop_metrics(loop.states).max_tracking_error)
 
 
-def test_loop_metrics_accepts_both_orientations(loop):
+def test_loop_metrics_is_time_major_only(loop):
+    # the course layout (6, T+1) is converted explicitly (Flight.from_course), never guessed
+    with pytest.raises(ValueError, match="time-major"):
+        loop_metrics(loop.states.T)
+
+
+@pytest.mark.parametrize("shift", [0.0, 2 * math.pi, -4 * math.pi])
+def test_loop_metrics_ignores_how_the_angle_is_wrapped(loop, shift):
     reference, _ = looping_reference(horizon=HORIZON)
-    by_rows = loop_metrics(loop.states, reference)
-    by_columns = loop_metrics(loop.states.T, reference.T)
-    assert by_rows == by_columns
+    raw = loop_metrics(loop.states, reference)
+    wrapped = loop_metrics(wrap_angle(loop.states), reference)
+    shifted = loop.states.copy()
+    shifted[:, 4] += shift
+    assert wrapped.completed and wrapped.rotation == pytest.approx(raw.rotation, abs=1e-9)
+    assert loop_metrics(shifted, reference).rotation == pytest.approx(raw.rotation, abs=1e-9)
 
 
 def test_loop_metrics_detects_an_incomplete_loop(loop):
@@ -136,8 +142,6 @@ def test_loop_metrics_rejects_nan(loop):
     states[10, 2] = np.nan
     with pytest.raises(ValueError, match="finite"):
         loop_metrics(states)
-    with pytest.raises(ValueError, match="finite"):
-        loop_metrics(states.T)
 
 
 # --------------------------------------------------------------------------- Bonus: p_y >= 0

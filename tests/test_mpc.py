@@ -1,7 +1,8 @@
 """Tests of the real-time MPC that flies the looping in the course simulator.
 
-The Part-1 plans are solved once per module and passed as ``plan=`` so that no test
+The Part-1 plans are solved once per module and passed as ``plan`` so that no test
 re-solves them. Closed-loop runs are 250 steps (10 s), disturbed runs use fixed seeds.
+Arrays are time-major (``fly``); ``simulate`` is used where the course call matters.
 """
 
 from __future__ import annotations
@@ -10,13 +11,12 @@ import numpy as np
 import pytest
 import qpsolvers
 
-import quadrotor_lib.sqp as sqp_module
-from quadrotor_lib.looping import loop_metrics, looping_initial_guess, looping_problem
-from quadrotor_lib.model import hover_thrust
-from quadrotor_lib.mpc import MPCController, MPCStats
-from quadrotor_lib.robustness import RunRecord, robustness_study, summarize
-from quadrotor_lib.simulator import simulate
-from quadrotor_lib.sqp import solve_sqp
+from quadrotor_lib.disturbance import PushModel
+from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.metrics import loop_metrics
+from quadrotor_lib.model import QuadrotorParams, hover_thrust
+from quadrotor_lib.mpc import MPCController, MPCStats, altitude_backoff
+from quadrotor_lib.simulator import WrappedAngle, fly, simulate
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0
@@ -25,23 +25,23 @@ HOVER = hover_thrust()
 
 @pytest.fixture(scope="module")
 def plan():
-    problem = looping_problem()
-    result = solve_sqp(problem, *looping_initial_guess(problem))
+    result = solve_looping()
     assert result.converged, result
     return result
 
 
 @pytest.fixture(scope="module")
 def plan0():
-    problem = looping_problem(min_altitude=0.0)
-    result = solve_sqp(problem, *looping_initial_guess(problem))
+    result = solve_looping(min_altitude=0.0)
     assert result.converged, result
     return result
 
 
-def run(ctrl: MPCController, steps: int = STEPS, disturbance: bool = False, seed: int | None = None):
+def run(ctrl: MPCController, steps: int = STEPS, disturbance: bool = False, seed: int | None = None, law=None):
+    """Reset ``ctrl`` and fly it from the origin; returns t, z (T+1, 6), u (T, 2)."""
     ctrl.reset()
-    return simulate(np.zeros(6), ctrl, steps, disturbance=disturbance, seed=seed)
+    flight = fly(np.zeros(6), law or ctrl, steps, pushes=PushModel.course() if disturbance else None, seed=seed)
+    return flight.t, flight.states, flight.controls
 
 
 def assert_controls_ok(u: np.ndarray):
@@ -63,10 +63,10 @@ def test_undisturbed_rti_reproduces_plan(plan):
     _, z, u = run(ctrl)
     ref = ctrl.reference_states[: STEPS + 1]
     np.testing.assert_array_equal(ref, plan.states)
-    dev = np.hypot(z[0] - ref[:, 0], z[2] - ref[:, 2])
+    dev = np.hypot(z[:, 0] - ref[:, 0], z[:, 2] - ref[:, 2])
     assert dev.max() < 1e-3, dev.max()
-    np.testing.assert_allclose(z.T, ref, atol=1e-3)
-    np.testing.assert_allclose(u.T, plan.controls, atol=1e-2)
+    np.testing.assert_allclose(z, ref, atol=1e-3)
+    np.testing.assert_allclose(u, plan.controls, atol=1e-2)
     m = loop_metrics(z, ref)
     assert m.completed, m
     assert m.rotation == pytest.approx(2 * np.pi, abs=0.3)
@@ -134,18 +134,19 @@ def test_sqp_mode_short_disturbed_run(plan):
 def test_min_altitude_undisturbed(plan0):
     ctrl = MPCController(min_altitude=0.0, plan=plan0)
     _, z, u = run(ctrl)
-    assert z[2].min() >= -1e-6, z[2].min()
+    assert z[:, 2].min() >= -1e-6, z[:, 2].min()
     m = loop_metrics(z, ctrl.reference_states[: STEPS + 1])
     assert m.completed, m
     assert_controls_ok(u)
     assert ctrl.stats.failures == 0
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_min_altitude_disturbed(plan0, seed):
-    ctrl = MPCController(min_altitude=0.0, plan=plan0)
+@pytest.mark.parametrize("seed", [0, 1, 2, 1001])
+def test_robust_min_altitude_disturbed(plan0, seed):
+    # the tightened bound keeps p_y >= 0 at every step under the course pushes
+    ctrl = MPCController(plan0, min_altitude=0.0)
     _, z, u = run(ctrl, disturbance=True, seed=seed)
-    assert z[2].min() >= -0.05, z[2].min()
+    assert z[:, 2].min() >= -1e-6, z[:, 2].min()
     m = loop_metrics(z, ctrl.reference_states[: STEPS + 1])
     assert m.completed, m
     assert_controls_ok(u)
@@ -169,7 +170,7 @@ class FlakyQP:
         if self.every and self.calls % self.every == 0:
             self.injected += 1
             if self.how == "raise":
-                raise RuntimeError("injected QP failure")
+                raise qpsolvers.SolverError("injected QP failure")
             return qpsolvers.Solution(problem, found=False)
         return self.real(problem, *args, **kwargs)
 
@@ -177,7 +178,7 @@ class FlakyQP:
 @pytest.mark.parametrize("how", ["raise", "not_found"])
 def test_flaky_qp_backend(plan, monkeypatch, how):
     flaky = FlakyQP(qpsolvers.solve_problem, every=7, how=how)
-    monkeypatch.setattr(sqp_module.qpsolvers, "solve_problem", flaky)
+    monkeypatch.setattr(qpsolvers, "solve_problem", flaky)
     ctrl = MPCController(plan=plan)
     _, z, u = run(ctrl, disturbance=True, seed=0)
     assert flaky.calls >= STEPS - 1 and flaky.injected > 0
@@ -189,11 +190,11 @@ def test_flaky_qp_backend(plan, monkeypatch, how):
     assert m.completed, m
     if how == "raise":
         failed = [s for s, f in zip(ctrl.stats.qp_status, ctrl.stats.failed, strict=True) if f]
-        assert all("RuntimeError" in s for s in failed), failed
+        assert all("injected" in s for s in failed), failed
 
 
 def _always_fail(*args, **kwargs):
-    raise RuntimeError("QP backend down")
+    raise qpsolvers.SolverError("QP backend down")
 
 
 # off the plan, so that the SQP cannot stop at its initial point (from rest at step 0
@@ -202,7 +203,7 @@ Z_OFF = np.array([0.05, 0.1, -0.05, 0.2, 0.05, -0.1])
 
 
 def test_always_failing_qp_hover_fallback(plan, monkeypatch):
-    monkeypatch.setattr(sqp_module.qpsolvers, "solve_problem", _always_fail)
+    monkeypatch.setattr(qpsolvers, "solve_problem", _always_fail)
     ctrl = MPCController(plan=plan)
     z = Z_OFF
     u0 = ctrl(z, 0)
@@ -217,9 +218,10 @@ def test_always_failing_qp_hover_fallback(plan, monkeypatch):
 
 
 def test_always_failing_qp_in_simulator(plan, monkeypatch):
-    monkeypatch.setattr(sqp_module.qpsolvers, "solve_problem", _always_fail)
+    monkeypatch.setattr(qpsolvers, "solve_problem", _always_fail)
     ctrl = MPCController(plan=plan, mode="sqp")
-    _, z, u = simulate(Z_OFF, ctrl, 20, disturbance=True, seed=1)
+    _, z, u = simulate(Z_OFF, ctrl, 20, disturbance=True, seed=1)  # the course call and layout
+    assert z.shape == (6, 21) and u.shape == (2, 20)
     assert np.all(np.isfinite(z))
     assert_controls_ok(u)
     assert ctrl.stats.failures == 20
@@ -231,7 +233,7 @@ def test_fallback_applies_shifted_previous_plan(plan, monkeypatch):
     ctrl(z, 0)
     assert ctrl.stats.failures == 0
     expected = np.clip(ctrl.last_result.controls[1], U_MIN, U_MAX)
-    monkeypatch.setattr(sqp_module.qpsolvers, "solve_problem", _always_fail)
+    monkeypatch.setattr(qpsolvers, "solve_problem", _always_fail)
     u1 = ctrl(z, 1)
     assert ctrl.stats.failures == 1
     np.testing.assert_allclose(u1, expected, rtol=0, atol=1e-12)
@@ -239,7 +241,7 @@ def test_fallback_applies_shifted_previous_plan(plan, monkeypatch):
 
 def test_recovers_after_qp_outage(plan, monkeypatch):
     flaky = FlakyQP(qpsolvers.solve_problem, every=1, how="raise")  # every call fails
-    monkeypatch.setattr(sqp_module.qpsolvers, "solve_problem", flaky)
+    monkeypatch.setattr(qpsolvers, "solve_problem", flaky)
     ctrl = MPCController(plan=plan)
     z = Z_OFF
     for i in range(3):
@@ -354,40 +356,9 @@ def test_flight_longer_than_plan_holds_hover(plan):
     ctrl = MPCController(plan=plan)
     _, z, u = run(ctrl, steps=STEPS + 25)
     assert_controls_ok(u)
-    np.testing.assert_allclose(z[[0, 2, 4], STEPS:].T, np.repeat(plan.states[-1:, [0, 2, 4]], 26, axis=0), atol=1e-3)
-    np.testing.assert_allclose(z[[1, 3, 5], -1], 0.0, atol=1e-3)
-    np.testing.assert_allclose(u[:, -1], [HOVER, HOVER], atol=1e-3)
-
-
-# --------------------------------------------------------------------------- robustness study
-
-
-def test_robustness_study_two_seeds(plan):
-    records = robustness_study(seeds=[0, 1], processes=1, plan=plan)
-    assert len(records) == 2
-    assert all(isinstance(r, RunRecord) for r in records)
-    assert [r.seed for r in records] == [0, 1]
-    for r in records:
-        assert r.completed, r
-        assert r.finite
-        assert r.qp_failures == 0
-        assert U_MIN - 1e-9 <= r.u_min <= r.u_max <= U_MAX + 1e-9
-    assert records[0].max_tracking_error != records[1].max_tracking_error  # different pushes
-    s = summarize(records)
-    assert s["runs"] == 2
-    assert s["completion_rate"] == 1.0
-    assert s["all_finite"] is True
-    assert s["qp_failures"] == 0
-
-
-def test_summarize_empty_raises():
-    with pytest.raises(ValueError):
-        summarize([])
-
-
-def test_robustness_study_no_seeds_raises(plan):
-    with pytest.raises(ValueError):
-        robustness_study(seeds=[], processes=1, plan=plan)
+    np.testing.assert_allclose(z[STEPS:, [0, 2, 4]], np.repeat(plan.states[-1:, [0, 2, 4]], 26, axis=0), atol=1e-3)
+    np.testing.assert_allclose(z[-1, [1, 3, 5]], 0.0, atol=1e-3)
+    np.testing.assert_allclose(u[-1], [HOVER, HOVER], atol=1e-3)
 
 
 def test_second_run_without_reset_cold_starts(plan):
@@ -398,24 +369,162 @@ def test_second_run_without_reset_cold_starts(plan):
     np.testing.assert_allclose(u2, u1, atol=1e-9)
 
 
-def test_run_disturbed_uses_the_controllers_params():
-    from quadrotor_lib.looping import solve_looping
-    from quadrotor_lib.model import QuadrotorParams
-    from quadrotor_lib.robustness import run_disturbed
-
-    heavy = QuadrotorParams(mass=0.6)
-    plan = solve_looping(heavy)
-    ctrl = MPCController(params=heavy, plan=plan)
-    record, (_, z, _), _ = run_disturbed(0, duration=2.0, disturbance=False, controller=ctrl)
-    # simulated with the controller's (heavier) model, the MPC reproduces its own plan exactly
-    assert record.max_tracking_error < 1e-6
-    np.testing.assert_allclose(z.T, plan.states[: z.shape[1]], atol=1e-6)
-
-
 def test_bad_option_types_are_named(plan):
     with pytest.raises(TypeError, match="sqp_options"):
         MPCController(plan=plan, sqp_options={"max_iterations": 3})
     with pytest.raises(TypeError, match="weights"):
         MPCController(plan=plan, weights={"q": 1})
-    with pytest.raises(ValueError, match="plan"):
+    with pytest.raises(TypeError, match="plan"):
         MPCController(plan=(plan.states, plan.controls, None))
+    with pytest.raises(TypeError, match="pushes"):
+        MPCController(plan, pushes=(1, 1, 1))
+    with pytest.raises(ValueError, match="constraint_horizon"):
+        MPCController(plan, min_altitude=0.0, constraint_horizon=0)
+
+
+# --------------------------------------------------------------------------- angle invariance
+
+
+def _shifted(controller, shift: float):
+    return lambda z, i: controller(z + np.array([0, 0, 0, 0, shift, 0]), i)
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_wrapped_and_shifted_angles_fly_the_same_closed_loop(plan, seed):
+    ctrl = MPCController(plan)
+    _, z_raw, u_raw = run(ctrl, disturbance=True, seed=seed)
+    _, z_wrap, u_wrap = run(ctrl, disturbance=True, seed=seed, law=WrappedAngle(ctrl))
+    _, z_shift, u_shift = run(ctrl, disturbance=True, seed=seed, law=_shifted(ctrl, -4 * np.pi))
+    np.testing.assert_allclose(u_wrap, u_raw, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(u_shift, u_raw, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(z_wrap, z_raw, rtol=0, atol=1e-6)
+    assert loop_metrics(z_wrap, ctrl.reference_states[: STEPS + 1]).completed
+
+
+@pytest.mark.parametrize("i", [0, 60, 100, 300])
+def test_same_thrusts_for_every_branch_of_the_measured_angle(plan, i):
+    ctrl = MPCController(plan)
+    z = ctrl.reference_window(i)[0][0] + np.array([0.05, -0.1, 0.03, 0.2, 0.1, -0.3])
+    thrusts = []
+    for n in (-2, -1, 0, 1, 3):
+        ctrl.reset()
+        thrusts.append(ctrl(z + np.array([0, 0, 0, 0, 2 * np.pi * n, 0]), i))
+    np.testing.assert_allclose(np.array(thrusts), np.repeat(thrusts[2][None], 5, axis=0), rtol=0, atol=1e-6)
+
+
+def test_hover_at_the_origin_past_the_plan_end_gives_hover_thrust(plan):
+    # the final reference angle is 2 pi; the measured 0 is the same attitude
+    ctrl = MPCController(plan)
+    np.testing.assert_allclose(ctrl(np.zeros(6), 300), [HOVER, HOVER], atol=1e-5)
+    final = ctrl.reference_window(300)[0][0]
+    for n in (0, -1):  # at the final hover itself, on either branch: exactly hover
+        ctrl.reset()
+        np.testing.assert_allclose(ctrl(final + np.array([0, 0, 0, 0, 2 * np.pi * n, 0]), 300), [HOVER, HOVER],
+                                   atol=1e-5)
+    ctrl.reset()  # at the start, on the plan: the plan's first control
+    np.testing.assert_allclose(ctrl(np.zeros(6), 0), plan.controls[0], atol=1e-6)
+
+
+def test_lift_angle_picks_the_nearest_branch():
+    assert MPCController.lift_angle(0.1, 2 * np.pi) == pytest.approx(2 * np.pi + 0.1)
+    assert MPCController.lift_angle(-3.0, 3.5) == pytest.approx(-3.0 + 2 * np.pi)
+    assert MPCController.lift_angle(1.0, 1.2) == 1.0
+
+
+# --------------------------------------------------------------------------- robust altitude bound
+
+
+def test_backoff_for_the_course_pushes_is_one_step_of_the_push():
+    b = altitude_backoff(PushModel.course(), steps=10)
+    assert b[0] == 0.0
+    # a_r = 2 * 10 / 0.5 - 9.81 = 30.19 m/s^2 cancels a 1 m/s push in one step of 0.04 s
+    np.testing.assert_allclose(b[1:], 0.04 * 1.0, rtol=1e-12)
+
+
+def test_backoff_for_larger_pushes_includes_the_recovery():
+    b = altitude_backoff(PushModel.course(scale=2.0), steps=10)
+    a_r = 2 * 10 / 0.5 - 9.81
+    # velocity error 2, then 2 - 0.04 a_r, then 0
+    np.testing.assert_allclose(b[1:4], [0.08, 0.08 + 0.04 * (2 - 0.04 * a_r), 0.08 + 0.04 * (2 - 0.04 * a_r)])
+    assert np.all(np.diff(b) >= 0)
+    np.testing.assert_array_equal(altitude_backoff(PushModel(bound=(0, 0, 0))), 0.0)
+
+
+def test_altitude_bound_follows_the_push_schedule(plan0):
+    ctrl = MPCController(plan0, min_altitude=0.0)
+    # at step 0 the push after step 0 hits knot 1: knots 2.. are tightened
+    b0 = ctrl.altitude_bound(0)
+    np.testing.assert_allclose(b0[:2], 0.0)
+    np.testing.assert_allclose(b0[2:], 0.04)
+    # at step 5 the next push is after step 25: it hits knot 21, knots 22.. are tightened
+    b5 = ctrl.altitude_bound(5)
+    np.testing.assert_allclose(b5[:22], 0.0)
+    np.testing.assert_allclose(b5[22:], 0.04)
+    # nominal: a zero push bound gives the plain bound everywhere
+    nominal = MPCController(plan0, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
+    np.testing.assert_allclose(nominal.altitude_bound(0), 0.0)
+    # unknown schedule: every knot that a push can reach
+    anytime = MPCController(plan0, min_altitude=0.0, pushes=PushModel(period=None))
+    np.testing.assert_allclose(anytime.altitude_bound(7)[2:], 0.04)
+    short = MPCController(plan0, min_altitude=0.0, constraint_horizon=10)
+    assert np.all(np.isneginf(short.altitude_bound(0)[11:]))
+
+
+def test_robust_bonus_flies_a_little_higher_than_the_plan_near_the_ground(plan0):
+    ctrl = MPCController(plan0, min_altitude=0.0)
+    _, z, u = run(ctrl)
+    # the plan stays within 1 cm of the ground before the loop; the MPC climbs to the back-off
+    # (4 cm) at once, since the first push comes after step 0
+    assert plan0.states[:25, 2].max() < 0.01
+    assert 0.02 < (z[2:25, 2] - plan0.states[2:25, 2]).mean() < 0.06
+    assert z[:, 2].min() >= -1e-6
+    assert loop_metrics(z, plan0.states).completed
+
+
+def test_nominal_bound_dips_below_the_ground_under_pushes(plan0):
+    # without the back-off a push on v_y moves p_y before any thrust can act
+    ctrl = MPCController(plan0, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
+    lows = [run(ctrl, disturbance=True, seed=s)[1][:, 2].min() for s in range(3)]
+    assert min(lows) < -1e-3
+
+
+# --------------------------------------------------------------------------- random QP failures
+
+
+class RandomFailures:
+    """Wraps ``qpsolvers.solve_problem``; each call fails with probability ``rate`` (seeded)."""
+
+    def __init__(self, real, rate: float, seed: int):
+        self.real, self.rate, self.rng = real, rate, np.random.default_rng(seed)
+        self.calls = self.injected = 0
+
+    def __call__(self, problem, *args, **kwargs):
+        self.calls += 1
+        if self.rng.random() < self.rate:
+            self.injected += 1
+            return qpsolvers.Solution(problem, found=False)
+        return self.real(problem, *args, **kwargs)
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+@pytest.mark.parametrize("bonus", [False, True])
+def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, monkeypatch, seed, bonus):
+    flaky = RandomFailures(qpsolvers.solve_problem, 0.1, seed=100 + seed)
+    monkeypatch.setattr(qpsolvers, "solve_problem", flaky)
+    ctrl = MPCController(plan0, min_altitude=0.0) if bonus else MPCController(plan)
+    _, z, u = run(ctrl, disturbance=True, seed=seed)
+    assert flaky.injected > 10
+    assert ctrl.stats.failures > 0
+    assert_controls_ok(u)
+    assert np.all(np.isfinite(z))
+    assert loop_metrics(z, ctrl.reference_states[: STEPS + 1]).completed
+
+
+def test_controller_follows_its_own_params():
+    heavy = QuadrotorParams(mass=0.6)
+    plan = solve_looping(heavy)
+    ctrl = MPCController(plan, params=heavy)
+    ctrl.reset()
+    flight = fly(np.zeros(6), ctrl, 50, params=heavy)
+    # simulated with the controller's (heavier) model, the MPC reproduces its own plan
+    np.testing.assert_allclose(flight.states, plan.states[:51], atol=1e-6)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadrotor_lib.disturbance import PUSHED_STATES, PushModel
 from quadrotor_lib.model import QuadrotorParams, next_state
-from quadrotor_lib.simulator import PUSHED_STATES, SimulationError, push_steps, simulate
+from quadrotor_lib.simulator import Flight, SimulationError, fly, push_steps, simulate, wrap_angle
 
 # course values, written out here on purpose (independent of the library defaults)
 M, I_ROT, R_ARM, G, DT = 0.5, 0.1, 0.15, 9.81, 0.04
@@ -286,3 +287,86 @@ def test_bad_horizon_length(T):
 def test_numpy_integer_horizon_accepted():
     t, z, u = simulate(np.zeros(6), hover, np.int64(4))
     assert t.shape == (5,) and z.shape == (6, 5) and u.shape == (2, 4)
+
+
+# --------------------------------------------------------------------------- the course pushes, reproduced
+
+
+def course_simulate(z0, controller, horizon_length, disturbance=False, seed=None):
+    """The course's loop, written out independently (uniform(-1, 1) on vx, vy, omega every 25 steps)."""
+    rng = np.random.default_rng(seed)
+    z = np.zeros((6, horizon_length + 1))
+    u = np.zeros((2, horizon_length))
+    z[:, 0] = z0
+    for i in range(horizon_length):
+        u[:, i] = controller(z[:, i], i)
+        z[:, i + 1] = euler_step(z[:, i], u[:, i])
+        if disturbance and i % 25 == 0:
+            z[[1, 3, 5], i + 1] += rng.uniform(-1.0, 1.0, 3)
+    return z, u
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_matches_the_course_loop_bit_for_bit(seed):
+    _, z, u = simulate(np.zeros(6), wobbly, 120, disturbance=True, seed=seed)
+    z_ref, u_ref = course_simulate(np.zeros(6), wobbly, 120, disturbance=True, seed=seed)
+    np.testing.assert_allclose(z, z_ref, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(u, u_ref)
+
+
+@pytest.mark.parametrize("scale", [0.0, 0.5, 2.5])
+def test_push_scale_scales_the_uniform_interval(scale):
+    _, z1, u1 = simulate(np.zeros(6), hover, 80, disturbance=True, seed=4)
+    _, zs, us = simulate(np.zeros(6), hover, 80, disturbance=True, seed=4, push_scale=scale)
+    j1, js = _jumps(z1, u1), _jumps(zs, us)
+    np.testing.assert_allclose(js[[1, 3, 5]][:, [0, 25, 50, 75]], scale * j1[[1, 3, 5]][:, [0, 25, 50, 75]],
+                               atol=1e-12)
+
+
+def test_push_scale_is_checked():
+    with pytest.raises(ValueError, match="push_scale"):
+        simulate(np.zeros(6), hover, 5, disturbance=True, push_scale=-1.0)
+    with pytest.raises(TypeError, match="push_scale"):
+        simulate(np.zeros(6), hover, 5, disturbance=True, push_scale="big")
+
+
+def test_fly_is_the_time_major_simulate():
+    flight = fly(np.zeros(6), wobbly, 60, pushes=PushModel.course(), seed=2)
+    t, z, u = simulate(np.zeros(6), wobbly, 60, disturbance=True, seed=2)
+    np.testing.assert_array_equal(flight.states, z.T)
+    np.testing.assert_array_equal(flight.controls, u.T)
+    np.testing.assert_array_equal(flight.push_steps, [0, 25, 50])
+    jump = flight.states[26] - next_state(flight.states[25], flight.controls[25])
+    np.testing.assert_allclose(jump[[1, 3, 5]], flight.pushes[25], atol=1e-14)
+    back = Flight.from_course(t, z, u, flight.pushes)
+    np.testing.assert_array_equal(back.states, flight.states)
+    np.testing.assert_array_equal(back.to_course()[1], z)
+
+
+def test_flight_from_course_checks_the_layout():
+    t, z, u = simulate(np.zeros(6), hover, 6)
+    with pytest.raises(ValueError, match="expected"):
+        Flight.from_course(t, z.T, u)
+
+
+def test_push_model_checks_and_schedule():
+    model = PushModel(bound=(0.5, 1.0, 2.0), period=10, first_step=3)
+    np.testing.assert_array_equal(model.push_steps(35), [3, 13, 23, 33])
+    assert PushModel(period=None).is_push_step(np.arange(4)).all()
+    assert PushModel(bound=(0, 0, 0)).is_zero
+    assert PushModel.course(scale=2.0).bound == (2.0, 2.0, 2.0)
+    with pytest.raises(ValueError, match="bound"):
+        PushModel(bound=(1.0, -1.0, 1.0))
+    with pytest.raises(ValueError, match="period"):
+        PushModel(period=0)
+    with pytest.raises(ValueError, match="bound"):
+        PushModel(bound=(1.0, 1.0))
+
+
+def test_wrap_angle():
+    z = np.zeros((3, 6))
+    z[:, 4] = [7.0, -4.0, np.pi / 2]
+    w = wrap_angle(z)
+    assert np.all((w[:, 4] >= -np.pi) & (w[:, 4] < np.pi))
+    np.testing.assert_allclose(np.cos(w[:, 4]), np.cos(z[:, 4]))
+    np.testing.assert_array_equal(w[:, [0, 1, 2, 3, 5]], z[:, [0, 1, 2, 3, 5]])

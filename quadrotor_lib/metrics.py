@@ -1,0 +1,116 @@
+r"""Figures of merit of a planned or flown looping, and the one definition of "completed".
+
+A looping is **completed** when the body has turned through at least
+:math:`2\pi - \epsilon_\theta` (``ROTATION_TOL``) and, from that instant on, the path comes
+back within ``CLOSURE_TOL`` of its start. The body angle is *unwrapped* first
+(consecutive samples differ by less than :math:`\pi`, true for any flight at
+:math:`\Delta t = 0.04` s below 78 rad/s), so a record of the angle wrapped to
+:math:`(-\pi, \pi]`, as an attitude estimator reports it, gives the same metrics as the
+raw angle.
+
+Arrays are time-major: states ``(T+1, 6)``. The course simulator's ``(6, T+1)`` layout
+is converted once, by :meth:`~quadrotor_lib.simulator.Flight.from_course`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import NX
+
+__all__ = ["CLOSURE_TOL", "ROTATION_TOL", "LoopMetrics", "loop_metrics", "unwrap_angle"]
+
+CLOSURE_TOL = 0.3  # m: the path must come back this close to its start
+ROTATION_TOL = 0.3  # rad: the body must turn through at least 2 pi minus this
+
+
+def unwrap_angle(states: np.ndarray) -> np.ndarray:
+    """Copy of ``states`` (T+1, 6) with the body angle unwrapped, starting on the branch of ``states[0]``."""
+    X = np.array(states, dtype=float)
+    X[:, 4] = np.unwrap(X[:, 4])
+    return X
+
+
+@dataclass(frozen=True)
+class LoopMetrics:
+    """Figures of merit of a flown or planned looping (lengths in m, angles in rad).
+
+    Attributes
+    ----------
+    rotation : float
+        Final minus initial body angle (unwrapped; :math:`2\\pi` for one loop).
+    closure_error : float
+        Smallest distance to the initial position once the body has turned through
+        :math:`2\\pi` - ``rotation_tol`` (inf if it never turns that far).
+    final_position_error : float
+        Distance between the final and the initial position.
+    closes : bool
+        ``closure_error <= closure_tol``.
+    min_altitude : float
+        Smallest :math:`p_y`.
+    max_tracking_error : float
+        Largest position distance to the reference (NaN without reference).
+    rms_tracking_error : float
+        Root mean square of that distance (NaN without reference).
+    completed : bool
+        ``rotation >= 2 pi - rotation_tol`` and ``closes``.
+    """
+
+    rotation: float
+    closure_error: float
+    final_position_error: float
+    closes: bool
+    min_altitude: float
+    max_tracking_error: float
+    rms_tracking_error: float
+    completed: bool
+
+
+def _time_major(name: str, value) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != NX or len(arr) == 0:
+        raise ValueError(
+            f"{name} must have shape (T+1, {NX}) (time-major; convert the simulator's (6, T+1) output "
+            f"with Flight.from_course or .T), got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return arr
+
+
+def loop_metrics(
+    states: np.ndarray,
+    reference: np.ndarray | None = None,
+    closure_tol: float = CLOSURE_TOL,
+    rotation_tol: float = ROTATION_TOL,
+) -> LoopMetrics:
+    """Metrics of a trajectory ``states`` of shape (T+1, 6).
+
+    ``reference`` (same layout, e.g. the plan) gives the position tracking errors,
+    compared over the common length.
+    """
+    X = unwrap_angle(_time_major("states", states))
+    turned = X[:, 4] - X[0, 4]
+    rotation = float(turned[-1])
+    dist = np.hypot(X[:, 0] - X[0, 0], X[:, 2] - X[0, 2])
+    after = np.flatnonzero(turned >= 2 * np.pi - rotation_tol)
+    closure = float(dist[after[0] :].min()) if after.size else float("inf")
+    max_err = rms_err = float("nan")
+    if reference is not None:
+        ref = _time_major("reference", reference)
+        n = min(len(ref), len(X))
+        err = np.hypot(X[:n, 0] - ref[:n, 0], X[:n, 2] - ref[:n, 2])
+        max_err, rms_err = float(err.max()), float(np.sqrt(np.mean(err**2)))
+    closes = closure <= closure_tol
+    return LoopMetrics(
+        rotation=rotation,
+        closure_error=closure,
+        final_position_error=float(dist[-1]),
+        closes=closes,
+        min_altitude=float(X[:, 2].min()),
+        max_tracking_error=max_err,
+        rms_tracking_error=rms_err,
+        completed=bool(closes and rotation >= 2 * np.pi - rotation_tol),
+    )

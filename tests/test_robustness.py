@@ -1,0 +1,91 @@
+"""Tests of the closed-loop studies: records, seeding, executors (local pool, inline, Dask)."""
+
+from __future__ import annotations
+
+import importlib.util
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.robustness import RunRecord, RunSpec, robustness_study, run_study, summarize, sweep
+
+HAS_DASK = importlib.util.find_spec("distributed") is not None
+U_MIN, U_MAX = 0.0, 10.0
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return solve_looping()
+
+
+def short(seeds, **kw):
+    return [RunSpec(s, duration=2.0, **kw) for s in seeds]
+
+
+def test_study_records(plan):
+    records = robustness_study(plan, [0, 1], processes=1)
+    assert [r.seed for r in records] == [0, 1]
+    assert all(isinstance(r, RunRecord) for r in records)
+    for r in records:
+        assert r.completed and r.finite and r.qp_failures == 0, r
+        assert U_MIN - 1e-9 <= r.u_min <= r.u_max <= U_MAX + 1e-9
+        assert r.deepest_below_start <= 0.0
+    assert records[0].max_tracking_error != records[1].max_tracking_error  # different pushes
+    s = summarize(records)
+    assert s["runs"] == 2 and s["completion_rate"] == 1.0 and s["all_finite"] is True
+
+
+def _strip_times(records):
+    return [
+        {k: v for k, v in r.__dict__.items() if not k.endswith("solve_time")}
+        for r in records
+    ]
+
+
+def test_records_do_not_depend_on_executor_or_chunking(plan):
+    specs = short([3, 4, 5, 6, 7])
+    inline = run_study(plan, specs, processes=1, chunk_size=5)
+    pooled = run_study(plan, specs, processes=2, chunk_size=2)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threaded = run_study(plan, specs[::-1], executor=pool, chunk_size=1)[::-1]
+    assert _strip_times(inline) == _strip_times(pooled) == _strip_times(threaded)
+
+
+def test_sweep_covers_every_combination(plan):
+    records = sweep(plan, [0], push_scales=(0.5, 2.0), horizons=(10, 25), processes=1)
+    assert [(r.push_scale, r.horizon) for r in records] == [(0.5, 10), (0.5, 25), (2.0, 10), (2.0, 25)]
+
+
+def test_wrapped_study_matches_the_raw_one(plan):
+    raw = run_study(plan, short([2]), processes=1)
+    wrapped = run_study(plan, short([2], wrapped=True), processes=1)
+    assert wrapped[0].wrapped
+    np.testing.assert_allclose(wrapped[0].rotation, raw[0].rotation, atol=1e-6)
+    np.testing.assert_allclose(wrapped[0].max_tracking_error, raw[0].max_tracking_error, atol=1e-6)
+
+
+def test_bad_studies_raise(plan):
+    with pytest.raises(ValueError, match="at least one"):
+        robustness_study(plan, [], processes=1)
+    with pytest.raises(TypeError, match="horizon"):
+        run_study(plan, short([0]), horizon=10, processes=1)
+    with pytest.raises(TypeError, match="RunSpec"):
+        run_study(plan, [0], processes=1)
+    with pytest.raises(ValueError, match="chunk_size"):
+        run_study(plan, short([0]), chunk_size=0)
+    with pytest.raises(ValueError):
+        summarize([])
+
+
+@pytest.mark.skipif(not HAS_DASK, reason="dask[distributed] not installed")
+def test_dask_cluster_returns_exactly_the_local_records(plan):
+    from distributed import Client, LocalCluster
+
+    specs = short([10, 11, 12, 13])
+    local = run_study(plan, specs, processes=2, chunk_size=1)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            distributed = run_study(plan, specs, executor=client.get_executor(), chunk_size=1)
+    assert _strip_times(distributed) == _strip_times(local)
