@@ -65,10 +65,11 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.linalg import solve_discrete_are
 
-from .checks import check_positive_int, check_real
+from .checks import check_positive_int, check_real, check_vector
 from .disturbance import PushModel
-from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
+from .model import NU, NX, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
 from .quadrotor import ALTITUDE, altitude_bounds, quadrotor_ocp
 from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
 
@@ -80,11 +81,31 @@ THETA = 4  # index of the body angle in the state
 
 @dataclass(frozen=True)
 class MPCWeights:
-    """Diagonal weights of the MPC tracking cost (state order ``[px, vx, py, vy, theta, omega]``)."""
+    """Diagonal weights of the MPC tracking cost (state order ``[px, vx, py, vy, theta, omega]``).
+
+    Attributes
+    ----------
+    q, r : tuples of floats
+        Diagonals of the stage weights :math:`Q` and :math:`R`.
+    terminal : {"lqr"} or float
+        :math:`Q_N`: ``"lqr"`` (default) is the cost-to-go :math:`P` of the discrete-time LQR
+        of the hover, the solution of the Riccati equation
+        :math:`P = Q + A^\top P A - A^\top P B (R + B^\top P B)^{-1} B^\top P A` at the
+        linearization :math:`(A, B)` of the Euler model at hover; a number :math:`s` gives
+        :math:`Q_N = s\\,Q`.
+    """
 
     q: tuple[float, ...] = (200.0, 10.0, 200.0, 10.0, 20.0, 1.0)
     r: tuple[float, float] = (0.1, 0.1)
-    terminal_scale: float = 10.0
+    terminal: str | float = "lqr"
+
+    def __post_init__(self) -> None:
+        check_vector(self.q, "MPCWeights.q", NX, minimum=0.0)
+        r = check_vector(self.r, "MPCWeights.r", NU, minimum=0.0)
+        if not np.all(r > 0):
+            raise ValueError(f"MPCWeights.r must be positive (strictly convex QPs), got {self.r}")
+        if self.terminal != "lqr":
+            check_real(self.terminal, "MPCWeights.terminal (a scale, or 'lqr')", minimum=0.0)
 
     @property
     def Q(self) -> np.ndarray:
@@ -94,9 +115,14 @@ class MPCWeights:
     def R(self) -> np.ndarray:
         return np.diag(np.asarray(self.r, dtype=float))
 
-    @property
-    def Q_terminal(self) -> np.ndarray:
-        return self.terminal_scale * self.Q
+    def terminal_weight(self, params: QuadrotorParams | None = None) -> np.ndarray:
+        """:math:`Q_N` for the model ``params`` (see ``terminal``)."""
+        if self.terminal != "lqr":
+            return float(self.terminal) * self.Q
+        p = check_params(params)
+        A, B = dynamics_jacobians(np.zeros(NX), np.full(NU, hover_thrust(p)), p)
+        P = solve_discrete_are(A, B, self.Q, self.R)
+        return 0.5 * (P + P.T)
 
 
 @dataclass
@@ -235,7 +261,7 @@ class MPCController:
         self.backoff = altitude_backoff(self.pushes, p, horizon)
         w = self.weights
         self.problem = quadrotor_ocp(
-            p, horizon, plan_x[0], w.Q, w.R, w.Q_terminal, self.reference_states[: horizon + 1],
+            p, horizon, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: horizon + 1],
             self.reference_controls[:horizon], min_altitude=None if min_altitude is None else self.altitude_bound(0),
             state_bound_penalty=slack_penalty if min_altitude is not None else None, name="mpc",
         )

@@ -1,0 +1,311 @@
+#!/usr/bin/env python
+"""Closed-loop robustness of the MPC: many seeds, wrapped angles, harder pushes, horizons, QP faults.
+
+Run from the repository root::
+
+    python benchmarks/bench_robustness.py            # full run -> benchmarks/results/robustness*
+    python benchmarks/bench_robustness.py --quick    # smoke run (a few seeds) -> a temporary folder
+
+1. Seeds 0..999 (``--seeds``), course pushes, from the origin, Part 2 (plan: ``solve_looping()``)
+   and Bonus (plan: ``solve_looping(min_altitude=0.0)``, ``MPCController(min_altitude=0.0)``,
+   the robust bound). Every seed is flown twice in the same task, with the raw angle and with
+   :math:`\\theta` wrapped to :math:`[-\\pi, \\pi)` before it reaches the controller; the largest
+   thrust difference between the two is recorded.
+2. The robust bound against the nominal one (zero push bound) and against half the
+   back-off, Bonus, on the first ``--sweep-seeds`` seeds: the smallest margin that works.
+3. Push scale 1.0, 1.5, 2.0, 2.5 and MPC horizon N = 10, 25, 50, 100 (Part 2), on seeds
+   0..``--sweep-seeds``-1.
+4. A QP backend that fails on a random 10 % of its calls (seeded per run), Part 2 and Bonus,
+   seeds 0..99.
+
+Everything runs on a local process pool (2 workers) through ``concurrent.futures``; pass a
+Dask client's executor to :func:`quadrotor_lib.robustness.run_study` for a cluster.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from pathlib import Path
+
+import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
+import numpy as np
+
+from quadrotor_lib.disturbance import PushModel
+from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.mpc import MPCController
+from quadrotor_lib.robustness import RunSpec, run_one, run_study, summarize
+
+PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
+HORIZONS = (10, 25, 50, 100)
+FAULT_RATE = 0.1
+
+
+# ----------------------------------------------------------------------------- tasks (run in workers)
+def _raw_and_wrapped(plan, kwargs: dict, seeds: tuple[int, ...]):
+    """Fly each seed with the raw and the wrapped angle; records and the largest thrust difference."""
+    ctrl = MPCController(plan, **kwargs)
+    out = []
+    for s in seeds:
+        raw, f_raw = run_one(ctrl, RunSpec(s))
+        wrapped, f_wrap = run_one(ctrl, RunSpec(s, wrapped=True))
+        out.append((raw, wrapped, float(np.abs(f_raw.controls - f_wrap.controls).max())))
+    return out
+
+
+class _RandomFailures:
+    """``qpsolvers.solve_problem`` that fails (found=False) on a random fraction of calls."""
+
+    def __init__(self, real, rate: float, seed: int) -> None:
+        self.real, self.rate, self.rng = real, rate, np.random.default_rng(seed)
+        self.calls = self.injected = 0
+
+    def __call__(self, problem, *args, **kwargs):
+        import qpsolvers
+
+        self.calls += 1
+        if self.rng.random() < self.rate:
+            self.injected += 1
+            return qpsolvers.Solution(problem, found=False)
+        return self.real(problem, *args, **kwargs)
+
+
+def _with_faults(plan, kwargs: dict, seeds: tuple[int, ...]):
+    import qpsolvers
+
+    real = qpsolvers.solve_problem
+    ctrl = MPCController(plan, **kwargs)
+    out = []
+    try:
+        for s in seeds:
+            flaky = _RandomFailures(real, FAULT_RATE, seed=10_000 + s)
+            qpsolvers.solve_problem = flaky
+            record, _ = run_one(ctrl, RunSpec(s))
+            out.append((record, flaky.injected, flaky.calls))
+    finally:
+        qpsolvers.solve_problem = real
+    return out
+
+
+def _chunks(seeds, size=10):
+    seeds = list(seeds)
+    return [tuple(seeds[k : k + size]) for k in range(0, len(seeds), size)]
+
+
+def _map(pool, fn, plan, kwargs, seeds):
+    futures = [pool.submit(fn, plan, kwargs, c) for c in _chunks(seeds)]
+    return [item for f in futures for item in f.result()]
+
+
+# ----------------------------------------------------------------------------- summaries
+def _row(label: str, records, extra: dict | None = None) -> dict:
+    s = summarize(records)
+    row = {
+        "study": label,
+        "runs": s["runs"],
+        "completed_pct": 100 * s["completion_rate"],
+        "final_within_tol_pct": 100 * s["final_within_closure_tol"],
+        "deepest_below_start_m": s["deepest_below_start"],
+        "min_altitude_m": s["min_altitude"],
+        "max_final_error_m": s["max_final_position_error"],
+        "mean_rms_tracking_m": s["mean_rms_tracking_error"],
+        "max_tracking_m": s["max_tracking_error"],
+        "median_solve_ms": 1e3 * s["median_solve_time"],
+        "p99_solve_ms": 1e3 * s["p99_solve_time"],
+        "max_solve_ms": 1e3 * s["max_solve_time"],
+        "qp_failures": s["qp_failures"],
+        "u_min": s["u_min"],
+        "u_max": s["u_max"],
+        "all_finite": s["all_finite"],
+    }
+    row.update(extra or {})
+    return row
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smoke run: a few seeds, output to a temporary folder")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 4)")
+    ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 200, quick 2)")
+    ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 2)")
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--output-dir", default=None)
+    args = ap.parse_args(argv)
+    n_main = args.seeds or (4 if args.quick else 1000)
+    n_sweep = args.sweep_seeds or (2 if args.quick else 200)
+    n_fault = args.fault_seeds or (2 if args.quick else 100)
+    out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
+    info = bc.machine_info()
+    plans = {"part2": solve_looping(), "bonus": solve_looping(min_altitude=0.0)}
+    arrays = {k: (p.states, p.controls) for k, p in plans.items()}
+    kwargs = {"part2": {}, "bonus": {"min_altitude": 0.0}}
+    rows, per_run, walls = [], [], {}
+    with ProcessPoolExecutor(max_workers=args.processes) as pool:
+        main_records = {}
+        for key in ("part2", "bonus"):
+            t0 = time.perf_counter()
+            print(f"{key}: raw and wrapped angle, {n_main} seeds ...", flush=True)
+            res = _map(pool, _raw_and_wrapped, arrays[key], kwargs[key], range(n_main))
+            walls[key] = time.perf_counter() - t0
+            raw = [r for r, _, _ in res]
+            wrapped = [w for _, w, _ in res]
+            du = max(d for _, _, d in res)
+            main_records[key] = raw
+            rows.append(_row(f"{key}", raw, {"max_du_wrapped_N": du}))
+            rows.append(_row(f"{key} wrapped", wrapped, {"max_du_wrapped_N": du}))
+            per_run += [{"study": key, **asdict(r)} for r in raw] + [{"study": f"{key} wrapped", **asdict(r)}
+                                                                      for r in wrapped]
+        print(f"bonus margins, {n_sweep} seeds ...", flush=True)
+        margin_specs = [RunSpec(s) for s in range(n_sweep)]
+        half = PushModel.course().scaled(0.5)
+        for label, extra in (("bonus nominal bound (no back-off)", {"pushes": PushModel(bound=(0, 0, 0))}),
+                             ("bonus half back-off", {"pushes": half})):
+            recs = run_study(arrays["bonus"], margin_specs, executor=pool, min_altitude=0.0, **extra)
+            rows.append(_row(label, recs))
+            per_run += [{"study": label, **asdict(r)} for r in recs]
+        print(f"push scales and horizons, {n_sweep} seeds ...", flush=True)
+        sweep_rows = []
+        base = {(1.0, 50): [r for r in main_records["part2"] if r.seed < n_sweep]}
+        specs = [RunSpec(s, push_scale=a) for a in PUSH_SCALES[1:] for s in range(n_sweep)]
+        specs += [RunSpec(s, horizon=n) for n in HORIZONS if n != 50 for s in range(n_sweep)]
+        recs = run_study(arrays["part2"], specs, executor=pool)
+        for r in recs:
+            base.setdefault((r.push_scale, r.horizon), []).append(r)
+        for (a, n), group in sorted(base.items()):
+            sweep_rows.append(_row(f"part2 push x{a:g}, N={n}", group, {"push_scale": a, "horizon": n}))
+        per_run += [{"study": "sweep", **asdict(r)} for r in recs]
+        print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
+        for key in ("part2", "bonus"):
+            res = _map(pool, _with_faults, arrays[key], kwargs[key], range(n_fault))
+            recs = [r for r, _, _ in res]
+            injected = sum(i for _, i, _ in res)
+            calls = sum(c for _, _, c in res)
+            rows.append(_row(f"{key} with {FAULT_RATE:.0%} QP failures", recs,
+                             {"injected_failures": injected, "qp_calls": calls}))
+            per_run += [{"study": f"{key} faults", **asdict(r)} for r in recs]
+
+    write_outputs(out, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault)
+    return {"rows": rows, "sweep": sweep_rows, "output_dir": out}
+
+
+COLUMNS = [
+    ("runs", "runs", "{:d}"),
+    ("completed_pct", "loop completed [%]", "{:.1f}"),
+    ("final_within_tol_pct", "final position within 0.3 m [%]", "{:.1f}"),
+    ("deepest_below_start_m", "deepest below start [m]", "{:.3f}"),
+    ("min_altitude_m", "min altitude [m]", "{:.4f}"),
+    ("max_final_error_m", "max final position error [m]", "{:.3f}"),
+    ("mean_rms_tracking_m", "mean RMS tracking error [m]", "{:.3f}"),
+    ("median_solve_ms", "median step [ms]", "{:.2f}"),
+    ("p99_solve_ms", "p99 step [ms]", "{:.2f}"),
+    ("qp_failures", "QP failures", "{:d}"),
+    ("u_min", "min thrust [N]", "{:.2f}"),
+    ("u_max", "max thrust [N]", "{:.2f}"),
+]
+
+
+def _cell(row: dict, key: str, spec: str) -> str:
+    v = row[key]
+    return spec.format(int(v)) if spec == "{:d}" else spec.format(float(v))
+
+
+def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault) -> None:
+    bc.write_csv(out / "robustness.csv", per_run)
+    bc.write_csv(out / "robustness_summary.csv", rows + sweep_rows)
+    header = ["study"] + [label for _, label, _ in COLUMNS]
+    table = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in rows]
+    sweep = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in sweep_rows]
+    by = {r["study"]: r for r in rows}
+    md = [
+        "# Closed-loop robustness", "",
+        f"Disturbed 10 s runs from the origin (course simulator, pushes every second). Main studies: seeds "
+        f"0..{n_main - 1}; margins and sweeps: seeds 0..{n_sweep - 1}; QP faults: seeds 0..{n_fault - 1}. "
+        "RTI MPC, Clarabel, N = 50 unless stated. *Loop completed*: the body turns at least 2 pi - 0.3 rad and "
+        "the path then comes back within 0.3 m of the start. *Deepest below start*: lowest p_y minus the start "
+        "altitude. Step times are measured on 2 worker processes of a shared 2-core machine (inflated, noisy).", "",
+        bc.markdown_table(header, table), "",
+        f"Wrapped angle: largest thrust difference to the raw-angle run of the same seed, Part 2 "
+        f"{by['part2']['max_du_wrapped_N']:.1e} N, Bonus {by['bonus']['max_du_wrapped_N']:.1e} N.", "",
+        "QP fault studies: "
+        + "; ".join(f"{k}: {by[k + ' with 10% QP failures']['injected_failures']} of "
+                    f"{by[k + ' with 10% QP failures']['qp_calls']} QP calls failed" for k in ("part2", "bonus"))
+        + ".", "",
+        "## Push scale and horizon (Part 2)", "",
+        bc.markdown_table(header, sweep), "",
+        f"Wall time of the main studies: Part 2 {walls['part2']:.0f} s, Bonus {walls['bonus']:.0f} s "
+        "(raw and wrapped runs).", "",
+        "Per run: `robustness.csv`; per study: `robustness_summary.csv`; figure `robustness_sweep.pdf`.", "",
+        "## Machine", "", bc.machine_markdown(info), "",
+    ]
+    (out / "robustness.md").write_text("\n".join(md))
+    tex_cols = ["completed_pct", "final_within_tol_pct", "deepest_below_start_m", "min_altitude_m",
+                "median_solve_ms", "p99_solve_ms", "qp_failures"]
+    spec = {k: s for k, _, s in COLUMNS}
+
+    def tex_row(r):
+        return [bc.tex_escape(r["study"])] + [_cell(r, k, spec[k]).replace("-", "$-$") for k in tex_cols]
+
+    tex = bc.tex_tabular(
+        "lrrrrrrr",
+        [["Study", "Loop", "Final", "Deepest", "Min $p_y$", "Median", "p99", "QP"],
+         ["", "[\\%]", "$\\le$\\,0.3\\,m [\\%]", "[m]", "[m]", "[ms]", "[ms]", "fail."]],
+        [[tex_row(r) for r in rows], [tex_row(r) for r in sweep_rows]],
+        comment="Generated by benchmarks/bench_robustness.py.", tabcolsep="3pt",
+    )
+    (out / "robustness.tex").write_text(tex)
+    plot_sweep(out, sweep_rows)
+    macros = {
+        "RobustRuns": str(by["part2"]["runs"]),
+        "RobustCompletion": f"{by['part2']['completed_pct']:.1f}",
+        "RobustWrappedCompletion": f"{by['part2 wrapped']['completed_pct']:.1f}",
+        "RobustWrappedMaxDu": f"{by['part2']['max_du_wrapped_N']:.1e}",
+        "BonusRuns": str(by["bonus"]["runs"]),
+        "BonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
+        "BonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
+        "BonusClosedLoopMinAltitude": f"{by['bonus']['min_altitude_m']:.2e}",
+        "BonusNominalMinAltitude": f"{by['bonus nominal bound (no back-off)']['min_altitude_m']:.3f}",
+        "BonusHalfBackoffMinAltitude": f"{by['bonus half back-off']['min_altitude_m']:.3f}",
+        "BonusMedianStepMs": f"{by['bonus']['median_solve_ms']:.2f}",
+        "RobustMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
+        "FaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
+        "BonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
+    }
+    bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
+    print((out / "robustness.md").read_text())
+
+
+def plot_sweep(out: Path, sweep_rows) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scale_rows = sorted((r for r in sweep_rows if r["horizon"] == 50), key=lambda r: r["push_scale"])
+    horizon_rows = sorted((r for r in sweep_rows if r["push_scale"] == 1.0), key=lambda r: r["horizon"])
+    fig, axes = plt.subplots(1, 3, figsize=(7.2, 2.6), constrained_layout=True)
+    s = [r["push_scale"] for r in scale_rows]
+    axes[0].plot(s, [r["completed_pct"] for r in scale_rows], "o-", label="loop completed")
+    axes[0].plot(s, [r["final_within_tol_pct"] for r in scale_rows], "s--", label="final error $\\leq$ 0.3 m")
+    axes[0].set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
+    axes[0].legend(fontsize=7, loc="lower left")
+    axes[1].plot(s, [r["deepest_below_start_m"] for r in scale_rows], "o-")
+    axes[1].set(xlabel="push scale $s$", ylabel="deepest below start [m]")
+    n = [r["horizon"] for r in horizon_rows]
+    axes[2].plot(n, [r["mean_rms_tracking_m"] for r in horizon_rows], "o-", label="mean RMS error [m]")
+    ax2 = axes[2].twinx()
+    ax2.plot(n, [r["median_solve_ms"] for r in horizon_rows], "s--", color="C1", label="median step [ms]")
+    axes[2].set(xlabel="horizon $N$", ylabel="mean RMS tracking error [m]")
+    ax2.set_ylabel("median step [ms]")
+    for ax in (*axes, ax2):
+        ax.tick_params(labelsize=7)
+        ax.xaxis.label.set_size(8)
+        ax.yaxis.label.set_size(8)
+    fig.savefig(out / "robustness_sweep.pdf", metadata={"CreationDate": None})
+    fig.savefig(out / "robustness_sweep.png", dpi=150, metadata={"Software": None})
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
