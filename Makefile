@@ -26,8 +26,10 @@ setup: $(VENV)/.installed
 tex:
 	bash tools/ensure_tex.sh
 
-# Re-execute the notebooks in place: regenerates figures/ (and the macros the report quotes).
+# Sync each notebook with its jupytext pair notebooks/*.py (the newer side wins), then execute
+# it in place: regenerates figures/ (and the macros the report quotes).
 notebooks: setup
+	$(VENV)/bin/jupytext --sync $(NOTEBOOKS)
 	$(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
 	  --ExecutePreprocessor.timeout=900 --ExecutePreprocessor.record_timing=False $(NOTEBOOKS)
 
@@ -35,7 +37,7 @@ report: tex
 	$(PY) tools/report.py build
 
 lint: setup
-	$(VENV)/bin/ruff check quadrotor_lib tests benchmarks tools
+	$(VENV)/bin/ruff check quadrotor_lib tests benchmarks tools notebooks
 
 test: setup tex lint
 	$(VENV)/bin/pytest tests -q

@@ -192,23 +192,12 @@ def tex_tabular(colspec: str, header: Sequence, groups: Sequence[Sequence[Sequen
     return "\n".join(lines)
 
 
-_MACRO_NAME = re.compile(r"^[A-Za-z]+$")
-_NEWCOMMAND = re.compile(r"\\newcommand\{\\([A-Za-z]+)\}")
-
-
 def write_macros(path: Path, macros: Mapping[str, str], source: str) -> None:
-    """``\\newcommand`` per macro (names: letters only). Fails on a name that another
-    generated macro file of the report (figures/*_macros.tex, results/*_macros.tex) defines."""
-    for name in macros:
-        if not _MACRO_NAME.match(name):
-            raise ValueError(f"macro name {name!r} must consist of letters only")
-    others = set()
-    for other in list((ROOT / "figures").glob("*_macros.tex")) + list(RESULTS_DIR.glob("*_macros.tex")):
-        if other.name != path.name:
-            others |= set(_NEWCOMMAND.findall(other.read_text()))
-    clash = sorted(set(macros) & others)
-    if clash:
-        raise ValueError(f"macros already defined by another generated file: {clash}")
-    from quadrotor_lib import export  # imported late: this module pins BLAS threads before NumPy loads
+    """Write the macros with the library's writer, refusing a name that another generated
+    macro file of the report (figures/*_macros.tex, results/*_macros.tex) defines; a file of
+    the same name elsewhere (the committed copy of a ``--quick`` output) does not count."""
+    from quadrotor_lib.viz.macros import MACRO_GLOB  # imported late: this module pins BLAS threads before NumPy
+    from quadrotor_lib.viz.macros import write_macros as write
 
-    export.write_macros(path, macros, header=source)
+    others = [f for d in (ROOT / "figures", RESULTS_DIR) for f in sorted(d.glob(MACRO_GLOB)) if f.name != path.name]
+    write(path, macros, header=source, check=others)

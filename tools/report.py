@@ -7,11 +7,16 @@ build folder, copies the PDF to report/report.pdf and records the SHA-256 of eve
 ``python tools/report.py check``  recomputes those hashes and fails when the committed PDF
 is stale, then compiles a clean copy in a temporary folder and fails on LaTeX errors,
 undefined references or citations and missing files.
+
+Builds are byte-reproducible: the preamble of report.tex omits the dates and the document
+ID, and every compilation runs with a fixed ``SOURCE_DATE_EPOCH`` (and
+``FORCE_SOURCE_DATE=1``), so the same sources always give the same report.pdf.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -30,6 +35,8 @@ INPUT_GLOBS = [
     "benchmarks/results/*.tex",
     "benchmarks/results/*.pdf",
 ]
+#: Fixed time stamp of every build (2024-01-01 00:00 UTC), unless the caller sets one.
+SOURCE_DATE_EPOCH = "1704067200"
 BAD_LOG = [
     r"^! ",
     r"LaTeX Warning: Reference .* undefined",
@@ -63,7 +70,9 @@ def require_latexmk() -> None:
 
 def compile_in(folder: Path) -> tuple[int, str]:
     cmd = ["latexmk", "-pdf", "-interaction=nonstopmode", "-halt-on-error", "-outdir=build", "report.tex"]
-    proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+    env = {**os.environ, "FORCE_SOURCE_DATE": "1"}
+    env.setdefault("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
+    proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env)
     log_path = folder / "build" / "report.log"
     log = log_path.read_text(errors="replace") if log_path.exists() else proc.stdout + proc.stderr
     return proc.returncode, log

@@ -1,0 +1,67 @@
+"""Figures, animations and report macros of quadrotor trajectories.
+
+One module per job, all sharing the figure style of :mod:`.style`:
+
+========================  =====================================================
+:mod:`.style`             palette, text sizes, line styles, axis labels, frozen layout
+:mod:`.arrays`            time-major checks of the array arguments
+:mod:`.states`            :func:`plot_states_controls`: states and thrusts against time
+:mod:`.convergence`       :func:`plot_convergence`: KKT measures, cost, step per SQP iteration
+:mod:`.path`              :func:`plot_path`: paths in the plane
+:mod:`.solve_times`       :func:`plot_solve_times`: controller solve times against the period
+:mod:`.save`              :func:`save_figure`: byte-reproducible PDF/PNG files
+:mod:`.body`              :func:`draw_quadrotor`: the body, propellers and thrust arrows
+:mod:`.frames`            which states an animation shows (hover phases played faster)
+:mod:`.animation`         :func:`animate_robot`, :func:`save_gif`, :func:`save_mp4`, :func:`show_animation`
+:mod:`.filmstrip`         :func:`filmstrip`: body snapshots coloured by time, for print
+:mod:`.display`           :func:`show_figure`: compact palette PNGs of figures in Jupyter
+:mod:`.macros`            :func:`write_macros`, :func:`read_macros`: LaTeX macros for the report
+========================  =====================================================
+
+Arrays are time-major throughout: states ``(T+1, 6)``, controls ``(T, 2)``.
+"""
+
+from .animation import animate_robot, save_gif, save_mp4, show_animation
+from .arrays import check_time_major, positions
+from .body import draw_quadrotor
+from .convergence import plot_convergence
+from .display import figure_png, show_figure
+from .filmstrip import filmstrip
+from .frames import animation_frames, hover_mask
+from .macros import MacroClashError, read_macros, write_macros
+from .path import plot_path
+from .save import save_figure
+from .solve_times import plot_solve_times
+from .states import plot_states_controls
+from .style import COLORS, OKABE_ITO, STYLE, apply_style, control_label, freeze_layout, state_label, style_context
+
+__all__ = [
+    "OKABE_ITO",
+    "COLORS",
+    "STYLE",
+    "style_context",
+    "apply_style",
+    "state_label",
+    "control_label",
+    "freeze_layout",
+    "check_time_major",
+    "positions",
+    "plot_states_controls",
+    "plot_convergence",
+    "plot_path",
+    "plot_solve_times",
+    "save_figure",
+    "draw_quadrotor",
+    "hover_mask",
+    "animation_frames",
+    "animate_robot",
+    "show_animation",
+    "save_gif",
+    "save_mp4",
+    "filmstrip",
+    "figure_png",
+    "show_figure",
+    "MacroClashError",
+    "write_macros",
+    "read_macros",
+]

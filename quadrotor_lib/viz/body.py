@@ -1,0 +1,168 @@
+r"""The quadrotor glyph: body, propellers and thrust arrows at one state.
+
+The body is drawn from its state :math:`[p_x, v_x, p_y, v_y, \theta, \omega]` in the
+conventions of :mod:`quadrotor_lib.model`: the arm points along :math:`(\cos\theta,
+\sin\theta)`, rotor 1 sits at :math:`+r` along it and rotor 2 at :math:`-r` (so that
+:math:`I\dot\omega = r(u_1 - u_2)`), and both thrusts act along :math:`(-\sin\theta,
+\cos\theta)`. Each rotor gets a propeller raised a little along the thrust direction
+and an arrow whose length is proportional to :math:`u_i / u_{\max}`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.artist import Artist
+from matplotlib.axes import Axes
+from matplotlib.lines import Line2D
+from matplotlib.patches import Ellipse, FancyArrowPatch
+
+from ..model import NU, NX, QuadrotorParams, check_params
+from .style import BODY_COLOR, THRUST_COLOR
+
+__all__ = ["THRUST_ARROW_ARMS", "draw_quadrotor", "scene_limits"]
+
+#: Length of a full-thrust (``u = u_max``) arrow in multiples of the arm length.
+THRUST_ARROW_ARMS = 4.0
+
+
+def _pose(state: Any) -> tuple[float, float, float]:
+    s = np.asarray(state, dtype=float).ravel()
+    if s.size == NX:
+        return float(s[0]), float(s[2]), float(s[4])
+    if s.size == 3:
+        return float(s[0]), float(s[1]), float(s[2])
+    raise ValueError(f"state must be [px, vx, py, vy, theta, omega] or [px, py, theta], got shape {np.shape(state)}")
+
+
+def draw_quadrotor(
+    ax: Axes,
+    state: np.ndarray,
+    control: np.ndarray | None = None,
+    params: QuadrotorParams | None = None,
+    scale: float = 1.0,
+    color: Any = BODY_COLOR,
+    alpha: float = 1.0,
+    *,
+    body_scale: float = 1.0,
+    thrust_color: Any = THRUST_COLOR,
+    thrust_length: float | None = None,
+    linewidth: float = 3.0,
+    zorder: float = 4.0,
+) -> list[Artist]:
+    """Draw the quadrotor body, propellers and thrust arrows at one state.
+
+    Parameters
+    ----------
+    ax : Axes
+        Axes with equal aspect in m.
+    state : array_like, shape (6,) or (3,)
+        Full state :math:`[p_x, v_x, p_y, v_y, \\theta, \\omega]` or the pose
+        :math:`[p_x, p_y, \\theta]`.
+    control : array_like, shape (2,), optional
+        Rotor thrusts :math:`[u_1, u_2]`; no arrows without it.
+    params : QuadrotorParams, optional
+        Source of the arm length :math:`r` and of ``u_max``.
+    scale : float
+        Size of the whole drawing (body, propellers and arrows) relative to the real
+        quadrotor; at 1 the body is ``2 * params.arm`` long.
+    color : color
+        Colour of body and propellers.
+    alpha : float
+        Opacity of everything drawn.
+    body_scale : float
+        Extra factor on the body and propellers only (not on the arrow lengths), to
+        exaggerate a small body in a large plot. The body half-length is
+        ``params.arm * scale * body_scale``.
+    thrust_color : color
+        Colour of the thrust arrows.
+    thrust_length : float, optional
+        Arrow length in plot units at ``u = u_max``; default ``4 * params.arm * scale``.
+        Negative thrusts draw no arrow.
+    linewidth : float
+        Line width of the body in points.
+    zorder : float
+        Drawing order of the body (propellers and arrows are drawn just above).
+
+    Returns
+    -------
+    list of Artist
+        The artists added to ``ax`` (body line, two masts, two propeller ellipses and up
+        to two arrows), e.g. to remove them again in an animation.
+
+    Raises
+    ------
+    ValueError
+        If ``state`` has neither 6 nor 3 entries or ``control`` not 2.
+    """
+    p = check_params(params)
+    px, py, theta = _pose(state)
+    half = p.arm * scale * body_scale
+    arm = np.array([math.cos(theta), math.sin(theta)])
+    up = np.array([-math.sin(theta), math.cos(theta)])
+    center = np.array([px, py])
+    artists: list[Artist] = []
+    body = Line2D(
+        [px - half * arm[0], px + half * arm[0]], [py - half * arm[1], py + half * arm[1]], color=color, alpha=alpha,
+        linewidth=linewidth, solid_capstyle="round", zorder=zorder,
+    )
+    ax.add_line(body)
+    artists.append(body)
+    mast = 0.22 * half
+    hubs = []
+    for sign in (1.0, -1.0):  # rotor 1 at +r along the arm, rotor 2 at -r
+        tip = center + sign * half * arm
+        hub = tip + mast * up
+        hubs.append(hub)
+        stem = Line2D([tip[0], hub[0]], [tip[1], hub[1]], color=color, alpha=alpha, linewidth=0.5 * linewidth,
+                      solid_capstyle="butt", zorder=zorder)
+        ax.add_line(stem)
+        prop = Ellipse(tuple(hub), width=0.9 * half, height=0.16 * half, angle=math.degrees(theta), facecolor=color,
+                       edgecolor=color, alpha=0.55 * alpha, linewidth=0.6, zorder=zorder + 0.1)
+        ax.add_patch(prop)
+        artists += [stem, prop]
+    if control is not None:
+        u = np.asarray(control, dtype=float).ravel()
+        if u.size != NU:
+            raise ValueError(f"control must have {NU} entries, got shape {np.shape(control)}")
+        full = THRUST_ARROW_ARMS * p.arm * scale if thrust_length is None else float(thrust_length)
+        u_max = p.u_max if p.u_max > 0 else 1.0
+        for hub, ui in zip(hubs, u, strict=True):
+            length = full * ui / u_max
+            if not np.isfinite(length) or length <= 1e-9:
+                continue
+            start = hub + 0.5 * mast * up
+            arrow = FancyArrowPatch(
+                tuple(start), tuple(start + length * up), arrowstyle="-|>", mutation_scale=9.0, shrinkA=0.0,
+                shrinkB=0.0, linewidth=1.3, color=thrust_color, alpha=alpha, zorder=zorder + 0.2,
+            )
+            ax.add_patch(arrow)
+            artists.append(arrow)
+    return artists
+
+
+def scene_limits(points: Sequence[np.ndarray], pad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lower-left and upper-right corners of a view holding all ``points`` with a margin.
+
+    Parameters
+    ----------
+    points : sequence of ndarray, each shape (T, 2)
+        Positions to show (non-finite rows are ignored).
+    pad : float
+        Margin in m around them (e.g. the reach of the body and its arrows), plus 5 % of
+        the larger extent.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        ``lo`` and ``hi``, each shape (2,).
+    """
+    allp = np.concatenate([p_ for p_ in points if len(p_)])
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    span = float(np.max(hi - lo))
+    margin = pad + 0.05 * span
+    return lo - margin, hi + margin

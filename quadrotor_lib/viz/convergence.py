@@ -1,0 +1,121 @@
+r"""Convergence of an SQP solve: KKT measures, cost and step length per iteration."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from .style import COLORS, LINESTYLES, LOG_FLOOR, freeze_layout, style_context
+
+__all__ = ["plot_convergence"]
+
+#: Statuses whose final iterate is new (measured after the last history entry).
+_FINAL_MEASURED = ("converged", "max_iterations")
+
+
+def _status_name(status: Any) -> str | None:
+    """The name of a status given as a string or as an :class:`~enum.Enum` member."""
+    if status is None:
+        return None
+    return str(getattr(status, "value", status))
+
+
+def _series(result: Any) -> dict[str, np.ndarray]:
+    """Per-iteration arrays of the history, with the final iterate appended when it is new.
+
+    After a converged solve or one stopped at the iteration limit, the final KKT measures
+    were taken at an iterate the history does not hold yet, so they are appended as one
+    more iteration (the final KKT residual is the larger of primal infeasibility and
+    stationarity, as in the solver's convergence test); after a failed line search or QP
+    the final iterate is the last one in the history.
+    """
+    history = list(result.history or [])
+    data = {
+        "iteration": np.array([h.iteration for h in history], dtype=float),
+        "cost": np.array([h.cost for h in history], dtype=float),
+        "primal": np.array([h.primal_infeasibility for h in history], dtype=float),
+        "stationarity": np.array([h.stationarity for h in history], dtype=float),
+        "kkt": np.array([h.kkt_residual for h in history], dtype=float),
+        "step": np.array([h.step_length for h in history], dtype=float),
+    }
+    status = _status_name(result.status)
+    if not history or status is None or status in _FINAL_MEASURED:
+        primal, stat = float(result.primal_infeasibility), float(result.stationarity)
+        it = data["iteration"]
+        final = {"iteration": it[-1] + 1 if len(it) else 0, "cost": float(result.cost), "primal": primal,
+                 "stationarity": stat, "kkt": max(primal, stat)}
+        for key, value in final.items():
+            data[key] = np.append(data[key], value)
+    return data
+
+
+def plot_convergence(
+    result: Any,
+    title: str | None = None,
+    *,
+    figsize: tuple[float, float] = (6.3, 5.6),
+) -> Figure:
+    """Convergence of an SQP solve: KKT measures, cost and step length per iteration.
+
+    Parameters
+    ----------
+    result : SQPResult
+        Needs ``history`` (a list of :class:`~quadrotor_lib.sqp.SQPIteration` with
+        ``iteration``, ``cost``, ``primal_infeasibility``, ``stationarity``,
+        ``kkt_residual`` and ``step_length``), ``status``, ``iterations`` and the final
+        ``cost``, ``primal_infeasibility`` and ``stationarity``. The final values are
+        appended as one more iteration when they were measured at a new iterate (status
+        ``"converged"`` or ``"max_iterations"``).
+    title : str, optional
+        Figure title; default names the status and the number of iterations.
+    figsize : tuple of float
+        Figure size in inches.
+
+    Returns
+    -------
+    Figure
+        Three panels sharing the iteration axis: semilogy of the KKT residual (a wide
+        pale band) with its two components on top of it, primal infeasibility and
+        stationarity (values clipped to 1e-16), so the component that sets the residual
+        stays visible inside the band; the cost; and the accepted step length.
+    """
+    d = _series(result)
+    it = d["iteration"]
+    status = _status_name(result.status)
+    with style_context():
+        fig, (ax_kkt, ax_cost, ax_step) = plt.subplots(
+            3, 1, figsize=figsize, sharex=True, layout="constrained", height_ratios=(3.0, 2.0, 1.2)
+        )
+        ax_kkt.semilogy(it, np.clip(d["kkt"], LOG_FLOOR, None), color="0.75", linewidth=6.0, alpha=0.8,
+                        solid_capstyle="round", label="KKT residual", zorder=2)
+        components = (("primal infeasibility", d["primal"], "o"), ("stationarity", d["stationarity"], "s"))
+        for k, (name, values, marker) in enumerate(components):
+            ax_kkt.semilogy(
+                it, np.clip(values, LOG_FLOOR, None), color=COLORS[k], linestyle=LINESTYLES[k], marker=marker,
+                markersize=3.5, label=name, zorder=3,
+            )
+        ax_kkt.set_ylabel("residual (inf-norm)")
+        ax_kkt.legend(loc="best")
+        cost = d["cost"]
+        positive = cost[np.isfinite(cost)]
+        log_cost = positive.size > 0 and positive.min() > 0 and positive.max() / positive.min() > 100
+        ax_cost.plot(it, cost, color=COLORS[0], marker="o", markersize=3.5)
+        if log_cost:
+            ax_cost.set_yscale("log")
+        ax_cost.set_ylabel("cost")
+        ax_step.plot(it[: len(d["step"])], d["step"], linestyle="none", marker="D", markersize=4, color=COLORS[1])
+        ax_step.set_ylim(-0.05, 1.1)
+        ax_step.set_yticks([0.0, 0.5, 1.0])
+        ax_step.set_ylabel("step\nlength")
+        ax_step.set_xlabel("SQP iteration")
+        ax_step.xaxis.set_major_locator(MaxNLocator(integer=True))
+        if title is None and status is not None:
+            title = f"SQP: {status.replace('_', ' ')}, {result.iterations} iterations"
+        if title:
+            fig.suptitle(title)
+        freeze_layout(fig)
+    return fig

@@ -1,0 +1,149 @@
+r"""The six states and two thrusts of a trajectory against time, one panel each."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from ..model import NU, NX, QuadrotorParams, check_params
+from .arrays import check_time_major
+from .style import (
+    BOUND_STYLE,
+    COLORS,
+    PUSH_STYLE,
+    REFERENCE_STYLE,
+    control_label,
+    freeze_layout,
+    state_label,
+    style_context,
+)
+
+__all__ = ["plot_states_controls"]
+
+
+def _steps(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Knots and values for a ``steps-post`` line that also shows the last held interval."""
+    n = min(len(values), len(t))
+    if len(t) > n:
+        return t[: n + 1], np.concatenate([values[:n], values[n - 1 : n]])
+    return t[:n], values[:n]
+
+
+def plot_states_controls(
+    t: np.ndarray | None,
+    x: np.ndarray,
+    u: np.ndarray | None,
+    reference: np.ndarray | None = None,
+    u_ref: np.ndarray | None = None,
+    params: QuadrotorParams | None = None,
+    push_times: Sequence[float] | None = None,
+    title: str | None = None,
+    *,
+    label: str = "trajectory",
+    figsize: tuple[float, float] = (10.0, 9.0),
+    font_size: float | None = None,
+) -> Figure:
+    """Grid of the six states and the two rotor thrusts against time.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T+1,), or None
+        Times of the states in s; ``None`` means ``k * params.dt``.
+    x : ndarray, shape (T+1, 6)
+        States :math:`[p_x, v_x, p_y, v_y, \\theta, \\omega]`, time-major.
+    u : ndarray, shape (T, 2), or None
+        Rotor thrusts, drawn as steps held over each interval ``[t_k, t_{k+1})`` (the
+        last value is held to ``t[-1]``).
+    reference : ndarray, shape (N+1, 6), optional
+        Reference states, dashed, sampled on the same time grid and drawn over the times
+        common with ``x``.
+    u_ref : ndarray, shape (N, 2), optional
+        Reference thrusts, dashed steps.
+    params : QuadrotorParams, optional
+        Source of the thrust bounds (dotted lines) and of ``dt`` when ``t`` is None.
+    push_times : sequence of float, optional
+        Instants in s of external pushes, drawn as thin vertical lines on every panel.
+    title : str, optional
+        Figure title.
+    label : str
+        Legend entry of the trajectory.
+    figsize : tuple of float
+        Figure size in inches.
+    font_size : float, optional
+        Base font size in points; by default scaled with the figure width so the text
+        is 9 pt when the figure is printed 16 cm wide.
+
+    Returns
+    -------
+    Figure
+        Eight axes (rows :math:`p_x, v_x`; :math:`p_y, v_y`; :math:`\\theta, \\omega`;
+        :math:`u_1, u_2`) sharing the time axis, and one figure legend below them.
+
+    Raises
+    ------
+    ValueError
+        If an array is not time-major with 6 (states) or 2 (controls) columns, or ``x``
+        and ``t`` hold no sample.
+    """
+    p = check_params(params)
+    X = check_time_major(x, NX, "x")
+    U = None if u is None else check_time_major(u, NU, "u")
+    R = None if reference is None else check_time_major(reference, NX, "reference")
+    UR = None if u_ref is None else check_time_major(u_ref, NU, "u_ref")
+    if t is None:
+        t = np.arange(len(X)) * p.dt
+    t = np.asarray(t, dtype=float).ravel()
+    n = min(len(t), len(X))
+    if n < 1:
+        raise ValueError("x and t must hold at least one sample")
+    if font_size is None:
+        font_size = max(9.0, round(9.0 * figsize[0] / 6.3, 1))
+
+    with style_context(font_size):
+        fig, axes = plt.subplots(4, 2, figsize=figsize, sharex=True, layout="constrained")
+        handles: dict[str, Any] = {}
+        for i in range(NX):
+            ax = axes[i // 2, i % 2]
+            (h,) = ax.plot(t[:n], X[:n, i], color=COLORS[0], label=label)
+            handles.setdefault(label, h)
+            if R is not None:
+                m = min(len(R), len(t))
+                (h,) = ax.plot(t[:m], R[:m, i], **REFERENCE_STYLE, label="reference")
+                handles.setdefault("reference", h)
+            ax.set_ylabel(state_label(i))
+        for j in range(NU):
+            ax = axes[3, j]
+            for values, style, name in ((U, {"color": COLORS[0]}, label), (UR, REFERENCE_STYLE, "reference")):
+                if values is not None and len(values):
+                    tt, vv = _steps(t, values[:, j])
+                    (h,) = ax.plot(tt, vv, drawstyle="steps-post", **style, label=name)
+                    handles.setdefault(name, h)
+            for bound in (p.u_min, p.u_max):
+                h = ax.axhline(bound, **BOUND_STYLE, label="thrust bounds")
+            handles.setdefault("thrust bounds", h)
+            span = p.u_max - p.u_min
+            ax.set_ylim(p.u_min - 0.06 * span, p.u_max + 0.06 * span)
+            ax.set_ylabel(control_label(j))
+        for ax in axes.flat:
+            for k, tp in enumerate(() if push_times is None else np.ravel(push_times)):
+                h = ax.axvline(float(tp), **PUSH_STYLE, label="push" if k == 0 else None)
+                handles.setdefault("push", h)
+            ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
+        for ax in axes[-1]:
+            ax.set_xlabel("$t$ [s]")
+        last = min(len(t), max(n, len(U) + 1 if U is not None else 0)) - 1
+        if last > 0:
+            axes[0, 0].set_xlim(t[0], t[last])
+        fig.legend(
+            list(handles.values()), list(handles.keys()), loc="outside lower center", ncols=len(handles),
+            frameon=False,
+        )
+        if title:
+            fig.suptitle(title)
+        freeze_layout(fig)
+    return fig
