@@ -32,6 +32,7 @@ notebooks: setup
 	$(VENV)/bin/jupytext --sync $(NOTEBOOKS)
 	$(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
 	  --ExecutePreprocessor.timeout=900 --ExecutePreprocessor.record_timing=False $(NOTEBOOKS)
+	$(VENV)/bin/jupytext --sync $(NOTEBOOKS)  # sources unchanged; keeps each .py newer than its .ipynb
 
 report: tex
 	$(PY) tools/report.py build

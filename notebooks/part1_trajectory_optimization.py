@@ -181,6 +181,8 @@ _ = viz.write_macros(FIG / "part1_macros.tex", {
 }, header="notebooks/part1_trajectory_optimization.ipynb")
 
 # %% [markdown]
+# ## Conclusion
+#
 # The optimum turns the body through $2\pi$ while flying the circle, ends hovering at the origin,
 # keeps both thrusts strictly inside $[0, 10]$ N and satisfies the Euler dynamics to solver precision.
 # It dips slightly below $p_y = 0$ at the bottom: the Bonus notebook adds the constraint $p_y \ge 0$.
