@@ -38,6 +38,7 @@ __all__ = [
     "BODY_COLOR",
     "THRUST_COLOR",
     "TIME_CMAP",
+    "CONTROL_UNIT",
     "LOG_FLOOR",
     "style_context",
     "apply_style",
