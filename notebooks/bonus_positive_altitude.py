@@ -93,8 +93,8 @@ viz.show_figure(fig)
 # %% [markdown]
 # The course simulator returns state-major arrays, `z` of shape (6, T+1) and `u` of shape (2, T); the
 # plots take them time-major, hence `z.T` and `u.T`. The animation plays in real time around the loop
-# and four times faster in the hover phases of the plan, where the MPC only catches the pushes (the
-# time label says so).
+# and four times faster once the plan hovers again after it, where the MPC only catches the pushes
+# (the time label says so).
 
 # %%
 anim = viz.animate_robot(z.T, u.T, dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
