@@ -45,10 +45,11 @@ test: setup tex lint
 	$(VENV)/bin/pytest --nbval --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider $(NOTEBOOKS) -q
 	$(PY) tools/report.py check
 
-# Benchmarks (not part of the tests): timings and the 100-seed robustness study -> benchmarks/results/
+# Benchmarks (not part of the tests): timings and the 1000-seed closed-loop studies -> benchmarks/results/
 benchmark: setup
 	$(PY) benchmarks/bench_sqp.py
 	$(PY) benchmarks/bench_mpc.py
+	$(PY) benchmarks/bench_robustness.py
 
 clean:
 	rm -rf report/build .pytest_cache

@@ -1,10 +1,10 @@
 #!/usr/bin/env python
-"""Part-2 benchmark: per-step MPC solve times in the disturbed 10 s run, and the robustness study.
+"""Part-2 benchmark: per-step MPC solve times in the disturbed 10 s run.
 
 Run from the repository root::
 
-    python benchmarks/bench_mpc.py            # full run (2 x 100 seeds) -> benchmarks/results/
-    python benchmarks/bench_mpc.py --quick    # smoke run (5 seeds) -> a temporary folder
+    python benchmarks/bench_mpc.py            # full run -> benchmarks/results/
+    python benchmarks/bench_mpc.py --quick    # smoke run -> a temporary folder
 
 1. One disturbed 10 s run (seed 0, ``simulate(np.zeros(6), ctrl, 250, disturbance=True,
    seed=0)``) per controller, all in the same process one after the other: our MPC in RTI
@@ -13,27 +13,26 @@ Run from the repository root::
    same plan (the Part-1 optimal looping). Every controller is called once before its run
    (untimed warm-up, then reset), so the first step does not carry import or cache costs.
    Solve time is the wall time of the whole controller call.
-2. :func:`~quadrotor_lib.robustness.robustness_study` over 100 seeds on 2 processes, without
-   and with the soft altitude bound ``min_altitude=0.0`` (Bonus).
+
+The many-seed studies are in :mod:`bench_robustness`.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 from reference_solvers import IpoptOCP
 
-from quadrotor_lib.looping import loop_metrics, looping_initial_guess, looping_problem
+from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import NU, NX, QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController
-from quadrotor_lib.robustness import robustness_study, summarize
-from quadrotor_lib.simulator import simulate
-from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
+from quadrotor_lib.simulator import Flight, simulate
+from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions
 
 STEPS = 250
 SEED = 0
@@ -147,7 +146,8 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
     ctrl(np.zeros(NX), 0)  # untimed warm-up call
     ctrl.reset()
     t0 = time.perf_counter()
-    _, z, u = simulate(np.zeros(NX), ctrl, STEPS, disturbance=True, seed=SEED)
+    flight = Flight.from_course(*simulate(np.zeros(NX), ctrl, STEPS, disturbance=True, seed=SEED))
+    z, u = flight.states, flight.controls
     wall = time.perf_counter() - t0
     if isinstance(ctrl, IpoptNMPC):
         times, iters, failures = np.array(ctrl.solve_times), np.array(ctrl.iterations), int(sum(ctrl.failed))
@@ -173,53 +173,6 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "wall_s": wall,
         "times": times, "u": u, "z": z,
     }
-
-
-# ----------------------------------------------------------------------------- robustness
-SUMMARY_ROWS = [
-    # key of summarize() (plus mean_max_tracking_error), label, scale of the shown value
-    ("runs", "runs", None),
-    ("completion_rate", "loop completed [%]", 100.0),
-    ("max_closure_error", "max closure error [m]", 1.0),
-    ("final_within_closure_tol", "final position within 0.3 m [%]", 100.0),
-    ("max_tracking_error", "max tracking error [m]", 1.0),
-    ("mean_max_tracking_error", "mean of per-run max tracking error [m]", 1.0),
-    ("mean_rms_tracking_error", "mean RMS tracking error [m]", 1.0),
-    ("min_altitude", "min altitude [m]", 1.0),
-    ("median_solve_time", "median solve time [ms]", 1e3),
-    ("max_solve_time", "max solve time [ms]", 1e3),
-    ("qp_failures", "QP failures (all runs)", None),
-    ("thrust_range", "thrust range [N]", None),
-    ("all_finite", "all states and controls finite", None),
-]
-
-
-def robustness(n_runs: int, processes: int) -> dict:
-    studies = {}
-    for key, kwargs in (("free", {}), ("bonus", {"min_altitude": 0.0})):
-        print(f"robustness study {key} ({n_runs} seeds, {processes} processes) ...", flush=True)
-        t0 = time.perf_counter()
-        records = robustness_study(n_runs, processes=processes, progress=True, **kwargs)
-        wall = time.perf_counter() - t0
-        s = summarize(records)
-        s["mean_max_tracking_error"] = float(np.mean([r.max_tracking_error for r in records]))
-        studies[key] = {"records": records, "summary": s, "wall_s": wall, "kwargs": kwargs}
-    return studies
-
-
-def summary_cell(s: dict, key: str, tex: bool = False) -> str:
-    num = bc.tex_num if tex else bc.fmt
-    if key == "thrust_range":
-        return f"[{s['u_min']:.2f}, {s['u_max']:.2f}]"
-    value = s[key]
-    if isinstance(value, bool | np.bool_):
-        return "yes" if value else "no"
-    scale = dict((k, sc) for k, _, sc in SUMMARY_ROWS)[key]
-    if scale is None:
-        return str(value)
-    if scale == 100.0:  # a rate shown in percent
-        return f"{100 * value:.3g}"
-    return num(scale * value)
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -297,78 +250,27 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
 
 
 def plot_times(series: dict, out: Path) -> None:
-    try:
-        from quadrotor_lib.plotting import plot_solve_times, save_figure
-    except ImportError:
-        plot_solve_times = save_figure = None
     import matplotlib
+
+    from quadrotor_lib.viz import plot_solve_times, save_figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if plot_solve_times is not None:
-        fig = plot_solve_times(series, period=QuadrotorParams().dt, figsize=(7.0, 3.6))
-        # plot_solve_times makes head room for an in-axes legend; with this many series it would
-        # take half the axes, so the legend goes below the axes and the limits follow the data
-        ax = fig.axes[0]
-        values = np.concatenate([1e3 * np.asarray(t) for t in series.values()] + [[1e3 * QuadrotorParams().dt]])
-        values = values[np.isfinite(values) & (values > 0)]
-        ax.set_ylim(values.min() / 1.5, values.max() * 1.5)
-        handles, labels = ax.get_legend_handles_labels()
-        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
-        save_figure(fig, "mpc_solve_times", out)
-    else:  # fallback when the plotting module is missing
-        fig, ax = plt.subplots(figsize=(7.0, 4.2))
-        for name, t in series.items():
-            ax.plot(1e3 * np.asarray(t), linewidth=1.0, label=name)
-        ax.axhline(1e3 * QuadrotorParams().dt, color="k", linestyle="--", label="control period 40 ms")
-        ax.set_yscale("log")
-        ax.set_xlabel("control step")
-        ax.set_ylabel("solve time [ms]")
-        ax.legend(fontsize=7)
-        fig.savefig(out / "mpc_solve_times.pdf", metadata={"CreationDate": None})
-        fig.savefig(out / "mpc_solve_times.png", dpi=150)
+    fig = plot_solve_times(series, period=QuadrotorParams().dt, figsize=(7.0, 3.6))
+    # plot_solve_times makes head room for an in-axes legend; with this many series it would
+    # take half the axes, so the legend goes below the axes and the limits follow the data
+    ax = fig.axes[0]
+    values = np.concatenate([1e3 * np.asarray(t) for t in series.values()] + [[1e3 * QuadrotorParams().dt]])
+    values = values[np.isfinite(values) & (values > 0)]
+    ax.set_ylim(values.min() / 1.5, values.max() * 1.5)
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    save_figure(fig, "mpc_solve_times", out)
     plt.close(fig)
 
 
-ROBUST_FIELDS = ["study", "min_altitude_bound"]
-
-
-def write_robustness(out: Path, studies: dict, info: dict) -> None:
-    rows = []
-    for key, st in studies.items():
-        bound = st["kwargs"].get("min_altitude")
-        for rec in st["records"]:
-            rows.append({"study": key, "min_altitude_bound": "none" if bound is None else bound, **asdict(rec)})
-    bc.write_csv(out / "robustness.csv", rows)
-    free, bonus = studies["free"]["summary"], studies["bonus"]["summary"]
-    header = ["metric", "Part 2 (no altitude bound)", "Bonus (soft p_y >= 0)"]
-    body = [[label, summary_cell(free, key), summary_cell(bonus, key)] for key, label, _ in SUMMARY_ROWS]
-    md = ["# Robustness study", "",
-          "Disturbed 10 s runs from the origin under MPC (RTI, Clarabel, defaults), seeds 0..n-1, "
-          "`robustness_study(n, processes=2, progress=True)`; a loop is completed when the body turns at least "
-          "2 pi - 0.3 rad and the path then comes back within 0.3 m of the start. Solve times are measured on "
-          "2 worker processes on a 2-core machine shared with other work (inflated and noisy).", "",
-          bc.markdown_table(header, body), ""]
-    for key, name in (("free", "Part 2"), ("bonus", "Bonus")):
-        recs = studies[key]["records"]
-        bad = [r.seed for r in recs if not r.completed]
-        worst = sorted(recs, key=lambda r: -r.max_tracking_error)[:3]
-        md.append(f"- {name}: study wall time {studies[key]['wall_s']:.0f} s; seeds not completed: "
-                  f"{bad if bad else 'none'}; largest max tracking errors: "
-                  + ", ".join(f"seed {r.seed} ({r.max_tracking_error:.3f} m)" for r in worst))
-    md += ["", "One row per run in `robustness.csv` (column *study*: free / bonus).", "",
-           "## Machine", "", bc.machine_markdown(info), ""]
-    (out / "robustness.md").write_text("\n".join(md))
-    tex_body = [[bc.tex_escape(label).replace("p\\_y >= 0", "$p_y\\ge0$").replace("[%]", "[\\%]"),
-                 summary_cell(free, key, tex=True), summary_cell(bonus, key, tex=True)]
-                for key, label, _ in SUMMARY_ROWS if key != "all_finite"]
-    tex = bc.tex_tabular("lrr", ["", "Part 2", "Bonus ($p_y\\ge0$, soft)"], [tex_body],
-                         comment="Generated by benchmarks/bench_mpc.py. robustness_study over seeds 0..n-1.")
-    (out / "robustness.tex").write_text(tex)
-
-
-def write_macros(out: Path, runs: list[dict], studies: dict) -> dict:
+def write_macros(out: Path, runs: list[dict]) -> dict:
     by = {r["key"]: r for r in runs}
     macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt)}
     for key, prefix in (("rti_clarabel", "Rti"), ("sqp_clarabel", "SqpMpc"), ("ipopt", "IpoptMpc"),
@@ -389,32 +291,11 @@ def write_macros(out: Path, runs: list[dict], studies: dict) -> dict:
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)
     macros["SqpMpcIpoptMaxDu"] = bc.macro_value(by["sqp_clarabel"]["max_du_ipopt"], 2)
-    for key, prefix in (("free", "Robust"), ("bonus", "Bonus")):
-        s = studies[key]["summary"]
-        vals = {
-            "Runs": str(s["runs"]),
-            "CompletionRate": f"{100 * s['completion_rate']:.3g}",
-            "MaxClosureError": bc.macro_value(s["max_closure_error"]),
-            "FinalWithinTolRate": f"{100 * s['final_within_closure_tol']:.3g}",
-            "MaxTrackingError": bc.macro_value(s["max_tracking_error"]),
-            "MeanRmsTrackingError": bc.macro_value(s["mean_rms_tracking_error"]),
-            "MinAltitude": bc.macro_value(s["min_altitude"]),
-            "MaxSolveMs": bc.macro_value(1e3 * s["max_solve_time"]),
-            "MedianSolveMs": bc.macro_value(1e3 * s["median_solve_time"]),
-            "QpFailures": str(s["qp_failures"]),
-            "ThrustMin": f"{s['u_min']:.2f}",
-            "ThrustMax": f"{s['u_max']:.2f}",
-            "WallS": bc.macro_value(studies[key]["wall_s"]),
-        }
-        for name, v in vals.items():
-            if key == "free" and name == "CompletionRate":
-                macros["CompletionRate"] = v  # the report's name
-            macros[f"{prefix}{name}"] = v
     bc.write_macros(out / "mpc_macros.tex", macros, "benchmarks/bench_mpc.py")
     return macros
 
 
-def summary(runs: list[dict], studies: dict, out: Path) -> str:
+def summary(runs: list[dict], out: Path) -> str:
     by = {r["key"]: r for r in runs}
     lines = ["", "=== MPC benchmark summary ===", f"disturbed 10 s run, seed {SEED} (median / p99 / max per-step ms, "
              "max / RMS tracking error m):"]
@@ -424,31 +305,20 @@ def summary(runs: list[dict], studies: dict, out: Path) -> str:
                      f"{r['rms_tracking_error']:.3f}  {'completed' if r['completed'] else 'NOT completed'}")
     lines.append(f"RTI median / IPOPT NMPC median = {by['rti_clarabel']['median_ms'] / by['ipopt']['median_ms']:.2f} "
                  f"(vs warm-multiplier IPOPT {by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.2f})")
-    for key, name in (("free", "robustness"), ("bonus", "robustness, soft p_y >= 0")):
-        s = studies[key]["summary"]
-        lines.append(f"{name}: {s['runs']} runs, completed {100 * s['completion_rate']:.0f} %, max closure "
-                     f"{s['max_closure_error']:.3f} m, final within 0.3 m {100 * s['final_within_closure_tol']:.0f} %, "
-                     f"max tracking {s['max_tracking_error']:.3f} m, min altitude {s['min_altitude']:.3f} m, "
-                     f"max solve {1e3 * s['max_solve_time']:.1f} ms, QP failures {s['qp_failures']}, thrust "
-                     f"[{s['u_min']:.2f}, {s['u_max']:.2f}] N ({studies[key]['wall_s']:.0f} s)")
     lines.append(f"Results written to {out}")
     return "\n".join(lines)
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run: 5 seeds, output to a temporary folder")
-    ap.add_argument("--seeds", type=int, default=None, help="runs of each robustness study (default 100, quick 5)")
-    ap.add_argument("--processes", type=int, default=2, help="worker processes of the robustness study")
+    ap.add_argument("--quick", action="store_true", help="smoke run, output to a temporary folder")
     ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
     args = ap.parse_args(argv)
-    n_runs = args.seeds or (5 if args.quick else 100)
     out = bc.output_directory(args.quick, args.output_dir, "bench_mpc_")
     info = bc.machine_info()
     p = QuadrotorParams()
-    plan_problem = looping_problem(p)
-    plan = solve_sqp(plan_problem, *looping_initial_guess(plan_problem, p))
-    entries = controllers(plan, MPCController(plan=plan))
+    plan = solve_looping(p)
+    entries = controllers(plan, MPCController(plan))
     ipopt_entry = next(e for e in entries if e["key"] == "ipopt")
     plan_info = {"iterations": plan.iterations, "status": plan.status, "ipopt_build_s": ipopt_entry["ctrl"].build_time}
     reference_states = entries[0]["ctrl"].reference_states
@@ -457,11 +327,9 @@ def main(argv=None) -> dict:
         print(f"closed loop: {e['label']} ...", flush=True)
         runs.append(closed_loop(e, reference_states))
     write_closed_loop(out, runs, info, plan_info)
-    studies = robustness(n_runs, args.processes)
-    write_robustness(out, studies, info)
-    macros = write_macros(out, runs, studies)
-    print(summary(runs, studies, out))
-    return {"runs": runs, "studies": studies, "macros": macros, "output_dir": out}
+    macros = write_macros(out, runs)
+    print(summary(runs, out))
+    return {"runs": runs, "macros": macros, "output_dir": out}
 
 
 if __name__ == "__main__":

@@ -127,15 +127,15 @@ def _row(label: str, records, extra: dict | None = None) -> dict:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smoke run: a few seeds, output to a temporary folder")
-    ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 4)")
-    ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 200, quick 2)")
-    ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 2)")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 2)")
+    ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 200, quick 1)")
+    ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 1)")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--output-dir", default=None)
     args = ap.parse_args(argv)
-    n_main = args.seeds or (4 if args.quick else 1000)
-    n_sweep = args.sweep_seeds or (2 if args.quick else 200)
-    n_fault = args.fault_seeds or (2 if args.quick else 100)
+    n_main = args.seeds or (2 if args.quick else 1000)
+    n_sweep = args.sweep_seeds or (1 if args.quick else 200)
+    n_fault = args.fault_seeds or (1 if args.quick else 100)
     out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
     info = bc.machine_info()
     plans = {"part2": solve_looping(), "bonus": solve_looping(min_altitude=0.0)}
@@ -257,20 +257,20 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     (out / "robustness.tex").write_text(tex)
     plot_sweep(out, sweep_rows)
     macros = {
-        "RobustRuns": str(by["part2"]["runs"]),
-        "RobustCompletion": f"{by['part2']['completed_pct']:.1f}",
-        "RobustWrappedCompletion": f"{by['part2 wrapped']['completed_pct']:.1f}",
-        "RobustWrappedMaxDu": f"{by['part2']['max_du_wrapped_N']:.1e}",
-        "BonusRuns": str(by["bonus"]["runs"]),
-        "BonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
-        "BonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
-        "BonusClosedLoopMinAltitude": f"{by['bonus']['min_altitude_m']:.2e}",
-        "BonusNominalMinAltitude": f"{by['bonus nominal bound (no back-off)']['min_altitude_m']:.3f}",
-        "BonusHalfBackoffMinAltitude": f"{by['bonus half back-off']['min_altitude_m']:.3f}",
-        "BonusMedianStepMs": f"{by['bonus']['median_solve_ms']:.2f}",
-        "RobustMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
-        "FaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
-        "BonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
+        "StudyRuns": str(by["part2"]["runs"]),
+        "StudyCompletion": f"{by['part2']['completed_pct']:.1f}",
+        "StudyWrappedCompletion": f"{by['part2 wrapped']['completed_pct']:.1f}",
+        "StudyWrappedMaxDu": f"{by['part2']['max_du_wrapped_N']:.1e}",
+        "StudyBonusRuns": str(by["bonus"]["runs"]),
+        "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
+        "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
+        "StudyBonusMinAltitude": f"{by['bonus']['min_altitude_m']:.2e}",
+        "StudyBonusNominalMinAltitude": f"{by['bonus nominal bound (no back-off)']['min_altitude_m']:.3f}",
+        "StudyBonusHalfBackoffMinAltitude": f"{by['bonus half back-off']['min_altitude_m']:.3f}",
+        "StudyBonusMedianStepMs": f"{by['bonus']['median_solve_ms']:.2f}",
+        "StudyMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
+        "StudyFaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
+        "StudyBonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
     }
     bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
     print((out / "robustness.md").read_text())

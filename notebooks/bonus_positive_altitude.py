@@ -16,10 +16,10 @@
 # %% [markdown]
 # # Bonus — The looping with a positive altitude
 #
-# Same looping from the origin, now with the state constraint $p_y \ge 0$ on every knot:
-# **hard** in the trajectory optimization, **soft** (exact L1 penalty) in the MPC, because after
-# a push the next predicted states may be unable to satisfy it whatever the controller does, and
-# a hard constraint would then make the QP infeasible exactly when control matters most.
+# Same looping from the origin, now with the state constraint $p_y \ge 0$ on every knot: **hard** in
+# the trajectory optimization, and in the MPC a **robust soft** bound: tightened by a back-off derived
+# from the push bound, so that the closed-loop altitude stays $\ge 0$ under the course pushes, and soft
+# (exact L1 penalty) on top, so that the QP stays feasible after any push.
 
 # %% tags=["nbval-ignore-output"]
 # %matplotlib inline
@@ -30,6 +30,7 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
+from quadrotor_lib.robustness import robustness_study
 
 FIG = Path("../figures")
 FIG.mkdir(exist_ok=True)
@@ -68,37 +69,75 @@ viz.save_figure(fig, "bonus_paths", FIG)
 viz.show_figure(fig)
 
 # %% [markdown]
-# ## MPC with the soft altitude constraint, with and without pushes
+# ## The robust altitude bound of the MPC
+#
+# The simulator adds a push $w$, $|w_{v_y}| \le \bar w = 1$ m/s, to the velocity right after the Euler step.
+# The next position $p_{y,1} = p_y + \Delta t\, v_y$ is already fixed by the measured state; the one after,
+# $p_{y,2} = p_{y,1} + \Delta t\,(v_{y,1} + w)$, is the first that the thrust can act on, but a push moves it
+# by up to $\Delta t\,\bar w$ before any thrust can answer. So every predicted knot that a push can reach gets
+# the bound $p_{y,k} \ge y_{\min} + b_k$ with the back-off
+# $$
+# b(m) = \Delta t \sum_{l=0}^{m-1} \max\bigl(0,\ \bar w - l\,\Delta t\, a_r\bigr),\qquad a_r = 2u_{\max}/m - g,
+# $$
+# $m$ steps after the first knot a push can hit: the velocity error left after $l$ steps of the largest
+# corrective acceleration $a_r$, integrated. Here $a_r = 30.2$ m/s² cancels a 1 m/s push in one step, so
+# $b = \Delta t\,\bar w = 4$ cm. It is the smallest margin that works: $b(1)$ is the displacement that no
+# thrust can prevent, and below we fly the nominal bound ($\bar w = 0$) and half the back-off to show it.
+# The plan itself stays the hard $p_y \ge 0$ optimum; the MPC flies a few centimetres above it where it
+# touches the ground.
 
 # %%
-mpc = ql.MPCController(params, min_altitude=0.0, plan=bounded)
+mpc = ql.MPCController(bounded, params, min_altitude=0.0)   # pushes default to the course's PushModel
+print("push model:", mpc.pushes)
+print("back-off b(m), m = 0..3 [m]:", np.round(mpc.backoff[:4], 4))
+print("tightened bound at step 0, knots 0..4 [m]:", np.round(mpc.altitude_bound(0)[:5], 4))
 steps = int(round(10.0 / params.dt))
-t, z0, u0 = ql.simulate(np.zeros(6), mpc, steps, disturbance=False, params=params)
-print(f"undisturbed: min altitude {z0[2].min():.2e} m (>= -1e-6: {z0[2].min() >= -1e-6})")
-mpc.reset()
+calm = ql.fly(np.zeros(6), mpc, steps, params=params)
+print(f"undisturbed: min altitude {calm.states[:, 2].min():.2e} m (>= -1e-6: {calm.states[:, 2].min() >= -1e-6})")
 SEED = 0
-t, z, u = ql.simulate(np.zeros(6), mpc, steps, disturbance=True, seed=SEED, params=params)
-mb = ql.loop_metrics(z, mpc.reference_states[: steps + 1])
-print(f"with pushes (seed {SEED}): completed {mb.completed}, min altitude {mb.min_altitude:.3f} m, "
-      f"max tracking error {mb.max_tracking_error:.3f} m, thrusts in [{u.min():.2f}, {u.max():.2f}] N")
+pushed = ql.fly(np.zeros(6), mpc, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
+t = pushed.t
+mb = ql.loop_metrics(pushed.states, mpc.reference_states[: steps + 1])
+print(f"with pushes (seed {SEED}): completed {mb.completed}, min altitude {mb.min_altitude:.2e} m, "
+      f"max tracking error {mb.max_tracking_error:.3f} m, "
+      f"thrusts in [{pushed.controls.min():.2f}, {pushed.controls.max():.2f}] N")
+
+# %% [markdown]
+# Near the ground the MPC flies about one back-off above the plan (the first push comes right after step 0):
+
+# %% tags=["nbval-ignore-output"]
+nominal = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel(bound=(0.0, 0.0, 0.0)))
+half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel.course(params).scaled(0.5))
+runs = {"robust (b = 4 cm)": mpc, "half back-off": half, "nominal bound (b = 0)": nominal}
+flights = {k: ql.fly(np.zeros(6), c, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
+           for k, c in runs.items()}
+fig, ax = plt.subplots(figsize=(7.0, 2.8), constrained_layout=True)
+ax.plot(t, bounded.states[:, 2], "k--", label="plan (hard $p_y \\geq 0$)")
+for k, f in flights.items():
+    ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {1e3 * f.states[:, 2].min():.1f} mm")
+ax.axhline(0.0, color="0.5", linewidth=0.8)
+ax.set(xlabel="time $t$ [s]", ylabel="altitude $p_y$ [m]", ylim=(-0.05, 0.15))
+ax.legend(fontsize=7, loc="upper right")
+viz.save_figure(fig, "bonus_altitude_zoom", FIG)
+viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]
 push_times = t[ql.push_steps(steps, params) + 1]
-fig = viz.plot_states_controls(t, z.T, u.T, reference=mpc.reference_states[: steps + 1],
+fig = viz.plot_states_controls(t, pushed.states, pushed.controls, reference=mpc.reference_states[: steps + 1],
                                u_ref=mpc.reference_controls[:steps], params=params, push_times=push_times,
-                               title="Bonus: MPC with soft p_y >= 0 under pushes (seed 0)", label="MPC (RTI)")
+                               title="Bonus: MPC with robust $p_y \\geq 0$ under pushes (seed 0)",
+                               label="MPC (RTI)")
 viz.save_figure(fig, "bonus_mpc_states_controls", FIG)
 viz.show_figure(fig)
 
 # %% [markdown]
-# The course simulator returns state-major arrays, `z` of shape (6, T+1) and `u` of shape (2, T); the
-# plots take them time-major, hence `z.T` and `u.T`. The animation plays in real time around the loop
-# and four times faster once the plan hovers again after it, where the MPC only catches the pushes
-# (the time label says so).
+# The animation plays in real time around the loop and four times faster once the plan hovers again
+# after it, where the MPC only catches the pushes (the time label says so).
 
 # %%
-anim = viz.animate_robot(z.T, u.T, dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
-                         fps_max=12.5, title="Bonus: MPC with p_y >= 0 and pushes")
+anim = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
+                         reference=mpc.reference_states[: steps + 1], fps_max=12.5,
+                         title="Bonus: MPC with p_y >= 0 and pushes")
 viz.save_gif(anim, FIG / "bonus_mpc.gif")
 plt.close("all")
 
@@ -106,10 +145,20 @@ plt.close("all")
 # ![Bonus: MPC with p_y >= 0 and pushes](../figures/bonus_mpc.gif)
 
 # %% tags=["nbval-ignore-output"]
-fig = viz.filmstrip(z.T, u.T, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
-                    title="Bonus: soft p_y >= 0, pushes, t = 0.8-4 s")
+fig = viz.filmstrip(pushed.states, pushed.controls, params=params, reference=mpc.reference_states[: steps + 1],
+                    window=(0.8, 4.0), title="Bonus: robust $p_y \\geq 0$, pushes, t = 0.8-4 s")
 viz.save_figure(fig, "bonus_filmstrip", FIG)
 viz.show_figure(fig)
+
+# %% [markdown]
+# ## Over many seeds
+#
+# Eight seeds here (the benchmark flies 1000): the lowest altitude of each closed-loop run.
+
+# %%
+records = robustness_study(bounded, range(1, 9), processes=2, min_altitude=0.0)
+lowest = min(r.min_altitude for r in records)
+print("completed:", sum(r.completed for r in records), "of", len(records), f"| lowest altitude {lowest:.2e} m")
 
 # %%
 mf = ql.loop_metrics(free.states, problem.x_ref)
@@ -121,8 +170,10 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusFreeCost": f"{free.cost:.2f}",
     "BonusPlanIterations": bounded.iterations,
     "BonusActiveKnots": active.size,
-    "BonusUndisturbedMinAlt": f"{z0[2].min():.1e}",
-    "BonusPushMinAlt": f"{mb.min_altitude:.3f}",
+    "BonusUndisturbedMinAlt": f"{calm.states[:, 2].min():.1e}",
+    "BonusPushMinAlt": f"{mb.min_altitude:.1e}",
+    "BonusNominalPushMinAlt": f"{flights['nominal bound (b = 0)'].states[:, 2].min():.3f}",
+    "BonusBackoffCm": f"{100 * mpc.backoff[1]:.0f}",
     "BonusPushCompleted": "yes" if mb.completed else "no",
 }, header="notebooks/bonus_positive_altitude.ipynb")
 
@@ -131,6 +182,8 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
 #
 # As a hard constraint, $p_y \ge 0$ costs the optimal looping little: the SQP converges in as many
 # iterations as without it, the cost rises slightly, and the path that used to dip below the ground at
-# the bottom of the loop now rides on $p_y = 0$ there, where the bound is active. The soft version in the
-# MPC keeps the undisturbed flight above the ground; under pushes it lets the quadrotor dip a couple of
-# centimetres below it for an instant instead of losing the QP, and the loop is still completed.
+# the bottom of the loop now rides on $p_y = 0$ there. In closed loop the bound must be tightened: a push
+# on $v_y$ moves the next-but-one position by up to $\Delta t\,\bar w = 4$ cm before any thrust can act, so
+# the nominal soft bound dips below the ground, and so does half the back-off. With the back-off derived
+# from the push bound the MPC flies a few centimetres above the plan near the ground and keeps
+# $p_y \ge 0$ at every step, with and without pushes, while still completing the loop.

@@ -29,7 +29,7 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
-from quadrotor_lib.robustness import robustness_study, summarize
+from quadrotor_lib.robustness import robustness_study, summarize, sweep
 
 FIG = Path("../figures")
 FIG.mkdir(exist_ok=True)
@@ -45,9 +45,13 @@ print(params)
 #   + \|x_N - x^\star_{i+N}\|^2_{Q_N}
 # \quad\text{s.t.}\quad x_0 = \hat x,\; x_{k+1} = F(x_k,u_k),\; 0 \le u_k \le 10,
 # $$
-# with horizon $N = 50$ (2 s), where $(x^\star, u^\star)$ is the Part-1 **optimal trajectory** (dynamically
-# feasible, so without pushes the MPC reproduces it exactly), held at the final hover past its end. The
-# control law applies the first control $u_0$ of the solution.
+# with horizon $N = 50$ (2 s), where $(x^\star, u^\star)$ is the Part-1 **optimal trajectory** (the plan,
+# dynamically feasible), held at the final hover past its end, and $Q_N$ the cost-to-go of the discrete LQR
+# of the hover. The control law applies the first control $u_0$ of the solution.
+#
+# * **Angle invariance:** $\theta$ and $\theta + 2\pi n$ are the same attitude, so the measured angle is
+#   lifted to the branch nearest the reference angle before the solve. A wrapped measurement, as an attitude
+#   estimator reports it, gives the same thrusts, and the controller never turns a full extra circle.
 #
 # * **Warm start:** the previous solution (states, controls, costates) shifted by one step.
 # * **Real-time iteration (RTI):** one SQP iteration — one sparse QP solved by Clarabel — per step, with
@@ -57,10 +61,10 @@ print(params)
 #   the returned control is always finite and inside the thrust bounds.
 
 # %%
-plan = ql.solve_looping(params)          # Part-1 optimal trajectory
-mpc = ql.MPCController(params, horizon=50, mode="rti", plan=plan)
+plan = ql.solve_looping(params)          # Part-1 optimal trajectory: the plan the MPC tracks
+mpc = ql.MPCController(plan, params, horizon=50, mode="rti")
 print("plan:", plan.status, "| MPC horizon:", mpc.horizon, "steps =", mpc.horizon * params.dt, "s")
-print("Q =", np.diag(mpc.problem.Q), " R =", np.diag(mpc.problem.R), " Q_N = ", mpc.weights.terminal_scale, "Q")
+print("Q =", np.diag(mpc.problem.Q), " R =", np.diag(mpc.problem.R), " Q_N:", mpc.weights.terminal)
 
 # %% [markdown]
 # ## A 10 s run with a random push every second (seed 0)
@@ -68,9 +72,10 @@ print("Q =", np.diag(mpc.problem.Q), " R =", np.diag(mpc.problem.R), " Q_N = ", 
 # %%
 SEED = 0
 steps = int(round(10.0 / params.dt))
-t, z, u = ql.simulate(np.zeros(6), mpc, steps, disturbance=True, seed=SEED, params=params)
+t, z, u = ql.simulate(np.zeros(6), mpc, steps, disturbance=True, seed=SEED, params=params)  # the course call
+flight = ql.Flight.from_course(t, z, u)  # time-major (T+1, 6) and (T, 2), as the rest of the library
 push_times = t[ql.push_steps(steps, params) + 1]
-m = ql.loop_metrics(z, mpc.reference_states[: steps + 1])
+m = ql.loop_metrics(flight.states, mpc.reference_states[: steps + 1])
 print(f"loop completed: {m.completed}  rotation {m.rotation:.3f} rad, closure {m.closure_error:.3f} m")
 print(f"final position error: {m.final_position_error:.3f} m")
 print(f"max / RMS tracking error: {m.max_tracking_error:.3f} / {m.rms_tracking_error:.3f} m")
@@ -86,7 +91,7 @@ fig = viz.plot_solve_times({"RTI (Clarabel)": np.array(mpc.stats.solve_time)}, p
 viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]
-fig = viz.plot_states_controls(t, z.T, u.T, reference=mpc.reference_states[: steps + 1],
+fig = viz.plot_states_controls(t, flight.states, flight.controls, reference=mpc.reference_states[: steps + 1],
                                u_ref=mpc.reference_controls[:steps], params=params,
                                push_times=push_times, title="Part 2: MPC under random pushes (seed 0)",
                                label="MPC (RTI)")
@@ -95,13 +100,13 @@ viz.show_figure(fig)
 
 # %% [markdown]
 # The course simulator returns state-major arrays, `z` of shape (6, T+1) and `u` of shape (2, T); the
-# plots take them time-major, hence `z.T` and `u.T`. The animation plays in real time around the loop
-# and four times faster once the plan hovers again after it, where the MPC only catches the pushes
-# (the time label says so).
+# library is time-major, so they are converted once, by `Flight.from_course`. The animation plays in
+# real time around the loop and four times faster once the plan hovers again after it, where the MPC
+# only catches the pushes (the time label says so).
 
 # %%
-anim = viz.animate_robot(z.T, u.T, dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
-                         fps_max=12.5, title="Part 2: MPC with pushes")
+anim = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
+                         reference=mpc.reference_states[: steps + 1], fps_max=12.5, title="Part 2: MPC with pushes")
 viz.save_gif(anim, FIG / "part2_mpc.gif")
 plt.close("all")
 
@@ -109,20 +114,33 @@ plt.close("all")
 # ![Part 2: MPC with pushes](../figures/part2_mpc.gif)
 
 # %% tags=["nbval-ignore-output"]
-fig = viz.filmstrip(z.T, u.T, params=params, reference=mpc.reference_states[: steps + 1], window=(0.8, 4.0),
-                    title="Part 2: MPC with pushes, t = 0.8-4 s")
+fig = viz.filmstrip(flight.states, flight.controls, params=params, reference=mpc.reference_states[: steps + 1],
+                    window=(0.8, 4.0), title="Part 2: MPC with pushes, t = 0.8-4 s")
 viz.save_figure(fig, "part2_filmstrip", FIG)
 viz.show_figure(fig)
 
 # %% [markdown]
-# ## A short robustness study
+# ## The same flight with a wrapped attitude measurement
 #
-# The same disturbed 10 s run for a few seeds (the 100-seed study is in `benchmarks/`). A loop counts
-# as completed when the body turns at least $2\pi - 0.3$ rad and the path comes back within 0.3 m of
-# the start afterwards.
+# A real attitude estimate reports $\theta$ wrapped to $[-\pi, \pi)$. `ql.WrappedAngle(mpc)` feeds the
+# controller exactly that; `ql.fly` is the same simulator loop, time-major, with the same pushes.
 
 # %%
-records = robustness_study(seeds=range(1, 9), processes=2, plan=plan)
+wrapped = ql.fly(np.zeros(6), ql.WrappedAngle(mpc), steps, pushes=ql.PushModel.course(params), seed=SEED,
+                 params=params)
+mw = ql.loop_metrics(wrapped.states, mpc.reference_states[: steps + 1])
+print(f"wrapped measurement: loop completed {mw.completed}, rotation {mw.rotation:.3f} rad")
+print(f"largest thrust difference to the raw-angle run: {np.abs(wrapped.controls - flight.controls).max():.1e} N")
+
+# %% [markdown]
+# ## A short robustness study
+#
+# The same disturbed 10 s run for a few seeds (the 1000-seed study is in `benchmarks/`). A loop counts
+# as completed when the body turns at least $2\pi - 0.3$ rad and the path comes back within 0.3 m of
+# the start afterwards. The plan is solved once and passed to every run.
+
+# %%
+records = robustness_study(plan, range(1, 9), processes=2)
 for r in records:
     print(f"seed {r.seed}: completed {r.completed}, rotation {r.rotation:.2f} rad, "
           f"closure {r.closure_error:.3f} m, max error {r.max_tracking_error:.3f} m, failures {r.qp_failures}")
@@ -139,6 +157,24 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoNotebookRuns": summary["runs"],
     "PartTwoNotebookRate": f"{100 * summary['completion_rate']:.0f}",
 }, header="notebooks/part2_mpc.ipynb")
+
+# %% [markdown]
+# ## Harder pushes
+#
+# The course push is uniform in $[-1, 1]$; `push_scale` $s$ makes it uniform in $[-s, s]$. Eight seeds per
+# scale (the benchmark uses 200): how often the loop completes, and the deepest point below the start.
+
+# %% tags=["nbval-ignore-output"]
+scales = (1.0, 1.5, 2.0, 2.5)
+harder = sweep(plan, range(8), push_scales=scales, processes=2)
+rate = [np.mean([r.completed for r in harder if r.push_scale == s]) for s in scales]
+deepest = [min(r.deepest_below_start for r in harder if r.push_scale == s) for s in scales]
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(7.0, 2.6), constrained_layout=True)
+ax1.plot(scales, 100 * np.array(rate), "o-")
+ax1.set(xlabel="push scale $s$", ylabel="loops completed [%]", ylim=(0, 105))
+ax2.plot(scales, deepest, "o-")
+ax2.set(xlabel="push scale $s$", ylabel="deepest point below start [m]")
+viz.show_figure(fig)
 
 # %% [markdown]
 # ## Conclusion

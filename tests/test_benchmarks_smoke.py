@@ -1,4 +1,4 @@
-"""Smoke test of the Part-1 benchmark script (``--quick``: tiny repetitions, temporary output).
+"""Smoke tests of the benchmark scripts (``--quick``: tiny repetitions, temporary output).
 
 It checks that the benchmark still runs and that its reference solvers agree with ours; it
 makes no timing assertion (speed is measured by ``make benchmark``, not by the tests).
@@ -19,3 +19,14 @@ def test_bench_sqp_quick(tmp_path):
     bench_sqp.main(["--quick", "--output-dir", str(tmp_path)])
     assert (tmp_path / "sqp_benchmark.md").exists()
     assert (tmp_path / "sqp_macros.tex").read_text().count("\\newcommand") > 5
+
+
+def test_bench_robustness_quick(tmp_path):
+    import bench_robustness
+
+    out = bench_robustness.main(["--quick", "--output-dir", str(tmp_path), "--processes", "1"])
+    assert (tmp_path / "robustness.md").exists() and (tmp_path / "robustness_sweep.pdf").exists()
+    rows = {r["study"]: r for r in out["rows"]}
+    assert rows["part2"]["max_du_wrapped_N"] <= 1e-6  # the wrapped angle changes nothing
+    assert rows["bonus"]["min_altitude_m"] >= -1e-6
+    assert {(r["push_scale"], r["horizon"]) for r in out["sweep"]} >= {(2.5, 50), (1.0, 10)}
