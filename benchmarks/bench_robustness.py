@@ -176,6 +176,12 @@ def main(argv=None) -> dict:
         for (a, n), group in sorted(base.items()):
             sweep_rows.append(_row(f"part2 push x{a:g}, N={n}", group, {"push_scale": a, "horizon": n}))
         per_run += [{"study": "sweep", **asdict(r)} for r in recs]
+        # the same hard pushes without lifting the measured angle: what the lifting buys
+        for a in PUSH_SCALES[2:]:
+            unlifted = run_study(arrays["part2"], [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
+                                 lift_angle=False)
+            rows.append(_row(f"part2 push x{a:g}, angle not lifted", unlifted))
+            per_run += [{"study": f"push x{a:g} unlifted", **asdict(r)} for r in unlifted]
         print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
         for key in ("part2", "bonus"):
             res = _map(pool, _with_faults, arrays[key], kwargs[key], range(n_fault))
@@ -256,6 +262,8 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     )
     (out / "robustness.tex").write_text(tex)
     plot_sweep(out, sweep_rows)
+    plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
+                        [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
     macros = {
         "StudyRuns": str(by["part2"]["runs"]),
         "StudyCompletion": f"{by['part2']['completed_pct']:.1f}",
@@ -274,6 +282,28 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     }
     bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
     print((out / "robustness.md").read_text())
+
+
+def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> None:
+    """Histogram of the lowest altitude of every Bonus run, robust bound against the nominal one."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lows = 1e3 * np.array([r["min_altitude"] for r in robust])
+    nominal_lows = 1e3 * np.array([r["min_altitude"] for r in nominal])
+    fig, ax = plt.subplots(figsize=(7.0, 2.6), constrained_layout=True)
+    edges = np.linspace(min(lows.min(), nominal_lows.min(initial=0.0)) - 1.0, max(lows.max(), 1.0) + 1.0, 41)
+    ax.hist(nominal_lows, bins=edges, color="C3", alpha=0.6, label=f"nominal bound ({len(nominal_lows)} runs)")
+    ax.hist(lows, bins=edges, color="C0", alpha=0.8, label=f"robust bound ({len(lows)} runs)")
+    ax.axvline(0.0, color="k", linewidth=0.8)
+    ax.set(xlabel="lowest altitude of the run, $\\min_i p_{y,i}$ [mm]", ylabel="runs")
+    ax.legend(fontsize=7)
+    ax.tick_params(labelsize=7)
+    fig.savefig(out / "robustness_bonus_altitude.pdf", metadata={"CreationDate": None})
+    fig.savefig(out / "robustness_bonus_altitude.png", dpi=150, metadata={"Software": None})
+    plt.close(fig)
 
 
 def plot_sweep(out: Path, sweep_rows) -> None:

@@ -217,6 +217,10 @@ class MPCController:
         SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
         small, and every QP is convex with no re-solve), at most 20 iterations in
         ``"sqp"`` mode; ``"rti"`` mode forces one iteration and full steps.
+    lift_angle : bool
+        Lift the measured angle to the reference branch (default). ``False`` takes it as
+        measured, for comparison only: a wrapped or shifted measurement then makes the
+        controller turn full circles.
     """
 
     def __init__(
@@ -232,6 +236,7 @@ class MPCController:
         slack_penalty: float = 1e5,
         qp_solver: str | None = None,
         sqp_options: SQPOptions | None = None,
+        lift_angle: bool = True,
     ) -> None:
         p = check_params(params)
         horizon = check_positive_int(horizon, "horizon")
@@ -247,6 +252,7 @@ class MPCController:
         if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
             raise TypeError(f"sqp_options must be an SQPOptions, got {type(sqp_options).__name__}")
         self.params, self.horizon, self.mode, self.min_altitude = p, horizon, mode, min_altitude
+        self.lift = bool(lift_angle)
         n_c = horizon if constraint_horizon is None else check_positive_int(constraint_horizon, "constraint_horizon")
         self.constraint_horizon = min(n_c, horizon)
         self.pushes = pushes if pushes is not None else PushModel.course(p)
@@ -343,7 +349,8 @@ class MPCController:
         t0 = time.perf_counter()
         p, prob = self.params, self.problem
         x_ref, u_ref = self.reference_window(i)
-        z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
+        if self.lift:
+            z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
         X, U, lam = self._warm_start(z, i, x_ref, u_ref)
         if self.min_altitude is None:
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)
