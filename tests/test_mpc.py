@@ -15,7 +15,7 @@ from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams, hover_thrust
-from quadrotor_lib.mpc import MPCController, MPCStats, altitude_backoff
+from quadrotor_lib.mpc import MPCController, MPCStats, altitude_backoff, recovery_acceleration
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
 
 STEPS = 250
@@ -452,31 +452,47 @@ def test_backoff_for_larger_pushes_includes_the_recovery():
 
 def test_altitude_bound_follows_the_push_schedule(plan0):
     ctrl = MPCController(plan0, min_altitude=0.0)
-    # at step 0 the push after step 0 hits knot 1: knots 2.. are tightened
+    b = ctrl.backoff
+    assert b[1] == pytest.approx(0.04) and np.all(np.diff(b) >= 0)  # dt * w, then the recovery ramp
+    # at step 0 the push after step 0 hits knot 1: knots 2.. are tightened, b(k - 1)
     b0 = ctrl.altitude_bound(0)
     np.testing.assert_allclose(b0[:2], 0.0)
-    np.testing.assert_allclose(b0[2:], 0.04)
+    np.testing.assert_allclose(b0[2:], b[1:50])
     # at step 5 the next push is after step 25: it hits knot 21, knots 22.. are tightened
     b5 = ctrl.altitude_bound(5)
     np.testing.assert_allclose(b5[:22], 0.0)
-    np.testing.assert_allclose(b5[22:], 0.04)
+    np.testing.assert_allclose(b5[22:], b[1:30])
     # nominal: a zero push bound gives the plain bound everywhere
     nominal = MPCController(plan0, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
     np.testing.assert_allclose(nominal.altitude_bound(0), 0.0)
     # unknown schedule: every knot that a push can reach
     anytime = MPCController(plan0, min_altitude=0.0, pushes=PushModel(period=None))
-    np.testing.assert_allclose(anytime.altitude_bound(7)[2:], 0.04)
+    np.testing.assert_allclose(anytime.altitude_bound(7)[2:], anytime.backoff[1:50])
     short = MPCController(plan0, min_altitude=0.0, constraint_horizon=10)
     assert np.all(np.isneginf(short.altitude_bound(0)[11:]))
+
+
+def test_recovery_headroom_is_read_off_the_plan_near_the_ground(plan0):
+    hover = 2 * 10 / 0.5 - 9.81
+    # a plan that only hovers: the full hover headroom, one step cancels a course push
+    steady = (np.zeros((31, 6)), np.full((30, 2), HOVER))
+    assert recovery_acceleration(*steady, 0.0, PushModel.course()) == pytest.approx(hover)
+    # the Bonus plan leaves the loop near the ground with one rotor near its limit: less headroom,
+    # a longer ramp, and the headroom is the plan's own 2 (u_max - max u) cos(theta) / m at some knot
+    ctrl = MPCController(plan0, min_altitude=0.0)
+    assert 0 < ctrl.recovery < hover
+    headroom = 2 * (10 - plan0.controls.max(axis=1)) * np.cos(plan0.states[:-1, 4]) / 0.5
+    assert np.min(np.abs(headroom - ctrl.recovery)) < 1e-9
+    assert ctrl.backoff[-1] > 0.04
 
 
 def test_robust_bonus_flies_a_little_higher_than_the_plan_near_the_ground(plan0):
     ctrl = MPCController(plan0, min_altitude=0.0)
     _, z, u = run(ctrl)
     # the plan stays within 1 cm of the ground before the loop; the MPC climbs to the back-off
-    # (4 cm) at once, since the first push comes after step 0
+    # (a few cm) at once, since the first push comes after step 0
     assert plan0.states[:25, 2].max() < 0.01
-    assert 0.02 < (z[2:25, 2] - plan0.states[2:25, 2]).mean() < 0.06
+    assert 0.02 < (z[2:25, 2] - plan0.states[2:25, 2]).mean() < 0.1
     assert z[:, 2].min() >= -1e-6
     assert loop_metrics(z, plan0.states).completed
 
