@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import check_positive_int
+from .checks import check_positive_int, check_real
 from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
@@ -79,16 +79,10 @@ class LoopingDesign:
     q_terminal: float = 1000.0
 
     def __post_init__(self) -> None:
-        for name in ("radius", "duration"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"LoopingDesign.{name} must be positive, got {getattr(self, name)!r}")
-        if not self.t_start >= 0:
-            raise ValueError(f"LoopingDesign.t_start must be >= 0, got {self.t_start!r}")
-        for name in ("q_position", "q_velocity", "q_angle", "q_rate", "r_thrust", "q_terminal"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"LoopingDesign.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not self.r_thrust > 0:
-            raise ValueError("LoopingDesign.r_thrust must be > 0 so that the QP subproblems are strictly convex")
+        for name in ("radius", "duration", "r_thrust"):  # r_thrust > 0: strictly convex QP subproblems
+            check_real(getattr(self, name), f"LoopingDesign.{name}", minimum=0.0, strict=True)
+        for name in ("t_start", "q_position", "q_velocity", "q_angle", "q_rate", "q_terminal"):
+            check_real(getattr(self, name), f"LoopingDesign.{name}", minimum=0.0)
 
     @property
     def Q(self) -> np.ndarray:

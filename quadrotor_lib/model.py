@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_real
+
 __all__ = [
     "NX",
     "NU",
@@ -73,18 +75,12 @@ class QuadrotorParams:
     u_max: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("mass", "inertia", "arm", "gravity", "dt", "u_min", "u_max"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-                raise TypeError(f"QuadrotorParams.{name} must be a number, got {type(value).__name__}")
         for name in ("mass", "inertia", "arm", "gravity", "dt"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"QuadrotorParams.{name} must be a finite positive number, got {value!r}")
-        if not (np.isfinite(self.u_min) and np.isfinite(self.u_max)) or self.u_min > self.u_max:
-            raise ValueError(
-                f"QuadrotorParams needs finite u_min <= u_max, got u_min={self.u_min!r}, u_max={self.u_max!r}"
-            )
+            check_real(getattr(self, name), f"QuadrotorParams.{name}", minimum=0.0, strict=True)
+        lo = check_real(self.u_min, "QuadrotorParams.u_min")
+        hi = check_real(self.u_max, "QuadrotorParams.u_max")
+        if lo > hi:
+            raise ValueError(f"QuadrotorParams needs u_min <= u_max, got u_min={lo!r}, u_max={hi!r}")
 
     @property
     def steps_per_second(self) -> int:
