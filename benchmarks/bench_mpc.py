@@ -33,7 +33,7 @@ from quadrotor_lib.model import NU, NX, QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import robustness_study, summarize
 from quadrotor_lib.simulator import simulate
-from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
+from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
 
 STEPS = 250
 SEED = 0

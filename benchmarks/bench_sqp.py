@@ -30,7 +30,7 @@ from reference_solvers import IpoptOCP, solve_slsqp
 
 from quadrotor_lib.looping import looping_initial_guess, looping_problem
 from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
+from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
 
 HORIZONS = (250, 100, 50)
 SLSQP_HORIZONS = (100, 50)

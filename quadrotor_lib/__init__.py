@@ -5,7 +5,7 @@ from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynam
 from .mpc import MPCController, MPCStats, MPCWeights
 from .ocp import OptimalControlProblem
 from .simulator import SimulationError, push_steps, simulate
-from .sqp import OCPQP, SQPIteration, SQPOptions, SQPResult, solve_sqp
+from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
 
 __all__ = [
     "QuadrotorParams",
@@ -18,6 +18,7 @@ __all__ = [
     "SQPOptions",
     "SQPIteration",
     "SQPResult",
+    "SQPStatus",
     "solve_sqp",
     "LoopingDesign",
     "LoopMetrics",

@@ -44,7 +44,7 @@ from .model import (
     next_state,
 )
 from .ocp import OptimalControlProblem, check_positive_int
-from .sqp import SQPOptions, SQPResult, solve_sqp
+from .solver import SQPOptions, SQPResult, solve_sqp
 
 __all__ = [
     "LoopingDesign",

@@ -42,7 +42,7 @@ import numpy as np
 from .looping import looping_initial_guess, looping_problem, quadrotor_ocp
 from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
 from .ocp import check_positive_int
-from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
+from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
 
 __all__ = ["MPCController", "MPCStats", "MPCWeights"]
 

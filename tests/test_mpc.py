@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import qpsolvers
 
-import quadrotor_lib.sqp as sqp_module
+import quadrotor_lib.solver.backend as sqp_module
 from quadrotor_lib.looping import loop_metrics, looping_initial_guess, looping_problem
 from quadrotor_lib.model import hover_thrust
 from quadrotor_lib.mpc import MPCController, MPCStats
 from quadrotor_lib.robustness import RunRecord, robustness_study, summarize
 from quadrotor_lib.simulator import simulate
-from quadrotor_lib.sqp import solve_sqp
+from quadrotor_lib.solver import solve_sqp
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0
@@ -169,7 +169,7 @@ class FlakyQP:
         if self.every and self.calls % self.every == 0:
             self.injected += 1
             if self.how == "raise":
-                raise RuntimeError("injected QP failure")
+                raise qpsolvers.SolverError("injected QP failure")
             return qpsolvers.Solution(problem, found=False)
         return self.real(problem, *args, **kwargs)
 
@@ -189,11 +189,11 @@ def test_flaky_qp_backend(plan, monkeypatch, how):
     assert m.completed, m
     if how == "raise":
         failed = [s for s, f in zip(ctrl.stats.qp_status, ctrl.stats.failed, strict=True) if f]
-        assert all("RuntimeError" in s for s in failed), failed
+        assert all("SolverError" in s for s in failed), failed
 
 
 def _always_fail(*args, **kwargs):
-    raise RuntimeError("QP backend down")
+    raise qpsolvers.SolverError("QP backend down")
 
 
 # off the plan, so that the SQP cannot stop at its initial point (from rest at step 0

@@ -15,7 +15,7 @@ import scipy.sparse as sp
 
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.ocp import OptimalControlProblem
-from quadrotor_lib.sqp import SQPIteration, SQPOptions, SQPResult, solve_sqp
+from quadrotor_lib.solver import InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
 
 # --------------------------------------------------------------------------- double integrator
 
@@ -447,9 +447,12 @@ def test_bad_guess_raises_value_error(x_guess, u_guess, match):
 
 def test_exact_hessian_needs_dynamics_hessian():
     problem = double_integrator(dynamics_hessian=None)
-    with pytest.raises(ValueError, match="dynamics_hessian"):
-        solve_sqp(problem)
+    with pytest.raises(InvalidOptionError, match="dynamics_hessian"):
+        solve_sqp(problem, options=SQPOptions(hessian="exact"))
     assert solve_sqp(problem, options=SQPOptions(hessian="gauss-newton")).converged
+    # the default, hessian="auto", uses finite differences of the Jacobians instead
+    result = solve_sqp(problem)
+    assert result.converged and {h.hessian for h in result.history} == {"finite-difference"}
 
 
 def test_bad_costate_guess_raises():

@@ -1,0 +1,40 @@
+r"""A sparse, globalized SQP solver for :class:`~quadrotor_lib.ocp.OptimalControlProblem`.
+
+Each iteration solves one structured QP (:class:`OCPQP`) through
+:func:`qpsolvers.solve_problem` (Clarabel by default, any qpsolvers backend by name) and
+takes a merit-line-search step. Modules, one job each:
+
+=================  =====================================================================
+``options``        :class:`SQPOptions`, checked at construction
+``status``         :class:`SQPStatus`, the termination status (a ``str`` enum)
+``results``        :class:`SQPIteration`, :class:`SQPResult` (final KKT measures, timing)
+``errors``         :class:`SQPError`, :class:`InvalidOptionError`, :class:`InvalidInputError`
+``qp``             :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
+``hessian``        exact, finite-difference and Gauss-Newton Hessian blocks
+``kkt``            KKT measures and the scaled (IPOPT-style) convergence test
+``backend``        qpsolvers glue: option checks, backend defaults, the guarded call
+``subproblem``     one QP: bound screening, curvature test, inertia correction, fallback
+``driver``         :func:`solve_sqp`: the iteration, line search, termination
+=================  =====================================================================
+"""
+
+from .backend import BACKEND_DEFAULT_OPTIONS
+from .driver import solve_sqp
+from .errors import InvalidInputError, InvalidOptionError, SQPError
+from .options import SQPOptions
+from .qp import OCPQP
+from .results import SQPIteration, SQPResult
+from .status import SQPStatus
+
+__all__ = [
+    "solve_sqp",
+    "SQPOptions",
+    "SQPStatus",
+    "SQPIteration",
+    "SQPResult",
+    "OCPQP",
+    "SQPError",
+    "InvalidOptionError",
+    "InvalidInputError",
+    "BACKEND_DEFAULT_OPTIONS",
+]

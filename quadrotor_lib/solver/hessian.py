@@ -1,0 +1,119 @@
+r"""Stage blocks of the QP Hessian: exact, from finite differences of the Jacobians, or Gauss-Newton.
+
+With the equality constraints :math:`c_{k+1} = x_{k+1} - F(x_k, u_k)` and their
+multipliers :math:`\lambda_{k+1}`, the Lagrangian Hessian is block diagonal by stage,
+
+.. math::
+
+    H_k = \begin{bmatrix} 2Q & 0 \\ 0 & 2R \end{bmatrix}
+          - \nabla^2_{(x,u)} \big(\lambda_{k+1}^\top F\big)(x_k, u_k),
+    \qquad H_N = 2 Q_N,
+
+and the Gauss-Newton Hessian keeps the first (cost) term only.
+
+**Finite differences** (``hessian="finite-difference"``, what ``"auto"`` uses without a
+``dynamics_hessian``). The second term is the Jacobian of
+:math:`g_k(v) = [A_k^\top \lambda_{k+1};\ B_k^\top \lambda_{k+1}]`, :math:`v = (x_k, u_k)`,
+approximated by forward differences,
+
+.. math::
+
+    \nabla^2 (\lambda^\top F)\, e_j \approx \frac{g_k(v_k + h_{kj} e_j) - g_k(v_k)}{h_{kj}},
+    \qquad h_{kj} = \sqrt{\epsilon}\,\max(1, |v_{kj}|),
+
+then symmetrized. All :math:`N (n_x + n_u)` perturbed points go to the user's
+``dynamics_jacobians`` in **one** vectorized call, so the cost is that of
+:math:`n_x + n_u` Jacobian evaluations over the horizon per iteration (the unperturbed
+Jacobians are the ones the QP needs anyway). The error is
+:math:`O(\sqrt{\epsilon}\,\|\lambda\|)`, far below what affects the convergence rate.
+This was chosen over a damped block-BFGS update: it gives the Newton rate from the first
+iteration (BFGS needs several iterations to learn the curvature, which an MPC solving one
+or two iterations never has) and stays exact where the multipliers change quickly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..ocp import OptimalControlProblem
+from .errors import InvalidOptionError
+
+__all__ = ["cost_blocks", "lagrangian_blocks", "resolve_hessian"]
+
+_SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
+
+
+def resolve_hessian(requested: str, problem: OptimalControlProblem) -> str:
+    """The Hessian kind used for ``problem``: ``"auto"`` becomes ``"exact"`` or ``"finite-difference"``."""
+    if requested == "auto":
+        return "exact" if problem.dynamics_hessian is not None else "finite-difference"
+    if requested == "exact" and problem.dynamics_hessian is None:
+        raise InvalidOptionError(
+            "options.hessian='exact' needs problem.dynamics_hessian; use hessian='auto' (finite differences of "
+            "the Jacobians) or 'gauss-newton'"
+        )
+    return requested
+
+
+def cost_blocks(problem: OptimalControlProblem) -> np.ndarray:
+    """Gauss-Newton stage blocks (N, nx+nu, nx+nu): :math:`\\mathrm{blkdiag}(2Q, 2R)` at every stage."""
+    nx, nu = problem.nx, problem.nu
+    block = np.zeros((nx + nu, nx + nu))
+    block[:nx, :nx] = 2.0 * problem.Q
+    block[nx:, nx:] = 2.0 * problem.R
+    return np.broadcast_to(block, (problem.horizon, nx + nu, nx + nu))
+
+
+def _multiplier_gradient(A: np.ndarray, B: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """:math:`[A^\\top \\lambda; B^\\top \\lambda]` per row, shape (n, nx+nu)."""
+    return np.concatenate([np.einsum("kij,ki->kj", A, lam), np.einsum("kij,ki->kj", B, lam)], axis=1)
+
+
+def finite_difference_dynamics_hessian(
+    problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray, A: np.ndarray, B: np.ndarray
+) -> np.ndarray:
+    """Forward-difference :math:`\\nabla^2 (\\lambda_{k+1}^\\top F)(x_k, u_k)`, shape (N, nx+nu, nx+nu).
+
+    ``X`` (N, nx) and ``U`` (N, nu) are the stage points, ``lam`` (N, nx) the multipliers
+    :math:`\\lambda_{k+1}`, ``A``, ``B`` the Jacobians at the stage points.
+    """
+    N, nx, nu = X.shape[0], X.shape[1], U.shape[1]
+    ns = nx + nu
+    V = np.concatenate([X, U], axis=1)
+    step = _SQRT_EPS * np.maximum(1.0, np.abs(V))  # (N, ns)
+    # one call over every (perturbed variable j, stage k): rows ordered j-major
+    Vp = np.broadcast_to(V, (ns, N, ns)).copy()
+    Vp[np.arange(ns), :, np.arange(ns)] += step.T
+    # the actual increment after rounding, for an exact divisor
+    h = (Vp[np.arange(ns), :, np.arange(ns)] - V.T).T  # (N, ns)
+    Vp = Vp.reshape(ns * N, ns)
+    Ap, Bp = problem.dynamics_jacobians(Vp[:, :nx], Vp[:, nx:])
+    g0 = _multiplier_gradient(A, B, lam)  # (N, ns)
+    gp = _multiplier_gradient(np.asarray(Ap), np.asarray(Bp), np.tile(lam, (ns, 1))).reshape(ns, N, ns)
+    H = np.transpose(gp - g0[None], (1, 2, 0)) / h[:, None, :]  # H[k, i, j] = d g_i / d v_j
+    return 0.5 * (H + np.swapaxes(H, 1, 2))
+
+
+def lagrangian_blocks(
+    kind: str, problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray,
+    A: np.ndarray, B: np.ndarray,
+) -> np.ndarray:
+    """Stage blocks (N, nx+nu, nx+nu) of the QP Hessian of the given ``kind``.
+
+    Parameters
+    ----------
+    kind : {"exact", "finite-difference", "gauss-newton"}
+    problem : OptimalControlProblem
+    X, U : ndarray
+        Iterate, shapes (N+1, nx) and (N, nu).
+    lam : ndarray, shape (N+1, nx)
+        Multipliers of :math:`x_0 = \\hat x_0` and of the dynamics.
+    A, B : ndarray
+        Dynamics Jacobians at the iterate (used by ``"finite-difference"``).
+    """
+    blocks = cost_blocks(problem)
+    if kind == "exact":
+        return blocks - problem.dynamics_hessian(X[:-1], U, lam[1:])
+    if kind == "finite-difference":
+        return blocks - finite_difference_dynamics_hessian(problem, X[:-1], U, lam[1:], A, B)
+    return blocks.copy()

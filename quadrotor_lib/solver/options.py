@@ -1,0 +1,165 @@
+r"""Settings of the SQP solver, checked once at construction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import qpsolvers
+
+from .backend import check_qp_options
+from .errors import InvalidOptionError
+
+__all__ = ["SQPOptions", "HESSIANS"]
+
+HESSIANS = ("auto", "exact", "finite-difference", "gauss-newton")
+
+
+@dataclass(frozen=True)
+class SQPOptions:
+    r"""Settings of :func:`~quadrotor_lib.solver.solve_sqp`.
+
+    Every field is checked at construction; a bad value raises
+    :class:`~quadrotor_lib.solver.InvalidOptionError` (a :class:`ValueError`) naming it.
+
+    Attributes
+    ----------
+    max_iterations : int
+        Maximum number of SQP iterations (each solves one or more QPs).
+    max_time : float or None
+        Wall-time budget of one call in s. When it runs out the solver returns the last
+        accepted iterate with status ``TIME_LIMIT`` (checked before each iteration, and
+        passed on to Clarabel as its ``time_limit``). ``None``: no budget.
+    tol_primal : float
+        Tolerance on the primal infeasibility (inf-norm, unscaled).
+    tol_stationarity : float
+        Tolerance on the *scaled* stationarity and complementarity,
+        :math:`\|\nabla_w L\|_\infty / s_d` and :math:`\|Z g\|_\infty / s_c` with IPOPT's
+        scaling :math:`s_d = \max(s_{\max}, (\|\lambda\|_1 + \|z\|_1)/(m + n_b))/s_{\max}`,
+        :math:`s_c = \max(s_{\max}, \|z\|_1 / n_b)/s_{\max}` (:math:`m` equality rows,
+        :math:`n_b` bound rows), so large multipliers loosen the test in proportion.
+    multiplier_scale : float
+        :math:`s_{\max}` above (IPOPT's default 100); ``inf`` switches the scaling off.
+    tol_step : float
+        Converged also when a full step has inf-norm below this (and primal is met).
+    tol_acceptable_primal, tol_acceptable_stationarity : float
+        Looser "acceptable" tolerances (same measures). Status ``ACCEPTABLE`` when they
+        hold at ``acceptable_iterations`` consecutive iterates, or where the line search
+        stalls (instead of ``LINE_SEARCH_FAILED``). ``MAX_ITERATIONS`` and ``TIME_LIMIT``
+        are reported as such (as IPOPT does), whatever the measures.
+    acceptable_iterations : int
+        Consecutive acceptable iterates needed (IPOPT's ``acceptable_iter`` is 15).
+    hessian : {"auto", "exact", "finite-difference", "gauss-newton"}
+        Hessian of the QP. ``"exact"``: the Lagrangian Hessian from
+        ``problem.dynamics_hessian``; ``"finite-difference"``: the same from forward
+        differences of the user's Jacobians (see :mod:`quadrotor_lib.solver.hessian`);
+        ``"auto"``: exact when ``dynamics_hessian`` is given, else finite differences;
+        ``"gauss-newton"``: the cost Hessian only.
+    qp_solver : str
+        qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...).
+    qp_options : dict
+        Extra keyword arguments for the backend; names and types are checked against
+        the backend's settings (see :func:`~quadrotor_lib.solver.backend.check_qp_options`).
+    adaptive_qp_tolerance : bool
+        For Clarabel: loose QP tolerances far from the solution, tight near it.
+    line_search : bool
+        Globalize with the merit line search; ``False`` takes full steps (real-time iteration).
+    armijo, backtracking, min_step_length : float
+        Sufficient-decrease constant, step shrink factor, smallest step tried.
+    penalty_margin : float
+        Merit penalty is kept at least ``penalty_margin`` times the largest multiplier.
+    bound_screening : float or None
+        Bound rows whose gap exceeds this fraction of their scale are left out of the QP
+        (unless in the working set); ``None`` keeps every row.
+    curvature_threshold : float
+        A step of a Lagrangian Hessian needs :math:`d^\top H d \ge` this times :math:`\|d\|^2`.
+    inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
+        Inertia correction: when the curvature test fails, the QP is solved again with
+        :math:`H + \delta I`, :math:`\delta` starting at ``inertia_delta_init`` (or a
+        third of the last successful :math:`\delta`) and multiplied by
+        ``inertia_delta_growth`` until the test passes or :math:`\delta` exceeds
+        ``inertia_delta_max``; then the Gauss-Newton Hessian is used.
+    inertia_max_trials : int
+        At most this many regularized QPs per iteration before the Gauss-Newton fallback.
+    verbose : bool
+        Print one line per iteration.
+    """
+
+    max_iterations: int = 100
+    max_time: float | None = None
+    tol_primal: float = 1e-8
+    tol_stationarity: float = 1e-6
+    multiplier_scale: float = 100.0
+    tol_step: float = 1e-9
+    tol_acceptable_primal: float = 1e-6
+    tol_acceptable_stationarity: float = 1e-5
+    acceptable_iterations: int = 15
+    hessian: str = "auto"
+    qp_solver: str = "clarabel"
+    qp_options: dict[str, Any] = field(default_factory=dict)
+    adaptive_qp_tolerance: bool = True
+    line_search: bool = True
+    armijo: float = 1e-4
+    backtracking: float = 0.5
+    min_step_length: float = 1e-8
+    penalty_margin: float = 2.0
+    bound_screening: float | None = 0.05
+    curvature_threshold: float = 1e-8
+    inertia_delta_init: float = 1e-4
+    inertia_delta_growth: float = 10.0
+    inertia_delta_max: float = 1e4
+    inertia_max_trials: int = 2
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        _check_choice("hessian", self.hessian, HESSIANS)
+        for name in ("max_iterations", "acceptable_iterations"):
+            _check_int(name, getattr(self, name), minimum=1)
+        _check_int("inertia_max_trials", self.inertia_max_trials, minimum=0)
+        for name in ("adaptive_qp_tolerance", "line_search", "verbose"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise InvalidOptionError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        positive = (
+            "tol_primal", "tol_stationarity", "tol_step", "min_step_length", "multiplier_scale",
+            "tol_acceptable_primal", "tol_acceptable_stationarity", "inertia_delta_init", "inertia_delta_max",
+        )
+        for name in positive:
+            _check_real(name, getattr(self, name), lower=0.0, allow_inf=name == "multiplier_scale")
+        _check_real("backtracking", self.backtracking, lower=0.0, upper=1.0)
+        _check_real("armijo", self.armijo, lower=0.0, upper=1.0)
+        _check_real("penalty_margin", self.penalty_margin, lower=1.0, closed=True)
+        _check_real("curvature_threshold", self.curvature_threshold, lower=0.0, closed=True)
+        _check_real("inertia_delta_growth", self.inertia_delta_growth, lower=1.0)
+        if self.bound_screening is not None:
+            _check_real("bound_screening", self.bound_screening, lower=0.0, closed=True)
+        if self.max_time is not None:
+            _check_real("max_time", self.max_time, lower=0.0)
+        if not isinstance(self.qp_solver, str) or self.qp_solver not in qpsolvers.available_solvers:
+            raise InvalidOptionError(
+                f"qp_solver {self.qp_solver!r} is not an installed qpsolvers backend; "
+                f"available: {sorted(qpsolvers.available_solvers)}"
+            )
+        check_qp_options(self.qp_solver, self.qp_options)
+
+
+def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise InvalidOptionError(f"{name} must be one of {choices}, got {value!r}")
+
+
+def _check_int(name: str, value: object, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise InvalidOptionError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _check_real(
+    name: str, value: object, lower: float, upper: float = np.inf, closed: bool = False, allow_inf: bool = False
+) -> None:
+    """Check ``lower < value < upper`` (``lower <= value`` when ``closed``) for a real number."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidOptionError(f"{name} must be a real number, got {value!r}")
+    ok = (value >= lower if closed else value > lower) and value < upper or (allow_inf and value == np.inf)
+    if not ok or (np.isinf(value) and not allow_inf):
+        interval = f"{'[' if closed else '('}{lower:g}, {upper:g})"
+        raise InvalidOptionError(f"{name} must be in {interval}, got {value!r}")

@@ -1,0 +1,252 @@
+r"""The structured QP of an SQP iteration on an :class:`~quadrotor_lib.ocp.OptimalControlProblem`.
+
+Decision vector (stage-interleaved, so every Hessian block is a contiguous block)
+:math:`w = [x_0, u_0, x_1, u_1, \dots, x_{N-1}, u_{N-1}, x_N]`. At the iterate
+:math:`(w, \lambda)` the QP in the step :math:`d` (and soft-bound slacks :math:`s`) is
+
+.. math::
+
+    \min_{d, s}\; \tfrac12 d^\top H d + \nabla J(w)^\top d + \rho\,\mathbf 1^\top s
+    \quad\text{s.t.}\quad
+    d_{x_0} = \hat x_0 - x_0,\quad
+    d_{x_{k+1}} - A_k d_{x_k} - B_k d_{u_k} = F(x_k, u_k) - x_{k+1},
+
+    \sigma_r\, d_{v_r} \le g_r \;(\text{hard rows}),\qquad
+    \sigma_r\, d_{v_r} - s_r \le g_r,\ s_r \ge 0 \;(\text{soft rows}),
+
+with :math:`A_k, B_k` the dynamics Jacobians and one *bound row* :math:`r` per finite
+bound: variable :math:`v_r` of :math:`w`, sign :math:`\sigma_r = +1` for an upper bound
+and :math:`-1` for a lower one, gap :math:`g_r = \sigma_r(\text{bound}_r - w_{v_r}) \ge 0`.
+
+**Bound-row layout** (the index space of ``working_set`` masks): four groups in this
+order -- control upper bounds, control lower bounds, state upper bounds, state lower
+bounds (states from :math:`k = 1`; :math:`x_0` is fixed) -- each group stage-major
+(stage :math:`k`, then component), finite bounds only. :attr:`OCPQP.bound_stage` and
+:attr:`OCPQP.bound_key` give each row's stage and (group, component), which is what
+:meth:`OCPQP.shift_working_set` uses to move a mask along the horizon.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..ocp import OptimalControlProblem
+
+__all__ = ["OCPQP", "pad_columns"]
+
+
+class OCPQP:
+    """Sparsity structure and fast assembly of the SQP subproblem of an OCP.
+
+    The structure (sizes, which bounds are finite, hard or soft) is fixed at
+    construction; the assembly methods then only fill value arrays, so an MPC can build
+    one ``OCPQP`` and reuse it at every control step (see the module docstring for the
+    variable and bound-row layouts).
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem
+        Gives the sizes and which bounds are finite; its values may change later.
+
+    Attributes
+    ----------
+    n_w, n_eq, n_bounds : int
+        Number of variables of :math:`w`, equality rows and bound rows.
+    bound_var, bound_sign, bound_value, bound_scale, bound_soft : ndarray, shape (n_bounds,)
+        Per bound row: variable index in :math:`w`, sign :math:`\\sigma_r`, bound value,
+        scale (bound width, or 1 + |bound| for a one-sided bound), soft flag.
+    bound_stage : ndarray of int, shape (n_bounds,)
+        Stage :math:`k` of the row's variable (controls 0..N-1, states 1..N).
+    bound_key : ndarray of int, shape (n_bounds,)
+        ``group * max(nx, nu) + component``, the same for one bound at every stage.
+    """
+
+    def __init__(self, problem: OptimalControlProblem) -> None:
+        N, nx, nu = problem.horizon, problem.nx, problem.nu
+        self.N, self.nx, self.nu = N, nx, nu
+        ns = nx + nu
+        self.n_w = N * ns + nx
+        idx = np.arange(self.n_w)
+        self.x_idx = np.concatenate([idx[: N * ns].reshape(N, ns)[:, :nx], idx[N * ns :][None]], axis=0)
+        self.u_idx = idx[: N * ns].reshape(N, ns)[:, nx:]
+        self.soft = problem.state_bound_penalty is not None
+
+        # Hessian: block diagonal, dense blocks (N blocks of ns, one terminal of nx).
+        blk = np.arange(ns)
+        h_indices = [np.tile(k * ns + blk, ns) for k in range(N)] + [np.tile(N * ns + np.arange(nx), nx)]
+        self._h_indices = np.concatenate(h_indices).astype(np.int32)
+        self._h_indptr = np.concatenate(
+            [np.arange(N * ns) * ns, N * ns * ns + np.arange(nx + 1) * nx]
+        ).astype(np.int32)
+
+        # Equality Jacobian: columns of x_k (k<N) hold [1 at row k*nx+i, -A_k[:, i]],
+        # columns of u_k hold -B_k[:, j], columns of x_N hold a single 1.
+        rows_x = np.concatenate(
+            [np.arange(nx)[:, None], nx + np.tile(np.arange(nx), (nx, 1))], axis=1
+        )  # (nx, 1+nx): row offsets for column i of x_k
+        rows_u = nx + np.tile(np.arange(nx), (nu, 1))  # (nu, nx)
+        per_stage_rows = np.concatenate([rows_x.ravel(), rows_u.ravel()])
+        self._c_stage_nnz = per_stage_rows.size
+        c_indices = (np.arange(N)[:, None] * nx + per_stage_rows[None, :]).ravel()
+        c_indices = np.concatenate([c_indices, N * nx + np.arange(nx)])
+        col_nnz = np.concatenate([np.full(nx, 1 + nx), np.full(nu, nx)])
+        col_nnz = np.concatenate([np.tile(col_nnz, N), np.ones(nx, dtype=int)])
+        self._c_indices = c_indices.astype(np.int32)
+        self._c_indptr = np.concatenate([[0], np.cumsum(col_nnz)]).astype(np.int32)
+        self.n_eq = (N + 1) * nx
+
+        # Bounds: one row per finite bound, sign * w[var] <= sign * value (upper: +1).
+        ul, uh = problem.control_bounds()
+        xl, xh = problem.state_bounds()
+        var, sign, value, scale, soft, stage, key = [], [], [], [], [], [], []
+        n_comp = max(nx, nu)
+        # state bounds at k = 0 are left out: x_0 is fixed to the (checked) initial state
+        groups = ((self.u_idx, ul, uh, False, 0), (self.x_idx[1:], xl[1:], xh[1:], self.soft, 1))
+        for idx, lo, hi, is_soft, first_stage in groups:
+            stages = np.broadcast_to(first_stage + np.arange(idx.shape[0])[:, None], idx.shape).ravel()
+            comps = np.broadcast_to(np.arange(idx.shape[1]), idx.shape).ravel()
+            idx, lo, hi = idx.ravel(), np.asarray(lo).ravel(), np.asarray(hi).ravel()
+            width = np.where(np.isfinite(hi - lo), hi - lo, 1.0 + np.abs(np.where(np.isfinite(lo), lo, hi)))
+            for bound, sgn in ((hi, 1.0), (lo, -1.0)):
+                keep = np.isfinite(bound)
+                stage.append(stages[keep])
+                key.append(len(key) * n_comp + comps[keep])
+                var.append(idx[keep])
+                sign.append(np.full(keep.sum(), sgn))
+                value.append(bound[keep])
+                scale.append(width[keep])
+                soft.append(np.full(keep.sum(), is_soft))
+        self.bound_var = np.concatenate(var).astype(int)
+        self.bound_sign = np.concatenate(sign)
+        self.bound_value = np.concatenate(value)
+        self.bound_scale = np.concatenate(scale)
+        self.bound_soft = np.concatenate(soft).astype(bool)
+        self.bound_stage = np.concatenate(stage).astype(int)
+        self.bound_key = np.concatenate(key).astype(int)
+        self.n_bounds = self.bound_var.size
+        # row of (key, stage), -1 where that bound is infinite: for shift_working_set
+        self._row_of = np.full((4 * n_comp, N + 1), -1)
+        self._row_of[self.bound_key, self.bound_stage] = np.arange(self.n_bounds)
+
+    # ----------------------------------------------------------------- packing
+    def pack(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Stack states and controls into the interleaved vector :math:`w`."""
+        w = np.empty(self.n_w)
+        w[self.x_idx] = X
+        w[self.u_idx] = U
+        return w
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`pack`."""
+        return w[self.x_idx], w[self.u_idx]
+
+    # ----------------------------------------------------------------- working set
+    def shift_working_set(self, working_set: np.ndarray, shift: int) -> np.ndarray:
+        """Move a bound-row mask ``shift`` stages towards the start of the horizon.
+
+        Row :math:`(k, \\text{bound})` of the result takes the value of row
+        :math:`(k + \\text{shift}, \\text{bound})` of ``working_set``; stages past the end
+        repeat the last stage that has that bound, as the MPC warm start repeats its last
+        knot. ``shift = 0`` returns a copy.
+
+        Parameters
+        ----------
+        working_set : ndarray of bool, shape (n_bounds,)
+            E.g. :attr:`SQPResult.working_set <quadrotor_lib.solver.SQPResult.working_set>`.
+        shift : int
+            Number of stages, >= 0.
+
+        Returns
+        -------
+        ndarray of bool, shape (n_bounds,)
+        """
+        mask = np.asarray(working_set, dtype=bool)
+        if mask.shape != (self.n_bounds,):
+            raise ValueError(f"working_set must have shape ({self.n_bounds},), got {mask.shape}")
+        if isinstance(shift, bool) or not isinstance(shift, int | np.integer) or shift < 0:
+            raise ValueError(f"shift must be a non-negative integer, got {shift!r}")
+        last = self._last_stage()
+        source_stage = np.minimum(self.bound_stage + shift, last[self.bound_key])
+        source = self._row_of[self.bound_key, source_stage]
+        return np.where(source >= 0, mask[np.maximum(source, 0)], False)
+
+    def _last_stage(self) -> np.ndarray:
+        """Last stage at which each bound key has a finite bound (-1 where none)."""
+        last = np.full(self._row_of.shape[0], -1)
+        np.maximum.at(last, self.bound_key, self.bound_stage)
+        return last
+
+    # ----------------------------------------------------------------- pieces
+    def hessian_matrix(self, problem: OptimalControlProblem, blocks: np.ndarray, delta: float = 0.0) -> sp.csc_matrix:
+        """Sparse block-diagonal Hessian (n_w, n_w) from the stage blocks, plus :math:`\\delta I`."""
+        terminal = 2.0 * problem.Q_terminal
+        if delta:
+            blocks = blocks + delta * np.eye(blocks.shape[1])
+            terminal = terminal + delta * np.eye(self.nx)
+        data = np.concatenate([blocks.ravel(), terminal.ravel()])
+        return sp.csc_matrix((data, self._h_indices, self._h_indptr), shape=(self.n_w, self.n_w))
+
+    def constraint_jacobian(self, A: np.ndarray, B: np.ndarray) -> sp.csc_matrix:
+        """Jacobian of the equality constraints with respect to :math:`w`."""
+        N, nx = self.N, self.nx
+        stage = np.empty((N, self._c_stage_nnz))
+        xcols = np.empty((N, nx, 1 + nx))
+        xcols[:, :, 0] = 1.0
+        xcols[:, :, 1:] = -np.swapaxes(A, 1, 2)
+        stage[:, : nx * (1 + nx)] = xcols.reshape(N, -1)
+        stage[:, nx * (1 + nx) :] = -np.swapaxes(B, 1, 2).reshape(N, -1)
+        data = np.concatenate([stage.ravel(), np.ones(nx)])
+        return sp.csc_matrix((data, self._c_indices, self._c_indptr), shape=(self.n_eq, self.n_w))
+
+    def gradient(self, problem: OptimalControlProblem, X, U) -> np.ndarray:
+        """Gradient of the tracking cost with respect to :math:`w`."""
+        g = np.empty(self.n_w)
+        gx = 2.0 * (X - problem.x_ref) @ problem.Q
+        gx[-1] = 2.0 * (X[-1] - problem.x_ref[-1]) @ problem.Q_terminal
+        g[self.x_idx] = gx
+        g[self.u_idx] = 2.0 * (U - problem.u_ref) @ problem.R
+        return g
+
+    def bound_gaps(self, w: np.ndarray) -> np.ndarray:
+        """Gap of every bound row at ``w`` (>= 0 when satisfied), shape (n_bounds,)."""
+        return self.bound_sign * (self.bound_value - w[self.bound_var])
+
+    def hard_violation(self, w: np.ndarray) -> np.ndarray:
+        """Violation of the hard bounds at ``w``, one entry per hard bound row."""
+        return np.maximum(0.0, -self.bound_gaps(w)[~self.bound_soft])
+
+    def bound_multipliers(self, z: np.ndarray) -> np.ndarray:
+        """Signed bound multipliers per variable of :math:`w` (upper positive, lower negative)."""
+        out = np.zeros(self.n_w)
+        np.add.at(out, self.bound_var, self.bound_sign * z)
+        return out
+
+    def inequalities(self, rows: np.ndarray, gaps: np.ndarray, rho: float):
+        """Inequality block ``G [d; s] <= h`` for the bound rows ``rows`` (an index array).
+
+        Soft rows get one slack each, :math:`s \\ge 0`, priced ``rho`` in the objective.
+        Returns ``(G, h, q_slack)``; ``G`` is None when ``rows`` is empty.
+        """
+        n_r = rows.size
+        if n_r == 0:
+            return None, None, np.empty(0)
+        soft_rows = np.flatnonzero(self.bound_soft[rows])
+        n_s = soft_rows.size
+        r = [np.arange(n_r), soft_rows, n_r + np.arange(n_s)]
+        c = [self.bound_var[rows], self.n_w + np.arange(n_s), self.n_w + np.arange(n_s)]
+        v = [self.bound_sign[rows], -np.ones(n_s), -np.ones(n_s)]
+        G = sp.csc_matrix(
+            (np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(n_r + n_s, self.n_w + n_s)
+        )
+        h = np.concatenate([gaps[rows], np.zeros(n_s)])
+        return G, h, np.full(n_s, rho)
+
+
+def pad_columns(M: sp.csc_matrix, n_extra: int, square: bool = False) -> sp.csc_matrix:
+    """Append ``n_extra`` empty columns (and rows, if ``square``) to a CSC matrix."""
+    if n_extra == 0:
+        return M
+    indptr = np.concatenate([M.indptr, np.full(n_extra, M.indptr[-1], dtype=M.indptr.dtype)])
+    shape = (M.shape[0] + (n_extra if square else 0), M.shape[1] + n_extra)
+    return sp.csc_matrix((M.data, M.indices, indptr), shape=shape)
