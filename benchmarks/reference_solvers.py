@@ -55,11 +55,12 @@ class IpoptOCP:
     receding-horizon loop reuses the same compiled solver.
     """
 
-    def __init__(self, problem: OptimalControlProblem, params: QuadrotorParams, print_level: int = 0,
+    def __init__(self, problem: OptimalControlProblem, params: QuadrotorParams | ca.Function, print_level: int = 0,
                  tol: float = 1e-10, warm_start: bool = False):
         N, nx, nu = problem.horizon, problem.nx, problem.nu
         self.N, self.nx, self.nu = N, nx, nu
-        F = casadi_euler(params)
+        # the quadrotor from its parameters, or any system given as a CasADi F(x, u)
+        F = params if isinstance(params, ca.Function) else casadi_euler(params)
         X = ca.SX.sym("X", nx, N + 1)
         U = ca.SX.sym("U", nu, N)
         x0 = ca.SX.sym("x0", nx)

@@ -46,8 +46,13 @@ __all__ = [
 
 # First-order backends stop at 1e-3..1e-5 by default, far too loose for the SQP's
 # equality-residual check; these defaults make them usable by name (override in qp_options).
-# Clarabel: a direct QDLDL factorization without chordal decomposition (these QPs have no
-# semidefinite cones), the default equilibration and presolve (see the benchmark notes).
+# Clarabel keeps its defaults; the SQP only adapts its gap/feasibility tolerances to the
+# KKT residual (clarabel_tolerances). Measured on the looping (N=250), the pendulum and
+# the MPC QPs (N=50): switching iterative refinement off saved 10-25 % of the QP time but
+# cost accuracy (controls 4e-5 off on a one-iteration convex OCP); max_step_fraction
+# 0.995 made a cart-pole QP hit max_iter; presolve off, equilibration off and the faer
+# solver were within the noise of this shared machine. About half of a small QP's time is
+# Clarabel's set-up (equilibration, symbolic factorization), redone at every call.
 BACKEND_DEFAULT_OPTIONS: dict[str, dict] = {
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
     "proxqp": {"eps_abs": 1e-9},

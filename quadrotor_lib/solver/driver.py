@@ -38,7 +38,7 @@ from .options import SQPOptions
 from .qp import OCPQP
 from .results import SQPIteration, SQPResult
 from .status import SQPStatus
-from .subproblem import solve_subproblem
+from .subproblem import HessianMemory, solve_subproblem
 
 __all__ = ["solve_sqp"]
 
@@ -125,10 +125,13 @@ def solve_sqp(
         return obj_ + mu * (np.abs(defects_).sum() + viol_.sum())
 
     w = qp.pack(X, U)
-    check_callbacks(problem, X, U, kind == "exact")
+    key = (id(problem), problem.dynamics, problem.dynamics_jacobians, problem.dynamics_hessian, kind == "exact")
+    if qp.checked_callbacks != key:  # once per (problem, callbacks) when an MPC reuses its qp
+        check_callbacks(problem, X, U, kind == "exact")
+        qp.checked_callbacks = key
     X, U, defects, obj, viol = evaluate(w)
     history: list[SQPIteration] = []
-    penalty, delta_last, n_acceptable = 0.0, 0.0, 0
+    penalty, n_acceptable, memory = 0.0, 0, HessianMemory()
     status, message = SQPStatus.MAX_ITERATIONS, f"stopped after {opts.max_iterations} iterations"
     crossed = np.zeros(qp.n_bounds, dtype=bool)
     kkt = None
@@ -169,8 +172,8 @@ def solve_sqp(
             return lagrangian_blocks(use, problem, X, U, lam, A, B)
 
         t_qp = time.perf_counter()
-        sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, C, defects, gaps, carried | crossed,
-                               _qp_kwargs(opts, kkt.residual, time_left), delta_last)
+        sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, carried | crossed,
+                               _qp_kwargs(opts, kkt.residual, time_left), memory)
         crossed |= sub.crossed
         record = dict(
             iteration=it, cost=obj, merit=merit(obj, defects, viol, penalty), primal_infeasibility=kkt.primal,
@@ -178,7 +181,7 @@ def solve_sqp(
             step_norm=np.nan, step_length=0.0, penalty=penalty, qp_status=sub.status, qp_solves=sub.solves,
             qp_rows=sub.rows, hessian_fallback=kind != "gauss-newton" and sub.hessian == "gauss-newton",
             qp_time=sub.backend_time, assembly_time=t_qp - t_asm + sub.assembly_time, line_search_time=0.0,
-            hessian=sub.hessian, inertia_delta=sub.delta, dual_scale=kkt.dual_scale,
+            hessian=sub.hessian, inertia_delta=sub.delta, convexified=sub.convexified, dual_scale=kkt.dual_scale,
             complementarity_scale=kkt.complementarity_scale, qp_warnings=sub.warnings,
         )
         if sub.d is None:
@@ -189,8 +192,6 @@ def solve_sqp(
                 status = SQPStatus.QP_INFEASIBLE if sub.infeasible else SQPStatus.QP_FAILED
                 message = f"QP subproblem at iteration {it} not solved by {opts.qp_solver}: {sub.status}"
             break
-        if sub.hessian != "gauss-newton":
-            delta_last = sub.delta
         d = sub.d
         # ------------------------------------------------------------ merit line search
         t_ls = time.perf_counter()

@@ -75,13 +75,13 @@ class SQPOptions:
     curvature_threshold : float
         A step of a Lagrangian Hessian needs :math:`d^\top H d \ge` this times :math:`\|d\|^2`.
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
-        Inertia correction: when the curvature test fails, the QP is solved again with
-        :math:`H + \delta I`, :math:`\delta` starting at ``inertia_delta_init`` (or a
-        third of the last successful :math:`\delta`) and multiplied by
-        ``inertia_delta_growth`` until the test passes or :math:`\delta` exceeds
-        ``inertia_delta_max``; then the Gauss-Newton Hessian is used.
-    inertia_max_trials : int
-        At most this many regularized QPs per iteration before the Gauss-Newton fallback.
+        Inertia correction of a Lagrangian Hessian whose reduced Hessian is indefinite
+        (see :mod:`~quadrotor_lib.solver.convexify`): :math:`H + \delta I` with
+        :math:`\delta` starting at ``inertia_delta_init`` (or a third of the last
+        successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
+        inertia test passes (IPOPT's :math:`\bar\delta_w^0 = 10^{-4}`, :math:`\kappa_w^+ = 8`);
+        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian (a large
+        :math:`\delta` damps the step so much that Gauss-Newton converges faster).
     verbose : bool
         Print one line per iteration.
     """
@@ -107,16 +107,14 @@ class SQPOptions:
     bound_screening: float | None = 0.05
     curvature_threshold: float = 1e-8
     inertia_delta_init: float = 1e-4
-    inertia_delta_growth: float = 10.0
-    inertia_delta_max: float = 1e4
-    inertia_max_trials: int = 2
+    inertia_delta_growth: float = 8.0
+    inertia_delta_max: float = 1e-2
     verbose: bool = False
 
     def __post_init__(self) -> None:
         _check_choice("hessian", self.hessian, HESSIANS)
         for name in ("max_iterations", "acceptable_iterations"):
             _check_int(name, getattr(self, name), minimum=1)
-        _check_int("inertia_max_trials", self.inertia_max_trials, minimum=0)
         for name in ("adaptive_qp_tolerance", "line_search", "verbose"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidOptionError(f"{name} must be True or False, got {getattr(self, name)!r}")

@@ -71,6 +71,7 @@ class OCPQP:
         self.x_idx = np.concatenate([idx[: N * ns].reshape(N, ns)[:, :nx], idx[N * ns :][None]], axis=0)
         self.u_idx = idx[: N * ns].reshape(N, ns)[:, nx:]
         self.soft = problem.state_bound_penalty is not None
+        self.checked_callbacks: tuple | None = None  # set by solve_sqp once it checked a problem's callbacks
 
         # Hessian: block diagonal, dense blocks (N blocks of ns, one terminal of nx).
         blk = np.arange(ns)
@@ -178,12 +179,12 @@ class OCPQP:
         return last
 
     # ----------------------------------------------------------------- pieces
-    def hessian_matrix(self, problem: OptimalControlProblem, blocks: np.ndarray, delta: float = 0.0) -> sp.csc_matrix:
-        """Sparse block-diagonal Hessian (n_w, n_w) from the stage blocks, plus :math:`\\delta I`."""
-        terminal = 2.0 * problem.Q_terminal
-        if delta:
-            blocks = blocks + delta * np.eye(blocks.shape[1])
-            terminal = terminal + delta * np.eye(self.nx)
+    def hessian_matrix(
+        self, problem: OptimalControlProblem, blocks: np.ndarray, terminal: np.ndarray | None = None
+    ) -> sp.csc_matrix:
+        """Sparse block-diagonal Hessian (n_w, n_w) from the stage blocks and the terminal
+        block (default :math:`2 Q_N`)."""
+        terminal = 2.0 * problem.Q_terminal if terminal is None else terminal
         data = np.concatenate([blocks.ravel(), terminal.ravel()])
         return sp.csc_matrix((data, self._h_indices, self._h_indptr), shape=(self.n_w, self.n_w))
 
@@ -198,6 +199,12 @@ class OCPQP:
         stage[:, nx * (1 + nx) :] = -np.swapaxes(B, 1, 2).reshape(N, -1)
         data = np.concatenate([stage.ravel(), np.ones(nx)])
         return sp.csc_matrix((data, self._c_indices, self._c_indptr), shape=(self.n_eq, self.n_w))
+
+    def stage_vector(self, values: np.ndarray) -> np.ndarray:
+        """A vector over :math:`w` from per-stage values (N, nx+nu); zero on :math:`x_N`."""
+        out = np.zeros(self.n_w)
+        out[: self.N * (self.nx + self.nu)] = values.ravel()
+        return out
 
     def gradient(self, problem: OptimalControlProblem, X, U) -> np.ndarray:
         """Gradient of the tracking cost with respect to :math:`w`."""

@@ -42,6 +42,9 @@ class SQPIteration:
     inertia_delta : float
         Regularization :math:`\delta` of the accepted step's Hessian :math:`H + \delta I`
         (0 when none was needed).
+    convexified : bool
+        True when the QP was sent in the convexified form of
+        :mod:`~quadrotor_lib.solver.convexify` (same step, positive semidefinite blocks).
     qp_warnings : list of str
         Warnings the backend emitted during this iteration's QP solves.
     qp_time : float
@@ -72,6 +75,7 @@ class SQPIteration:
     line_search_time: float
     hessian: str = "gauss-newton"
     inertia_delta: float = 0.0
+    convexified: bool = False
     dual_scale: float = 1.0
     complementarity_scale: float = 1.0
     qp_warnings: list[str] = field(default_factory=list)

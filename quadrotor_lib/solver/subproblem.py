@@ -3,20 +3,38 @@ r"""One SQP subproblem: bound screening, the Hessian safeguards and the backend 
 **Bound screening.** Only the bound rows in the working set, or whose gap is below
 ``bound_screening`` times their scale, enter the QP. A solution of this relaxed QP that
 keeps every left-out row satisfied solves the QP with all rows (a minimizer of a
-relaxation that is feasible for the full problem is optimal for it); when the step
-crosses left-out rows, the QP is solved once more with every row, and the crossed rows
-are reported (``crossed``) so that the caller keeps them in its working set.
+relaxation that is feasible for the full problem is optimal for it). When the step
+crosses left-out rows, the crossed rows are returned (``crossed``, for the caller's
+working set) and
+
+- in a real-time iteration (``line_search=False``) the step is kept: one QP per
+  iteration, never a solve thrown away; the controller clips what it applies, and the
+  crossed rows have a negative gap at the new iterate, so the next QP includes them;
+- with the line search, the QP is solved again with the crossed rows added (and with
+  every row if that step crosses others too), so that the iterates stay within the
+  hard bounds.
+
+Measured on the looping MPC (N = 50, pushes): the real-time policy keeps the tracking
+of the all-rows QP (max error 0.514 vs 0.511 m) with the latency of the screened QP;
+cutting the step at the first crossed row instead kept one QP but raised the tracking
+error to 0.88 m and stalled the Gauss-Newton cart-pole swing-up.
 
 **Hessian safeguards** for a Lagrangian Hessian (exact or finite differences), whose
-stage blocks may be indefinite while the QP is convex on the constraint null space:
+stage blocks may be indefinite while the QP is convex on the dynamics null space:
 
-1. the step is accepted by an inertia-free curvature test
-   :math:`d^\top H d \ge \kappa \|d\|^2`;
-2. if the test or the backend fails, an *inertia correction* as in IPOPT: the QP is
-   solved again with :math:`H + \delta I`, :math:`\delta` starting at
-   ``inertia_delta_init`` (or a third of the last successful :math:`\delta`) and growing
-   by ``inertia_delta_growth``, at most ``inertia_max_trials`` times;
-3. then the Gauss-Newton Hessian :math:`H = \nabla^2 J` (convex by construction).
+1. when every stage block is positive semidefinite, or the previous iterations did not
+   need otherwise, the plain QP is solved and its step accepted by an inertia-free
+   curvature test :math:`d^\top H d \ge \kappa \|d\|^2` (Clarabel solves mildly
+   indefinite QPs such as the looping's);
+2. otherwise (or when that fails) the inertia test of
+   :mod:`~quadrotor_lib.solver.convexify` (a Riccati sweep, no QP): if the reduced
+   Hessian is positive definite the QP is sent in its convexified form (same step); if
+   not, the *inertia correction* :math:`H + \delta I`, :math:`\delta` from
+   ``inertia_delta_init`` (or a third of the last one) growing by
+   ``inertia_delta_growth`` up to ``inertia_delta_max``;
+3. then the Gauss-Newton Hessian :math:`H = \nabla^2 J` (convex by construction). After a
+   fall-back the Lagrangian Hessian is skipped for 1, 2, 4, ... iterations, so a problem
+   on which it keeps failing costs no more than Gauss-Newton.
 
 An infeasible QP stops at once: its feasible set does not depend on :math:`H`.
 """
@@ -32,10 +50,11 @@ import qpsolvers
 
 from ..ocp import OptimalControlProblem
 from .backend import solve_qp
+from .convexify import Convexified, convexify
 from .options import SQPOptions
 from .qp import OCPQP, pad_columns
 
-__all__ = ["Subproblem", "solve_subproblem"]
+__all__ = ["HessianMemory", "Subproblem", "solve_subproblem"]
 
 
 @dataclass
@@ -51,9 +70,10 @@ class Subproblem:
     rows: int
     hessian: str
     delta: float
+    convexified: bool
     backend_time: float
     assembly_time: float
-    crossed: np.ndarray  # rows left out of the first QP that its step crossed
+    crossed: np.ndarray  # rows left out of the QP that the step crosses
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -68,17 +88,57 @@ def _primal_infeasible(status: str) -> bool:
     return "primal infeasible" in text
 
 
-def _hessian_schedule(kind: str, opts: SQPOptions, delta_last: float):
-    """Yield (kind, delta) pairs in the order they are tried."""
-    if kind != "gauss-newton":
-        yield kind, 0.0
-        delta = max(opts.inertia_delta_init, delta_last / 3.0)
-        for _ in range(opts.inertia_max_trials):
-            if delta > opts.inertia_delta_max:
-                break
-            yield kind, delta
-            delta *= opts.inertia_delta_growth
-    yield "gauss-newton", 0.0
+@dataclass
+class HessianMemory:
+    """What one iteration's Hessian safeguards tell the next (IPOPT keeps the last :math:`\\delta` too)."""
+
+    convexify: bool = False  # the plain Lagrangian QP failed: go straight to the convexified one
+    delta: float = 0.0  # last inertia correction (the next one starts from a third of it, as in IPOPT)
+    skip: int = 0  # iterations left that go straight to Gauss-Newton
+    backoff: int = 1  # length of the next skip, doubled at each failure of the correction
+
+    def gave_up(self) -> None:
+        """The Lagrangian Hessian failed (correction above its cap): skip it for a while."""
+        self.skip, self.backoff = self.backoff, 2 * self.backoff
+
+
+@dataclass
+class _Candidate:
+    hessian: str
+    P: object  # sparse Hessian of the QP sent to the backend
+    q_shift: np.ndarray | None = None  # gradient correction of a convexified QP
+    convex: Convexified | None = None
+    delta: float = 0.0
+
+
+def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blocks_fn, kind: str,
+                A: np.ndarray, B: np.ndarray, b_dyn: np.ndarray, memory: HessianMemory):
+    """Yield the Hessians to try, in order: plain Lagrangian, convexified (with inertia correction), Gauss-Newton."""
+    if kind != "gauss-newton" and memory.skip > 0:
+        memory.skip -= 1
+    elif kind != "gauss-newton":
+        blocks = blocks_fn(kind)
+        terminal = 2.0 * problem.Q_terminal
+        indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
+        if not (indefinite and memory.convexify):
+            yield _Candidate(kind, qp.hessian_matrix(problem, blocks))
+        if indefinite:
+            convex, delta = convexify(blocks, terminal, A, B, b_dyn), 0.0
+            if convex is None:  # inertia correction: H + delta I, delta growing geometrically
+                delta = max(opts.inertia_delta_init, memory.delta / 3.0)
+                eye_s, eye_x = np.eye(blocks.shape[1]), np.eye(qp.nx)
+                while delta <= opts.inertia_delta_max:
+                    convex = convexify(blocks + delta * eye_s, terminal + delta * eye_x, A, B, b_dyn)
+                    if convex is not None:
+                        break
+                    delta *= opts.inertia_delta_growth
+            memory.delta = delta if convex is not None else 0.0
+            if convex is None:
+                memory.gave_up()
+            else:
+                yield _Candidate(kind, qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal),
+                                 convex.gradient_shift, convex, delta)
+    yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
 
 
 def solve_subproblem(
@@ -88,17 +148,21 @@ def solve_subproblem(
     blocks_fn: Callable[[str], np.ndarray],
     kind: str,
     grad: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
     C,
     defects: np.ndarray,
     gaps: np.ndarray,
     working_set: np.ndarray,
     qp_kwargs: dict,
-    delta_last: float = 0.0,
+    memory: HessianMemory,
 ) -> Subproblem:
     """Solve the SQP subproblem with bound screening and the Hessian safeguards (module docstring).
 
-    ``blocks_fn(kind)`` returns the stage blocks of the Hessian of that kind; ``working_set``
-    (bool, one per bound row) forces rows into the QP; ``qp_kwargs`` go to the backend.
+    ``blocks_fn(kind)`` returns the stage blocks of the Hessian of that kind; ``A``, ``B``
+    are the dynamics Jacobians and ``C`` the equality Jacobian; ``working_set`` (bool, one
+    per bound row) forces rows into the QP; ``qp_kwargs`` go to the backend; ``memory`` is
+    read and updated.
     """
     t0 = time.perf_counter()
     backend_time = 0.0
@@ -111,22 +175,18 @@ def solve_subproblem(
     rows = np.flatnonzero(in_qp)
     G, h, q_s = qp.inequalities(rows, gaps, rho)
     n_s = q_s.size
-    q = np.concatenate([grad, q_s])
     C_pad = pad_columns(C, n_s)
     b_tol = 1e-6 * (1.0 + np.abs(b).max(initial=0.0))
-    blocks_cache: dict[str, np.ndarray] = {}
     solves, status, messages = 0, "not solved", []
     crossed_rows = np.zeros(qp.n_bounds, dtype=bool)
-    screening_retry = False
-    pending = list(_hessian_schedule(kind, opts, delta_last))
-    while pending:
-        use, delta = pending.pop(0)
-        if use not in blocks_cache:
-            blocks_cache[use] = blocks_fn(use)
-        P = qp.hessian_matrix(problem, blocks_cache[use], delta)
+    resolved = False
+    candidates = _candidates(qp, problem, opts, blocks_fn, kind, A, B, -defects[1:], memory)
+    cand = next(candidates)
+    while cand is not None:
+        q = grad if cand.q_shift is None else grad + qp.stage_vector(cand.q_shift)
         t_b = time.perf_counter()
-        outcome = solve_qp(opts.qp_solver, qpsolvers.Problem(pad_columns(P, n_s, square=True), q, G, h, C_pad, b),
-                           qp_kwargs)
+        outcome = solve_qp(opts.qp_solver, qpsolvers.Problem(
+            pad_columns(cand.P, n_s, square=True), np.concatenate([q, q_s]), G, h, C_pad, b), qp_kwargs)
         backend_time += time.perf_counter() - t_b
         solves += 1
         status = outcome.status
@@ -135,40 +195,47 @@ def solve_subproblem(
         if sol is None:
             if _primal_infeasible(status):
                 break
+            memory.convexify |= cand.hessian != "gauss-newton" and cand.convex is None
+            cand = next(candidates, None)
             continue
         d = sol.x[: qp.n_w]
         eq_res = np.abs(C @ d - b).max(initial=0.0)
-        curvature = float(d @ (P @ d))
-        # the curvature test guards the Lagrangian Hessians only (Gauss-Newton is convex already)
-        if eq_res > b_tol or (use != "gauss-newton" and curvature < opts.curvature_threshold * float(d @ d)):
+        curvature = float(d @ (cand.P @ d))
+        # the curvature test guards a plain Lagrangian Hessian only: a convexified one passed
+        # the inertia test, Gauss-Newton is convex already
+        plain = cand.hessian != "gauss-newton" and cand.convex is None
+        if eq_res > b_tol or (plain and curvature < opts.curvature_threshold * float(d @ d)):
             status = f"{status} (rejected: equality residual {eq_res:.1e}, curvature {curvature:.1e})"
+            memory.convexify |= plain
+            cand = next(candidates, None)
             continue
-        # rows left out of the QP must hold at the new point
+        # rows left out of the QP that the step crosses join the working set
         out = np.flatnonzero(~in_qp)
         if out.size:
             move = qp.bound_sign[out] * d[qp.bound_var[out]]  # decrease of the gap per unit step
-            crossed = move > gaps[out] + 1e-9 * (1.0 + qp.bound_scale[out])
-            if crossed.any():
-                crossed_rows[out[crossed]] = True
-                if not screening_retry:
-                    # one more solve with every row
-                    in_qp = np.ones(qp.n_bounds, dtype=bool)
-                    rows = np.arange(qp.n_bounds)
-                    G, h, q_s = qp.inequalities(rows, gaps, rho)
-                    n_s = q_s.size
-                    q = np.concatenate([grad, q_s])
-                    C_pad = pad_columns(C, n_s)
-                    screening_retry = True
-                    pending.insert(0, (use, delta))
-                    continue
+            crossed = out[move > gaps[out] + 1e-9 * (1.0 + qp.bound_scale[out])]
+            crossed_rows[crossed] = True
+            if crossed.size and opts.line_search:
+                # SQP mode: solve again with the crossed rows (every row the second time),
+                # so that the iterates stay within the hard bounds; real-time mode keeps
+                # the step and its one QP
+                in_qp = in_qp | crossed_rows if not resolved else np.ones(qp.n_bounds, dtype=bool)
+                rows = np.flatnonzero(in_qp)
+                G, h, q_s = qp.inequalities(rows, gaps, rho)
+                n_s = q_s.size
+                C_pad = pad_columns(C, n_s)
+                resolved = True
+                continue
         z = np.zeros(qp.n_bounds)
         z_sol = np.asarray(sol.z, dtype=float) if sol.z is not None else np.zeros(0)
         if z_sol.size:
             z[rows] = np.maximum(z_sol[: rows.size], 0.0)
         lam = np.asarray(sol.y, dtype=float).reshape(qp.N + 1, qp.nx)
+        if cand.convex is not None:
+            lam = cand.convex.multipliers(lam, d[qp.x_idx])
         elapsed = time.perf_counter() - t0
-        return Subproblem(d, lam, z, sol.x[qp.n_w :], status, solves, rows.size, use, delta, backend_time,
-                          elapsed - backend_time, crossed_rows, messages)
+        return Subproblem(d, lam, z, sol.x[qp.n_w :], status, solves, rows.size, cand.hessian, cand.delta,
+                          cand.convex is not None, backend_time, elapsed - backend_time, crossed_rows, messages)
     elapsed = time.perf_counter() - t0
-    return Subproblem(None, None, None, None, status, solves, rows.size, "gauss-newton", 0.0, backend_time,
+    return Subproblem(None, None, None, None, status, solves, rows.size, "gauss-newton", 0.0, False, backend_time,
                       elapsed - backend_time, np.zeros(qp.n_bounds, dtype=bool), messages)

@@ -1,0 +1,97 @@
+r"""Inertia test and sparsity-preserving convexification of the OCP QP (Verschueren et al., 2017).
+
+The QP Hessian of a Lagrangian (exact or finite differences) has stage blocks
+:math:`H_k` that may be indefinite while the QP is convex on the null space of the
+dynamics. An interior-point backend such as Clarabel needs a positive semidefinite
+:math:`P`, so the blocks are rewritten without changing the QP on its feasible set.
+For any symmetric :math:`P_k`, adding :math:`\tfrac12 d_{x_{k+1}}^\top P_{k+1} d_{x_{k+1}}`
+to stage :math:`k` (with :math:`d_{x_{k+1}} = A_k d_{x_k} + B_k d_{u_k} + b_{k+1}`
+substituted) and subtracting it from stage :math:`k+1` leaves the objective unchanged
+wherever the dynamics hold. The backward (Riccati) recursion
+
+.. math::
+
+    P_N = H_N,\qquad
+    M_k = H_k + [A_k\ B_k]^\top P_{k+1} [A_k\ B_k]
+        = \begin{bmatrix} M^{xx}_k & M^{xu}_k \\ M^{ux}_k & M^{uu}_k \end{bmatrix},\qquad
+    P_k = M^{xx}_k - M^{xu}_k (M^{uu}_k)^{-1} M^{ux}_k
+
+gives the blocks :math:`\tilde H_k = M_k - \mathrm{blkdiag}(P_k, 0) \succeq 0`,
+:math:`\tilde H_N = 0`, and the gradient :math:`\tilde q_k = q_k + [A_k\ B_k]^\top
+P_{k+1} b_{k+1}`, *provided every* :math:`M^{uu}_k \succ 0` -- which is exactly the
+condition that the reduced Hessian is positive definite on the dynamics null space (the
+*inertia test* IPOPT reads from its factorization). The primal solution is the same as
+that of the original QP; the dynamics multipliers map back by
+:math:`\lambda_k = \tilde\lambda_k - P_k d_{x_k}` (bound multipliers are unchanged).
+
+**Inertia correction.** When some :math:`M^{uu}_k` is not positive definite the
+reduced Hessian is indefinite, and :func:`~quadrotor_lib.solver.subproblem.solve_subproblem`
+applies IPOPT's rule: the recursion is run again on :math:`H + \delta I`, :math:`\delta`
+growing geometrically until it passes. Each trial costs one backward sweep of :math:`N`
+small dense operations (a failing sweep stops at the first failing stage), not a QP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Convexified", "convexify"]
+
+
+@dataclass
+class Convexified:
+    """Convexified stage blocks, the cost-to-go matrices and the gradient correction."""
+
+    blocks: np.ndarray  # (N, nx+nu, nx+nu), PSD
+    terminal: np.ndarray  # (nx, nx), zero
+    cost_to_go: np.ndarray  # (N+1, nx, nx): P_0..P_N
+    gradient_shift: np.ndarray  # (N, nx+nu): [A B]^T P_{k+1} b_{k+1}
+
+    def multipliers(self, lam_tilde: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """Dynamics multipliers of the original QP, :math:`\\tilde\\lambda_k - P_k d_{x_k}`, shape (N+1, nx)."""
+        return lam_tilde - np.einsum("kij,kj->ki", self.cost_to_go, dx)
+
+
+def convexify(
+    blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray, b_dyn: np.ndarray, rel_tol: float = 1e-10
+) -> Convexified | None:
+    """Run the recursion of the module docstring; None when the inertia test fails.
+
+    Parameters
+    ----------
+    blocks : ndarray, shape (N, nx+nu, nx+nu)
+        Stage blocks :math:`H_k` (with any :math:`\\delta I` already added).
+    terminal : ndarray, shape (nx, nx)
+        Terminal block :math:`H_N`.
+    A, B : ndarray, shapes (N, nx, nx) and (N, nx, nu)
+        Dynamics Jacobians.
+    b_dyn : ndarray, shape (N, nx)
+        Right-hand sides :math:`b_{k+1}` of the linearized dynamics rows.
+    rel_tol : float
+        :math:`M^{uu}_k` passes when its smallest eigenvalue exceeds ``rel_tol`` times
+        :math:`1 + \\|M^{uu}_k\\|_\\infty`.
+    """
+    N, ns, _ = blocks.shape
+    nx = terminal.shape[0]
+    AB = np.concatenate([A, B], axis=2)  # (N, nx, ns)
+    out = np.empty_like(blocks)
+    P_all = np.empty((N + 1, nx, nx))
+    P = 0.5 * (terminal + terminal.T)
+    P_all[N] = P
+    for k in range(N - 1, -1, -1):
+        ABk = AB[k]
+        M = blocks[k] + ABk.T @ P @ ABk
+        Muu = M[nx:, nx:]
+        min_eig = float(np.linalg.eigvalsh(Muu)[0]) if ns - nx > 1 else float(Muu[0, 0])
+        if min_eig <= rel_tol * (1.0 + np.abs(Muu).max()):
+            return None
+        K = M[nx:, :nx] / min_eig if ns - nx == 1 else np.linalg.solve(Muu, M[nx:, :nx])  # Muu^{-1} Mux
+        P = M[:nx, :nx] - M[:nx, nx:] @ K
+        P = 0.5 * (P + P.T)
+        M[:nx, :nx] -= P
+        out[k] = M
+        P_all[k] = P
+    shift = np.einsum("kji,kjl,kl->ki", AB, P_all[1:], b_dyn)
+    return Convexified(out, np.zeros((nx, nx)), P_all, shift)
