@@ -11,9 +11,11 @@ takes a merit-line-search step. Modules, one job each:
 ``errors``         :class:`SQPError`, :class:`InvalidOptionError`, :class:`InvalidInputError`
 ``qp``             :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
 ``hessian``        exact, finite-difference and Gauss-Newton Hessian blocks
+``convexify``      Riccati inertia test and sparsity-preserving convexification
 ``kkt``            KKT measures and the scaled (IPOPT-style) convergence test
 ``backend``        qpsolvers glue: option checks, backend defaults, the guarded call
 ``subproblem``     one QP: bound screening, curvature test, inertia correction, fallback
+``inputs``         checks of the guesses and of the shapes the user's callbacks return
 ``driver``         :func:`solve_sqp`: the iteration, line search, termination
 =================  =====================================================================
 """

@@ -19,16 +19,22 @@ approximated by forward differences,
 .. math::
 
     \nabla^2 (\lambda^\top F)\, e_j \approx \frac{g_k(v_k + h_{kj} e_j) - g_k(v_k)}{h_{kj}},
-    \qquad h_{kj} = \sqrt{\epsilon}\,\max(1, |v_{kj}|),
+    \qquad h_{kj} = 10^{-5}\,\max(1, |v_{kj}|),
 
 then symmetrized. All :math:`N (n_x + n_u)` perturbed points go to the user's
 ``dynamics_jacobians`` in **one** vectorized call, so the cost is that of
 :math:`n_x + n_u` Jacobian evaluations over the horizon per iteration (the unperturbed
-Jacobians are the ones the QP needs anyway). The error is
-:math:`O(\sqrt{\epsilon}\,\|\lambda\|)`, far below what affects the convergence rate.
-This was chosen over a damped block-BFGS update: it gives the Newton rate from the first
-iteration (BFGS needs several iterations to learn the curvature, which an MPC solving one
-or two iterations never has) and stays exact where the multipliers change quickly.
+Jacobians are the ones the QP needs anyway). The step :math:`10^{-5}` rather than
+:math:`\sqrt{\epsilon}`: the truncation error (about :math:`10^{-5}` relative) does not
+affect the convergence rate, while Jacobians that are themselves finite differences
+(errors near :math:`10^{-10}`) would make a :math:`\sqrt{\epsilon}` step return noise
+(measured on the cart-pole: 145 iterations to the acceptable level with
+:math:`\sqrt{\epsilon}`, 111 to convergence with :math:`10^{-5}`).
+A damped block-BFGS update per stage was considered but not implemented (so not
+measured): finite differences give the Lagrangian Hessian itself from the first
+iteration, which BFGS has to learn over several iterations -- iterations a real-time MPC
+doing one or two per step never has -- and it reproduces the exact-Hessian iterates
+(same iteration counts in the tests and the benchmark).
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ from .errors import InvalidOptionError
 
 __all__ = ["cost_blocks", "lagrangian_blocks", "resolve_hessian"]
 
-_SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
+_FD_STEP = 1e-5  # relative step of the Hessian differences (see the module docstring)
 
 
 def resolve_hessian(requested: str, problem: OptimalControlProblem) -> str:
@@ -80,7 +86,7 @@ def finite_difference_dynamics_hessian(
     N, nx, nu = X.shape[0], X.shape[1], U.shape[1]
     ns = nx + nu
     V = np.concatenate([X, U], axis=1)
-    step = _SQRT_EPS * np.maximum(1.0, np.abs(V))  # (N, ns)
+    step = _FD_STEP * np.maximum(1.0, np.abs(V))  # (N, ns)
     # one call over every (perturbed variable j, stage k): rows ordered j-major
     Vp = np.broadcast_to(V, (ns, N, ns)).copy()
     Vp[np.arange(ns), :, np.arange(ns)] += step.T

@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 import pytest
 import qpsolvers
-from test_sqp import DI_N, double_integrator, pendulum
+from solver_systems import DI_N, double_integrator, pendulum
 
 from quadrotor_lib import SQPStatus
 from quadrotor_lib.solver import InvalidInputError, InvalidOptionError, SQPError, SQPOptions, solve_sqp

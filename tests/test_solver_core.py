@@ -1,6 +1,7 @@
-"""Tests of the generic SQP solver on small problems written here (not the quadrotor).
+"""Tests of the generic SQP solver on small problems (not the quadrotor).
 
-Two systems are defined in this file, each with its own dynamics and derivatives:
+The systems live in ``solver_systems.py`` (double integrator) and ``benchmarks/systems.py``
+(pendulum, cart-pole):
 
 * a linear double integrator (a convex QP once written as an OCP), and
 * a damped pendulum swing-up (nonlinear, nx=2, nu=1), which shows the solver is generic.
@@ -12,59 +13,30 @@ import numpy as np
 import pytest
 import qpsolvers
 import scipy.sparse as sp
+from solver_systems import (
+    DI_A,
+    DI_B,
+    DI_N,
+    DI_Q,
+    DI_QN,
+    DI_R,
+    DI_UMAX,
+    PD_N,
+    PD_UMAX,
+    di_dynamics,
+    di_jacobians,
+    di_x_ref,
+    di_zero_hessian,
+    double_integrator,
+    pendulum,
+    pendulum_dynamics,
+    pendulum_hessian,
+    pendulum_jacobians,
+)
 
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.ocp import OptimalControlProblem
 from quadrotor_lib.solver import InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
-
-# --------------------------------------------------------------------------- double integrator
-
-DI_DT, DI_N, DI_UMAX = 0.1, 30, 1.0
-DI_A = np.array([[1.0, DI_DT], [0.0, 1.0]])
-DI_B = np.array([[0.5 * DI_DT**2], [DI_DT]])
-DI_Q = np.diag([1.0, 0.1])
-DI_R = np.array([[0.05]])
-DI_QN = np.diag([100.0, 100.0])
-DI_TARGET = 2.0
-
-
-def di_dynamics(X, U):
-    return X @ DI_A.T + U @ DI_B.T
-
-
-def di_jacobians(X, U):
-    n = len(X)
-    return np.broadcast_to(DI_A, (n, 2, 2)).copy(), np.broadcast_to(DI_B, (n, 2, 1)).copy()
-
-
-def di_zero_hessian(X, U, L):
-    return np.zeros((len(X), 3, 3))
-
-
-def di_x_ref(N=DI_N):
-    x_ref = np.zeros((N + 1, 2))
-    x_ref[:, 0] = DI_TARGET
-    return x_ref
-
-
-def double_integrator(**overrides) -> OptimalControlProblem:
-    data = dict(
-        horizon=DI_N,
-        x0=np.zeros(2),
-        dynamics=di_dynamics,
-        dynamics_jacobians=di_jacobians,
-        dynamics_hessian=di_zero_hessian,
-        Q=DI_Q,
-        R=DI_R,
-        Q_terminal=DI_QN,
-        x_ref=di_x_ref(),
-        u_ref=np.zeros(1),
-        u_min=[-DI_UMAX],
-        u_max=[DI_UMAX],
-        name="double integrator",
-    )
-    data.update(overrides)
-    return OptimalControlProblem(**data)
 
 
 def dense_double_integrator_qp():
@@ -105,54 +77,6 @@ def dense_double_integrator_qp():
 @pytest.fixture(scope="module")
 def dense_qp_solution():
     return dense_double_integrator_qp()
-
-
-# --------------------------------------------------------------------------- pendulum
-
-PD_DT, PD_N, PD_GRAV, PD_DAMP, PD_UMAX = 0.05, 80, 9.81, 0.1, 3.0
-
-
-def pendulum_dynamics(X, U):
-    th, om = X[:, 0], X[:, 1]
-    return np.stack([th + PD_DT * om, om + PD_DT * (-PD_GRAV * np.sin(th) - PD_DAMP * om + U[:, 0])], axis=1)
-
-
-def pendulum_jacobians(X, U):
-    n = len(X)
-    A = np.zeros((n, 2, 2))
-    A[:, 0, 0] = 1.0
-    A[:, 0, 1] = PD_DT
-    A[:, 1, 0] = -PD_DT * PD_GRAV * np.cos(X[:, 0])
-    A[:, 1, 1] = 1.0 - PD_DT * PD_DAMP
-    B = np.zeros((n, 2, 1))
-    B[:, 1, 0] = PD_DT
-    return A, B
-
-
-def pendulum_hessian(X, U, L):
-    H = np.zeros((len(X), 3, 3))
-    H[:, 0, 0] = L[:, 1] * PD_DT * PD_GRAV * np.sin(X[:, 0])
-    return H
-
-
-def pendulum(**overrides) -> OptimalControlProblem:
-    data = dict(
-        horizon=PD_N,
-        x0=np.zeros(2),
-        dynamics=pendulum_dynamics,
-        dynamics_jacobians=pendulum_jacobians,
-        dynamics_hessian=pendulum_hessian,
-        Q=np.diag([0.1, 0.01]),
-        R=np.array([[0.01]]),
-        Q_terminal=np.diag([1000.0, 100.0]),
-        x_ref=np.array([np.pi, 0.0]),
-        u_ref=np.zeros(1),
-        u_min=[-PD_UMAX],
-        u_max=[PD_UMAX],
-        name="pendulum",
-    )
-    data.update(overrides)
-    return OptimalControlProblem(**data)
 
 
 @pytest.fixture(scope="module")
@@ -207,9 +131,8 @@ def test_test_systems_derivatives(jac, hess):
 def test_convex_ocp_solved_in_one_iteration(hessian, dense_qp_solution):
     problem = double_integrator()
     X_ref, U_ref, qp_cost = dense_qp_solution
-    # adaptive QP tolerances solve the first QP loosely on purpose; switch them off so
-    # the first QP is solved to full accuracy, which for a convex QP is the answer
-    result = solve_sqp(problem, options=SQPOptions(hessian=hessian))
+    # with every bound row in the QP (no screening) the first QP is the whole convex problem
+    result = solve_sqp(problem, options=SQPOptions(hessian=hessian, bound_screening=None))
     assert result.converged, result.message
     assert result.status == "converged"
     assert result.iterations == 1
@@ -226,8 +149,9 @@ def test_convex_ocp_with_default_options(dense_qp_solution):
     _, U_ref, _ = dense_qp_solution
     result = solve_sqp(double_integrator())
     assert result.converged, result.message
-    # the first QP is solved loosely (adaptive tolerance), so a second, small step follows
-    assert result.iterations <= 2
+    # bound screening leaves the far bounds out of the first QP, re-solving it with the rows
+    # the step crosses; the first QP is solved loosely (adaptive tolerance): a few iterations
+    assert result.iterations <= 3
     # converged means stationarity <= 1e-6; with R = 0.05 that pins the controls to ~1e-5
     np.testing.assert_allclose(result.controls, U_ref, atol=1e-4)
     assert result.stationarity <= 1e-6

@@ -1,0 +1,102 @@
+"""Test systems of the solver tests: the double integrator (here) and, re-exported, the
+pendulum and cart-pole of ``benchmarks/systems.py`` (shared with ``bench_sqp.py``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from systems import (  # noqa: E402
+    PD_N,
+    PD_UMAX,
+    cartpole,
+    cartpole_dynamics,
+    cartpole_hessian,
+    cartpole_jacobians,
+    pendulum,
+    pendulum_dynamics,
+    pendulum_hessian,
+    pendulum_jacobians,
+)
+
+from quadrotor_lib.ocp import OptimalControlProblem  # noqa: E402
+
+__all__ = [
+    "DI_A", "DI_B", "DI_Q", "DI_R", "DI_DT", "DI_N", "DI_QN", "DI_UMAX", "PD_N", "PD_UMAX",
+    "di_dynamics", "di_jacobians", "di_x_ref", "di_zero_hessian", "double_integrator",
+    "pendulum", "pendulum_dynamics", "pendulum_jacobians", "pendulum_hessian",
+    "cartpole", "cartpole_dynamics", "cartpole_jacobians", "cartpole_hessian", "finite_difference_jacobians",
+]
+
+# --------------------------------------------------------------------------- double integrator
+
+DI_DT, DI_N, DI_UMAX = 0.1, 30, 1.0
+DI_A = np.array([[1.0, DI_DT], [0.0, 1.0]])
+DI_B = np.array([[0.5 * DI_DT**2], [DI_DT]])
+DI_Q = np.diag([1.0, 0.1])
+DI_R = np.array([[0.05]])
+DI_QN = np.diag([100.0, 100.0])
+DI_TARGET = 2.0
+
+
+def di_dynamics(X, U):
+    return X @ DI_A.T + U @ DI_B.T
+
+
+def di_jacobians(X, U):
+    n = len(X)
+    return np.broadcast_to(DI_A, (n, 2, 2)).copy(), np.broadcast_to(DI_B, (n, 2, 1)).copy()
+
+
+def di_zero_hessian(X, U, L):
+    return np.zeros((len(X), 3, 3))
+
+
+def di_x_ref(N=DI_N):
+    x_ref = np.zeros((N + 1, 2))
+    x_ref[:, 0] = DI_TARGET
+    return x_ref
+
+
+def double_integrator(**overrides) -> OptimalControlProblem:
+    data = dict(
+        horizon=DI_N,
+        x0=np.zeros(2),
+        dynamics=di_dynamics,
+        dynamics_jacobians=di_jacobians,
+        dynamics_hessian=di_zero_hessian,
+        Q=DI_Q,
+        R=DI_R,
+        Q_terminal=DI_QN,
+        x_ref=di_x_ref(),
+        u_ref=np.zeros(1),
+        u_min=[-DI_UMAX],
+        u_max=[DI_UMAX],
+        name="double integrator",
+    )
+    data.update(overrides)
+    return OptimalControlProblem(**data)
+
+
+def finite_difference_jacobians(dynamics, nx: int, nu: int, h: float = 1e-6):
+    """Central-difference ``dynamics_jacobians`` from ``dynamics`` alone (what a user without
+    derivatives would write): errors of about 1e-10, i.e. slightly noisy derivatives."""
+
+    def jacobians(X, U):
+        n = len(X)
+        A, B = np.empty((n, nx, nx)), np.empty((n, nx, nu))
+        for j in range(nx):
+            e = np.zeros(nx)
+            e[j] = h
+            A[:, :, j] = (dynamics(X + e, U) - dynamics(X - e, U)) / (2 * h)
+        for j in range(nu):
+            e = np.zeros(nu)
+            e[j] = h
+            B[:, :, j] = (dynamics(X, U + e) - dynamics(X, U - e)) / (2 * h)
+        return A, B
+
+    return jacobians

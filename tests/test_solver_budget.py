@@ -1,0 +1,111 @@
+"""Time budget, working sets and the latency split of the SQP (the API an MPC builds on).
+
+No wall-clock assertion: the budget tests use budgets so small (or so large) that the
+outcome does not depend on the speed of the machine.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from solver_systems import DI_N, double_integrator, pendulum
+
+from quadrotor_lib.solver import OCPQP, InvalidInputError, SQPOptions, SQPStatus, solve_sqp
+
+
+def test_time_budget_returns_the_last_accepted_iterate():
+    problem = pendulum()
+    result = solve_sqp(problem, options=SQPOptions(max_time=1e-9))
+    assert result.status is SQPStatus.TIME_LIMIT and result.status.usable
+    assert result.iterations == 0  # the budget was gone before the first QP
+    np.testing.assert_allclose(result.states, problem.rollout(np.zeros((problem.horizon, 1))))
+
+
+def test_generous_time_budget_changes_nothing():
+    plain = solve_sqp(pendulum())
+    budget = solve_sqp(pendulum(), options=SQPOptions(max_time=3600.0))
+    assert budget.status is SQPStatus.CONVERGED and budget.iterations == plain.iterations
+    np.testing.assert_allclose(budget.controls, plain.controls, atol=1e-10)
+
+
+def test_preparation_and_feedback_times():
+    result = solve_sqp(pendulum())
+    assert result.feedback_time > 0 and result.preparation_time > 0
+    assert result.feedback_time + result.preparation_time <= result.solve_time
+    assert result.feedback_time == pytest.approx(result.history_array("qp_time").sum())
+
+
+# --------------------------------------------------------------------------- working sets
+
+
+def _di_with_state_bound():
+    x_max = np.full((DI_N + 1, 2), np.inf)
+    x_max[:, 1] = 0.4  # speed limit, active in the middle of the manoeuvre
+    return double_integrator(x_max=x_max)
+
+
+def test_bound_row_layout_and_shift():
+    problem = _di_with_state_bound()
+    qp = OCPQP(problem)
+    N = problem.horizon
+    # control upper, control lower (stages 0..N-1), then the state upper bound (stages 1..N)
+    assert qp.n_bounds == 2 * N + N
+    np.testing.assert_array_equal(qp.bound_stage[:N], np.arange(N))
+    np.testing.assert_array_equal(qp.bound_stage[2 * N :], np.arange(1, N + 1))
+    assert len(set(qp.bound_key[:N])) == 1 and len(set(qp.bound_key)) == 3
+    mask = np.zeros(qp.n_bounds, dtype=bool)
+    mask[[3, N + 5, 2 * N + 9]] = True  # u_3 upper, u_5 lower, v_10 upper
+    shifted = qp.shift_working_set(mask, 2)
+    np.testing.assert_array_equal(np.flatnonzero(shifted), [1, N + 3, 2 * N + 7])
+    # stages past the end repeat the last one
+    last = np.zeros(qp.n_bounds, dtype=bool)
+    last[N - 1] = True
+    np.testing.assert_array_equal(np.flatnonzero(qp.shift_working_set(last, 3)), [N - 4, N - 3, N - 2, N - 1])
+    np.testing.assert_array_equal(qp.shift_working_set(mask, 0), mask)
+    with pytest.raises(ValueError, match="shift"):
+        qp.shift_working_set(mask, -1)
+    with pytest.raises(ValueError, match="working_set"):
+        qp.shift_working_set(mask[:-1], 1)
+
+
+def test_working_set_is_returned_and_reused():
+    problem = _di_with_state_bound()
+    qp = OCPQP(problem)
+    first = solve_sqp(problem, qp=qp)
+    assert first.converged
+    assert first.working_set.shape == (qp.n_bounds,) and first.working_set.dtype == bool
+    # the active bounds are in it: saturated controls and the speed limit
+    gaps = qp.bound_gaps(qp.pack(first.states, first.controls))
+    assert np.all(first.working_set[gaps < 1e-7])
+    # warm start from the optimum with its working set: the first QP already holds those rows
+    again = solve_sqp(problem, first.states, first.controls, costate_guess=first.costates, qp=qp,
+                      working_set=first.working_set)
+    assert again.converged and again.iterations <= 1
+    np.testing.assert_allclose(again.controls, first.controls, atol=1e-6)
+    with pytest.raises(InvalidInputError, match="working_set"):
+        solve_sqp(problem, qp=qp, working_set=np.zeros(3, dtype=bool))
+
+
+def test_real_time_iteration_solves_one_qp():
+    """Without the line search, a step crossing left-out bound rows is kept (one QP), and
+    the crossed rows come back in the working set for the next QP."""
+    problem = double_integrator()
+    options = SQPOptions(hessian="gauss-newton", line_search=False, max_iterations=1)
+    result = solve_sqp(problem, options=options)
+    assert result.iterations == 1 and result.history[0].qp_solves == 1
+    assert result.history[0].qp_rows == 0  # from rest every bound is far: none screened in
+    crossed = result.working_set
+    assert crossed.any()  # the unconstrained step saturates some controls
+    qp = OCPQP(problem)
+    over = qp.bound_gaps(qp.pack(result.states, result.controls)) < 0
+    np.testing.assert_array_equal(crossed & over, over)
+    # the next real-time iteration puts them into its QP, so they hold after it
+    nxt = solve_sqp(problem, result.states, result.controls, options, costate_guess=result.costates, qp=qp,
+                    working_set=crossed)
+    assert nxt.history[0].qp_rows >= over.sum()
+    assert np.all(qp.bound_gaps(qp.pack(nxt.states, nxt.controls))[crossed] >= -1e-7)
+    # and a few more iterations (each one QP) restore every bound
+    for _ in range(4):
+        nxt = solve_sqp(problem, nxt.states, nxt.controls, options, costate_guess=nxt.costates, qp=qp,
+                        working_set=nxt.working_set)
+    assert qp.bound_gaps(qp.pack(nxt.states, nxt.controls)).min() >= -1e-7

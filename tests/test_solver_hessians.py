@@ -1,0 +1,147 @@
+"""Hessian choices of the SQP on systems without a hand-written Hessian.
+
+The cart-pole (4 states, 1 control, force and track bounds) and the pendulum of
+``benchmarks/systems.py`` come with hand-written Jacobians *and* Hessians, so each can be
+solved with ``hessian="exact"`` and, dropping the Hessian, with the default
+``hessian="auto"`` (finite differences of the Jacobians): both must reach the same
+optimum in comparable numbers of iterations. No timing is asserted (see the benchmark).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from solver_systems import (
+    cartpole,
+    cartpole_dynamics,
+    cartpole_hessian,
+    cartpole_jacobians,
+    finite_difference_jacobians,
+    pendulum,
+    pendulum_dynamics,
+)
+
+from quadrotor_lib.solver import SQPOptions, SQPStatus, solve_sqp
+from quadrotor_lib.solver.convexify import convexify
+from quadrotor_lib.solver.hessian import finite_difference_dynamics_hessian, lagrangian_blocks
+from quadrotor_lib.solver.kkt import kkt_measures
+
+# the cart-pole tilted 0.6 rad off upright, 0.6 m off centre: recover and re-centre in 2 s
+RECOVERY = dict(x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
+
+
+def test_cartpole_derivatives_against_central_differences():
+    rng = np.random.default_rng(1)
+    X, U, L = rng.normal(size=(7, 4)), rng.normal(size=(7, 1)), rng.normal(size=(7, 4))
+    A, B = cartpole_jacobians(X, U)
+    A_fd, B_fd = finite_difference_jacobians(cartpole_dynamics, 4, 1)(X, U)
+    np.testing.assert_allclose(A, A_fd, atol=1e-7)
+    np.testing.assert_allclose(B, B_fd, atol=1e-7)
+    # the finite-difference Hessian of the solver agrees with the hand-written one
+    H_fd = finite_difference_dynamics_hessian(cartpole(), X, U, L, A, B)
+    np.testing.assert_allclose(H_fd, cartpole_hessian(X, U, L), atol=1e-4)
+
+
+def _solve(problem, **options):
+    return solve_sqp(problem, options=SQPOptions(max_iterations=500, **options))
+
+
+@pytest.fixture(scope="module")
+def recovery_runs():
+    return {
+        "exact": _solve(cartpole(**RECOVERY), hessian="exact"),
+        "auto": _solve(cartpole(jacobians_only=True, **RECOVERY)),
+        "gauss-newton": _solve(cartpole(jacobians_only=True, **RECOVERY), hessian="gauss-newton"),
+    }
+
+
+def test_auto_matches_the_hand_written_hessian_on_the_cartpole(recovery_runs):
+    exact, auto = recovery_runs["exact"], recovery_runs["auto"]
+    assert exact.converged and auto.converged, (exact.message, auto.message)
+    assert {h.hessian for h in auto.history} <= {"finite-difference", "gauss-newton"}
+    assert "finite-difference" in {h.hessian for h in auto.history}
+    np.testing.assert_allclose(auto.controls, exact.controls, atol=1e-5)
+    assert auto.cost == pytest.approx(exact.cost, rel=1e-9)
+    assert auto.iterations <= 1.5 * exact.iterations
+    # the state bound is part of the problem: |p| <= 0.8 holds along the optimum
+    assert np.abs(auto.states[:, 0]).max() <= 0.8 + 1e-8
+
+
+def test_lagrangian_hessian_beats_gauss_newton_on_the_cartpole(recovery_runs):
+    gn, auto = recovery_runs["gauss-newton"], recovery_runs["auto"]
+    assert gn.status.success, gn.message
+    np.testing.assert_allclose(gn.controls, auto.controls, atol=1e-4)
+    assert auto.iterations < gn.iterations
+
+
+@pytest.mark.parametrize(("make", "dynamics", "nx"), [(pendulum, pendulum_dynamics, 2),
+                                                      (lambda **kw: cartpole(**RECOVERY, **kw), cartpole_dynamics, 4)])
+def test_finite_difference_jacobians_still_converge(make, dynamics, nx):
+    """Derivatives from central differences of the dynamics alone (about 1e-10 off)."""
+    reference = _solve(make())
+    noisy = make(jacobians_only=True, dynamics_jacobians=finite_difference_jacobians(dynamics, nx, 1))
+    result = _solve(noisy)
+    assert result.converged, result.message
+    np.testing.assert_allclose(result.controls, reference.controls, atol=1e-4)
+
+
+def test_inertia_correction_is_exercised():
+    """The pendulum swing-up from rest has an indefinite reduced Hessian on the way."""
+    result = _solve(pendulum(), hessian="exact")
+    assert result.converged
+    deltas = result.history_array("inertia_delta")
+    assert deltas.max() > 0  # H + delta I was needed and passed the inertia test
+    assert any(h.convexified for h in result.history)
+    assert any(h.hessian_fallback for h in result.history)  # and Gauss-Newton took over later
+    # recorded per iteration: delta follows the geometric sequence 1e-4 * 8^j
+    used = deltas[deltas > 0]
+    j = np.log(used / 1e-4) / np.log(8.0)
+    np.testing.assert_allclose(j, np.round(j), atol=1e-9)
+
+
+def test_convexified_qp_gives_the_same_step():
+    """The Riccati convexification changes the blocks, not the equality-constrained QP."""
+    import qpsolvers
+
+    from quadrotor_lib.solver import OCPQP
+
+    problem = cartpole(**RECOVERY)
+    qp = OCPQP(problem)
+    rng = np.random.default_rng(0)
+    X = problem.rollout(np.zeros((problem.horizon, 1))) + 0.01 * rng.normal(size=(problem.horizon + 1, 4))
+    U = rng.normal(size=(problem.horizon, 1))
+    lam = rng.normal(size=(problem.horizon + 1, 4))
+    A, B = problem.dynamics_jacobians(X[:-1], U)
+    blocks = lagrangian_blocks("exact", problem, X, U, lam, A, B)
+    defects = problem.dynamics_defects(X, U)
+    convex = convexify(blocks + 5.0 * np.eye(5), 2 * problem.Q_terminal + 5.0 * np.eye(4), A, B, -defects[1:])
+    assert convex is not None
+    assert np.linalg.eigvalsh(convex.blocks)[:, 0].min() > -1e-9
+    C, grad, b = qp.constraint_jacobian(A, B), qp.gradient(problem, X, U), -defects.ravel()
+    shifted = blocks + 5.0 * np.eye(5)
+    P0 = qp.hessian_matrix(problem, shifted, terminal=2 * problem.Q_terminal + 5.0 * np.eye(4))
+    P1 = qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal)
+    s0 = qpsolvers.solve_problem(qpsolvers.Problem(P0, grad, None, None, C, b), solver="clarabel")
+    s1 = qpsolvers.solve_problem(qpsolvers.Problem(P1, grad + qp.stage_vector(convex.gradient_shift), None, None, C, b),
+                                 solver="clarabel")
+    np.testing.assert_allclose(s1.x, s0.x, atol=1e-7)
+    lam1 = convex.multipliers(np.asarray(s1.y).reshape(-1, 4), s1.x[qp.x_idx])
+    np.testing.assert_allclose(lam1, np.asarray(s0.y).reshape(-1, 4), atol=1e-6)
+
+
+def test_scaled_stationarity_follows_the_multipliers():
+    dual = np.full(10, 1e-4)
+    small = kkt_measures(np.zeros(4), np.zeros(0), dual, np.ones(4), np.zeros(0), np.zeros(0), np.zeros(0, bool), 0.0,
+                         100.0)
+    large = kkt_measures(np.zeros(4), np.zeros(0), dual, np.full(4, 1e4), np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                         0.0, 100.0)
+    assert small.dual_scale == 1.0 and large.dual_scale == pytest.approx(100.0)
+    options = SQPOptions(tol_stationarity=1e-5)
+    assert not small.converged(options) and large.converged(options)
+
+
+def test_acceptable_level_is_reported_separately():
+    # an unreachable tolerance: the acceptable level (1e-5) is met for 15 iterates first
+    result = _solve(pendulum(), tol_stationarity=1e-16, tol_step=1e-300)
+    assert result.status is SQPStatus.ACCEPTABLE and result.success and not result.converged
+    assert "acceptable" in result.message
