@@ -15,6 +15,12 @@ takes 2.5 s, so N=50, i.e. 2 s, holds only part of it and N=100 ends before the 
 as a size comparison; our SQP and IPOPT are run at the same sizes so the ratios compare
 equal problems. Constraint violations and costs are recomputed from each solver's
 returned trajectory with our model (``problem.dynamics_defects``, bound violations).
+
+A second part runs systems *without* a hand-written Hessian (``benchmarks/systems.py``):
+the pendulum swing-up, the cart-pole swing-up and a cart-pole recovery from a tilted
+state, each with ``hessian="auto"`` (finite differences of the Jacobians),
+``"gauss-newton"`` and ``"exact"`` (the hand-written Hessian) against IPOPT from the same
+start (the rollout of zero controls), interleaved like the looping runs.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from pathlib import Path
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
+import systems
 from reference_solvers import IpoptOCP, solve_slsqp
 
 from quadrotor_lib.looping import looping_initial_guess, looping_problem
@@ -189,6 +196,60 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
     return {"rows": rows, "ipopt": ipopt_rows, "main": main, "reps": reps}
 
 
+# systems without a hand-written Hessian: (name, builder, CasADi system, builder overrides)
+JACOBIAN_SYSTEMS = (
+    ("pendulum swing-up", systems.pendulum, "pendulum", {}),
+    ("cart-pole swing-up", systems.cartpole, "cart-pole", {}),
+    ("cart-pole recovery", systems.cartpole, "cart-pole",
+     {"x0": np.array([0.6, np.pi - 0.6, 0.0, 0.0]), "horizon": 40}),
+)
+JACOBIAN_HESSIANS = ("auto", "gauss-newton", "exact")
+
+
+def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
+    """Rows of the Jacobians-only comparison (see the module docstring)."""
+    rows = []
+    for name, build, casadi_name, overrides in JACOBIAN_SYSTEMS:
+        if quick and name == "cart-pole swing-up":
+            continue
+        problems = {h: build(jacobians_only=h != "exact", **overrides) for h in JACOBIAN_HESSIANS}
+        problem = problems["exact"]
+        U0 = np.zeros((problem.horizon, problem.nu))
+        guess = (problem.rollout(U0), U0)
+        nlp = IpoptOCP(problem, systems.casadi_dynamics(casadi_name), tol=1e-8)
+        ipopt = Case("IPOPT", lambda nlp=nlp, p=problem, g=guess: nlp.solve(p.x0, p.x_ref, p.u_ref, *g), reps)
+        cases = {h: Case(f"SQP {h}", lambda p=problems[h], h=h, g=guess: solve_sqp(
+            p, *g, options=SQPOptions(hessian=h, max_iterations=500)), reps) for h in JACOBIAN_HESSIANS}
+        progress(f"{name}: IPOPT and SQP ({', '.join(JACOBIAN_HESSIANS)}), {reps} interleaved rounds")
+        run_interleaved([ipopt, *cases.values()], progress)
+        ires, it_ms = median_run(ipopt.times, ipopt.results)
+        irow = base_row("ipopt", "IPOPT (MUMPS)", problem.horizon, ipopt.times, problem, ires.states, ires.controls,
+                        ires.controls)
+        irow.update(system=name, hessian="exact", iterations=ires.iterations, status=ires.status,
+                    converged=ires.success, time_over_ipopt=1.0)
+        rows.append(irow)
+        exact_iterations = None
+        for h, case in cases.items():
+            res, t_ms = median_run(case.times, case.results)
+            row = base_row("sqp", f"SQP {h} (Clarabel)", problem.horizon, case.times, problem, res.states,
+                           res.controls, ires.controls)
+            tb = res.time_breakdown()
+            row.update(system=name, qp_solver="clarabel", hessian=h, iterations=res.iterations,
+                       status=str(res.status), converged=res.converged,
+                       qp_solves=int(sum(x.qp_solves for x in res.history)),
+                       hessian_fallbacks=int(sum(x.hessian_fallback for x in res.history)),
+                       inertia_corrections=int(sum(x.inertia_delta > 0 for x in res.history)),
+                       internal_solve_ms=1e3 * res.solve_time, qp_ms=1e3 * tb["qp"], assembly_ms=1e3 * tb["assembly"],
+                       line_search_ms=1e3 * tb["line_search"], other_ms=1e3 * tb["other"],
+                       time_over_ipopt=t_ms / it_ms)
+            if h == "exact":
+                exact_iterations = res.iterations
+            rows.append(row)
+        for r in rows[-len(cases):]:
+            r["iterations_over_exact"] = r["iterations"] / max(exact_iterations, 1)
+    return rows
+
+
 def find(rows, solver, N, qp_solver=None, hessian=None, default_check=False):
     for r in rows:
         if (r["solver"] == solver and r["horizon"] == N and (qp_solver is None or r.get("qp_solver") == qp_solver)
@@ -200,10 +261,11 @@ def find(rows, solver, N, qp_solver=None, hessian=None, default_check=False):
 
 # ----------------------------------------------------------------------------- outputs
 CSV_FIELDS = [
-    "solver", "label", "horizon", "qp_solver", "qp_options", "hessian", "runs", "time_ms", "time_min_ms",
+    "system", "solver", "label", "horizon", "qp_solver", "qp_options", "hessian", "runs", "time_ms", "time_min_ms",
     "time_max_ms", "time_over_ipopt", "time_over_sqp", "iterations", "qp_solves", "hessian_fallbacks", "status",
     "converged", "cost", "max_defect", "max_bound_violation", "max_violation", "max_du_ipopt", "build_ms",
     "internal_solve_ms", "qp_ms", "assembly_ms", "line_search_ms", "other_ms", "default_tolerance_check",
+    "inertia_corrections", "iterations_over_exact",
 ]
 
 
@@ -225,12 +287,15 @@ def main_table_rows(rows):
 
 
 def status_text(r) -> str:
-    return "converged" if r["converged"] else f"FAILED: {r['status']}"
+    if r["converged"]:
+        return "converged"
+    return "acceptable" if str(r["status"]) == "acceptable" else f"FAILED: {r['status']}"
 
 
 def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, str]:
     rows, reps = data["rows"], data["reps"]
-    bc.write_csv(out / "sqp_benchmark.csv", rows, CSV_FIELDS)
+    jac_rows = data.get("jacobian_rows", [])
+    bc.write_csv(out / "sqp_benchmark.csv", [{"system": "looping", **r} for r in rows] + jac_rows, CSV_FIELDS)
     groups = main_table_rows(rows)
 
     # ---------------------------------------------------------------- markdown
@@ -306,6 +371,21 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
                            status_text(r), bc.fmt(r["cost"], 7)])
     md += [bc.markdown_table(["N", "Hessian", "iterations", "QP solves", "GN fallbacks", "time [ms]", "status",
                               "cost"], h_rows), ""]
+    if jac_rows:
+        md += ["## Systems without a hand-written Hessian", "",
+               "Pendulum (N=80) and cart-pole (N=80 swing-up, N=40 recovery from 0.6 rad, 0.6 m) of "
+               "`benchmarks/systems.py`, from the rollout of zero controls. *auto* and *Gauss-Newton* get the "
+               "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
+               "the hand-written Hessian too; IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
+               "iterations with H + delta I; *GN fallbacks*: iterations that used Gauss-Newton instead. Median "
+               f"of {reps} interleaved runs.", ""]
+        j_body = [[r["system"], r["label"], r["iterations"], bc.fmt(r.get("iterations_over_exact")),
+                   r.get("qp_solves", ""), r.get("inertia_corrections", ""), r.get("hessian_fallbacks", ""),
+                   bc.fmt(r["time_ms"]), bc.fmt(r["time_over_ipopt"]), status_text(r), bc.fmt(r["cost"], 7),
+                   bc.fmt(r["max_du_ipopt"], 2)] for r in jac_rows]
+        md += [bc.markdown_table(["system", "solver", "iterations", "x exact it.", "QP solves", "inertia corr.",
+                                  "GN fallbacks", "time [ms]", "x IPOPT", "status", "cost",
+                                  "max abs(u - u_IPOPT)"], j_body), ""]
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
            "absolute timings are noisy; the ratios are measured in one run.", ""]
@@ -424,6 +504,9 @@ def summary(data: dict, out: Path) -> str:
             line += (f", SLSQP {sl['time_ms'] / 1e3:.2f} s ({sl['iterations']} it, {status_text(sl)}; "
                      f"SLSQP/SQP {sl['time_ms'] / m['time_ms']:.0f}, SLSQP/IPOPT {sl['time_ms'] / ip['time_ms']:.0f})")
         lines.append(line)
+    for r in data.get("jacobian_rows", []):
+        lines.append(f"{r['system']}: {r['label']} {r['iterations']} it, {r['time_ms']:.1f} ms "
+                     f"(x IPOPT {r['time_over_ipopt']:.2f}), {status_text(r)}, cost {r['cost']:.6f}")
     lines.append(f"Results written to {out}")
     return "\n".join(lines)
 
@@ -440,6 +523,7 @@ def main(argv=None) -> dict:
     info = bc.machine_info()
     t0 = time.perf_counter()
     data = run(reps, SLSQP_HORIZONS[-1:] if args.quick else SLSQP_HORIZONS, progress=lambda s: print(s, flush=True))
+    data["jacobian_rows"] = run_jacobian_systems(reps, args.quick, progress=lambda s: print(s, flush=True))
     wall = time.perf_counter() - t0
     macros = write_outputs(out, data, info, wall)
     print(summary(data, out))

@@ -71,7 +71,10 @@ class SQPOptions:
         Merit penalty is kept at least ``penalty_margin`` times the largest multiplier.
     bound_screening : float or None
         Bound rows whose gap exceeds this fraction of their scale are left out of the QP
-        (unless in the working set); ``None`` keeps every row.
+        (unless in the working set); ``None`` keeps every row. A step that crosses
+        left-out rows is kept in real-time mode (``line_search=False``: one QP per
+        iteration, the crossed rows go to the next QP) and re-solved with them otherwise
+        (see :mod:`~quadrotor_lib.solver.subproblem`).
     curvature_threshold : float
         A step of a Lagrangian Hessian needs :math:`d^\top H d \ge` this times :math:`\|d\|^2`.
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
@@ -80,8 +83,11 @@ class SQPOptions:
         :math:`\delta` starting at ``inertia_delta_init`` (or a third of the last
         successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
         inertia test passes (IPOPT's :math:`\bar\delta_w^0 = 10^{-4}`, :math:`\kappa_w^+ = 8`);
-        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian (a large
-        :math:`\delta` damps the step so much that Gauss-Newton converges faster).
+        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian. The cap is
+        small on purpose: on the pendulum and cart-pole swing-ups a :math:`\delta` of 0.1-1
+        passes the test but damps the steps so much that the solve took 175-500 iterations
+        where Gauss-Newton needs 38-382; with 1e-2 the correction is used where it is cheap
+        and Gauss-Newton takes over elsewhere.
     verbose : bool
         Print one line per iteration.
     """
