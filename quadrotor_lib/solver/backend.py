@@ -46,14 +46,16 @@ __all__ = [
 
 # First-order backends stop at 1e-3..1e-5 by default, far too loose for the SQP's
 # equality-residual check; these defaults make them usable by name (override in qp_options).
-# Clarabel keeps its defaults; the SQP only adapts its gap/feasibility tolerances to the
-# KKT residual (clarabel_tolerances). Measured on the looping (N=250), the pendulum and
-# the MPC QPs (N=50): switching iterative refinement off saved 10-25 % of the QP time but
-# cost accuracy (controls 4e-5 off on a one-iteration convex OCP); max_step_fraction
-# 0.995 made a cart-pole QP hit max_iter; presolve off, equilibration off and the faer
-# solver were within the noise of this shared machine. About half of a small QP's time is
-# Clarabel's set-up (equilibration, symbolic factorization), redone at every call.
+# Clarabel: presolve off -- it only removes rows with infinite bounds, and OCPQP never
+# builds one; it saved about 0.6 ms of the 3.1 ms median real-time MPC step (N=50, same
+# run, same tracking). The SQP also adapts the gap/feasibility tolerances to the KKT
+# residual (clarabel_tolerances). Measured and not kept: iterative refinement off (10-25 %
+# faster QPs but controls 4e-5 off on a one-iteration convex OCP), max_step_fraction 0.995
+# (a cart-pole QP hit max_iter), equilibration off (same median, 14 ms outliers), the faer
+# solver (no faster). About half of a small QP's time is Clarabel's set-up (equilibration,
+# symbolic factorization), redone at every call.
 BACKEND_DEFAULT_OPTIONS: dict[str, dict] = {
+    "clarabel": {"presolve_enable": False},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
     "proxqp": {"eps_abs": 1e-9},
 }
@@ -134,7 +136,12 @@ def solve_qp(solver: str, problem: qpsolvers.Problem, options: Mapping[str, Any]
 
 def clarabel_tolerances(kkt: float) -> dict[str, float]:
     """Clarabel tolerances adapted to the SQP's KKT residual: :math:`\\mathrm{clip}(10^{-2}\\,\\mathrm{kkt},
-    10^{-10}, 10^{-8})` on the gap and feasibility (loose far from the solution, tight near it)."""
+    10^{-10}, 10^{-8})` on the gap and feasibility (tight near the solution).
+
+    Looser upper limits (gap 1e-5, feasibility 1e-7) saved 2 of 17 interior-point iterations
+    on the looping but cost a second SQP iteration on the convex double integrator and
+    accuracy with other backends' reference runs, so they are not used.
+    """
     tol = float(np.clip(1e-2 * kkt, 1e-10, 1e-8))
     return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}
 

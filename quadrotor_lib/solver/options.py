@@ -71,7 +71,11 @@ class SQPOptions:
         Merit penalty is kept at least ``penalty_margin`` times the largest multiplier.
     bound_screening : float or None
         Bound rows whose gap exceeds this fraction of their scale are left out of the QP
-        (unless in the working set); ``None`` keeps every row. A step that crosses
+        (unless in the working set); ``None`` keeps every row. For a real-time MPC 0.01
+        is better: on the looping MPC (N=50, pushes, same run) it gave median/p99 step
+        times of 2.18/4.85 ms against 2.58/7.15 ms with 0.05, with the same tracking
+        (0, active rows only, doubled the tracking error). The default stays 0.05: with
+        0.01, OSQP lost a pendulum solve (its QP failed at iteration 22). A step that crosses
         left-out rows is kept in real-time mode (``line_search=False``: one QP per
         iteration, the crossed rows go to the next QP) and re-solved with them otherwise
         (see :mod:`~quadrotor_lib.solver.subproblem`).
