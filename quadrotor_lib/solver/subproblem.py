@@ -10,9 +10,9 @@ working set) and
 - in a real-time iteration (``line_search=False``) the step is kept: one QP per
   iteration, never a solve thrown away; the controller clips what it applies, and the
   crossed rows have a negative gap at the new iterate, so the next QP includes them;
-- with the line search, the QP is solved again with the crossed rows added (and with
-  every row if that step crosses others too), so that the iterates stay within the
-  hard bounds.
+- with the line search, the QP is solved again with every row, so that the iterates
+  stay within the hard bounds (adding only the crossed rows took a third solve on the
+  N = 50 looping, whose next step crossed other rows).
 
 Measured on the looping MPC (N = 50, pushes): the real-time policy keeps the tracking
 of the all-rows QP (max error 0.514 vs 0.511 m) with the latency of the screened QP;
@@ -215,11 +215,10 @@ def solve_subproblem(
             move = qp.bound_sign[out] * d[qp.bound_var[out]]  # decrease of the gap per unit step
             crossed = out[move > gaps[out] + 1e-9 * (1.0 + qp.bound_scale[out])]
             crossed_rows[crossed] = True
-            if crossed.size and opts.line_search:
-                # SQP mode: solve again with the crossed rows (every row the second time),
-                # so that the iterates stay within the hard bounds; real-time mode keeps
-                # the step and its one QP
-                in_qp = in_qp | crossed_rows if not resolved else np.ones(qp.n_bounds, dtype=bool)
+            if crossed.size and opts.line_search and not resolved:
+                # SQP mode: solve again with every row, so that the iterates stay within the
+                # hard bounds; real-time mode keeps the step and its one QP
+                in_qp = np.ones(qp.n_bounds, dtype=bool)
                 rows = np.flatnonzero(in_qp)
                 G, h, q_s = qp.inequalities(rows, gaps, rho)
                 n_s = q_s.size
