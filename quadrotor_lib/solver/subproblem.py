@@ -22,10 +22,10 @@ error to 0.88 m and stalled the Gauss-Newton cart-pole swing-up.
 **Hessian safeguards** for a Lagrangian Hessian (exact or finite differences), whose
 stage blocks may be indefinite while the QP is convex on the dynamics null space:
 
-1. when every stage block is positive semidefinite, or the previous iterations did not
-   need otherwise, the plain QP is solved and its step accepted by an inertia-free
-   curvature test :math:`d^\top H d \ge \kappa \|d\|^2` (Clarabel solves mildly
-   indefinite QPs such as the looping's);
+1. the plain QP is solved and its step accepted by an inertia-free curvature test
+   :math:`d^\top H d \ge \kappa \|d\|^2` (Clarabel solves mildly indefinite QPs such as
+   the looping's); after a failure of the plain QP, the following 1, 2, 4, ... iterations
+   with indefinite blocks go straight to step 2;
 2. otherwise (or when that fails) the inertia test of
    :mod:`~quadrotor_lib.solver.convexify` (a Riccati sweep, no QP): if the reduced
    Hessian is positive definite the QP is sent in its convexified form (same step); if
@@ -92,10 +92,15 @@ def _primal_infeasible(status: str) -> bool:
 class HessianMemory:
     """What one iteration's Hessian safeguards tell the next (IPOPT keeps the last :math:`\\delta` too)."""
 
-    convexify: bool = False  # the plain Lagrangian QP failed: go straight to the convexified one
+    plain_skip: int = 0  # iterations left that skip the plain QP for the convexified one
+    plain_backoff: int = 1  # length of the next such skip, doubled at each failure of the plain QP
     delta: float = 0.0  # last inertia correction (the next one starts from a third of it, as in IPOPT)
     skip: int = 0  # iterations left that go straight to Gauss-Newton
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction
+
+    def plain_failed(self) -> None:
+        """The plain (indefinite) QP failed: use the convexified form for a while."""
+        self.plain_skip, self.plain_backoff = self.plain_backoff, 2 * self.plain_backoff
 
     def gave_up(self) -> None:
         """The Lagrangian Hessian failed (correction above its cap): skip it for a while."""
@@ -120,7 +125,9 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
         blocks = blocks_fn(kind)
         terminal = 2.0 * problem.Q_terminal
         indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
-        if not (indefinite and memory.convexify):
+        if indefinite and memory.plain_skip > 0:
+            memory.plain_skip -= 1
+        else:
             yield _Candidate(kind, qp.hessian_matrix(problem, blocks))
         if indefinite:
             convex, delta = convexify(blocks, terminal, A, B, b_dyn), 0.0
@@ -195,7 +202,8 @@ def solve_subproblem(
         if sol is None:
             if _primal_infeasible(status):
                 break
-            memory.convexify |= cand.hessian != "gauss-newton" and cand.convex is None
+            if cand.hessian != "gauss-newton" and cand.convex is None:
+                memory.plain_failed()
             cand = next(candidates, None)
             continue
         d = sol.x[: qp.n_w]
@@ -206,7 +214,8 @@ def solve_subproblem(
         plain = cand.hessian != "gauss-newton" and cand.convex is None
         if eq_res > b_tol or (plain and curvature < opts.curvature_threshold * float(d @ d)):
             status = f"{status} (rejected: equality residual {eq_res:.1e}, curvature {curvature:.1e})"
-            memory.convexify |= plain
+            if plain:
+                memory.plain_failed()
             cand = next(candidates, None)
             continue
         # rows left out of the QP that the step crosses join the working set
