@@ -32,7 +32,7 @@ from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import NU, NX, QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.simulator import Flight, simulate
-from quadrotor_lib.sqp import BACKEND_DEFAULT_OPTIONS, SQPOptions
+from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions
 
 STEPS = 250
 SEED = 0

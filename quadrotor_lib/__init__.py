@@ -1,8 +1,8 @@
 """Planar quadrotor looping: model, generic OCP, sparse SQP, MPC, simulator and plots.
 
-Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``sqp`` (solver)
+Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``solver``
 → ``quadrotor`` / ``looping`` (problem builders, the Part-1 design) → ``mpc`` (controller)
-→ ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``plotting`` / ``animation``.
+→ ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``viz`` (figures, animations, report macros).
 """
 
 from .disturbance import PushModel
@@ -13,7 +13,7 @@ from .mpc import MPCController, MPCStats, MPCWeights, altitude_backoff
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
 from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
-from .sqp import OCPQP, SQPIteration, SQPOptions, SQPResult, solve_sqp
+from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
 
 __all__ = [
     "QuadrotorParams",
@@ -26,6 +26,7 @@ __all__ = [
     "SQPOptions",
     "SQPIteration",
     "SQPResult",
+    "SQPStatus",
     "solve_sqp",
     "quadrotor_ocp",
     "flat_trajectory",

@@ -37,7 +37,7 @@ from .checks import check_positive_int, check_real
 from .model import NU, NX, QuadrotorParams, check_params, hover_thrust
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
-from .sqp import SQPOptions, SQPResult, solve_sqp
+from .solver import SQPOptions, SQPResult, solve_sqp
 
 __all__ = [
     "LoopingDesign",

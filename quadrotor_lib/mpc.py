@@ -81,12 +81,12 @@ from .checks import check_positive_int, check_real, check_vector
 from .disturbance import PushModel
 from .model import NU, NX, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
 from .quadrotor import ALTITUDE, altitude_bounds, quadrotor_ocp
-from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
+from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
 
 __all__ = ["MPCController", "MPCStats", "MPCWeights", "altitude_backoff", "recovery_acceleration"]
 
-_OK_STATUSES = ("converged", "max_iterations", "line_search_failed")
 THETA = 4  # index of the body angle in the state
+SQP_TIME_BUDGET = 0.012  # s, per control step in mode="sqp": well inside the 40 ms period
 
 
 @dataclass(frozen=True)
@@ -140,6 +140,8 @@ class MPCStats:
     """Per-step statistics of an :class:`MPCController` (one entry per call)."""
 
     solve_time: list[float] = field(default_factory=list)
+    preparation_time: list[float] = field(default_factory=list)
+    feedback_time: list[float] = field(default_factory=list)
     sqp_iterations: list[int] = field(default_factory=list)
     qp_status: list[str] = field(default_factory=list)
     failed: list[bool] = field(default_factory=list)
@@ -152,13 +154,20 @@ class MPCStats:
         return int(sum(self.failed))
 
     def summary(self) -> dict[str, float]:
-        """Median, 99th percentile and maximum solve time (s), mean iterations, failures."""
+        """Median, 99th percentile and maximum step time (s), the same for its preparation
+        (linearization, QP assembly) and feedback (QP solves) parts, mean iterations, failures."""
         t = np.asarray(self.solve_time) if self.solve_time else np.zeros(1)
+        prep = np.asarray(self.preparation_time) if self.preparation_time else np.zeros(1)
+        feed = np.asarray(self.feedback_time) if self.feedback_time else np.zeros(1)
         return {
             "steps": len(self.solve_time),
             "median_solve_time": float(np.median(t)),
             "p99_solve_time": float(np.percentile(t, 99)),
             "max_solve_time": float(t.max()),
+            "median_preparation_time": float(np.median(prep)),
+            "p99_preparation_time": float(np.percentile(prep, 99)),
+            "median_feedback_time": float(np.median(feed)),
+            "p99_feedback_time": float(np.percentile(feed, 99)),
             "mean_sqp_iterations": float(np.mean(self.sqp_iterations)) if self.sqp_iterations else 0.0,
             "failures": self.failures,
         }
@@ -250,8 +259,10 @@ class MPCController:
         qpsolvers backend for the QPs (overrides ``sqp_options.qp_solver``; default Clarabel).
     sqp_options : SQPOptions, optional
         SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
-        small, and every QP is convex with no re-solve), at most 20 iterations in
-        ``"sqp"`` mode; ``"rti"`` mode forces one iteration and full steps.
+        small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
+        iterations and a time budget of ``SQP_TIME_BUDGET`` (12 ms) per step, after which the
+        last accepted iterate is applied (status ``time_limit``, counted in ``stats``);
+        ``"rti"`` mode forces one iteration and full steps.
     lift_angle : bool
         Lift the measured angle to the reference branch (default). ``False`` takes it as
         measured, for comparison only: a wrapped or shifted measurement then makes the
@@ -310,7 +321,7 @@ class MPCController:
             state_bound_penalty=slack_penalty if min_altitude is not None else None, name="mpc",
         )
         self.qp = OCPQP(self.problem)
-        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20)
+        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
         if qp_solver is not None:
             base = replace(base, qp_solver=qp_solver)
         self.sqp_options = replace(base, max_iterations=1, line_search=False) if mode == "rti" else base
@@ -322,6 +333,7 @@ class MPCController:
         self._X: np.ndarray | None = None
         self._U: np.ndarray | None = None
         self._lam: np.ndarray | None = None
+        self._working_set: np.ndarray | None = None
         self._last_i: int | None = None
         self.stats = MPCStats()
         self.last_result: SQPResult | None = None
@@ -396,22 +408,29 @@ class MPCController:
             x_min = altitude_bounds(self.horizon, self.altitude_bound(i))
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref, x_min=x_min)
             self.qp.update_bounds(prob)
-        result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp)
+        working_set = None
+        if lam is not None and self._working_set is not None:
+            working_set = self.qp.shift_working_set(self._working_set, min(i - self._last_i, self.horizon))
+        result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp, working_set=working_set)
         finite = np.all(np.isfinite(result.controls)) and np.all(np.isfinite(result.states))
-        ok = bool(result.status in _OK_STATUSES and finite)
+        ok = bool(result.status.usable and finite)
         if ok:
             self._X, self._U, self._lam = result.states, result.controls, result.costates
+            self._working_set = result.working_set
             u = result.controls[0]
         else:
             # fallback: the shifted previous plan (already in U), or hover
             u = U[0] if self._U is not None else np.full(NU, hover_thrust(p))
             self._X, self._U = X, U
             self._lam = lam if lam is not None else np.zeros((self.horizon + 1, NX))
+            self._working_set = working_set
         self._last_i = i
         u = np.clip(np.nan_to_num(u, nan=hover_thrust(p)), p.u_min, p.u_max)
         self.last_result = result
         st = self.stats
         st.solve_time.append(time.perf_counter() - t0)
+        st.preparation_time.append(result.preparation_time)
+        st.feedback_time.append(result.feedback_time)
         st.sqp_iterations.append(result.iterations)
         st.qp_status.append(result.history[-1].qp_status if result.history else str(result.status))
         st.failed.append(not ok)

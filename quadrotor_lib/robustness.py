@@ -24,7 +24,7 @@ from .metrics import CLOSURE_TOL, loop_metrics
 from .model import NX
 from .mpc import MPCController
 from .simulator import Flight, WrappedAngle, fly
-from .sqp import SQPResult
+from .solver import SQPResult
 
 __all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
 

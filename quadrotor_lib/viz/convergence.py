@@ -64,7 +64,7 @@ def plot_convergence(
     Parameters
     ----------
     result : SQPResult
-        Needs ``history`` (a list of :class:`~quadrotor_lib.sqp.SQPIteration` with
+        Needs ``history`` (a list of :class:`~quadrotor_lib.solver.SQPIteration` with
         ``iteration``, ``cost``, ``primal_infeasibility``, ``stationarity``,
         ``kkt_residual`` and ``step_length``), ``status``, ``iterations`` and the final
         ``cost``, ``primal_infeasibility`` and ``stationarity``. The final values are
