@@ -149,11 +149,13 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
     flight = Flight.from_course(*simulate(np.zeros(NX), ctrl, STEPS, disturbance=True, seed=SEED))
     z, u = flight.states, flight.controls
     wall = time.perf_counter() - t0
+    prep = feed = np.full(STEPS, np.nan)  # the split is measured by our solver only
     if isinstance(ctrl, IpoptNMPC):
         times, iters, failures = np.array(ctrl.solve_times), np.array(ctrl.iterations), int(sum(ctrl.failed))
     else:
         st = ctrl.stats
         times, iters, failures = np.array(st.solve_time), np.array(st.sqp_iterations), st.failures
+        prep, feed = np.array(st.preparation_time), np.array(st.feedback_time)
     m = loop_metrics(z, reference_states[: STEPS + 1])
     return {
         "key": entry["key"], "label": entry["label"], "main": entry["main"],
@@ -161,6 +163,9 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "p99_ms": 1e3 * float(np.percentile(times, 99)),
         "max_ms": 1e3 * float(times.max()),
         "mean_ms": 1e3 * float(times.mean()),
+        "prep_median_ms": 1e3 * float(np.median(prep)),
+        "feedback_median_ms": 1e3 * float(np.median(feed)),
+        "feedback_p99_ms": 1e3 * float(np.percentile(feed, 99)),
         "steps_over_period": int((times > QuadrotorParams().dt).sum()),
         "mean_iterations": float(iters.mean()),
         "failures": failures,
@@ -176,7 +181,8 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
 
 
 # ----------------------------------------------------------------------------- outputs
-LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "steps_over_period", "mean_iterations",
+LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "prep_median_ms", "feedback_median_ms",
+               "feedback_p99_ms", "steps_over_period", "mean_iterations",
                "failures", "completed", "closure_error", "max_tracking_error", "rms_tracking_error", "min_altitude",
                "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s"]
 
@@ -188,10 +194,12 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         r["max_du_ipopt"] = float(np.abs(r["u"] - ip["u"]).max())
         r["median_over_ipopt"] = r["median_ms"] / ip["median_ms"]
     bc.write_csv(out / "mpc_benchmark.csv", runs, LOOP_FIELDS)
-    header = ["controller", "median [ms]", "p99 [ms]", "max [ms]", "steps > 40 ms", "median / IPOPT",
+    header = ["controller", "median [ms]", "p99 [ms]", "max [ms]", "preparation median [ms]",
+              "feedback median / p99 [ms]", "steps > 40 ms", "median / IPOPT",
               "mean iterations", "failures", "loop completed", "max tracking error [m]", "RMS tracking error [m]",
               "max abs(u - u_IPOPT) [N]"]
-    body = [[r["label"], bc.fmt(r["median_ms"]), bc.fmt(r["p99_ms"]), bc.fmt(r["max_ms"]), r["steps_over_period"],
+    body = [[r["label"], bc.fmt(r["median_ms"]), bc.fmt(r["p99_ms"]), bc.fmt(r["max_ms"]), bc.fmt(r["prep_median_ms"]),
+             f"{bc.fmt(r['feedback_median_ms'])} / {bc.fmt(r['feedback_p99_ms'])}", r["steps_over_period"],
              bc.fmt(r["median_over_ipopt"]), bc.fmt(r["mean_iterations"]), r["failures"],
              "yes" if r["completed"] else "no", bc.fmt(r["max_tracking_error"]), bc.fmt(r["rms_tracking_error"]),
              bc.fmt(r["max_du_ipopt"], 2)] for r in runs]
@@ -203,7 +211,8 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "iterations (QPs) for our MPC, IPOPT iterations for the NMPC. *Failures*: steps where our QP failed "
         "(fallback applied) or IPOPT did not report success. Tracking error: position distance to "
         "`ctrl.reference_states[:251]`. max abs(u - u_IPOPT): applied thrusts against the IPOPT NMPC run "
-        "(same pushes).", "",
+        "(same pushes). *Preparation*: linearization and QP assembly; *feedback*: the QP solves (the acados "
+        "split; measured inside our solver, so not for IPOPT).", "",
         bc.markdown_table(header, body), "",
         f"Backend options: OSQP `{OSQP_OPTIONS}`, ProxQP `{PROXQP_OPTIONS}` (Gauss-Newton Hessian, like the default "
         "MPC; the library's defaults for these backends). The rows *default tolerances* pass the backends' own "
@@ -287,6 +296,10 @@ def write_macros(out: Path, runs: list[dict]) -> dict:
             f"{prefix}MaxTrackingError": bc.macro_value(r["max_tracking_error"]),
             f"{prefix}RmsTrackingError": bc.macro_value(r["rms_tracking_error"]),
         })
+        if np.isfinite(r["prep_median_ms"]):
+            macros[f"{prefix}PrepMedianMs"] = bc.macro_value(r["prep_median_ms"])
+            macros[f"{prefix}FeedbackMedianMs"] = bc.macro_value(r["feedback_median_ms"])
+            macros[f"{prefix}FeedbackPNinetyNineMs"] = bc.macro_value(r["feedback_p99_ms"])
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)

@@ -261,8 +261,8 @@ class MPCController:
         SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
         small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
         iterations and a time budget of ``SQP_TIME_BUDGET`` (12 ms) per step, after which the
-        last accepted iterate is applied (status ``time_limit``, counted in ``stats``);
-        ``"rti"`` mode forces one iteration and full steps.
+        last accepted iterate is applied (status ``time_limit``; the flight then depends on
+        the machine's speed); ``"rti"`` mode forces one iteration, full steps and no budget.
     lift_angle : bool
         Lift the measured angle to the reference branch (default). ``False`` takes it as
         measured, for comparison only: a wrapped or shifted measurement then makes the
@@ -324,7 +324,9 @@ class MPCController:
         base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
         if qp_solver is not None:
             base = replace(base, qp_solver=qp_solver)
-        self.sqp_options = replace(base, max_iterations=1, line_search=False) if mode == "rti" else base
+        # RTI: one QP and no time budget, so a run does not depend on the machine's load
+        rti = replace(base, max_iterations=1, line_search=False, max_time=None)
+        self.sqp_options = rti if mode == "rti" else base
         self.reset()
 
     # ------------------------------------------------------------------ state

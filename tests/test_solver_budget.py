@@ -86,26 +86,19 @@ def test_working_set_is_returned_and_reused():
         solve_sqp(problem, qp=qp, working_set=np.zeros(3, dtype=bool))
 
 
-def test_real_time_iteration_solves_one_qp():
-    """Without the line search, a step crossing left-out bound rows is kept (one QP), and
-    the crossed rows come back in the working set for the next QP."""
+def test_real_time_iteration_keeps_the_bounds_and_carries_the_working_set():
+    """Without the line search, a step that crosses left-out bound rows is solved again with
+    every row (it stays within the bounds); the crossed rows come back in the working set, so
+    the next real-time iteration holds them in its first QP and needs one QP only."""
     problem = double_integrator()
     options = SQPOptions(hessian="gauss-newton", line_search=False, max_iterations=1)
     result = solve_sqp(problem, options=options)
-    assert result.iterations == 1 and result.history[0].qp_solves == 1
-    assert result.history[0].qp_rows == 0  # from rest every bound is far: none screened in
+    assert result.iterations == 1 and result.history[0].qp_solves == 2  # screened, then every row
+    qp = OCPQP(problem)
+    assert qp.bound_gaps(qp.pack(result.states, result.controls)).min() >= -1e-7
     crossed = result.working_set
     assert crossed.any()  # the unconstrained step saturates some controls
-    qp = OCPQP(problem)
-    over = qp.bound_gaps(qp.pack(result.states, result.controls)) < 0
-    np.testing.assert_array_equal(crossed & over, over)
-    # the next real-time iteration puts them into its QP, so they hold after it
     nxt = solve_sqp(problem, result.states, result.controls, options, costate_guess=result.costates, qp=qp,
                     working_set=crossed)
-    assert nxt.history[0].qp_rows >= over.sum()
-    assert np.all(qp.bound_gaps(qp.pack(nxt.states, nxt.controls))[crossed] >= -1e-7)
-    # and a few more iterations (each one QP) restore every bound
-    for _ in range(4):
-        nxt = solve_sqp(problem, nxt.states, nxt.controls, options, costate_guess=nxt.costates, qp=qp,
-                        working_set=nxt.working_set)
+    assert nxt.history[0].qp_solves == 1 and nxt.history[0].qp_rows >= crossed.sum()
     assert qp.bound_gaps(qp.pack(nxt.states, nxt.controls)).min() >= -1e-7
