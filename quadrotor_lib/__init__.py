@@ -9,11 +9,12 @@ from .disturbance import PushModel
 from .looping import LoopingDesign, looping_problem, looping_reference, solve_looping
 from .metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
 from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
-from .mpc import MPCController, MPCStats, MPCWeights, altitude_backoff
+from .mpc import MPCController, MPCStats, MPCWeights
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
 from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
 from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
+from .tightening import altitude_backoff, recovery_acceleration
 
 __all__ = [
     "QuadrotorParams",
@@ -42,6 +43,7 @@ __all__ = [
     "MPCStats",
     "MPCWeights",
     "altitude_backoff",
+    "recovery_acceleration",
     "PushModel",
     "simulate",
     "fly",

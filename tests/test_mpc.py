@@ -15,8 +15,9 @@ from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams, hover_thrust
-from quadrotor_lib.mpc import MPCController, MPCStats, altitude_backoff, recovery_acceleration
+from quadrotor_lib.mpc import MPCController, MPCStats
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
+from quadrotor_lib.tightening import altitude_backoff, recovery_acceleration
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0
