@@ -17,6 +17,7 @@ from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController, MPCStats
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
+from quadrotor_lib.solver import SQPOptions
 from quadrotor_lib.tightening import altitude_backoff, recovery_acceleration
 
 STEPS = 250
@@ -119,7 +120,8 @@ def test_reset_makes_runs_reproducible(plan):
 
 
 def test_sqp_mode_short_disturbed_run(plan):
-    ctrl = MPCController(plan=plan, mode="sqp")
+    # without the default time budget, so that the run does not depend on the machine's load
+    ctrl = MPCController(plan=plan, mode="sqp", sqp_options=SQPOptions(hessian="gauss-newton", max_iterations=20))
     _, z, u = run(ctrl, steps=60, disturbance=True, seed=0)
     assert np.all(np.isfinite(z))
     assert_controls_ok(u)
