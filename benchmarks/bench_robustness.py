@@ -128,12 +128,14 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smoke run: a few seeds, output to a temporary folder")
     ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 2)")
+    ap.add_argument("--bonus-seeds", type=int, default=None, help="seeds of the Bonus main study (default: --seeds)")
     ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 100, quick 1)")
     ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 1)")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--output-dir", default=None)
     args = ap.parse_args(argv)
     n_main = args.seeds or (2 if args.quick else 1000)
+    n_bonus = args.bonus_seeds or n_main
     n_sweep = args.sweep_seeds or (1 if args.quick else 100)
     n_fault = args.fault_seeds or (1 if args.quick else 100)
     out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
@@ -144,10 +146,10 @@ def main(argv=None) -> dict:
     rows, per_run, walls = [], [], {}
     with ProcessPoolExecutor(max_workers=args.processes) as pool:
         main_records = {}
-        for key in ("part2", "bonus"):
+        for key, n_seeds in (("part2", n_main), ("bonus", n_bonus)):
             t0 = time.perf_counter()
-            print(f"{key}: raw and wrapped angle, {n_main} seeds ...", flush=True)
-            res = _map(pool, _raw_and_wrapped, arrays[key], kwargs[key], range(n_main))
+            print(f"{key}: raw and wrapped angle, {n_seeds} seeds ...", flush=True)
+            res = _map(pool, _raw_and_wrapped, arrays[key], kwargs[key], range(n_seeds))
             walls[key] = time.perf_counter() - t0
             raw = [r for r, _, _ in res]
             wrapped = [w for _, w, _ in res]
@@ -192,7 +194,7 @@ def main(argv=None) -> dict:
                              {"injected_failures": injected, "qp_calls": calls}))
             per_run += [{"study": f"{key} faults", **asdict(r)} for r in recs]
 
-    write_outputs(out, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault)
+    write_outputs(out, rows, sweep_rows, per_run, info, walls, (n_main, n_bonus), n_sweep, n_fault)
     return {"rows": rows, "sweep": sweep_rows, "output_dir": out}
 
 
@@ -227,7 +229,8 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     md = [
         "# Closed-loop robustness", "",
         f"Disturbed 10 s runs from the origin (course simulator, pushes every second). Main studies: seeds "
-        f"0..{n_main - 1}; margins and sweeps: seeds 0..{n_sweep - 1}; QP faults: seeds 0..{n_fault - 1}. "
+        f"0..{n_main[0] - 1} (Part 2) and 0..{n_main[1] - 1} (Bonus); margins and sweeps: seeds 0..{n_sweep - 1}; "
+        f"QP faults: seeds 0..{n_fault - 1}. "
         "RTI MPC, Clarabel, N = 50 unless stated. *Loop completed*: the body turns at least 2 pi - 0.3 rad and "
         "the path then comes back within 0.3 m of the start. *Deepest below start*: lowest p_y minus the start "
         "altitude. Step times are measured on 2 worker processes of a shared 2-core machine (inflated, noisy).", "",
