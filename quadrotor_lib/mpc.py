@@ -55,7 +55,7 @@ from .quadrotor import ALTITUDE, THETA, altitude_bounds, quadrotor_ocp
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
 from .tightening import altitude_backoff, recovery_acceleration
 
-__all__ = ["MPCController", "MPCStats", "MPCWeights"]
+__all__ = ["MPCController", "MPCStats", "MPCWeights", "plan_arrays"]
 
 SQP_TIME_BUDGET = 0.012  # s, per control step in mode="sqp": well inside the 40 ms period
 
@@ -144,7 +144,8 @@ class MPCStats:
         }
 
 
-def _plan_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
+def plan_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
+    """Checked copies ``(states (T+1, 6), controls (T, 2))`` of a plan (an SQPResult or a pair)."""
     if isinstance(plan, SQPResult):
         plan_x, plan_u = plan.states, plan.controls
     elif isinstance(plan, tuple | list) and len(plan) == 2:
@@ -233,7 +234,7 @@ class MPCController:
         self.constraint_horizon = min(n_c, horizon)
         self.pushes = pushes if pushes is not None else PushModel.course(p)
         self.weights = weights or MPCWeights()
-        plan_x, plan_u = _plan_arrays(plan)
+        plan_x, plan_u = plan_arrays(plan)
         hover_x = plan_x[-1].copy()
         hover_x[[1, 3, 5]] = 0.0
         pad = horizon + 1

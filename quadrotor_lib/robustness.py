@@ -22,7 +22,7 @@ from .checks import check_positive_int, check_real
 from .disturbance import PushModel
 from .metrics import CLOSURE_TOL, loop_metrics
 from .model import NX
-from .mpc import MPCController
+from .mpc import MPCController, plan_arrays
 from .simulator import Flight, WrappedAngle, fly
 from .solver import SQPResult
 
@@ -80,13 +80,6 @@ class RunRecord:
     u_min: float
     u_max: float
     finite: bool
-
-
-def _plan_arrays(plan: SQPResult | tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(plan, SQPResult):
-        return plan.states, plan.controls
-    states, controls = plan
-    return np.asarray(states, dtype=float), np.asarray(controls, dtype=float)
 
 
 def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight]:
@@ -172,16 +165,15 @@ def run_study(
     if "horizon" in controller_kwargs:
         raise TypeError("give the horizon in each RunSpec, not as a controller keyword")
     chunk_size = check_positive_int(chunk_size, "chunk_size")
-    states, controls = _plan_arrays(plan)
-    plan_arrays = (np.array(states), np.array(controls))
+    plans = plan_arrays(plan)
     chunks = [tuple(specs[k : k + chunk_size]) for k in range(0, len(specs), chunk_size)]
     if executor is None and (processes or os.cpu_count() or 1) <= 1:
-        results = [_run_chunk(plan_arrays, controller_kwargs, c) for c in _progress(chunks, progress, len(chunks))]
+        results = [_run_chunk(plans, controller_kwargs, c) for c in _progress(chunks, progress, len(chunks))]
         return [r for chunk in results for r in chunk]
     own = executor is None
     pool = ProcessPoolExecutor(max_workers=min(len(chunks), processes or os.cpu_count() or 1)) if own else executor
     try:
-        futures = [pool.submit(_run_chunk, plan_arrays, controller_kwargs, c) for c in chunks]
+        futures = [pool.submit(_run_chunk, plans, controller_kwargs, c) for c in chunks]
         for _ in _progress(as_completed(futures), progress, len(futures)):
             pass
         return [r for f in futures for r in f.result()]
