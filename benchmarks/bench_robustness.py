@@ -37,6 +37,7 @@ from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import RunSpec, run_one, run_study, summarize
+from quadrotor_lib.solver.faults import random_qp_failures
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 HORIZONS = (10, 25, 50, 100)
@@ -55,37 +56,13 @@ def _raw_and_wrapped(plan, kwargs: dict, seeds: tuple[int, ...]):
     return out
 
 
-class _RandomFailures:
-    """``qpsolvers.solve_problem`` that fails (found=False) on a random fraction of calls."""
-
-    def __init__(self, real, rate: float, seed: int) -> None:
-        self.real, self.rate, self.rng = real, rate, np.random.default_rng(seed)
-        self.calls = self.injected = 0
-
-    def __call__(self, problem, *args, **kwargs):
-        import qpsolvers
-
-        self.calls += 1
-        if self.rng.random() < self.rate:
-            self.injected += 1
-            return qpsolvers.Solution(problem, found=False)
-        return self.real(problem, *args, **kwargs)
-
-
 def _with_faults(plan, kwargs: dict, seeds: tuple[int, ...]):
-    import qpsolvers
-
-    real = qpsolvers.solve_problem
     ctrl = MPCController(plan, **kwargs)
     out = []
-    try:
-        for s in seeds:
-            flaky = _RandomFailures(real, FAULT_RATE, seed=10_000 + s)
-            qpsolvers.solve_problem = flaky
+    for s in seeds:
+        with random_qp_failures(FAULT_RATE, seed=10_000 + s) as faults:
             record, _ = run_one(ctrl, RunSpec(s))
-            out.append((record, flaky.injected, flaky.calls))
-    finally:
-        qpsolvers.solve_problem = real
+        out.append((record, faults.injected, faults.calls))
     return out
 
 

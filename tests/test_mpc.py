@@ -18,6 +18,7 @@ from quadrotor_lib.model import QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController, MPCStats
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
 from quadrotor_lib.solver import SQPOptions
+from quadrotor_lib.solver.faults import random_qp_failures
 from quadrotor_lib.tightening import altitude_backoff, recovery_acceleration
 
 STEPS = 250
@@ -510,28 +511,13 @@ def test_nominal_bound_dips_below_the_ground_under_pushes(plan0):
 # --------------------------------------------------------------------------- random QP failures
 
 
-class RandomFailures:
-    """Wraps ``qpsolvers.solve_problem``; each call fails with probability ``rate`` (seeded)."""
-
-    def __init__(self, real, rate: float, seed: int):
-        self.real, self.rate, self.rng = real, rate, np.random.default_rng(seed)
-        self.calls = self.injected = 0
-
-    def __call__(self, problem, *args, **kwargs):
-        self.calls += 1
-        if self.rng.random() < self.rate:
-            self.injected += 1
-            return qpsolvers.Solution(problem, found=False)
-        return self.real(problem, *args, **kwargs)
-
-
 @pytest.mark.parametrize("seed", [0, 5])
 @pytest.mark.parametrize("bonus", [False, True])
-def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, monkeypatch, seed, bonus):
-    flaky = RandomFailures(qpsolvers.solve_problem, 0.1, seed=100 + seed)
-    monkeypatch.setattr(qpsolvers, "solve_problem", flaky)
+def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, seed, bonus):
     ctrl = MPCController(plan0, min_altitude=0.0) if bonus else MPCController(plan)
-    _, z, u = run(ctrl, disturbance=True, seed=seed)
+    with random_qp_failures(0.1, seed=100 + seed) as flaky:
+        _, z, u = run(ctrl, disturbance=True, seed=seed)
+    assert qpsolvers.solve_problem is not flaky  # restored
     assert flaky.injected > 10
     assert ctrl.stats.failures > 0
     assert_controls_ok(u)
