@@ -30,11 +30,15 @@ problem), so the QP is feasible after any push. A push bound of zero gives the n
 bound.
 
 - **Warm start**: the previous primal solution and costates are shifted by one step
-  (the last knot repeats the reference).
+  (the last knot repeats the reference), and so is the QP working set (the bound rows
+  active or crossed in the previous solve), so that those rows are in the first QP.
 - **Real-time iteration** (``mode="rti"``): one SQP iteration (one QP, full step) per
-  control step, the standard RTI scheme; ``mode="sqp"`` iterates to convergence (with
-  the merit line search, at most 20 iterations by default). A call whose time index does
-  not move forward (e.g. the first step of a new run) cold-starts from the reference.
+  control step, the standard RTI scheme (Diehl, Bock and Schlöder 2005); ``mode="sqp"``
+  iterates to convergence (with the merit line search, at most 20 iterations) within a
+  time budget of ``SQP_TIME_BUDGET`` per step. A call whose time index does not move
+  forward (e.g. the first step of a new run) cold-starts from the reference.
+- **Latency split**: ``stats.preparation_time`` (linearization, QP assembly) and
+  ``stats.feedback_time`` (QP solves) per step, as acados reports an RTI step.
 - **Fallback**: if the QP fails, the controller applies the next control of the shifted
   previous plan (or hover when none) and counts the failure. The returned control is
   always finite and inside the thrust bounds.
