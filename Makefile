@@ -43,6 +43,7 @@ lint: setup
 test: setup tex lint
 	$(VENV)/bin/pytest tests -q
 	$(VENV)/bin/pytest --nbval --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider $(NOTEBOOKS) -q
+	$(PY) tools/check_numbers.py report/report.tex
 	$(PY) tools/report.py check
 
 # Benchmarks (not part of the tests): timings and the 1000-seed closed-loop studies -> benchmarks/results/

@@ -23,6 +23,7 @@
 
 # %% tags=["nbval-ignore-output"]
 # %matplotlib inline
+import inspect
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -53,18 +54,24 @@ for name, r in (("unconstrained", free), ("p_y >= 0", bounded)):
 active = np.flatnonzero(bounded.state_bound_multipliers[:, 2] < -1e-8)
 print("knots where p_y >= 0 is active:", active.size, "from t =", active.min() * params.dt, "s to",
       active.max() * params.dt, "s")
+design = ql.LoopingDesign()
+in_loop = (active * params.dt >= design.t_start) & (active * params.dt <= design.t_start + design.duration)
+print("of which inside the loop phase:", int(in_loop.sum()), "| in the hover before/after it:", int((~in_loop).sum()))
+# largest multiplier of the hard bound at the knots the controls influence (k >= 2): the soft penalty must exceed it
+max_multiplier = np.abs(bounded.state_bound_multipliers[2:, 2]).max()
+print(f"largest |multiplier| of p_y >= 0 (k >= 2): {max_multiplier:.1f}")
 
 # %% tags=["nbval-ignore-output"]
 t = np.arange(problem.horizon + 1) * params.dt
 fig = viz.plot_states_controls(t, bounded.states, bounded.controls, reference=problem.x_ref,
-                               u_ref=problem.u_ref, params=params, title="Bonus: optimal looping with p_y >= 0",
-                               label="SQP optimum, p_y >= 0")
+                               u_ref=problem.u_ref, params=params, title="Bonus: optimal looping with $p_y \\geq 0$",
+                               label="plan, $p_y \\geq 0$")
 viz.save_figure(fig, "bonus_states_controls", FIG)
 viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]
-fig = viz.plot_path({"unconstrained": free.states, "p_y >= 0": bounded.states}, reference=problem.x_ref,
-                         min_altitude=0.0, title="Paths with and without the altitude constraint")
+fig = viz.plot_path({"plan, unconstrained": free.states, "plan, $p_y \\geq 0$": bounded.states},
+                    reference=problem.x_ref, min_altitude=0.0, title="Paths with and without the altitude constraint")
 viz.save_figure(fig, "bonus_paths", FIG)
 viz.show_figure(fig)
 
@@ -117,7 +124,7 @@ for k, f in flights.items():
     ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {1e3 * f.states[:, 2].min():.1f} mm")
 ax.axhline(0.0, color="0.5", linewidth=0.8)
 ax.set(xlabel="time $t$ [s]", ylabel="altitude $p_y$ [m]", ylim=(-0.05, 0.15))
-ax.legend(fontsize=7, loc="upper right")
+ax.legend(fontsize=8, loc="upper right")
 viz.save_figure(fig, "bonus_altitude_zoom", FIG)
 viz.show_figure(fig)
 
@@ -126,7 +133,7 @@ push_times = t[ql.push_steps(steps, params) + 1]
 fig = viz.plot_states_controls(t, pushed.states, pushed.controls, reference=mpc.reference_states[: steps + 1],
                                u_ref=mpc.reference_controls[:steps], params=params, push_times=push_times,
                                title="Bonus: MPC with robust $p_y \\geq 0$ under pushes (seed 0)",
-                               label="MPC (RTI)")
+                               label="MPC (RTI)", pushes=pushed.pushes)
 viz.save_figure(fig, "bonus_mpc_states_controls", FIG)
 viz.show_figure(fig)
 
@@ -137,8 +144,12 @@ viz.show_figure(fig)
 # %%
 anim = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
                          reference=mpc.reference_states[: steps + 1], fps_max=12.5,
-                         title="Bonus: MPC with p_y >= 0 and pushes")
+                         title="Bonus: MPC with $p_y \\geq 0$ and pushes")
 viz.save_gif(anim, FIG / "bonus_mpc.gif")
+# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
+small = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
+                          reference=mpc.reference_states[: steps + 1], fps_max=12.5, figsize=(3.8, 3.6))
+frames, anim_fps = viz.save_frames(small, FIG / "anim_bonus", max_frames=60, dpi=90)
 plt.close("all")
 
 # %% [markdown]
@@ -146,7 +157,7 @@ plt.close("all")
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(pushed.states, pushed.controls, params=params, reference=mpc.reference_states[: steps + 1],
-                    window=(0.8, 4.0), title="Bonus: robust $p_y \\geq 0$, pushes, t = 0.8-4 s")
+                    window=(0.8, 4.0), title="Bonus: robust $p_y \\geq 0$, pushes, $0.8 \\leq t \\leq 4$ s")
 viz.save_figure(fig, "bonus_filmstrip", FIG)
 viz.show_figure(fig)
 
@@ -161,6 +172,7 @@ lowest = min(r.min_altitude for r in records)
 print("completed:", sum(r.completed for r in records), "of", len(records), f"| lowest altitude {lowest:.2e} m")
 
 # %%
+slack_penalty = inspect.signature(ql.MPCController).parameters["slack_penalty"].default
 mf = ql.loop_metrics(free.states, problem.x_ref)
 mbd = ql.loop_metrics(bounded.states, problem.x_ref)
 _ = viz.write_macros(FIG / "bonus_macros.tex", {
@@ -175,6 +187,18 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusNominalPushMinAlt": f"{flights['nominal bound (b = 0)'].states[:, 2].min():.3f}",
     "BonusBackoffCm": f"{100 * mpc.backoff[1]:.0f}",
     "BonusPushCompleted": "yes" if mb.completed else "no",
+    "BonusActiveLoopKnots": int(in_loop.sum()),
+    "BonusActiveHoverKnots": int((~in_loop).sum()),
+    "BonusMaxMultiplier": f"{max_multiplier:.1f}",
+    "BonusSlackPenalty": f"{slack_penalty:.0e}",
+    "BonusHalfPushMinAlt": f"{flights['half back-off'].states[:, 2].min():.3f}",
+    "BonusAnimFrames": len(frames),
+    "BonusAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
+    "BonusAnimFps": f"{anim_fps:.2f}",
+    "BonusNotebookRuns": len(records),
+    "BonusAr": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
+    "BonusBackoff": f"{mpc.backoff[1]:.2f}",
+    "BonusNotebookLowest": f"{lowest:.1e}",
 }, header="notebooks/bonus_positive_altitude.ipynb")
 
 # %% [markdown]

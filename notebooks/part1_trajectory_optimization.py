@@ -25,6 +25,7 @@
 
 # %% tags=["nbval-ignore-output"]
 # %matplotlib inline
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -32,6 +33,7 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
+from quadrotor_lib.analysis import active_bounds
 
 FIG = Path("../figures")
 FIG.mkdir(exist_ok=True)
@@ -64,8 +66,8 @@ print(params)
 # %% [markdown]
 # ## Cost design
 #
-# The reference is a circle of radius $R$ centred at $(0, R)$, travelled by the angle $\varphi(t)$:
-# $\bar p_x = R\sin\varphi$, $\bar p_y = R(1-\cos\varphi)$, with $\varphi$ rising from $0$ to $2\pi$
+# The geometric reference is a circle of radius $R_c$ centred at $(0, R_c)$, travelled by the angle $\varphi(t)$:
+# $\bar p_x = R_c\sin\varphi$, $\bar p_y = R_c(1-\cos\varphi)$, with $\varphi$ rising from $0$ to $2\pi$
 # along a quintic smooth step between $t_0$ and $t_0+T$ (hover before and after). The reference body
 # angle is $\bar\theta = \varphi$, so the thrust direction $(-\sin\theta, \cos\theta)$ points to the
 # centre, *into* the loop: following it means turning the body through a full $2\pi$. Velocities and
@@ -111,7 +113,7 @@ print(f"solve time: {1e3 * result.solve_time:.1f} ms")
 print({k: f"{1e3 * v:.1f} ms" for k, v in result.time_breakdown().items()})
 
 # %% tags=["nbval-ignore-output"]
-fig = viz.plot_convergence(result, title="SQP convergence (N = 250)")
+fig = viz.plot_convergence(result, title="SQP convergence ($N = 250$)")
 viz.save_figure(fig, "part1_convergence", FIG)
 viz.show_figure(fig)
 
@@ -143,6 +145,10 @@ viz.show_figure(fig)
 anim = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
                          reference=problem.x_ref, fps_max=12.5, title="Part 1: optimal looping")
 viz.save_gif(anim, FIG / "part1_looping.gif")
+# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
+small = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
+                          reference=problem.x_ref, fps_max=12.5, figsize=(3.8, 3.6))
+frames, anim_fps = viz.save_frames(small, FIG / "anim_part1", max_frames=50, dpi=90)
 plt.close("all")
 
 # %% [markdown]
@@ -167,6 +173,93 @@ print(f"max distance to the time-synchronised reference: {m.max_tracking_error:.
 print(f"thrust range: [{result.controls.min():.3f}, {result.controls.max():.3f}] N")
 print(f"max Euler residual: {residual:.1e}")
 print("loop completed:", m.completed)
+
+# %% [markdown]
+# ## Why these weights: an ablation
+#
+# Each row changes one weight of the design above and solves again from the same initial guess. The
+# position weight makes the circle the main objective; the angle weight $q_\theta$ keeps the body aligned
+# with the thrust direction the circle needs (without it the optimum still rotates through $2\pi$, because
+# only a turning body can produce the centripetal force, but it tracks the geometric reference more loosely in
+# attitude); the thrust weight $R$ trades tracking against effort (ten times larger: the thrust saturates at
+# $u_{\min}$ and the path sags; ten times smaller: more SQP iterations, a stiffer problem); the terminal
+# weight matters little here because the last 6.5 s are a hover on the reference, and it is kept so that a
+# shorter horizon still ends at the origin.
+
+# %%
+variants = {
+    "nominal design": design,
+    "$q_\\theta = 0$": replace(design, q_angle=0.0),
+    "$q_v = 0$": replace(design, q_velocity=0.0),
+    "$Q_N = 0$": replace(design, q_terminal=0.0),
+    "$R \\times 10$": replace(design, r_thrust=10 * design.r_thrust),
+    "$R / 10$": replace(design, r_thrust=design.r_thrust / 10),
+    "$q_p / 10$": replace(design, q_position=design.q_position / 10),
+}
+rows = []
+for name, d in variants.items():
+    r = ql.solve_looping(params, horizon=250, design=d)
+    x_ref = ql.looping_problem(params, horizon=250, design=d).x_ref
+    mv = ql.loop_metrics(r.states, x_ref)
+    angle_err = np.abs(r.states[:, 4] - x_ref[:, 4]).max()
+    rows.append((name, r.iterations, mv.rotation, mv.max_tracking_error, angle_err, mv.final_position_error,
+                 r.controls.min(), r.controls.max(), mv.min_altitude))
+    print(f"{name:24s} {r.status}, {r.iterations} it, rotation {mv.rotation:.4f} rad, "
+          f"max error {mv.max_tracking_error:.3f} m, max angle error {angle_err:.3f} rad, "
+          f"final error {mv.final_position_error:.1e} m, "
+          f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
+lines = [r"\begin{tabular}{lrrrrrrr}", r"\toprule",
+         r"variant & iter. & rotation [\si{rad}] & $\max\|p - \bar p\|$ [\si{m}] & "
+         r"$\max|\theta - \bar\theta|$ [\si{rad}] & $\|p_N - p_0\|$ [\si{m}] & "
+         r"$u_{\min}$ / $u_{\max}$ [\si{N}] & lowest $p_y$ [\si{m}] \\", r"\midrule"]
+for name, it, rot, err, aerr, fin, umin, umax, low in rows:
+    lines.append(f"{name} & {it} & \\num{{{rot:.4f}}} & \\num{{{err:.3f}}} & \\num{{{aerr:.3f}}} & "
+                 f"\\num{{{fin:.1e}}} & "
+                 f"\\num{{{umin:.2f}}} / \\num{{{umax:.2f}}} & \\num{{{low:.3f}}} \\\\")
+lines += [r"\bottomrule", r"\end{tabular}", ""]
+(FIG / "part1_ablation.tex").write_text("\n".join(lines))
+
+# %% [markdown]
+# ## An aggressive looping: the thrust bounds become active
+#
+# The design above never touches the bounds (thrusts strictly inside $[0, 10]$ N). Flying the same circle in
+# 1.6 s instead of 2.5 s needs more thrust than the rotors have at the bottom and less than zero at the top:
+# the optimum rides on the bounds there. The multipliers of the bound rows (`control_bound_multipliers`)
+# show the active set: nonzero exactly where a thrust sits on a bound.
+
+# %%
+fast = replace(design, duration=1.6)
+agg = ql.solve_looping(params, horizon=250, design=fast)
+agg_problem = ql.looping_problem(params, horizon=250, design=fast)
+ma = ql.loop_metrics(agg.states, agg_problem.x_ref)
+act = active_bounds(agg.controls, agg.control_bound_multipliers, params)
+print(agg.status, "iterations", agg.iterations, f"rotation {ma.rotation:.4f} rad")
+print("active upper bounds:", int((act > 0).sum()), " active lower bounds:", int((act < 0).sum()))
+print(f"largest bound multiplier: {np.abs(agg.control_bound_multipliers).max():.2f}")
+
+# %% tags=["nbval-ignore-output"]
+tu = np.arange(problem.horizon) * params.dt
+fig, axes = plt.subplots(2, 1, figsize=(6.3, 3.6), sharex=True, layout="constrained")
+for j, ax in enumerate(axes):
+    ax.step(tu, agg.controls[:, j], where="post", color=viz.COLORS[0], label="plan, loop in 1.6 s")
+    ax.step(tu, result.controls[:, j], where="post", color="0.6", linewidth=0.9, label="plan, loop in 2.5 s")
+    for sign, marker in ((1, "v"), (-1, "^")):
+        k = np.flatnonzero(act[:, j] == sign)
+        ax.plot(tu[k], agg.controls[k, j], marker, color=viz.COLORS[1], markersize=3.5, linestyle="",
+                label="active bound ($z \\neq 0$)" if (j, sign) == (0, 1) else None)
+    ax.axhline(params.u_min, color="0.3", linestyle=":", linewidth=0.8)
+    ax.axhline(params.u_max, color="0.3", linestyle=":", linewidth=0.8)
+    ax.set_ylabel(viz.control_label(j))
+    ax.set_xlim(0.8, 3.0)
+axes[-1].set_xlabel("$t$ [s]")
+axes[0].legend(loc="lower right", ncols=3, fontsize=8)
+viz.save_figure(fig, "part1_aggressive", FIG)
+viz.show_figure(fig)
+
+# %% [markdown]
+# The numbers the report quotes:
+
+# %%
 _ = viz.write_macros(FIG / "part1_macros.tex", {
     "PartOneIterations": result.iterations,
     "PartOneCost": f"{result.cost:.2f}",
@@ -178,6 +271,39 @@ _ = viz.write_macros(FIG / "part1_macros.tex", {
     "PartOneUmax": f"{result.controls.max():.2f}",
     "PartOneResidual": f"{residual:.0e}",
     "PartOnePrimal": f"{result.primal_infeasibility:.0e}",
+    "PartOneClosure": f"{m.closure_error:.1e}",
+    "PartOneHorizon": problem.horizon,
+    "PartOneAnimFrames": len(frames),
+    "PartOneAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
+    "PartOneAnimFps": f"{anim_fps:.2f}",
+    "AggDuration": f"{fast.duration:.1f}",
+    "AggIterations": agg.iterations,
+    "AggRotation": f"{ma.rotation:.4f}",
+    "AggActiveUpper": int((act > 0).sum()),
+    "AggActiveLower": int((act < 0).sum()),
+    "AggMaxMultiplier": f"{np.abs(agg.control_bound_multipliers).max():.2f}",
+    "AggMaxErr": f"{ma.max_tracking_error:.3f}",
+    "AggCost": f"{agg.cost:.2f}",
+    "DesignQPosition": f"{design.q_position:g}",
+    "DesignQVelocity": f"{design.q_velocity:g}",
+    "DesignQAngle": f"{design.q_angle:g}",
+    "DesignQRate": f"{design.q_rate:g}",
+    "DesignR": f"{design.r_thrust:g}",
+    "DesignQTerminal": f"{design.q_terminal:g}",
+    "DesignRadius": f"{design.radius:g}",
+    "DesignTStart": f"{design.t_start:g}",
+    "DesignDuration": f"{design.duration:g}",
+    "ParamMass": f"{params.mass:g}",
+    "ParamInertia": f"{params.inertia:g}",
+    "ParamArm": f"{params.arm:g}",
+    "ParamGravity": f"{params.gravity:g}",
+    "ParamDt": f"{params.dt:g}",
+    "ParamDtMs": f"{1e3 * params.dt:.0f}",
+    "ParamUMin": f"{params.u_min:g}",
+    "ParamUMax": f"{params.u_max:g}",
+    "ParamHoverThrust": f"{params.mass * params.gravity / 2:.4g}",
+    "PartOneHorizonSeconds": f"{problem.horizon * params.dt:g}",
+    "DesignHoverAfter": f"{problem.horizon * params.dt - design.t_start - design.duration:g}",
 }, header="notebooks/part1_trajectory_optimization.ipynb")
 
 # %% [markdown]

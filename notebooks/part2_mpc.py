@@ -29,6 +29,7 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
+from quadrotor_lib.analysis import riccati_gains, rti_linearization
 from quadrotor_lib.robustness import robustness_study, summarize, sweep
 
 FIG = Path("../figures")
@@ -74,6 +75,11 @@ SEED = 0
 steps = int(round(10.0 / params.dt))
 t, z, u = ql.simulate(np.zeros(6), mpc, steps, disturbance=True, seed=SEED, params=params)  # the course call
 flight = ql.Flight.from_course(t, z, u)  # time-major (T+1, 6) and (T, 2), as the rest of the library
+# the same run through ql.fly, which also records the pushes (Delta v_x, Delta v_y, Delta omega)
+pushes = ql.PushModel.course(params)
+flight = ql.fly(np.zeros(6), ql.MPCController(plan, params, horizon=50, mode="rti"), steps, pushes=pushes,
+                seed=SEED, params=params)
+print("ql.fly reproduces the course call bit for bit:", np.array_equal(flight.states, z.T))
 push_times = t[ql.push_steps(steps, params) + 1]
 m = ql.loop_metrics(flight.states, mpc.reference_states[: steps + 1])
 print(f"loop completed: {m.completed}  rotation {m.rotation:.3f} rad, closure {m.closure_error:.3f} m")
@@ -94,7 +100,7 @@ viz.show_figure(fig)
 fig = viz.plot_states_controls(t, flight.states, flight.controls, reference=mpc.reference_states[: steps + 1],
                                u_ref=mpc.reference_controls[:steps], params=params,
                                push_times=push_times, title="Part 2: MPC under random pushes (seed 0)",
-                               label="MPC (RTI)")
+                               label="MPC (RTI)", pushes=flight.pushes)
 viz.save_figure(fig, "part2_states_controls", FIG)
 viz.show_figure(fig)
 
@@ -108,6 +114,10 @@ viz.show_figure(fig)
 anim = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
                          reference=mpc.reference_states[: steps + 1], fps_max=12.5, title="Part 2: MPC with pushes")
 viz.save_gif(anim, FIG / "part2_mpc.gif")
+# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
+small = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
+                          reference=mpc.reference_states[: steps + 1], fps_max=12.5, figsize=(3.8, 3.6))
+frames, anim_fps = viz.save_frames(small, FIG / "anim_part2", max_frames=60, dpi=90)
 plt.close("all")
 
 # %% [markdown]
@@ -115,9 +125,108 @@ plt.close("all")
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(flight.states, flight.controls, params=params, reference=mpc.reference_states[: steps + 1],
-                    window=(0.8, 4.0), title="Part 2: MPC with pushes, t = 0.8-4 s")
+                    window=(0.8, 4.0), title="Part 2: MPC with pushes, $0.8 \\leq t \\leq 4$ s")
 viz.save_figure(fig, "part2_filmstrip", FIG)
 viz.show_figure(fig)
+
+# %% [markdown]
+# ## Without pushes the MPC flies the plan
+#
+# The plan is dynamically feasible, so the undisturbed closed loop should reproduce it up to the QP
+# tolerance; and the same pushes applied to the plan replayed open loop (no feedback) show what the
+# feedback buys.
+
+# %%
+calm = ql.fly(np.zeros(6), ql.MPCController(plan, params), steps, params=params)
+calm_dev = np.abs(calm.states - plan.states).max()
+calm_du = np.abs(calm.controls - plan.controls).max()
+print(f"undisturbed MPC vs plan: max state deviation {calm_dev:.1e}, max thrust deviation {calm_du:.1e} N")
+open_loop = ql.fly(np.zeros(6), lambda zz, k: plan.controls[min(k, len(plan.controls) - 1)], steps,
+                   pushes=pushes, seed=SEED, params=params)
+mo = ql.loop_metrics(open_loop.states, mpc.reference_states[: steps + 1])
+print(f"open loop under the same pushes: completed {mo.completed}, rotation {mo.rotation:.2f} rad, "
+      f"final position error {mo.final_position_error:.2f} m, max error {mo.max_tracking_error:.2f} m")
+
+# %% tags=["nbval-ignore-output"]
+fig = viz.plot_path({"plan": plan.states, "MPC, no pushes": calm.states, "MPC, pushes (seed 0)": flight.states,
+                     "plan open loop, same pushes": open_loop.states}, figsize=(6.3, 4.2),
+                    title="Feedback against pushes")
+viz.save_figure(fig, "part2_overlay", FIG)
+viz.show_figure(fig)
+
+# %% [markdown]
+# ## The control law: a time-varying affine state feedback
+#
+# With RTI the controller solves one QP linearized at the shifted previous prediction $(\bar x, \bar u)$.
+# Where no thrust bound is active that QP is linear-quadratic, so to first order
+# $u_i = \bar u_0 + k_0 + K_0 (\hat x - \bar x_0)$, with $K_0$ from the backward Riccati recursion on the
+# linearization (`quadrotor_lib.analysis.riccati_gains`; `tests/test_analysis.py` checks it against finite
+# differences of the controller's output). We record $K_0$ at every step of the disturbed run, in the
+# collective ($u_1+u_2$) and differential ($u_1-u_2$) thrust.
+
+# %%
+gain_mpc = ql.MPCController(plan, params)
+w = gain_mpc.weights
+gains = []
+
+
+def recording(zz, k):
+    if gain_mpc.last_result is not None:
+        zz = zz.copy()
+        zz[4] = gain_mpc.lift_angle(zz[4], gain_mpc.reference_window(k)[0][0, 4])
+        X, U = rti_linearization(gain_mpc, zz, k)
+        gains.append(riccati_gains(X, U, w.Q, w.R, w.terminal_weight(params), params)[0])
+    else:
+        gains.append(np.full((2, 6), np.nan))
+    return gain_mpc(zz, k)
+
+
+gained = ql.fly(np.zeros(6), recording, steps, pushes=pushes, seed=SEED, params=params)
+K0 = np.array(gains)
+collective, differential = K0[:, 0] + K0[:, 1], K0[:, 0] - K0[:, 1]
+saturated = np.any((gained.controls <= params.u_min + 1e-6) | (gained.controls >= params.u_max - 1e-6), axis=1)
+print("same flight as above:", np.array_equal(gained.states, flight.states))
+print("steps with a thrust on a bound:", int(saturated.sum()), "of", steps)
+for k in (10, 50, 62, 80, 200):
+    print(f"t = {k * params.dt:.2f} s: collective gain on (p_y, v_y) = {np.round(collective[k, [2, 3]], 2)}, "
+          f"differential gain on (p_x, theta, omega) = {np.round(differential[k, [0, 4, 5]], 2)}")
+
+# %% tags=["nbval-ignore-output"]
+tk = t[:-1]
+fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.3, 4.0), sharex=True, layout="constrained")
+for j, name in ((0, "$p_x$"), (2, "$p_y$"), (3, "$v_y$"), (4, "$\\theta$")):
+    ax1.plot(tk, collective[:, j], label=f"$\\partial (u_1+u_2) / \\partial$ {name}")
+for j, name in ((0, "$p_x$"), (1, "$v_x$"), (4, "$\\theta$"), (5, "$\\omega$")):
+    ax2.plot(tk, differential[:, j], label=f"$\\partial (u_1-u_2) / \\partial$ {name}")
+for ax in (ax1, ax2):
+    ax.fill_between(tk, 0, 1, where=saturated, transform=ax.get_xaxis_transform(), color="0.85", step="post",
+                    linewidth=0, label="a thrust on a bound")
+    ax.legend(fontsize=8, ncols=3, loc="lower right")
+ax1.set_ylabel("collective gain")
+ax2.set_ylabel("differential gain")
+ax2.set_xlabel("$t$ [s]")
+viz.save_figure(fig, "part2_gains", FIG)
+viz.show_figure(fig)
+
+# %% [markdown]
+# ## Thrust chatter after large pushes: mostly the cost's choice, partly the single RTI step
+#
+# Right after some pushes the thrusts jump between the bounds over consecutive steps. We count the jumps of
+# more than half the thrust range between consecutive steps, for RTI and for the converged NMPC
+# (`mode="sqp"`, iterated to convergence at every step) on the same seed: the converged solution jumps too,
+# so most of the chatter is what the cost asks for (fast recovery, cheap thrust); the rest is the price of a
+# single QP per step.
+
+# %%
+def jumps(controls):
+    return int(np.sum(np.abs(np.diff(controls, axis=0)) > 0.5 * (params.u_max - params.u_min)))
+
+
+converged = ql.fly(np.zeros(6), ql.MPCController(plan, params, mode="sqp"), steps, pushes=pushes, seed=SEED,
+                   params=params)
+print("thrust jumps larger than half the range: RTI", jumps(flight.controls), "| converged SQP",
+      jumps(converged.controls))
+print(f"largest thrust difference RTI vs converged: {np.abs(flight.controls - converged.controls).max():.2f} N")
 
 # %% [markdown]
 # ## The same flight with a wrapped attitude measurement
@@ -156,6 +265,35 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoFailures": mpc.stats.failures,
     "PartTwoNotebookRuns": summary["runs"],
     "PartTwoNotebookRate": f"{100 * summary['completion_rate']:.0f}",
+    "PartTwoCalmDev": f"{calm_dev:.1e}",
+    "PartTwoCalmDu": f"{calm_du:.1e}",
+    "PartTwoOpenCompleted": "yes" if mo.completed else "no",
+    "PartTwoOpenFinalErr": f"{mo.final_position_error:.2f}",
+    "PartTwoOpenMaxErr": f"{mo.max_tracking_error:.2f}",
+    "PartTwoOpenRotation": f"{mo.rotation:.2f}",
+    "PartTwoSaturatedSteps": int(saturated.sum()),
+    "PartTwoSteps": steps,
+    "PartTwoHoverGainPy": f"{collective[10, 2]:.1f}",
+    "PartTwoHoverGainTheta": f"{differential[10, 4]:.1f}",
+    "PartTwoMaxGainTheta": f"{np.nanmax(np.abs(differential[:, 4])):.1f}",
+    "PartTwoRtiJumps": jumps(flight.controls),
+    "PartTwoSqpJumps": jumps(converged.controls),
+    "PartTwoRtiSqpMaxDu": f"{np.abs(flight.controls - converged.controls).max():.2f}",
+    "PartTwoWrappedMaxDu": f"{np.abs(wrapped.controls - flight.controls).max():.0e}",
+    "PartTwoAnimFrames": len(frames),
+    "PartTwoAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
+    "PartTwoAnimFps": f"{anim_fps:.2f}",
+    "PartTwoMinUsed": f"{flight.controls.min():.2f}",
+    "MpcHorizon": mpc.horizon,
+    "MpcHorizonSeconds": f"{mpc.horizon * params.dt:g}",
+    "MpcQ": ", ".join(f"{q:g}" for q in mpc.weights.q),
+    "MpcR": f"{mpc.weights.r[0]:g}",
+    "RotationTol": f"{ql.ROTATION_TOL:g}",
+    "ClosureTol": f"{ql.CLOSURE_TOL:g}",
+    "PushBound": f"{pushes.bound_array[0]:g}",
+    "PushPeriod": int(ql.push_steps(steps, params)[1] - ql.push_steps(steps, params)[0]),
+    "PartTwoSimSeconds": f"{steps * params.dt:g}",
+    "PartTwoMaxUsed": f"{flight.controls.max():.2f}",
 }, header="notebooks/part2_mpc.ipynb")
 
 # %% [markdown]

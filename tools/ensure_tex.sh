@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Make sure TeX Live (Debian packages) is installed; install it when running as root.
 set -euo pipefail
-PKGS="latexmk lmodern texlive-latex-recommended texlive-latex-extra texlive-fonts-recommended"
-if command -v latexmk >/dev/null 2>&1 && kpsewhich booktabs.sty >/dev/null 2>&1 && kpsewhich cleveref.sty >/dev/null 2>&1 && kpsewhich lmodern.sty >/dev/null 2>&1; then
+PKGS="latexmk lmodern texlive-latex-recommended texlive-latex-extra texlive-fonts-recommended texlive-science"
+if command -v latexmk >/dev/null 2>&1 && kpsewhich booktabs.sty >/dev/null 2>&1 && kpsewhich cleveref.sty >/dev/null 2>&1 && kpsewhich lmodern.sty >/dev/null 2>&1 \
+   && kpsewhich siunitx.sty >/dev/null 2>&1 && kpsewhich animate.sty >/dev/null 2>&1 && kpsewhich placeins.sty >/dev/null 2>&1 \
+   && kpsewhich natbib.sty >/dev/null 2>&1 && command -v bibtex >/dev/null 2>&1; then
   exit 0
 fi
 if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then

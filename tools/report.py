@@ -34,14 +34,19 @@ INPUT_GLOBS = [
     "figures/*.tex",
     "benchmarks/results/*.tex",
     "benchmarks/results/*.pdf",
+    "figures/anim_*/*.png",
 ]
-#: Fixed time stamp of every build (2024-01-01 00:00 UTC), unless the caller sets one.
-SOURCE_DATE_EPOCH = "1704067200"
+#: Fixed time stamp of every build (2026-12-14 00:00 UTC: the date on the title page), unless the caller sets one.
+SOURCE_DATE_EPOCH = "1797206400"
 BAD_LOG = [
     r"^! ",
     r"LaTeX Warning: Reference .* undefined",
     r"LaTeX Warning: Citation .* undefined",
     r"LaTeX Warning: There were undefined references",
+    r"Package natbib Warning: Citation .* undefined",
+    r"Package natbib Warning: There were undefined citations",
+    r"Package biblatex Warning: .* undefined",
+    r"Warning--I didn't find a database entry",
     r"File `.*' not found",
     r"LaTeX Error",
 ]
@@ -69,12 +74,15 @@ def require_latexmk() -> None:
 
 
 def compile_in(folder: Path) -> tuple[int, str]:
-    cmd = ["latexmk", "-pdf", "-interaction=nonstopmode", "-halt-on-error", "-outdir=build", "report.tex"]
+    cmd = ["latexmk", "-pdf", "-bibtex", "-interaction=nonstopmode", "-halt-on-error", "-outdir=build", "report.tex"]
     env = {**os.environ, "FORCE_SOURCE_DATE": "1"}
     env.setdefault("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
     proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env)
     log_path = folder / "build" / "report.log"
     log = log_path.read_text(errors="replace") if log_path.exists() else proc.stdout + proc.stderr
+    blg = folder / "build" / "report.blg"
+    if blg.exists():  # bibtex's own warnings (missing entries) are not in the LaTeX log
+        log += "\n" + blg.read_text(errors="replace")
     return proc.returncode, log
 
 

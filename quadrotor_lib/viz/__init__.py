@@ -12,7 +12,7 @@ One module per job, all sharing the figure style of :mod:`.style`:
 :mod:`.save`              :func:`save_figure`: byte-reproducible PDF/PNG files
 :mod:`.body`              :func:`draw_quadrotor`: the body, propellers and thrust arrows
 :mod:`.frames`            which states an animation shows (hover phases played faster)
-:mod:`.animation`         :func:`animate_robot`, :func:`save_gif`, :func:`save_mp4`, :func:`show_animation`
+:mod:`.animation`         :func:`animate_robot`, :func:`save_gif`, :func:`save_mp4`, :func:`save_frames`
 :mod:`.filmstrip`         :func:`filmstrip`: body snapshots coloured by time, for print
 :mod:`.display`           :func:`show_figure`: compact palette PNGs of figures in Jupyter
 :mod:`.macros`            :func:`write_macros`, :func:`read_macros`: LaTeX macros for the report
@@ -21,7 +21,7 @@ One module per job, all sharing the figure style of :mod:`.style`:
 Arrays are time-major throughout: states ``(T+1, 6)``, controls ``(T, 2)``.
 """
 
-from .animation import animate_robot, save_gif, save_mp4, show_animation
+from .animation import animate_robot, save_frames, save_gif, save_mp4, show_animation
 from .arrays import check_time_major, positions
 from .body import draw_quadrotor
 from .convergence import plot_convergence
@@ -58,6 +58,7 @@ __all__ = [
     "show_animation",
     "save_gif",
     "save_mp4",
+    "save_frames",
     "filmstrip",
     "figure_png",
     "show_figure",

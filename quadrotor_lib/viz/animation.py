@@ -4,7 +4,8 @@ r"""Animating a quadrotor trajectory: a player for Jupyter, GIF and MP4 files.
 real time (subsampled to at most ``fps_max`` frames per second) except in hover phases,
 which play faster and are marked (:mod:`~quadrotor_lib.viz.frames`).
 :func:`show_animation` turns it into inline JavaScript HTML for Jupyter (no ffmpeg
-needed), :func:`save_gif` and :func:`save_mp4` write files.
+needed), :func:`save_gif` and :func:`save_mp4` write files, :func:`save_frames` a few PNG
+frames for LaTeX's ``animate`` package.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from .body import THRUST_ARROW_ARMS, draw_quadrotor, scene_limits
 from .frames import animation_frames, hover_mask
 from .style import COLORS, SCENE_REFERENCE_STYLE, freeze_layout, state_label, style_context
 
-__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4"]
+__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4", "save_frames"]
 
 
 def animate_robot(
@@ -256,3 +257,54 @@ def save_mp4(
                                      extra_args=["-pix_fmt", "yuv420p"])
     anim.save(_writer_target(path), writer=writer, dpi=dpi)
     return True
+
+
+def save_frames(
+    anim: manimation.FuncAnimation, directory: str | Path, max_frames: int = 60, dpi: float = 60,
+    prefix: str = "frame-",
+) -> tuple[list[Path], float]:
+    """Save at most ``max_frames`` evenly spaced frames of ``anim`` as PNG files, for ``\\animategraphics``.
+
+    The files are ``directory/<prefix>000.png``, ``001``, ... (older ``<prefix>*.png`` files
+    there are removed first), byte-reproducible (no software stamp). The frame rate that
+    keeps the animation's own playback speed is returned with them, for
+    ``\\animategraphics[...]{fps}{directory/<prefix>}{0}{n-1}``.
+
+    Parameters
+    ----------
+    anim : FuncAnimation
+        An animation from :func:`animate_robot`.
+    directory : str or Path
+        Output folder, created if missing.
+    max_frames : int
+        Largest number of frames written.
+    dpi : float
+        Resolution of the PNG files.
+    prefix : str
+        File-name prefix.
+
+    Returns
+    -------
+    paths : list of Path
+    fps : float
+        Frames per second of the subsampled sequence at the original playback speed.
+    """
+    if max_frames < 1:
+        raise ValueError(f"max_frames must be at least 1, got {max_frames!r}")
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    for old in out.glob(f"{prefix}*.png"):
+        old.unlink()
+    frames = list(anim.new_frame_seq())
+    pick = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round().astype(int))
+    fig = anim._fig
+    anim._draw_was_started = True  # rendered here: no "deleted without rendering" warning
+    paths = []
+    for n, idx in enumerate(pick):
+        anim._func(frames[idx], *anim._args)
+        path = out / f"{prefix}{n:03d}.png"
+        fig.savefig(path, format="png", dpi=dpi, metadata={"Software": None})
+        paths.append(path)
+    duration = len(frames) * float(getattr(anim, "_interval", 40.0)) / 1e3
+    fps = len(pick) / duration if duration > 0 else 10.0
+    return paths, fps

@@ -25,6 +25,9 @@ from .style import (
 
 __all__ = ["plot_states_controls"]
 
+#: State indices of the pushed components (v_x, v_y, omega), in the order of ``pushes`` columns.
+PUSHED_PANELS = (1, 3, 5)
+
 
 def _steps(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Knots and values for a ``steps-post`` line that also shows the last held interval."""
@@ -45,6 +48,7 @@ def plot_states_controls(
     title: str | None = None,
     *,
     label: str = "trajectory",
+    pushes: np.ndarray | None = None,
     figsize: tuple[float, float] = (10.0, 9.0),
     font_size: float | None = None,
 ) -> Figure:
@@ -72,6 +76,11 @@ def plot_states_controls(
         Figure title.
     label : str
         Legend entry of the trajectory.
+    pushes : ndarray, shape (T, 3), optional
+        Pushes :math:`(\\Delta v_x, \\Delta v_y, \\Delta\\omega)` added to ``x[k+1]`` (e.g.
+        :attr:`~quadrotor_lib.simulator.Flight.pushes`; zero rows without a push), drawn as
+        arrows of that length on the :math:`v_x`, :math:`v_y` and :math:`\\omega` panels at
+        ``t[k+1]``, ending at the pushed state.
     figsize : tuple of float
         Figure size in inches.
     font_size : float, optional
@@ -129,6 +138,19 @@ def plot_states_controls(
             span = p.u_max - p.u_min
             ax.set_ylim(p.u_min - 0.06 * span, p.u_max + 0.06 * span)
             ax.set_ylabel(control_label(j))
+        if pushes is not None:
+            W = check_time_major(pushes, len(PUSHED_PANELS), "pushes")
+            for k in np.flatnonzero(np.any(W[: n - 1] != 0.0, axis=1)):
+                for c, i in enumerate(PUSHED_PANELS):
+                    if W[k, c] != 0.0:
+                        axes[i // 2, i % 2].annotate(
+                            "", xy=(t[k + 1], X[k + 1, i]), xytext=(t[k + 1], X[k + 1, i] - W[k, c]),
+                            arrowprops={"arrowstyle": "-|>", "color": PUSH_STYLE["color"], "linewidth": 1.0,
+                                        "shrinkA": 0.0, "shrinkB": 0.0, "mutation_scale": 7},
+                        )
+            if np.any(W != 0.0):
+                handles.setdefault("push $\\Delta v_x, \\Delta v_y, \\Delta\\omega$",
+                                   plt.Line2D([], [], color=PUSH_STYLE["color"], marker="$\\uparrow$", linestyle=""))
         for ax in axes.flat:
             for k, tp in enumerate(() if push_times is None else np.ravel(push_times)):
                 h = ax.axvline(float(tp), **PUSH_STYLE, label="push" if k == 0 else None)
