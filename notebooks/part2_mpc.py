@@ -149,8 +149,10 @@ print(f"open loop under the same pushes: completed {mo.completed}, rotation {mo.
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_path({"plan": plan.states, "MPC, no pushes": calm.states, "MPC, pushes (seed 0)": flight.states,
-                     "plan open loop, same pushes": open_loop.states}, figsize=(6.3, 4.2),
+                     "plan open loop, same pushes": open_loop.states}, figsize=(4.0, 4.2),
                     title="Feedback against pushes")
+fig.axes[0].set(xlim=(-1.6, 1.6), ylim=(-0.8, 2.6))  # the open-loop path leaves this frame
+fig.axes[0].legend(loc="upper right", fontsize=8)
 viz.save_figure(fig, "part2_overlay", FIG)
 viz.show_figure(fig)
 
@@ -193,7 +195,7 @@ for k in (10, 50, 62, 80, 200):
 
 # %% tags=["nbval-ignore-output"]
 tk = t[:-1]
-fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.3, 4.0), sharex=True, layout="constrained")
+fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 4.0), sharex=True, layout="constrained")
 for j, name in ((0, "$p_x$"), (2, "$p_y$"), (3, "$v_y$"), (4, "$\\theta$")):
     ax1.plot(tk, collective[:, j], label=f"$\\partial (u_1+u_2) / \\partial$ {name}")
 for j, name in ((0, "$p_x$"), (1, "$v_x$"), (4, "$\\theta$"), (5, "$\\omega$")):
@@ -201,7 +203,7 @@ for j, name in ((0, "$p_x$"), (1, "$v_x$"), (4, "$\\theta$"), (5, "$\\omega$")):
 for ax in (ax1, ax2):
     ax.fill_between(tk, 0, 1, where=saturated, transform=ax.get_xaxis_transform(), color="0.85", step="post",
                     linewidth=0, label="a thrust on a bound")
-    ax.legend(fontsize=8, ncols=3, loc="lower right")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
 ax1.set_ylabel("collective gain")
 ax2.set_ylabel("differential gain")
 ax2.set_xlabel("$t$ [s]")
