@@ -27,6 +27,8 @@ __all__ = ["plot_states_controls"]
 
 #: State indices of the pushed components (v_x, v_y, omega), in the order of ``pushes`` columns.
 PUSHED_PANELS = (1, 3, 5)
+#: Colour of the push arrows (black: distinct from the curves and from the push-instant lines).
+PUSH_ARROW_COLOR = "black"
 
 
 def _steps(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -145,12 +147,13 @@ def plot_states_controls(
                     if W[k, c] != 0.0:
                         axes[i // 2, i % 2].annotate(
                             "", xy=(t[k + 1], X[k + 1, i]), xytext=(t[k + 1], X[k + 1, i] - W[k, c]),
-                            arrowprops={"arrowstyle": "-|>", "color": PUSH_STYLE["color"], "linewidth": 1.0,
-                                        "shrinkA": 0.0, "shrinkB": 0.0, "mutation_scale": 7},
+                            arrowprops={"arrowstyle": "-|>", "color": PUSH_ARROW_COLOR, "linewidth": 1.6,
+                                        "shrinkA": 0.0, "shrinkB": 0.0, "mutation_scale": 10},
+                            zorder=5,
                         )
             if np.any(W != 0.0):
-                handles.setdefault("push $\\Delta v_x, \\Delta v_y, \\Delta\\omega$",
-                                   plt.Line2D([], [], color=PUSH_STYLE["color"], marker="$\\uparrow$", linestyle=""))
+                handles.setdefault("push $(\\Delta v_x, \\Delta v_y, \\Delta\\omega)$",
+                                   plt.Line2D([], [], color=PUSH_ARROW_COLOR, marker="^", markersize=6, linewidth=1.6))
         for ax in axes.flat:
             for k, tp in enumerate(() if push_times is None else np.ravel(push_times)):
                 h = ax.axvline(float(tp), **PUSH_STYLE, label="push" if k == 0 else None)
