@@ -64,6 +64,7 @@ print(f"largest |multiplier| of p_y >= 0 (k >= 2): {max_multiplier:.1f}")
 # %% tags=["nbval-ignore-output"]
 t = np.arange(problem.horizon + 1) * params.dt
 fig = viz.plot_states_controls(t, bounded.states, bounded.controls, reference=problem.x_ref,
+                               reference_label="geometric reference",
                                u_ref=problem.u_ref, params=params, title="Bonus: optimal looping with $p_y \\geq 0$",
                                label="plan, $p_y \\geq 0$")
 viz.save_figure(fig, "bonus_states_controls", FIG)
@@ -71,7 +72,8 @@ viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_path({"plan, unconstrained": free.states, "plan, $p_y \\geq 0$": bounded.states},
-                    reference=problem.x_ref, min_altitude=0.0, title="Paths with and without the altitude constraint")
+                    reference=problem.x_ref, reference_label="geometric reference", min_altitude=0.0,
+                    title="Paths with and without the altitude constraint")
 viz.save_figure(fig, "bonus_paths", FIG)
 viz.show_figure(fig)
 
@@ -131,6 +133,7 @@ viz.show_figure(fig)
 # %% tags=["nbval-ignore-output"]
 push_times = t[ql.push_steps(steps, params) + 1]
 fig = viz.plot_states_controls(t, pushed.states, pushed.controls, reference=mpc.reference_states[: steps + 1],
+                               reference_label="plan",
                                u_ref=mpc.reference_controls[:steps], params=params, push_times=push_times,
                                title="Bonus: MPC with robust $p_y \\geq 0$ under pushes (seed 0)",
                                label="MPC (RTI)", pushes=pushed.pushes)
@@ -143,12 +146,13 @@ viz.show_figure(fig)
 
 # %%
 anim = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
-                         reference=mpc.reference_states[: steps + 1], fps_max=12.5,
+                         reference=mpc.reference_states[: steps + 1], reference_label="plan", fps_max=12.5,
                          title="Bonus: MPC with $p_y \\geq 0$ and pushes")
 viz.save_gif(anim, FIG / "bonus_mpc.gif")
 # the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
 small = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
-                          reference=mpc.reference_states[: steps + 1], fps_max=12.5, figsize=(3.8, 3.6))
+                          reference=mpc.reference_states[: steps + 1],
+                          reference_label="plan", fps_max=12.5, figsize=(3.8, 3.6))
 frames, anim_fps = viz.save_frames(small, FIG / "anim_bonus", max_frames=60, dpi=90)
 plt.close("all")
 
@@ -157,6 +161,7 @@ plt.close("all")
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(pushed.states, pushed.controls, params=params, reference=mpc.reference_states[: steps + 1],
+                    reference_label="plan",
                     window=(0.8, 4.0), title="Bonus: robust $p_y \\geq 0$, pushes, $0.8 \\leq t \\leq 4$ s")
 viz.save_figure(fig, "bonus_filmstrip", FIG)
 viz.show_figure(fig)

@@ -123,13 +123,15 @@ viz.show_figure(fig)
 # %% tags=["nbval-ignore-output"]
 t = np.arange(problem.horizon + 1) * params.dt
 fig = viz.plot_states_controls(t, result.states, result.controls, reference=problem.x_ref,
+                               reference_label="geometric reference",
                                u_ref=problem.u_ref, params=params, title="Part 1: optimal looping",
-                               label="SQP optimum")
+                               label="plan (SQP optimum)")
 viz.save_figure(fig, "part1_states_controls", FIG)
 viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]
-fig = viz.plot_path({"SQP optimum": result.states}, reference=problem.x_ref, title="Path in the plane")
+fig = viz.plot_path({"SQP optimum": result.states}, reference=problem.x_ref,
+                    reference_label="geometric reference", title="Path in the plane")
 viz.save_figure(fig, "part1_path", FIG)
 viz.show_figure(fig)
 
@@ -143,11 +145,13 @@ viz.show_figure(fig)
 
 # %%
 anim = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
-                         reference=problem.x_ref, fps_max=12.5, title="Part 1: optimal looping")
+                         reference=problem.x_ref,
+                         reference_label="geometric reference", fps_max=12.5, title="Part 1: optimal looping")
 viz.save_gif(anim, FIG / "part1_looping.gif")
 # the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
 small = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
-                          reference=problem.x_ref, fps_max=12.5, figsize=(3.8, 3.6))
+                          reference=problem.x_ref,
+                          reference_label="geometric reference", fps_max=12.5, figsize=(3.8, 3.6))
 frames, anim_fps = viz.save_frames(small, FIG / "anim_part1", max_frames=50, dpi=90)
 plt.close("all")
 
@@ -156,6 +160,7 @@ plt.close("all")
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(result.states, result.controls, params=params, reference=problem.x_ref,
+                    reference_label="geometric reference",
                     title="Part 1: snapshots of the looping")
 viz.save_figure(fig, "part1_filmstrip", FIG)
 viz.show_figure(fig)

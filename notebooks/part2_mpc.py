@@ -98,6 +98,7 @@ viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_states_controls(t, flight.states, flight.controls, reference=mpc.reference_states[: steps + 1],
+                               reference_label="plan",
                                u_ref=mpc.reference_controls[:steps], params=params,
                                push_times=push_times, title="Part 2: MPC under random pushes (seed 0)",
                                label="MPC (RTI)", pushes=flight.pushes)
@@ -112,11 +113,13 @@ viz.show_figure(fig)
 
 # %%
 anim = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
-                         reference=mpc.reference_states[: steps + 1], fps_max=12.5, title="Part 2: MPC with pushes")
+                         reference=mpc.reference_states[: steps + 1],
+                         reference_label="plan", fps_max=12.5, title="Part 2: MPC with pushes")
 viz.save_gif(anim, FIG / "part2_mpc.gif")
 # the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
 small = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
-                          reference=mpc.reference_states[: steps + 1], fps_max=12.5, figsize=(3.8, 3.6))
+                          reference=mpc.reference_states[: steps + 1],
+                          reference_label="plan", fps_max=12.5, figsize=(3.8, 3.6))
 frames, anim_fps = viz.save_frames(small, FIG / "anim_part2", max_frames=60, dpi=90)
 plt.close("all")
 
@@ -125,6 +128,7 @@ plt.close("all")
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(flight.states, flight.controls, params=params, reference=mpc.reference_states[: steps + 1],
+                    reference_label="plan",
                     window=(0.8, 4.0), title="Part 2: MPC with pushes, $0.8 \\leq t \\leq 4$ s")
 viz.save_figure(fig, "part2_filmstrip", FIG)
 viz.show_figure(fig)

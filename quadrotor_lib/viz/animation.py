@@ -43,6 +43,7 @@ def animate_robot(
     figsize: tuple[float, float] | None = None,
     dpi: float = 100,
     t0: float = 0.0,
+    reference_label: str = "reference",
 ) -> manimation.FuncAnimation:
     """Animate a quadrotor trajectory, in real time except in hover phases.
 
@@ -77,6 +78,8 @@ def animate_robot(
         Figure size in inches; default about 6 in wide with the data's aspect ratio.
     dpi : float
         Figure resolution (frames of ``to_jshtml`` and the GIF are rendered at it).
+    reference_label : str
+        Legend entry of ``reference`` (e.g. "plan" when the reference is a plan).
     t0 : float
         Time of the first state in s, for the time label.
 
@@ -124,7 +127,7 @@ def animate_robot(
     with style_context(10.0):
         fig, ax = plt.subplots(figsize=figsize, dpi=dpi, layout="constrained")
         if R is not None:
-            ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label="reference", zorder=2)
+            ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label=reference_label, zorder=2)
         (trail,) = ax.plot([], [], color=COLORS[0], linewidth=1.6, label="flown path" if show_trail else None,
                            zorder=3)
         ax.set_xlim(lo[0], hi[0])

@@ -105,6 +105,7 @@ def filmstrip(
     show_thrust: bool = True,
     figsize: tuple[float, float] | None = None,
     colorbar: bool = True,
+    reference_label: str = "reference",
 ) -> Figure:
     """Static picture of a trajectory: body snapshots coloured by time along the path.
 
@@ -144,6 +145,8 @@ def filmstrip(
     figsize : tuple of float, optional
         Size of a new figure in inches; default 4.72 in (12 cm) wide with a height
         fitted to the path.
+    reference_label : str
+        Legend entry of ``reference`` (e.g. "plan" when the reference is a plan).
     colorbar : bool
         Add a colour bar of the time in s.
 
@@ -188,7 +191,7 @@ def filmstrip(
         else:
             fig = ax.get_figure(root=True)
         if R is not None:
-            ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label="reference", zorder=2)
+            ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label=reference_label, zorder=2)
         ax.plot(pos[:, 0], pos[:, 1], color="0.55", linewidth=1.0, label="path", zorder=2.5)
         for rank, k in enumerate(idx):
             control = None if U is None or len(U) == 0 else U[min(k, len(U) - 1)]

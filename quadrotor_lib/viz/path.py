@@ -23,6 +23,7 @@ def plot_path(
     *,
     mark_start: bool = True,
     figsize: tuple[float, float] = (4.7, 4.4),
+    reference_label: str = "reference",
 ) -> Figure:
     """Overlay of the paths :math:`p_y` against :math:`p_x` of several trajectories.
 
@@ -41,6 +42,8 @@ def plot_path(
         Axes title.
     mark_start : bool
         Mark the first point of every path with a circle.
+    reference_label : str
+        Legend entry of ``reference`` (e.g. "plan" when the reference is a plan).
     figsize : tuple of float
         Size of a new figure in inches (default 12 cm wide).
 
@@ -55,7 +58,7 @@ def plot_path(
         pts = []
         if reference is not None:
             R = positions(reference, "reference")
-            ax.plot(R[:, 0], R[:, 1], **REFERENCE_STYLE, label="reference", zorder=2)
+            ax.plot(R[:, 0], R[:, 1], **REFERENCE_STYLE, label=reference_label, zorder=2)
             pts.append(R)
         for k, (name, a) in enumerate(paths.items()):
             P = positions(a, f"paths[{name!r}]")

@@ -50,6 +50,7 @@ def plot_states_controls(
     title: str | None = None,
     *,
     label: str = "trajectory",
+    reference_label: str = "reference",
     pushes: np.ndarray | None = None,
     figsize: tuple[float, float] = (10.0, 9.0),
     font_size: float | None = None,
@@ -78,6 +79,8 @@ def plot_states_controls(
         Figure title.
     label : str
         Legend entry of the trajectory.
+    reference_label : str
+        Legend entry of ``reference`` and ``u_ref`` (e.g. "plan" when the reference is a plan).
     pushes : ndarray, shape (T, 3), optional
         Pushes :math:`(\\Delta v_x, \\Delta v_y, \\Delta\\omega)` added to ``x[k+1]`` (e.g.
         :attr:`~quadrotor_lib.simulator.Flight.pushes`; zero rows without a push), drawn as
@@ -124,12 +127,12 @@ def plot_states_controls(
             handles.setdefault(label, h)
             if R is not None:
                 m = min(len(R), len(t))
-                (h,) = ax.plot(t[:m], R[:m, i], **REFERENCE_STYLE, label="reference")
-                handles.setdefault("reference", h)
+                (h,) = ax.plot(t[:m], R[:m, i], **REFERENCE_STYLE, label=reference_label)
+                handles.setdefault(reference_label, h)
             ax.set_ylabel(state_label(i))
         for j in range(NU):
             ax = axes[3, j]
-            for values, style, name in ((U, {"color": COLORS[0]}, label), (UR, REFERENCE_STYLE, "reference")):
+            for values, style, name in ((U, {"color": COLORS[0]}, label), (UR, REFERENCE_STYLE, reference_label)):
                 if values is not None and len(values):
                     tt, vv = _steps(t, values[:, j])
                     (h,) = ax.plot(tt, vv, drawstyle="steps-post", **style, label=name)
