@@ -327,4 +327,4 @@ viz.show_figure(fig)
 # looping through a random push every second, with thrusts always inside $[0, 10]$ N, no QP failure,
 # and solve times far below the 40 ms control period. The pushes cost tracking accuracy (tens of
 # centimetres at the worst moment), not the manoeuvre: every seed of the short study completes the
-# loop. The 100-seed study and the comparison with an IPOPT NMPC are in `benchmarks/` and the report.
+# loop. The 1000-seed studies and the comparison with an IPOPT NMPC are in `benchmarks/` and the report.
