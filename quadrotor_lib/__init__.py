@@ -1,19 +1,20 @@
 """Planar quadrotor looping: model, generic OCP, sparse SQP, MPC, simulator and plots.
 
-Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``sqp`` (solver)
+Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``solver``
 → ``quadrotor`` / ``looping`` (problem builders, the Part-1 design) → ``mpc`` (controller)
-→ ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``plotting`` / ``animation``.
+→ ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``viz`` (figures, animations, report macros).
 """
 
 from .disturbance import PushModel
 from .looping import LoopingDesign, looping_problem, looping_reference, solve_looping
 from .metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
 from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
-from .mpc import MPCController, MPCStats, MPCWeights, altitude_backoff
+from .mpc import MPCController, MPCStats, MPCWeights
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
 from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
-from .sqp import OCPQP, SQPIteration, SQPOptions, SQPResult, solve_sqp
+from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
+from .tightening import altitude_backoff, recovery_acceleration
 
 __all__ = [
     "QuadrotorParams",
@@ -26,6 +27,7 @@ __all__ = [
     "SQPOptions",
     "SQPIteration",
     "SQPResult",
+    "SQPStatus",
     "solve_sqp",
     "quadrotor_ocp",
     "flat_trajectory",
@@ -41,6 +43,7 @@ __all__ = [
     "MPCStats",
     "MPCWeights",
     "altitude_backoff",
+    "recovery_acceleration",
     "PushModel",
     "simulate",
     "fly",

@@ -22,31 +22,12 @@ warm start is moved to the same branch, so a raw, wrapped or :math:`2\pi`-shifte
 measurement gives the same thrusts, and the controller always turns the short way to the
 reference attitude (never a full extra circle, e.g. at hover past the plan's end).
 
-**Robust altitude bound** (``min_altitude``). Pushes :math:`w` with :math:`|w_{v_y}| \le \bar w`
-(the :class:`~quadrotor_lib.disturbance.PushModel`) are added to the velocity right after
-the Euler step. The position one step ahead, :math:`p_{y,1} = p_y + \Delta t\, v_y`, is fixed
-by the measured state; the next one, :math:`p_{y,2} = p_{y,1} + \Delta t (v_{y,1} + w)`, is the
-first the thrust can act on, but a push on :math:`v_{y,1}` moves it by up to
-:math:`\Delta t\,\bar w` before any thrust can answer. So every knot that a push can reach is
-tightened (back-off) by the worst deviation the push causes before the controller has
-cancelled it: with the largest extra upward acceleration :math:`a_r = 2u_{\max}/m - g`
-(level attitude, the plan near hover where it is near the ground) the velocity error
-after :math:`l` corrective steps is :math:`\max(0, \bar w - l\,\Delta t\, a_r)`, so the position
-error :math:`m` steps after the push is
-
-.. math::
-
-    b(m) = \Delta t \sum_{l=0}^{m-1} \max(0,\; \bar w - l\,\Delta t\, a_r),
-
-non-decreasing in :math:`m` and constant once the push is cancelled. Knot :math:`k` gets
-:math:`b_k = b(k - j)`, where :math:`j` is the first knot whose velocity a push can hit
-(from the push schedule; every knot when it is unknown), and :math:`b_k = 0` before it. For
-the course (:math:`\bar w = 1` m/s, :math:`a_r = 30.2` m/s²) one corrective step suffices and
-:math:`b = \Delta t\,\bar w = 0.04` m. It is the smallest margin that works: :math:`b(1)` is the
-displacement no thrust can prevent, and :math:`b(m)` is what the fastest recovery leaves.
-The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers of the
-hard problem), so the QP is feasible after any push; when the hard problem is
-feasible the penalty is exact. A push bound of zero gives the nominal soft bound.
+**Robust altitude bound** (``min_altitude``): :math:`p_{y,k} \ge y_{\min} + b_k` on the
+predicted knots, the back-off :math:`b_k` derived from the push bound, :math:`\Delta t` and the
+thrust headroom of the plan (:mod:`~quadrotor_lib.tightening`, which gives the derivation).
+The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers of the hard
+problem), so the QP is feasible after any push. A push bound of zero gives the nominal soft
+bound.
 
 - **Warm start**: the previous primal solution and costates are shifted by one step
   (the last knot repeats the reference).
@@ -70,13 +51,13 @@ from scipy.linalg import solve_discrete_are
 from .checks import check_positive_int, check_real, check_vector
 from .disturbance import PushModel
 from .model import NU, NX, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
-from .quadrotor import ALTITUDE, altitude_bounds, quadrotor_ocp
-from .sqp import OCPQP, SQPOptions, SQPResult, solve_sqp
+from .quadrotor import ALTITUDE, THETA, altitude_bounds, quadrotor_ocp
+from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
+from .tightening import altitude_backoff, recovery_acceleration
 
-__all__ = ["MPCController", "MPCStats", "MPCWeights", "altitude_backoff"]
+__all__ = ["MPCController", "MPCStats", "MPCWeights"]
 
-_OK_STATUSES = ("converged", "max_iterations", "line_search_failed")
-THETA = 4  # index of the body angle in the state
+SQP_TIME_BUDGET = 0.012  # s, per control step in mode="sqp": well inside the 40 ms period
 
 
 @dataclass(frozen=True)
@@ -130,6 +111,8 @@ class MPCStats:
     """Per-step statistics of an :class:`MPCController` (one entry per call)."""
 
     solve_time: list[float] = field(default_factory=list)
+    preparation_time: list[float] = field(default_factory=list)
+    feedback_time: list[float] = field(default_factory=list)
     sqp_iterations: list[int] = field(default_factory=list)
     qp_status: list[str] = field(default_factory=list)
     failed: list[bool] = field(default_factory=list)
@@ -142,32 +125,23 @@ class MPCStats:
         return int(sum(self.failed))
 
     def summary(self) -> dict[str, float]:
-        """Median, 99th percentile and maximum solve time (s), mean iterations, failures."""
+        """Median, 99th percentile and maximum step time (s), the same for its preparation
+        (linearization, QP assembly) and feedback (QP solves) parts, mean iterations, failures."""
         t = np.asarray(self.solve_time) if self.solve_time else np.zeros(1)
+        prep = np.asarray(self.preparation_time) if self.preparation_time else np.zeros(1)
+        feed = np.asarray(self.feedback_time) if self.feedback_time else np.zeros(1)
         return {
             "steps": len(self.solve_time),
             "median_solve_time": float(np.median(t)),
             "p99_solve_time": float(np.percentile(t, 99)),
             "max_solve_time": float(t.max()),
+            "median_preparation_time": float(np.median(prep)),
+            "p99_preparation_time": float(np.percentile(prep, 99)),
+            "median_feedback_time": float(np.median(feed)),
+            "p99_feedback_time": float(np.percentile(feed, 99)),
             "mean_sqp_iterations": float(np.mean(self.sqp_iterations)) if self.sqp_iterations else 0.0,
             "failures": self.failures,
         }
-
-
-def altitude_backoff(pushes: PushModel, params: QuadrotorParams | None = None, steps: int = 50) -> np.ndarray:
-    """Back-off :math:`b(m)`, :math:`m = 0, \\dots,` ``steps``, of the altitude bound ``m`` steps after a push.
-
-    See the module docstring: :math:`b(0) = 0` and
-    :math:`b(m) = \\Delta t \\sum_{l<m} \\max(0, \\bar w - l \\Delta t a_r)`, with :math:`\\bar w` the
-    push bound on :math:`v_y` and :math:`a_r = 2 u_{\\max}/m - g`.
-    """
-    p = check_params(params)
-    w = pushes.bound_array[1]
-    a_r = 2.0 * p.u_max / p.mass - p.gravity
-    if w > 0 and a_r <= 0:
-        raise ValueError("the thrust cannot accelerate the quadrotor upwards: no back-off keeps the altitude")
-    velocity_error = np.maximum(0.0, w - np.arange(steps) * p.dt * max(a_r, 0.0))
-    return np.concatenate([[0.0], p.dt * np.cumsum(velocity_error)])
 
 
 def _plan_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
@@ -215,8 +189,10 @@ class MPCController:
         qpsolvers backend for the QPs (overrides ``sqp_options.qp_solver``; default Clarabel).
     sqp_options : SQPOptions, optional
         SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
-        small, and every QP is convex with no re-solve), at most 20 iterations in
-        ``"sqp"`` mode; ``"rti"`` mode forces one iteration and full steps.
+        small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
+        iterations and a time budget of ``SQP_TIME_BUDGET`` (12 ms) per step, after which the
+        last accepted iterate is applied (status ``time_limit``; the flight then depends on
+        the machine's speed); ``"rti"`` mode forces one iteration, full steps and no budget.
     lift_angle : bool
         Lift the measured angle to the reference branch (default). ``False`` takes it as
         measured, for comparison only: a wrapped or shifted measurement then makes the
@@ -264,7 +240,10 @@ class MPCController:
         self.reference_states = np.vstack([plan_x, np.repeat(hover_x[None], pad, axis=0)])
         self.reference_controls = np.vstack([plan_u, np.full((pad, NU), hover_thrust(p))])
         self.plan_length = len(plan_u)
-        self.backoff = altitude_backoff(self.pushes, p, horizon)
+        self.recovery = 2.0 * p.u_max / p.mass - p.gravity  # hover headroom; the plan's near the ground:
+        if min_altitude is not None and not self.pushes.is_zero:
+            self.recovery = recovery_acceleration(plan_x, plan_u, min_altitude, self.pushes, p, horizon)
+        self.backoff = altitude_backoff(self.pushes, p, horizon, self.recovery)
         w = self.weights
         self.problem = quadrotor_ocp(
             p, horizon, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: horizon + 1],
@@ -272,10 +251,12 @@ class MPCController:
             state_bound_penalty=slack_penalty if min_altitude is not None else None, name="mpc",
         )
         self.qp = OCPQP(self.problem)
-        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20)
+        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
         if qp_solver is not None:
             base = replace(base, qp_solver=qp_solver)
-        self.sqp_options = replace(base, max_iterations=1, line_search=False) if mode == "rti" else base
+        # RTI: one QP and no time budget, so a run does not depend on the machine's load
+        rti = replace(base, max_iterations=1, line_search=False, max_time=None)
+        self.sqp_options = rti if mode == "rti" else base
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -284,6 +265,7 @@ class MPCController:
         self._X: np.ndarray | None = None
         self._U: np.ndarray | None = None
         self._lam: np.ndarray | None = None
+        self._working_set: np.ndarray | None = None
         self._last_i: int | None = None
         self.stats = MPCStats()
         self.last_result: SQPResult | None = None
@@ -358,22 +340,29 @@ class MPCController:
             x_min = altitude_bounds(self.horizon, self.altitude_bound(i))
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref, x_min=x_min)
             self.qp.update_bounds(prob)
-        result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp)
+        working_set = None
+        if lam is not None and self._working_set is not None:
+            working_set = self.qp.shift_working_set(self._working_set, min(i - self._last_i, self.horizon))
+        result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp, working_set=working_set)
         finite = np.all(np.isfinite(result.controls)) and np.all(np.isfinite(result.states))
-        ok = bool(result.status in _OK_STATUSES and finite)
+        ok = bool(result.status.usable and finite)
         if ok:
             self._X, self._U, self._lam = result.states, result.controls, result.costates
+            self._working_set = result.working_set
             u = result.controls[0]
         else:
             # fallback: the shifted previous plan (already in U), or hover
             u = U[0] if self._U is not None else np.full(NU, hover_thrust(p))
             self._X, self._U = X, U
             self._lam = lam if lam is not None else np.zeros((self.horizon + 1, NX))
+            self._working_set = working_set
         self._last_i = i
         u = np.clip(np.nan_to_num(u, nan=hover_thrust(p)), p.u_min, p.u_max)
         self.last_result = result
         st = self.stats
         st.solve_time.append(time.perf_counter() - t0)
+        st.preparation_time.append(result.preparation_time)
+        st.feedback_time.append(result.feedback_time)
         st.sqp_iterations.append(result.iterations)
         st.qp_status.append(result.history[-1].qp_status if result.history else str(result.status))
         st.failed.append(not ok)
