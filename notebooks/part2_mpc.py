@@ -56,7 +56,7 @@ print(params)
 #
 # * **Warm start:** the previous solution (states, controls, costates) shifted by one step.
 # * **Real-time iteration (RTI):** one SQP iteration — one sparse QP solved by Clarabel — per step, with
-#   the Gauss-Newton Hessian (convex, nearly exact when tracking a feasible plan). `mode="sqp"` iterates to
+#   the Gauss-Newton Hessian (convex; it drops only the curvature of the dynamics). `mode="sqp"` iterates to
 #   convergence instead.
 # * **Fallback:** if a QP fails, the next control of the shifted previous plan is applied and counted;
 #   the returned control is always finite and inside the thrust bounds.
@@ -218,8 +218,8 @@ viz.show_figure(fig)
 # ## Thrust chatter after large pushes: mostly the cost's choice, partly the single RTI step
 #
 # Right after some pushes the thrusts jump between the bounds over consecutive steps. We count the jumps of
-# more than half the thrust range between consecutive steps, for RTI and for the converged NMPC
-# (`mode="sqp"`, iterated to convergence at every step) on the same seed: the converged solution jumps too,
+# more than half the thrust range between consecutive steps, for RTI and for the SQP-mode MPC
+# (`mode="sqp"`, iterated towards convergence within its time budget) on the same seed: it jumps too,
 # so most of the chatter is what the cost asks for (fast recovery, cheap thrust); the rest is the price of a
 # single QP per step.
 
