@@ -4,7 +4,8 @@ r"""Animating a quadrotor trajectory: a player for Jupyter, GIF and MP4 files.
 real time (subsampled to at most ``fps_max`` frames per second) except in hover phases,
 which play faster and are marked (:mod:`~quadrotor_lib.viz.frames`).
 :func:`show_animation` turns it into inline JavaScript HTML for Jupyter (no ffmpeg
-needed), :func:`save_gif` and :func:`save_mp4` write files.
+needed), :func:`save_gif` and :func:`save_mp4` write files, :func:`save_frames` a few PNG
+frames for LaTeX's ``animate`` package.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from .body import THRUST_ARROW_ARMS, draw_quadrotor, scene_limits
 from .frames import animation_frames, hover_mask
 from .style import COLORS, SCENE_REFERENCE_STYLE, freeze_layout, state_label, style_context
 
-__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4"]
+__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4", "save_frames"]
 
 
 def animate_robot(
@@ -42,6 +43,7 @@ def animate_robot(
     figsize: tuple[float, float] | None = None,
     dpi: float = 100,
     t0: float = 0.0,
+    reference_label: str = "reference",
 ) -> manimation.FuncAnimation:
     """Animate a quadrotor trajectory, in real time except in hover phases.
 
@@ -76,6 +78,8 @@ def animate_robot(
         Figure size in inches; default about 6 in wide with the data's aspect ratio.
     dpi : float
         Figure resolution (frames of ``to_jshtml`` and the GIF are rendered at it).
+    reference_label : str
+        Legend entry of ``reference`` (e.g. "plan" when the reference is a plan).
     t0 : float
         Time of the first state in s, for the time label.
 
@@ -123,7 +127,7 @@ def animate_robot(
     with style_context(10.0):
         fig, ax = plt.subplots(figsize=figsize, dpi=dpi, layout="constrained")
         if R is not None:
-            ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label="reference", zorder=2)
+            ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label=reference_label, zorder=2)
         (trail,) = ax.plot([], [], color=COLORS[0], linewidth=1.6, label="flown path" if show_trail else None,
                            zorder=3)
         ax.set_xlim(lo[0], hi[0])
@@ -256,3 +260,54 @@ def save_mp4(
                                      extra_args=["-pix_fmt", "yuv420p"])
     anim.save(_writer_target(path), writer=writer, dpi=dpi)
     return True
+
+
+def save_frames(
+    anim: manimation.FuncAnimation, directory: str | Path, max_frames: int = 60, dpi: float = 60,
+    prefix: str = "frame-",
+) -> tuple[list[Path], float]:
+    """Save at most ``max_frames`` evenly spaced frames of ``anim`` as PNG files, for ``\\animategraphics``.
+
+    The files are ``directory/<prefix>000.png``, ``001``, ... (older ``<prefix>*.png`` files
+    there are removed first), byte-reproducible (no software stamp). The frame rate that
+    keeps the animation's own playback speed is returned with them, for
+    ``\\animategraphics[...]{fps}{directory/<prefix>}{0}{n-1}``.
+
+    Parameters
+    ----------
+    anim : FuncAnimation
+        An animation from :func:`animate_robot`.
+    directory : str or Path
+        Output folder, created if missing.
+    max_frames : int
+        Largest number of frames written.
+    dpi : float
+        Resolution of the PNG files.
+    prefix : str
+        File-name prefix.
+
+    Returns
+    -------
+    paths : list of Path
+    fps : float
+        Frames per second of the subsampled sequence at the original playback speed.
+    """
+    if max_frames < 1:
+        raise ValueError(f"max_frames must be at least 1, got {max_frames!r}")
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    for old in out.glob(f"{prefix}*.png"):
+        old.unlink()
+    frames = list(anim.new_frame_seq())
+    pick = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round().astype(int))
+    fig = anim._fig
+    anim._draw_was_started = True  # rendered here: no "deleted without rendering" warning
+    paths = []
+    for n, idx in enumerate(pick):
+        anim._func(frames[idx], *anim._args)
+        path = out / f"{prefix}{n:03d}.png"
+        fig.savefig(path, format="png", dpi=dpi, metadata={"Software": None})
+        paths.append(path)
+    duration = len(frames) * float(getattr(anim, "_interval", 40.0)) / 1e3
+    fps = len(pick) / duration if duration > 0 else 10.0
+    return paths, fps
