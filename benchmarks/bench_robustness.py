@@ -109,6 +109,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 100, quick 1)")
     ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 1)")
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--replot", action="store_true", help="only redraw the figures from the CSV files of --output-dir")
     ap.add_argument("--output-dir", default=None)
     args = ap.parse_args(argv)
     n_main = args.seeds or (2 if args.quick else 1000)
@@ -116,6 +117,9 @@ def main(argv=None) -> dict:
     n_sweep = args.sweep_seeds or (1 if args.quick else 100)
     n_fault = args.fault_seeds or (1 if args.quick else 100)
     out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
+    if args.replot:
+        replot(out)
+        return {"output_dir": out}
     info = bc.machine_info()
     plans = {"part2": solve_looping(), "bonus": solve_looping(min_altitude=0.0)}
     arrays = {k: (p.states, p.controls) for k, p in plans.items()}
@@ -264,6 +268,24 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     print((out / "robustness.md").read_text())
 
 
+def replot(out: Path) -> None:
+    """Redraw both figures from ``robustness_summary.csv`` and ``robustness.csv`` in ``out``."""
+    import csv
+
+    def rows(name):
+        with open(out / name, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def num(row):
+        return {k: (float(v) if k not in ("study",) and v not in ("True", "False", "") else v) for k, v in row.items()}
+
+    sweep_rows = [num(r) for r in rows("robustness_summary.csv") if r.get("push_scale")]
+    per_run = [num(r) for r in rows("robustness.csv")]
+    plot_sweep(out, sweep_rows)
+    plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
+                        [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
+
+
 def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> None:
     """Histogram of the lowest altitude of every Bonus run, robust bound against the nominal one."""
     import matplotlib
@@ -273,14 +295,16 @@ def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> N
 
     lows = 1e3 * np.array([r["min_altitude"] for r in robust])
     nominal_lows = 1e3 * np.array([r["min_altitude"] for r in nominal])
-    fig, ax = plt.subplots(figsize=(7.0, 2.6), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(6.3, 2.4), constrained_layout=True)
     edges = np.linspace(min(lows.min(), nominal_lows.min(initial=0.0)) - 1.0, max(lows.max(), 1.0) + 1.0, 41)
     ax.hist(nominal_lows, bins=edges, color="C3", alpha=0.6, label=f"nominal bound ({len(nominal_lows)} runs)")
     ax.hist(lows, bins=edges, color="C0", alpha=0.8, label=f"robust bound ({len(lows)} runs)")
     ax.axvline(0.0, color="k", linewidth=0.8)
     ax.set(xlabel="lowest altitude of the run, $\\min_i p_{y,i}$ [mm]", ylabel="runs")
-    ax.legend(fontsize=7)
-    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=8)
+    ax.tick_params(labelsize=8)
+    ax.xaxis.label.set_size(8)
+    ax.yaxis.label.set_size(8)
     fig.savefig(out / "robustness_bonus_altitude.pdf", metadata={"CreationDate": None})
     fig.savefig(out / "robustness_bonus_altitude.png", dpi=150, metadata={"Software": None})
     plt.close(fig)
@@ -294,12 +318,12 @@ def plot_sweep(out: Path, sweep_rows) -> None:
 
     scale_rows = sorted((r for r in sweep_rows if r["horizon"] == 50), key=lambda r: r["push_scale"])
     horizon_rows = sorted((r for r in sweep_rows if r["push_scale"] == 1.0), key=lambda r: r["horizon"])
-    fig, axes = plt.subplots(1, 3, figsize=(7.2, 2.6), constrained_layout=True)
+    fig, axes = plt.subplots(1, 3, figsize=(6.3, 2.5), constrained_layout=True)
     s = [r["push_scale"] for r in scale_rows]
     axes[0].plot(s, [r["completed_pct"] for r in scale_rows], "o-", label="loop completed")
     axes[0].plot(s, [r["final_within_tol_pct"] for r in scale_rows], "s--", label="final error $\\leq$ 0.3 m")
     axes[0].set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
-    axes[0].legend(fontsize=7, loc="lower left")
+    axes[0].legend(fontsize=8, loc="lower left")
     axes[1].plot(s, [r["deepest_below_start_m"] for r in scale_rows], "o-")
     axes[1].set(xlabel="push scale $s$", ylabel="deepest below start [m]")
     n = [r["horizon"] for r in horizon_rows]
@@ -309,7 +333,7 @@ def plot_sweep(out: Path, sweep_rows) -> None:
     axes[2].set(xlabel="horizon $N$", ylabel="mean RMS tracking error [m]")
     ax2.set_ylabel("median step [ms]")
     for ax in (*axes, ax2):
-        ax.tick_params(labelsize=7)
+        ax.tick_params(labelsize=8)
         ax.xaxis.label.set_size(8)
         ax.yaxis.label.set_size(8)
     fig.savefig(out / "robustness_sweep.pdf", metadata={"CreationDate": None})
