@@ -86,19 +86,25 @@ viz.show_figure(fig)
 # by up to $\Delta t\,\bar w$ before any thrust can answer. So every predicted knot that a push can reach gets
 # the bound $p_{y,k} \ge y_{\min} + b_k$ with the back-off
 # $$
-# b(m) = \Delta t \sum_{l=0}^{m-1} \max\bigl(0,\ \bar w - l\,\Delta t\, a_r\bigr),\qquad a_r = 2u_{\max}/m - g,
+# b(m) = \Delta t \sum_{l=0}^{m-1} \max\bigl(0,\ \bar w - l\,\Delta t\, a_r\bigr),
 # $$
 # $m$ steps after the first knot a push can hit: the velocity error left after $l$ steps of the largest
-# corrective acceleration $a_r$, integrated. Here $a_r = 30.2$ m/s² cancels a 1 m/s push in one step, so
-# $b = \Delta t\,\bar w = 4$ cm. It is the smallest margin that works: $b(1)$ is the displacement that no
-# thrust can prevent, and below we fly the nominal bound ($\bar w = 0$) and half the back-off to show it.
+# corrective acceleration $a_r$, integrated. The headroom $a_r$ is read off the plan where the bound can bite:
+# keeping the plan's torque, the stronger rotor can rise to $u_{\max}$ and the other by as much, so
+# $a_{r,k} = 2(u_{\max} - \max_j u^\star_{j,k})\cos\theta^\star_k/m$, minimized over the plan knots near the
+# ground. In hover $a_r = 2u_{\max}/m - g = 30.2$ m/s² cancels a 1 m/s push in one step ($b = \Delta t\,\bar w$
+# = 4 cm); where the plan leaves the loop near the ground, decelerating with one rotor near its limit, the
+# headroom is smaller and the ramp $b(m)$ longer (printed below). It is the smallest margin of this form that
+# works: $b(1)$ is the displacement that no thrust can prevent, $b(m)$ what the fastest recovery the plan
+# leaves room for cannot undo; below we fly the nominal bound ($\bar w = 0$) and half the back-off to show it.
 # The plan itself stays the hard $p_y \ge 0$ optimum; the MPC flies a few centimetres above it where it
 # touches the ground.
 
 # %%
 mpc = ql.MPCController(bounded, params, min_altitude=0.0)   # pushes default to the course's PushModel
 print("push model:", mpc.pushes)
-print("back-off b(m), m = 0..3 [m]:", np.round(mpc.backoff[:4], 4))
+print(f"headroom a_r = {mpc.recovery:.2f} m/s^2 (hover: {2 * params.u_max / params.mass - params.gravity:.1f})")
+print("back-off b(m), m = 0..5 [m]:", np.round(mpc.backoff[:6], 4))
 print("tightened bound at step 0, knots 0..4 [m]:", np.round(mpc.altitude_bound(0)[:5], 4))
 steps = int(round(10.0 / params.dt))
 calm = ql.fly(np.zeros(6), mpc, steps, params=params)
@@ -117,7 +123,7 @@ print(f"with pushes (seed {SEED}): completed {mb.completed}, min altitude {mb.mi
 # %% tags=["nbval-ignore-output"]
 nominal = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel(bound=(0.0, 0.0, 0.0)))
 half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel.course(params).scaled(0.5))
-runs = {"robust (b = 4 cm)": mpc, "half back-off": half, "nominal bound (b = 0)": nominal}
+runs = {"robust back-off": mpc, "half back-off": half, "nominal bound (b = 0)": nominal}
 flights = {k: ql.fly(np.zeros(6), c, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
            for k, c in runs.items()}
 fig, ax = plt.subplots(figsize=(7.0, 2.8), constrained_layout=True)
@@ -201,8 +207,10 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
     "BonusAnimFps": f"{anim_fps:.2f}",
     "BonusNotebookRuns": len(records),
-    "BonusAr": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
-    "BonusBackoff": f"{mpc.backoff[1]:.2f}",
+    "BonusArHover": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
+    "BonusAr": f"{mpc.recovery:.2f}",
+    "BonusBackoffFirst": f"{mpc.backoff[1]:.2f}",
+    "BonusBackoff": f"{mpc.backoff[-1]:.3f}",
     "BonusNotebookLowest": f"{lowest:.1e}",
 }, header="notebooks/bonus_positive_altitude.ipynb")
 
