@@ -219,7 +219,8 @@ viz.show_figure(fig)
 #
 # Right after some pushes the thrusts jump between the bounds over consecutive steps. We count the jumps of
 # more than half the thrust range between consecutive steps, for RTI and for the SQP-mode MPC
-# (`mode="sqp"`, iterated towards convergence within its time budget) on the same seed: it jumps too,
+# (`mode="sqp"` iterated to convergence, here without its real-time budget so that the count does not depend
+# on the machine's load) on the same seed: it jumps too,
 # so most of the chatter is what the cost asks for (fast recovery, cheap thrust); the rest is the price of a
 # single QP per step.
 
@@ -228,8 +229,9 @@ def jumps(controls):
     return int(np.sum(np.abs(np.diff(controls, axis=0)) > 0.5 * (params.u_max - params.u_min)))
 
 
-converged = ql.fly(np.zeros(6), ql.MPCController(plan, params, mode="sqp"), steps, pushes=pushes, seed=SEED,
-                   params=params)
+unbudgeted = ql.SQPOptions(hessian="gauss-newton", max_iterations=20)  # no max_time: deterministic
+converged = ql.fly(np.zeros(6), ql.MPCController(plan, params, mode="sqp", sqp_options=unbudgeted), steps,
+                   pushes=pushes, seed=SEED, params=params)
 print("thrust jumps larger than half the range: RTI", jumps(flight.controls), "| converged SQP",
       jumps(converged.controls))
 print(f"largest thrust difference RTI vs converged: {np.abs(flight.controls - converged.controls).max():.2f} N")
@@ -246,6 +248,12 @@ wrapped = ql.fly(np.zeros(6), ql.WrappedAngle(mpc), steps, pushes=ql.PushModel.c
 mw = ql.loop_metrics(wrapped.states, mpc.reference_states[: steps + 1])
 print(f"wrapped measurement: loop completed {mw.completed}, rotation {mw.rotation:.3f} rad")
 print(f"largest thrust difference to the raw-angle run: {np.abs(wrapped.controls - flight.controls).max():.1e} N")
+# the same wrapped measurement fed to a controller that does not lift it: it turns extra circles
+unlifted = ql.fly(np.zeros(6), ql.WrappedAngle(ql.MPCController(plan, params, lift_angle=False)), steps,
+                  pushes=ql.PushModel.course(params), seed=SEED, params=params)
+mu = ql.loop_metrics(unlifted.states, mpc.reference_states[: steps + 1])
+print(f"wrapped, not lifted: rotation {mu.rotation:.1f} rad ({mu.rotation / (2 * np.pi):.1f} turns), "
+      f"lowest altitude {mu.min_altitude:.2f} m")
 
 # %% [markdown]
 # ## A short robustness study
@@ -299,6 +307,8 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PushBound": f"{pushes.bound_array[0]:g}",
     "PushPeriod": int(ql.push_steps(steps, params)[1] - ql.push_steps(steps, params)[0]),
     "PartTwoSimSeconds": f"{steps * params.dt:g}",
+    "PartTwoUnliftedTurns": f"{mu.rotation / (2 * np.pi):.1f}",
+    "PartTwoUnliftedMinAlt": f"{mu.min_altitude:.2f}",
     "PartTwoMaxUsed": f"{flight.controls.max():.2f}",
 }, header="notebooks/part2_mpc.ipynb")
 
