@@ -201,7 +201,7 @@ variants = {
     "$R / 10$": replace(design, r_thrust=design.r_thrust / 10),
     "$q_p / 10$": replace(design, q_position=design.q_position / 10),
 }
-rows = []
+rows, summary = [], []
 for name, d in variants.items():
     r = ql.solve_looping(params, horizon=250, design=d)
     x_ref = ql.looping_problem(params, horizon=250, design=d).x_ref
@@ -209,10 +209,11 @@ for name, d in variants.items():
     angle_err = np.abs(r.states[:, 4] - x_ref[:, 4]).max()
     rows.append((name, r.iterations, mv.rotation, mv.max_tracking_error, angle_err, mv.final_position_error,
                  r.controls.min(), r.controls.max(), mv.min_altitude))
-    print(f"{name:24s} {r.status}, {r.iterations} it, rotation {mv.rotation:.4f} rad, "
-          f"max error {mv.max_tracking_error:.3f} m, max angle error {angle_err:.3f} rad, "
-          f"final error {mv.final_position_error:.1e} m, "
-          f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
+    summary.append(f"{name:24s} {r.status}, {r.iterations} it, rotation {mv.rotation:.4f} rad, "
+                   f"max error {mv.max_tracking_error:.3f} m, max angle error {angle_err:.3f} rad, "
+                   f"final error {mv.final_position_error:.1e} m, "
+                   f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
+print("\n".join(summary))  # one print: the output does not split with the solve times
 lines = [r"\begin{tabular}{lrrrrrrr}", r"\toprule",
          r"variant & iter. & rotation [\si{rad}] & $\max\|p - \bar p\|$ [\si{m}] & "
          r"$\max|\theta - \bar\theta|$ [\si{rad}] & $\|p_N - p_0\|$ [\si{m}] & "
