@@ -185,11 +185,12 @@ class MPCController:
     constraint_horizon : int or None
         The altitude bound is imposed on knots :math:`1..N_c` only (``None``: all
         :math:`N`, the default). Fewer knots mean fewer QP rows but less room to plan the
-        recovery from a push that also turns the body (with :math:`N_c = 10` one run in a
-        hundred dipped 0.6 mm below the bound).
+        recovery from a push that also turns the body, which can then dip below the bound.
     weights : MPCWeights, optional
     slack_penalty : float
-        L1 weight :math:`\\rho` of the soft altitude constraint.
+        L1 weight :math:`\\rho` of the soft altitude constraint. The default 1e5 outbids the
+        tracking cost of a rotation error at the loop exit (with 1e4 a push there still cost
+        9 mm of altitude).
     qp_solver : str, optional
         qpsolvers backend for the QPs (overrides ``sqp_options.qp_solver``; default Clarabel).
     sqp_options : SQPOptions, optional
