@@ -36,7 +36,7 @@ import numpy as np
 from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.mpc import MPCController
-from quadrotor_lib.robustness import RunSpec, run_one, run_study, summarize
+from quadrotor_lib.robustness import RunSpec, map_chunks, run_one, run_study, summarize
 from quadrotor_lib.solver.faults import random_qp_failures
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
@@ -64,16 +64,6 @@ def _with_faults(plan, kwargs: dict, seeds: tuple[int, ...]):
             record, _ = run_one(ctrl, RunSpec(s))
         out.append((record, faults.injected, faults.calls))
     return out
-
-
-def _chunks(seeds, size=10):
-    seeds = list(seeds)
-    return [tuple(seeds[k : k + size]) for k in range(0, len(seeds), size)]
-
-
-def _map(pool, fn, plan, kwargs, seeds):
-    futures = [pool.submit(fn, plan, kwargs, c) for c in _chunks(seeds)]
-    return [item for f in futures for item in f.result()]
 
 
 # ----------------------------------------------------------------------------- summaries
@@ -131,7 +121,7 @@ def main(argv=None) -> dict:
         for key, n_seeds in (("part2", n_main), ("bonus", n_bonus)):
             t0 = time.perf_counter()
             print(f"{key}: raw and wrapped angle, {n_seeds} seeds ...", flush=True)
-            res = _map(pool, _raw_and_wrapped, arrays[key], kwargs[key], range(n_seeds))
+            res = map_chunks(_raw_and_wrapped, arrays[key], kwargs[key], range(n_seeds), executor=pool)
             walls[key] = time.perf_counter() - t0
             raw = [r for r, _, _ in res]
             wrapped = [w for _, w, _ in res]
@@ -168,7 +158,7 @@ def main(argv=None) -> dict:
             per_run += [{"study": f"push x{a:g} unlifted", **asdict(r)} for r in unlifted]
         print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
         for key in ("part2", "bonus"):
-            res = _map(pool, _with_faults, arrays[key], kwargs[key], range(n_fault))
+            res = map_chunks(_with_faults, arrays[key], kwargs[key], range(n_fault), executor=pool)
             recs = [r for r, _, _ in res]
             injected = sum(i for _, i, _ in res)
             calls = sum(c for _, _, c in res)

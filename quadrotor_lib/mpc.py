@@ -309,19 +309,24 @@ class MPCController:
         return theta + 2 * np.pi * np.round((reference - theta) / (2 * np.pi))
 
     def _warm_start(self, z: np.ndarray, i: int, x_ref: np.ndarray, u_ref: np.ndarray):
-        # cold start on the first call, and when time does not move forward (a new run)
+        """States, controls, costates and QP working set of the previous solve, shifted to step ``i``.
+
+        Cold start (reference, no costates, no working set) on the first call, and when time
+        does not move forward (a new run).
+        """
         if self._X is None or self._last_i is None or i <= self._last_i:
             X, U = x_ref.copy(), u_ref.copy()
             X[0] = z
-            return X, U, None
+            return X, U, None, None
         shift = min(i - self._last_i, self.horizon)
         X = np.vstack([self._X[shift:], x_ref[-shift:]])
         U = np.vstack([self._U[shift:], u_ref[-shift:]])
         lam = np.vstack([self._lam[shift:], np.repeat(self._lam[-1:], shift, axis=0)])
         # the predicted angles follow the branch the measurement was lifted to
-        X[: self.horizon + 1 - shift, THETA] += 2 * np.pi * np.round((z[THETA] - X[0, THETA]) / (2 * np.pi))
+        X[: self.horizon + 1 - shift, THETA] += self.lift_angle(X[0, THETA], z[THETA]) - X[0, THETA]
         X[0] = z
-        return X, U, lam
+        ws = None if self._working_set is None else self.qp.shift_working_set(self._working_set, shift)
+        return X, U, lam, ws
 
     # ------------------------------------------------------------------ control law
     def __call__(self, z: np.ndarray, i: int) -> np.ndarray:
@@ -339,16 +344,13 @@ class MPCController:
         x_ref, u_ref = self.reference_window(i)
         if self.lift:
             z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
-        X, U, lam = self._warm_start(z, i, x_ref, u_ref)
+        X, U, lam, working_set = self._warm_start(z, i, x_ref, u_ref)
         if self.min_altitude is None:
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)
         else:
             x_min = altitude_bounds(self.horizon, self.altitude_bound(i))
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref, x_min=x_min)
             self.qp.update_bounds(prob)
-        working_set = None
-        if lam is not None and self._working_set is not None:
-            working_set = self.qp.shift_working_set(self._working_set, min(i - self._last_i, self.horizon))
         result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp, working_set=working_set)
         finite = np.all(np.isfinite(result.controls)) and np.all(np.isfinite(result.states))
         ok = bool(result.status.usable and finite)

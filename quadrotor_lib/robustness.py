@@ -12,7 +12,7 @@ which the tasks complete: results are collected in submission order.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 
@@ -26,7 +26,7 @@ from .mpc import MPCController, plan_arrays
 from .simulator import Flight, WrappedAngle, fly
 from .solver import SQPResult
 
-__all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
+__all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "map_chunks", "robustness_study", "sweep", "summarize"]
 
 
 @dataclass(frozen=True)
@@ -164,16 +164,38 @@ def run_study(
         raise TypeError("specs must be RunSpec objects")
     if "horizon" in controller_kwargs:
         raise TypeError("give the horizon in each RunSpec, not as a controller keyword")
+    return map_chunks(_run_chunk, plan, controller_kwargs, specs, executor=executor, processes=processes,
+                      chunk_size=chunk_size, progress=progress)
+
+
+def map_chunks(
+    task: Callable,
+    plan: SQPResult | tuple[np.ndarray, np.ndarray],
+    controller_kwargs: dict,
+    items: Sequence,
+    *,
+    executor: Executor | None = None,
+    processes: int | None = None,
+    chunk_size: int = 10,
+    progress: bool = False,
+) -> list:
+    """``task(plan_arrays, controller_kwargs, chunk)`` over consecutive chunks of ``items``, results in order.
+
+    The engine of :func:`run_study`, public for studies with a task of their own (a
+    module-level function returning one result per item, so that it pickles): on
+    ``executor``, or a local process pool of ``processes`` workers, or inline for one.
+    """
     chunk_size = check_positive_int(chunk_size, "chunk_size")
     plans = plan_arrays(plan)
-    chunks = [tuple(specs[k : k + chunk_size]) for k in range(0, len(specs), chunk_size)]
+    items = list(items)
+    chunks = [tuple(items[k : k + chunk_size]) for k in range(0, len(items), chunk_size)]
     if executor is None and (processes or os.cpu_count() or 1) <= 1:
-        results = [_run_chunk(plans, controller_kwargs, c) for c in _progress(chunks, progress, len(chunks))]
+        results = [task(plans, controller_kwargs, c) for c in _progress(chunks, progress, len(chunks))]
         return [r for chunk in results for r in chunk]
     own = executor is None
     pool = ProcessPoolExecutor(max_workers=min(len(chunks), processes or os.cpu_count() or 1)) if own else executor
     try:
-        futures = [pool.submit(_run_chunk, plans, controller_kwargs, c) for c in chunks]
+        futures = [pool.submit(task, plans, controller_kwargs, c) for c in chunks]
         for _ in _progress(as_completed(futures), progress, len(futures)):
             pass
         return [r for f in futures for r in f.result()]
