@@ -14,7 +14,9 @@ Run from the repository root::
 2. The robust bound against the nominal one (zero push bound) and against half the
    back-off, Bonus, on the first ``--sweep-seeds`` seeds: the smallest margin that works.
 3. Push scale 1.0, 1.5, 2.0, 2.5 and MPC horizon N = 10, 25, 50, 100 (Part 2), on seeds
-   0..``--sweep-seeds``-1.
+   0..``--sweep-seeds``-1; for every run, the push before its lowest point, the altitude lost
+   after it and the least any controller could lose (``robustness_excursions.*``): which part
+   of the deepest points is physics and which is the controller.
 4. A QP backend that fails on a random 10 % of its calls (seeded per run), Part 2 and Bonus,
    seeds 0..99.
 
@@ -74,6 +76,7 @@ def _row(label: str, records, extra: dict | None = None) -> dict:
         "runs": s["runs"],
         "completed_pct": 100 * s["completion_rate"],
         "final_within_tol_pct": 100 * s["final_within_closure_tol"],
+        "settled_pct": 100 * s["settled_rate"],
         "deepest_below_start_m": s["deepest_below_start"],
         "min_altitude_m": s["min_altitude"],
         "max_final_error_m": s["max_final_position_error"],
@@ -96,7 +99,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--quick", action="store_true", help="smoke run: a few seeds, output to a temporary folder")
     ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 2)")
     ap.add_argument("--bonus-seeds", type=int, default=None, help="seeds of the Bonus main study (default: --seeds)")
-    ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 100, quick 1)")
+    ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 150, quick 1)")
     ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 1)")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--replot", action="store_true",
@@ -105,7 +108,7 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     n_main = args.seeds or (2 if args.quick else 1000)
     n_bonus = args.bonus_seeds or n_main
-    n_sweep = args.sweep_seeds or (1 if args.quick else 100)
+    n_sweep = args.sweep_seeds or (1 if args.quick else 150)
     n_fault = args.fault_seeds or (1 if args.quick else 100)
     out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
     if args.replot:
@@ -173,7 +176,7 @@ def main(argv=None) -> dict:
 COLUMNS = [
     ("runs", "runs", "{:d}"),
     ("completed_pct", "loop completed [%]", "{:.1f}"),
-    ("final_within_tol_pct", "final position within 0.3 m [%]", "{:.1f}"),
+    ("settled_pct", "settled at 10 s [%]", "{:.1f}"),
     ("deepest_below_start_m", "deepest below start [m]", "{:.3f}"),
     ("min_altitude_m", "min altitude [m]", "{:.4f}"),
     ("max_final_error_m", "max final position error [m]", "{:.3f}"),
@@ -194,6 +197,58 @@ def _cell(row: dict, key: str, spec: str) -> str:
     return spec.format(0.0) if float(text) == 0.0 else text  # no "-0.000" for a value that rounds to zero
 
 
+EXCESS_TOL = 0.25  # m: a drop this much above the least possible one is the controller's share
+
+
+def excursion_rows(per_run: list[dict]) -> list[dict]:
+    """Per push scale (sweep runs, N = 50): the deepest points and the push before them.
+
+    *Drop*: altitude lost from right after the last push before the lowest point to the
+    lowest point; *least drop*: the least any controller could lose from that state
+    (upright, full thrust: ``RunRecord.least_drop_after_push``). The difference is what the
+    controller adds; runs with no push before their lowest point are left out.
+    """
+    out = []
+    scales = sorted({r["push_scale"] for r in per_run})
+    for a in scales:
+        runs = [r for r in per_run if r["push_scale"] == a and r["horizon"] == 50
+                and np.isfinite(float(r["drop_after_push"]))]
+        if not runs:
+            continue
+        worst = min(runs, key=lambda r: float(r["deepest_below_start"]))
+        excess = np.array([float(r["drop_after_push"]) - float(r["least_drop_after_push"]) for r in runs])
+        out.append({
+            "push_scale": a,
+            "runs": len(runs),
+            "worst_deepest_m": float(worst["deepest_below_start"]),
+            "worst_seed": int(float(worst["seed"])),
+            "worst_drop_m": float(worst["drop_after_push"]),
+            "worst_least_drop_m": float(worst["least_drop_after_push"]),
+            "worst_push_attitude_rad": float(worst["deepest_push_attitude"]),
+            "worst_push_vy": float(worst["deepest_push_vy"]),
+            "max_least_drop_m": max(float(r["least_drop_after_push"]) for r in runs),
+            "median_excess_m": float(np.median(excess)),
+            "runs_excess_over_tol": int((excess > EXCESS_TOL).sum()),
+            "inverted_at_push": int(sum(np.cos(float(r["deepest_push_attitude"])) < 0 for r in runs)),
+        })
+    return out
+
+
+EXCURSION_COLUMNS = [
+    ("push_scale", "push scale", "{:g}"),
+    ("runs", "runs", "{:d}"),
+    ("worst_deepest_m", "worst deepest below start [m]", "{:.2f}"),
+    ("worst_seed", "its seed", "{:d}"),
+    ("worst_drop_m", "its drop after the push [m]", "{:.2f}"),
+    ("worst_least_drop_m", "least possible drop [m]", "{:.2f}"),
+    ("worst_push_attitude_rad", "body angle at that push [rad]", "{:.2f}"),
+    ("max_least_drop_m", "largest least possible drop, all runs [m]", "{:.2f}"),
+    ("median_excess_m", "median drop minus least drop [m]", "{:.3f}"),
+    ("runs_excess_over_tol", f"runs with drop > least + {EXCESS_TOL} m", "{:d}"),
+    ("inverted_at_push", "runs inverted at that push", "{:d}"),
+]
+
+
 def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault) -> None:
     bc.write_csv(out / "robustness.csv", per_run)
     bc.write_csv(out / "robustness_summary.csv", rows + sweep_rows)
@@ -201,13 +256,17 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     table = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in rows]
     sweep = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in sweep_rows]
     by = {r["study"]: r for r in rows}
+    exc = excursion_rows([r for r in per_run if r["study"] == "sweep" or r["study"] == "part2"])
+    bc.write_csv(out / "robustness_excursions.csv", exc)
     md = [
         "# Closed-loop robustness", "",
         f"Disturbed 10 s runs from the origin (course simulator, pushes every second). Main studies: seeds "
         f"0..{n_main[0] - 1} (Part 2) and 0..{n_main[1] - 1} (Bonus); margins and sweeps: seeds 0..{n_sweep - 1}; "
         f"QP faults: seeds 0..{n_fault - 1}. "
         "RTI MPC, Clarabel, N = 50 unless stated. *Loop completed*: the body turns at least 2 pi - 0.3 rad and "
-        "the path then comes back within 0.3 m of the start. *Deepest below start*: lowest p_y minus the start "
+        "the path then comes back within 0.3 m of the start. *Settled at 10 s*: the final position is within "
+        "0.3 m of the start and the final attitude within 0.3 rad of one turn (the last push comes at 9 s). "
+        "*Deepest below start*: lowest p_y minus the start "
         "altitude. Step times are measured on 2 worker processes of a shared 2-core machine (inflated, noisy).", "",
         bc.markdown_table(header, table), "",
         f"Wrapped angle: largest thrust difference to the raw-angle run of the same seed, Part 2 "
@@ -218,6 +277,14 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         + ".", "",
         "## Push scale and horizon (Part 2)", "",
         bc.markdown_table(header, sweep), "",
+        "## Where the deepest points come from (Part 2, N = 50, push-scale sweep)", "",
+        "For each run, the last push before its lowest point: *drop* is the altitude lost from right after "
+        "that push to the lowest point, *least possible drop* what any controller would lose from the same "
+        "state with the body upright and both rotors at full thrust from the first step on (a lower bound: "
+        "the Euler step moves p_y by dt v_y before the thrust acts, and a tilted or inverted body has less "
+        "upward authority). Drop minus least drop is the controller's share.", "",
+        bc.markdown_table([label for _, label, _ in EXCURSION_COLUMNS],
+                          [[_cell(r, k, f) for k, _, f in EXCURSION_COLUMNS] for r in exc]), "",
         f"Wall time of the main studies: Part 2 {walls['part2']:.0f} s, Bonus {walls['bonus']:.0f} s "
         "(raw and wrapped runs).", "",
         "Per run: `robustness.csv`; per study: `robustness_summary.csv`; figure `robustness_sweep.pdf`.", "",
@@ -226,8 +293,11 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     (out / "robustness.md").write_text("\n".join(md))
     write_tex_table(out, rows, sweep_rows)
     plot_sweep(out, sweep_rows)
+    plot_excursions(out, [r for r in per_run if r["study"] in ("sweep", "part2")])
     plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
                         [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
+    hardest = max(exc, key=lambda r: r["push_scale"])
+    scale_rows = {r["push_scale"]: r for r in sweep_rows if r["horizon"] == 50}
     macros = {
         "StudyRuns": str(by["part2"]["runs"]),
         "StudyCompletion": f"{by['part2']['completed_pct']:.1f}",
@@ -243,6 +313,21 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         "StudyMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
         "StudyFaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
         "StudyBonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
+        "StudySweepRuns": str(scale_rows[max(scale_rows)]["runs"]),
+        "StudyHardestScale": f"{hardest['push_scale']:g}",
+        "StudyHardestCompletion": f"{scale_rows[hardest['push_scale']]['completed_pct']:.1f}",
+        "StudyHardestSettled": f"{scale_rows[hardest['push_scale']]['settled_pct']:.1f}",
+        "StudyScaleTwoCompletion": f"{scale_rows[2.0]['completed_pct']:.1f}",
+        "StudyScaleOneHalfCompletion": f"{scale_rows[1.5]['completed_pct']:.1f}",
+        "StudyHardestDeepest": f"{hardest['worst_deepest_m']:.2f}",
+        "StudyHardestWorstDrop": f"{hardest['worst_drop_m']:.2f}",
+        "StudyHardestWorstLeastDrop": f"{hardest['worst_least_drop_m']:.2f}",
+        "StudyHardestWorstAttitude": f"{hardest['worst_push_attitude_rad']:.2f}",
+        "StudyHardestMaxLeastDrop": f"{hardest['max_least_drop_m']:.2f}",
+        "StudyHardestExcessRuns": str(hardest["runs_excess_over_tol"]),
+        "StudyHardestInverted": str(hardest["inverted_at_push"]),
+        "StudyExcessTol": f"{EXCESS_TOL:g}",
+        "StudyCourseMaxLeastDrop": f"{min(exc, key=lambda r: r['push_scale'])['max_least_drop_m']:.2f}",
     }
     bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
     print((out / "robustness.md").read_text())
@@ -250,7 +335,7 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
 
 def write_tex_table(out: Path, rows, sweep_rows) -> None:
     """``robustness.tex``: the main and variant studies, then the sweep."""
-    tex_cols = ["completed_pct", "final_within_tol_pct", "deepest_below_start_m", "min_altitude_m",
+    tex_cols = ["completed_pct", "settled_pct", "deepest_below_start_m", "min_altitude_m",
                 "median_solve_ms", "p99_solve_ms", "qp_failures"]
     spec = {k: s for k, _, s in COLUMNS}
 
@@ -259,8 +344,8 @@ def write_tex_table(out: Path, rows, sweep_rows) -> None:
 
     tex = bc.tex_tabular(
         "lrrrrrrr",
-        [["Study", "Loop", "Final", "Deepest", "Min $p_y$", "Median", "p99", "QP"],
-         ["", "[\\%]", "$\\le$\\,0.3\\,m [\\%]", "[m]", "[m]", "[ms]", "[ms]", "fail."]],
+        [["Study", "Loop", "Settled", "Deepest", "Min $p_y$", "Median", "p99", "QP"],
+         ["", "[\\%]", "[\\%]", "[m]", "[m]", "[ms]", "[ms]", "fail."]],
         [[tex_row(r) for r in rows], [tex_row(r) for r in sweep_rows]],
         comment="Generated by benchmarks/bench_robustness.py.", tabcolsep="3pt",
     )
@@ -284,8 +369,35 @@ def replot(out: Path) -> None:
     per_run = [num(r) for r in rows("robustness.csv")]
     write_tex_table(out, main_rows, sweep_rows)
     plot_sweep(out, sweep_rows)
+    plot_excursions(out, [r for r in per_run if r["study"] in ("sweep", "part2")])
     plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
                         [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
+
+
+def plot_excursions(out: Path, runs: list[dict]) -> None:
+    """Drop after the push before the lowest point against the least possible drop, per push scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [r for r in runs if r["horizon"] == 50 and np.isfinite(float(r["drop_after_push"]))]
+    fig, ax = plt.subplots(figsize=(6.3, 2.6), constrained_layout=True)
+    for i, a in enumerate(sorted({r["push_scale"] for r in runs})):
+        group = [r for r in runs if r["push_scale"] == a]
+        ax.scatter([float(r["least_drop_after_push"]) for r in group], [float(r["drop_after_push"]) for r in group],
+                   s=8, color=f"C{i}", alpha=0.7, label=f"$s = {a:g}$ ({len(group)} runs)")
+    top = max(float(r["least_drop_after_push"]) for r in runs)
+    ax.plot([0, top], [0, top], "k-", linewidth=0.8, label="drop = least possible drop")
+    ax.set_yscale("symlog", linthresh=0.1)
+    ax.set(xlabel="least possible drop after the push [m]", ylabel="drop to the lowest point [m]")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.tick_params(labelsize=8)
+    ax.xaxis.label.set_size(8)
+    ax.yaxis.label.set_size(8)
+    fig.savefig(out / "robustness_excursions.pdf", metadata={"CreationDate": None})
+    fig.savefig(out / "robustness_excursions.png", dpi=150, metadata={"Software": None})
+    plt.close(fig)
 
 
 def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> None:
@@ -323,7 +435,7 @@ def plot_sweep(out: Path, sweep_rows) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(6.3, 2.5), constrained_layout=True)
     s = [r["push_scale"] for r in scale_rows]
     axes[0].plot(s, [r["completed_pct"] for r in scale_rows], "o-", label="loop completed")
-    axes[0].plot(s, [r["final_within_tol_pct"] for r in scale_rows], "s--", label="final error $\\leq$ 0.3 m")
+    axes[0].plot(s, [r["settled_pct"] for r in scale_rows], "s--", label="settled at 10 s")
     axes[0].set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
     axes[0].legend(fontsize=8, loc="lower left")
     axes[1].plot(s, [r["deepest_below_start_m"] for r in scale_rows], "o-")

@@ -2,7 +2,12 @@ r"""Figures of merit of a planned or flown looping, and the one definition of "c
 
 A looping is **completed** when the body has turned through at least
 :math:`2\pi - \epsilon_\theta` (``ROTATION_TOL``) and, from that instant on, the path comes
-back within ``CLOSURE_TOL`` of its start. The body angle is *unwrapped* first
+back within ``CLOSURE_TOL`` of its start: a full rotation, then back to the start. Where the
+vehicle is at the *end* of the record is a separate figure: the flight is **settled** when its
+final position is within ``CLOSURE_TOL`` of the start and its final attitude within
+``ROTATION_TOL`` of one turn. The two differ under pushes: the course pushes every second, so
+the last push (at 9 s of a 10 s flight) leaves less than a second to recover, and a large push
+there can leave a completed loop unsettled. The body angle is *unwrapped* first
 (consecutive samples differ by less than :math:`\pi`, true for any flight at
 :math:`\Delta t = 0.04` s below 78 rad/s), so a record of the angle wrapped to
 :math:`(-\pi, \pi]`, as an attitude estimator reports it, gives the same metrics as the
@@ -41,6 +46,10 @@ class LoopMetrics:
     ----------
     rotation : float
         Final minus initial body angle (unwrapped; :math:`2\\pi` for one loop).
+    max_rotation : float
+        Largest body angle minus the initial one over the record.
+    final_attitude_error : float
+        :math:`|\\text{rotation} - 2\\pi|`.
     closure_error : float
         Smallest distance to the initial position once the body has turned through
         :math:`2\\pi` - ``rotation_tol`` (inf if it never turns that far).
@@ -55,10 +64,14 @@ class LoopMetrics:
     rms_tracking_error : float
         Root mean square of that distance (NaN without reference).
     completed : bool
-        ``rotation >= 2 pi - rotation_tol`` and ``closes``.
+        ``max_rotation >= 2 pi - rotation_tol`` and ``closes``.
+    settled : bool
+        ``final_position_error <= closure_tol`` and ``final_attitude_error <= rotation_tol``.
     """
 
     rotation: float
+    max_rotation: float
+    final_attitude_error: float
     closure_error: float
     final_position_error: float
     closes: bool
@@ -66,6 +79,7 @@ class LoopMetrics:
     max_tracking_error: float
     rms_tracking_error: float
     completed: bool
+    settled: bool
 
 
 def _time_major(name: str, value) -> np.ndarray:
@@ -104,13 +118,17 @@ def loop_metrics(
         err = np.hypot(X[:n, 0] - ref[:n, 0], X[:n, 2] - ref[:n, 2])
         max_err, rms_err = float(err.max()), float(np.sqrt(np.mean(err**2)))
     closes = closure <= closure_tol
+    attitude_error = abs(rotation - 2 * np.pi)
     return LoopMetrics(
         rotation=rotation,
+        max_rotation=float(turned.max()),
+        final_attitude_error=attitude_error,
         closure_error=closure,
         final_position_error=float(dist[-1]),
         closes=closes,
         min_altitude=float(X[:, 2].min()),
         max_tracking_error=max_err,
         rms_tracking_error=rms_err,
-        completed=bool(closes and rotation >= 2 * np.pi - rotation_tol),
+        completed=bool(closes),
+        settled=bool(dist[-1] <= closure_tol and attitude_error <= rotation_tol),
     )

@@ -25,6 +25,7 @@ from .model import NX
 from .mpc import MPCController, plan_arrays
 from .simulator import Flight, WrappedAngle, fly
 from .solver import SQPResult
+from .tightening import altitude_backoff
 
 __all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "map_chunks", "robustness_study", "sweep", "summarize"]
 
@@ -59,17 +60,37 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class RunRecord:
-    """Figures of one closed-loop run (lengths in m, angles in rad, times in s)."""
+    """Figures of one closed-loop run (lengths in m, angles in rad, times in s).
+
+    ``completed`` and ``settled`` are those of :func:`~quadrotor_lib.metrics.loop_metrics`.
+    ``deepest_time`` is the time of the lowest point; ``deepest_push_time``,
+    ``deepest_push_vy`` and ``deepest_push_attitude`` describe the last push before it (its
+    time, its :math:`\\Delta v_y`, and the body angle right after it, in :math:`[0, 2\\pi)`,
+    :math:`\\pi` being upside down). ``drop_after_push`` is the altitude lost from right
+    after that push to the lowest point, and ``least_drop_after_push`` the least any
+    controller could lose from that state: the vehicle upright at full thrust from the first
+    step on, :math:`\\Delta t \\sum_l \\max(0, -v_y^+ - l\\,\\Delta t\\,(2u_{\\max}/m - g))`
+    (:func:`~quadrotor_lib.tightening.altitude_backoff` with the push bound :math:`-v_y^+`),
+    the physically unavoidable part. All NaN when no push came before the lowest point.
+    """
 
     seed: int
     push_scale: float
     horizon: int
     wrapped: bool
     completed: bool
+    settled: bool
     rotation: float
+    final_attitude_error: float
     closure_error: float
     final_position_error: float
     deepest_below_start: float
+    deepest_time: float
+    deepest_push_time: float
+    deepest_push_vy: float
+    deepest_push_attitude: float
+    drop_after_push: float
+    least_drop_after_push: float
     max_tracking_error: float
     rms_tracking_error: float
     min_altitude: float
@@ -95,16 +116,34 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     z, u = flight.states, flight.controls
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
+    deepest = int(np.argmin(z[:, 2]))
+    before = flight.push_steps[flight.push_steps + 1 <= deepest]
+    push_t = push_vy = push_theta = drop = least_drop = float("nan")
+    if before.size:
+        k = int(before[-1])
+        push_t, push_vy = float(flight.t[k + 1]), float(flight.pushes[k, 1])
+        push_theta = float(np.mod(z[k + 1, 4], 2 * np.pi))
+        drop = float(z[k + 1, 2] - z[deepest, 2])
+        falling = PushModel(bound=(0.0, max(0.0, -float(z[k + 1, 3])), 0.0))
+        least_drop = float(altitude_backoff(falling, p, steps)[-1])
     record = RunRecord(
         seed=int(spec.seed),
         push_scale=float(spec.push_scale),
         horizon=int(spec.horizon),
         wrapped=bool(spec.wrapped),
         completed=m.completed,
+        settled=m.settled,
         rotation=m.rotation,
+        final_attitude_error=m.final_attitude_error,
         closure_error=m.closure_error,
         final_position_error=m.final_position_error,
-        deepest_below_start=float(z[:, 2].min() - z[0, 2]),
+        deepest_below_start=float(z[deepest, 2] - z[0, 2]),
+        deepest_time=float(flight.t[deepest]),
+        deepest_push_time=push_t,
+        deepest_push_vy=push_vy,
+        deepest_push_attitude=push_theta,
+        drop_after_push=drop,
+        least_drop_after_push=least_drop,
         max_tracking_error=m.max_tracking_error,
         rms_tracking_error=m.rms_tracking_error,
         min_altitude=m.min_altitude,
@@ -267,6 +306,7 @@ def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
         "completion_rate": float(cols["completed"].mean()),
         "max_closure_error": float(cols["closure_error"].max()),
         "final_within_closure_tol": float((cols["final_position_error"] <= CLOSURE_TOL).mean()),
+        "settled_rate": float(cols["settled"].mean()),
         "max_final_position_error": float(cols["final_position_error"].max()),
         "deepest_below_start": float(cols["deepest_below_start"].min()),
         "max_tracking_error": float(cols["max_tracking_error"].max()),

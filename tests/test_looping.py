@@ -123,12 +123,26 @@ def test_loop_metrics_ignores_how_the_angle_is_wrapped(loop, shift):
     assert loop_metrics(shifted, reference).rotation == pytest.approx(raw.rotation, abs=1e-9)
 
 
+def test_completed_and_settled_are_separate(loop):
+    # a completed loop knocked off at the very end (as by the last push of a flight)
+    # stays completed but is not settled; the figures say by how much
+    assert loop_metrics(loop.states).settled
+    knocked = loop.states.copy()
+    knocked[-1, 4] -= 0.5
+    knocked[-1, 0] += 0.4
+    m = loop_metrics(knocked)
+    assert m.completed and not m.settled
+    assert m.final_attitude_error == pytest.approx(abs(loop.states[-1, 4] - loop.states[0, 4] - 0.5 - 2 * math.pi))
+    assert m.max_rotation >= 2 * math.pi - 0.3 > m.rotation
+    assert m.final_position_error > 0.3
+
+
 def test_loop_metrics_detects_an_incomplete_loop(loop):
     # stop in the middle of the loop (it runs from t = 1 s to t = 3.5 s)
     half = loop.states[: round(2.25 / DT) + 1]
     metrics = loop_metrics(half)
-    assert not metrics.completed
-    assert metrics.rotation < 2 * math.pi - 0.3
+    assert not metrics.completed and not metrics.settled
+    assert metrics.max_rotation < 2 * math.pi - 0.3
 
 
 @pytest.mark.parametrize("shape", [(HORIZON + 1,), (HORIZON + 1, 5), (5, HORIZON + 1), (2, HORIZON + 1, 6)])

@@ -32,6 +32,12 @@ def test_study_records(plan):
         assert r.completed and r.finite and r.qp_failures == 0, r
         assert U_MIN - 1e-9 <= r.u_min <= r.u_max <= U_MAX + 1e-9
         assert r.deepest_below_start <= 0.0
+        assert 0.0 <= r.deepest_time <= 10.0
+        if np.isnan(r.deepest_push_time):  # lowest point before the first push lands
+            assert np.isnan(r.deepest_push_vy) and np.isnan(r.deepest_push_attitude)
+        else:
+            assert r.deepest_push_time <= r.deepest_time
+            assert -1.0 <= r.deepest_push_vy <= 1.0 and 0.0 <= r.deepest_push_attitude < 2 * np.pi
     assert records[0].max_tracking_error != records[1].max_tracking_error  # different pushes
     s = summarize(records)
     assert s["runs"] == 2 and s["completion_rate"] == 1.0 and s["all_finite"] is True
