@@ -112,8 +112,12 @@ class IpoptNMPC:
 
 
 # ----------------------------------------------------------------------------- closed loop
-def controllers(plan, reference: MPCController) -> list[dict]:
-    """The controllers of the comparison: label, object, whether it goes in the report table/figure."""
+def controllers(plan, reference: MPCController, bonus_plan=None) -> list[dict]:
+    """The controllers of the comparison: label, object, whether it goes in the report table/figure.
+
+    ``bonus_plan`` adds the robust Bonus MPC (its own plan, ``min_altitude=0.0``), to compare
+    its step time with the Part-2 RTI MPC's in the same run.
+    """
     def mpc(**kw):
         return MPCController(plan=plan, **kw)
 
@@ -129,6 +133,8 @@ def controllers(plan, reference: MPCController) -> list[dict]:
         {"key": "rti_piqp", "label": "RTI (PIQP)", "ctrl": mpc(mode="rti", qp_solver="piqp"), "main": True},
         {"key": "rti_proxqp", "label": "RTI (ProxQP)", "ctrl": rti("proxqp", PROXQP_OPTIONS), "main": True,
          "options": PROXQP_OPTIONS},
+        *([{"key": "rti_bonus", "label": "RTI robust Bonus (Clarabel)", "own_plan": True, "main": True,
+             "ctrl": MPCController(plan=bonus_plan, min_altitude=0.0)}] if bonus_plan is not None else []),
         {"key": "rti_osqp_default", "label": "RTI (OSQP, default tolerances)",
          "ctrl": rti("osqp", OSQP_SOLVER_DEFAULTS),
          "main": False},
@@ -150,15 +156,19 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
     z, u = flight.states, flight.controls
     wall = time.perf_counter() - t0
     prep = feed = np.full(STEPS, np.nan)  # the split is measured by our solver only
+    no_rows = float("nan")
     if isinstance(ctrl, IpoptNMPC):
         times, iters, failures = np.array(ctrl.solve_times), np.array(ctrl.iterations), int(sum(ctrl.failed))
     else:
         st = ctrl.stats
         times, iters, failures = np.array(st.solve_time), np.array(st.sqp_iterations), st.failures
         prep, feed = np.array(st.preparation_time), np.array(st.feedback_time)
+        no_rows = float(np.mean(np.array(st.qp_rows) == 0))
+    if entry.get("own_plan"):
+        reference_states = ctrl.reference_states
     m = loop_metrics(z, reference_states[: STEPS + 1])
     return {
-        "key": entry["key"], "label": entry["label"], "main": entry["main"],
+        "key": entry["key"], "label": entry["label"], "main": entry["main"], "own_plan": bool(entry.get("own_plan")),
         "median_ms": 1e3 * float(np.median(times)),
         "p99_ms": 1e3 * float(np.percentile(times, 99)),
         "max_ms": 1e3 * float(times.max()),
@@ -167,6 +177,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "feedback_median_ms": 1e3 * float(np.median(feed)),
         "feedback_p99_ms": 1e3 * float(np.percentile(feed, 99)),
         "steps_over_period": int((times > QuadrotorParams().dt).sum()),
+        "equality_only_share": no_rows,
         "mean_iterations": float(iters.mean()),
         "failures": failures,
         "completed": m.completed,
@@ -182,7 +193,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
 
 # ----------------------------------------------------------------------------- outputs
 LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "prep_median_ms", "feedback_median_ms",
-               "feedback_p99_ms", "steps_over_period", "mean_iterations",
+               "feedback_p99_ms", "steps_over_period", "equality_only_share", "mean_iterations",
                "failures", "completed", "closure_error", "max_tracking_error", "rms_tracking_error", "min_altitude",
                "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s"]
 
@@ -190,9 +201,9 @@ LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "prep
 def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) -> None:
     by = {r["key"]: r for r in runs}
     ip = by["ipopt"]
-    for r in runs:
-        r["max_du_ipopt"] = float(np.abs(r["u"] - ip["u"]).max())
-        r["median_over_ipopt"] = r["median_ms"] / ip["median_ms"]
+    for r in runs:  # against IPOPT on the same plan only
+        r["max_du_ipopt"] = float("nan") if r["own_plan"] else float(np.abs(r["u"] - ip["u"]).max())
+        r["median_over_ipopt"] = float("nan") if r["own_plan"] else r["median_ms"] / ip["median_ms"]
     bc.write_csv(out / "mpc_benchmark.csv", runs, LOOP_FIELDS)
     header = ["controller", "median [ms]", "p99 [ms]", "max [ms]", "preparation median [ms]",
               "feedback median / p99 [ms]", "steps > 40 ms", "median / IPOPT",
@@ -214,6 +225,14 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "(same pushes). *Preparation*: linearization and QP assembly; *feedback*: the QP solves (the acados "
         "split; measured inside our solver, so not for IPOPT).", "",
         bc.markdown_table(header, body), "",
+        "*RTI robust Bonus*: the Bonus plan (`solve_looping(min_altitude=0.0)`) tracked by "
+        "`MPCController(plan, min_altitude=0.0)` (the tightened soft altitude bound) under the same pushes; its "
+        "tracking error is to its own plan, and it is not compared with the IPOPT run (another plan). Its median "
+        "step over the Part-2 RTI's in this run: "
+        f"**{by['rti_bonus']['median_ms'] / by['rti_clarabel']['median_ms']:.3g}**; "
+        f"lowest altitude {by['rti_bonus']['min_altitude']:.2e} m. Steps whose last QP had no inequality row: "
+        f"{100 * by['rti_bonus']['equality_only_share']:.0f} % (Bonus) against "
+        f"{100 * by['rti_clarabel']['equality_only_share']:.0f} % (Part-2 RTI).", "",
         f"Backend options: OSQP `{OSQP_OPTIONS}`, ProxQP `{PROXQP_OPTIONS}` (Gauss-Newton Hessian, like the default "
         "MPC; the library's defaults for these backends). The rows *default tolerances* pass the backends' own "
         f"defaults explicitly (OSQP `{OSQP_SOLVER_DEFAULTS}`, ProxQP `{PROXQP_SOLVER_DEFAULTS}`): our SQP rejects "
@@ -285,7 +304,7 @@ def write_macros(out: Path, runs: list[dict]) -> dict:
     macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt)}
     for key, prefix in (("rti_clarabel", "Rti"), ("sqp_clarabel", "SqpMpc"), ("ipopt", "IpoptMpc"),
                         ("ipopt_warm", "IpoptMpcWarm"), ("rti_osqp", "OsqpRti"), ("rti_piqp", "PiqpRti"),
-                        ("rti_proxqp", "ProxqpRti")):
+                        ("rti_proxqp", "ProxqpRti"), ("rti_bonus", "BonusRti")):
         r = by[key]
         macros.update({
             f"{prefix}MedianMs": bc.macro_value(r["median_ms"]),
@@ -307,6 +326,9 @@ def write_macros(out: Path, runs: list[dict]) -> dict:
         macros[f"{prefix}Steps"] = str(STEPS)
         macros[f"{prefix}MaxTrackingError"] = bc.macro_value(r["max_tracking_error"])
         macros[f"{prefix}Completed"] = "yes" if r["completed"] else "no"
+    macros["BonusRtiEqualityOnlyPct"] = f"{100 * by['rti_bonus']['equality_only_share']:.0f}"
+    macros["RtiEqualityOnlyPct"] = f"{100 * by['rti_clarabel']['equality_only_share']:.0f}"
+    macros["BonusRtiOverRti"] = bc.macro_value(by["rti_bonus"]["median_ms"] / by["rti_clarabel"]["median_ms"], 2)
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)
@@ -338,7 +360,7 @@ def main(argv=None) -> dict:
     info = bc.machine_info()
     p = QuadrotorParams()
     plan = solve_looping(p)
-    entries = controllers(plan, MPCController(plan))
+    entries = controllers(plan, MPCController(plan), bonus_plan=solve_looping(p, min_altitude=0.0))
     ipopt_entry = next(e for e in entries if e["key"] == "ipopt")
     plan_info = {"iterations": plan.iterations, "status": plan.status, "ipopt_build_s": ipopt_entry["ctrl"].build_time}
     reference_states = entries[0]["ctrl"].reference_states

@@ -27,6 +27,7 @@ Dask client's executor to :func:`quadrotor_lib.robustness.run_study` for a clust
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
@@ -40,6 +41,7 @@ from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import RunSpec, map_chunks, run_one, run_study, summarize
 from quadrotor_lib.solver.faults import random_qp_failures
+from quadrotor_lib.tightening import altitude_backoff
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 HORIZONS = (10, 25, 50, 100)
@@ -103,7 +105,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 1)")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--replot", action="store_true",
-                    help="only redraw the figures and the LaTeX table from the CSV files of --output-dir")
+                    help="only rewrite tables, figures and macros from the CSV files of --output-dir")
     ap.add_argument("--output-dir", default=None)
     args = ap.parse_args(argv)
     n_main = args.seeds or (2 if args.quick else 1000)
@@ -197,39 +199,52 @@ def _cell(row: dict, key: str, spec: str) -> str:
     return spec.format(0.0) if float(text) == 0.0 else text  # no "-0.000" for a value that rounds to zero
 
 
-EXCESS_TOL = 0.25  # m: a drop this much above the least possible one is the controller's share
+def push_only_bound(scale: float) -> float:
+    """Least altitude a single push of scale ``scale`` costs the plan's state: the Bonus back-off
+    sum with the push bound :math:`s\\bar w` and full upward thrust :math:`2u_{\\max}/m - g`, at hover."""
+    return float(altitude_backoff(PushModel.course().scaled(scale), steps=250)[-1])
 
 
-def excursion_rows(per_run: list[dict]) -> list[dict]:
-    """Per push scale (sweep runs, N = 50): the deepest points and the push before them.
+def plan_lowest() -> float:
+    """Lowest altitude of the Part-2 plan below its start (it dips a little at the loop's bottom)."""
+    x = solve_looping().states[:, 2]
+    return float(x.min() - x[0])
 
-    *Drop*: altitude lost from right after the last push before the lowest point to the
-    lowest point; *least drop*: the least any controller could lose from that state
-    (upright, full thrust: ``RunRecord.least_drop_after_push``). The difference is what the
-    controller adds; runs with no push before their lowest point are left out.
+
+def excursion_rows(per_run: list[dict], lowest: float) -> list[dict]:
+    """Per push scale (Part 2, N = 50): the deepest points against what a single push can explain.
+
+    *Single-push bound*: the altitude a push costs a controller that answers at once with
+    full upward thrust (:func:`push_only_bound`); a run deeper than the plan's own lowest
+    point ``lowest`` minus that bound was pushed further down by the closed loop. For the
+    deepest run: its altitude right after the last push before its lowest point, the *drop*
+    from there to the lowest point and the least any controller could lose from that state
+    (``RunRecord.least_drop_after_push``, which includes the descent speed the closed loop had
+    built up before that push).
     """
     out = []
-    scales = sorted({r["push_scale"] for r in per_run})
-    for a in scales:
-        runs = [r for r in per_run if r["push_scale"] == a and r["horizon"] == 50
-                and np.isfinite(float(r["drop_after_push"]))]
+    for a in sorted({float(r["push_scale"]) for r in per_run}):
+        runs = [r for r in per_run if float(r["push_scale"]) == a and int(float(r["horizon"])) == 50]
         if not runs:
             continue
-        worst = min(runs, key=lambda r: float(r["deepest_below_start"]))
-        excess = np.array([float(r["drop_after_push"]) - float(r["least_drop_after_push"]) for r in runs])
+        bound = push_only_bound(a)
+        deep = np.array([float(r["deepest_below_start"]) for r in runs])
+        worst = runs[int(np.argmin(deep))]
+        pushed = [r for r in runs if np.isfinite(float(r["drop_after_push"]))]
+        excess = np.array([float(r["drop_after_push"]) - float(r["least_drop_after_push"]) for r in pushed])
         out.append({
             "push_scale": a,
             "runs": len(runs),
+            "push_only_bound_m": bound,
+            "runs_beyond_bound": int((deep < lowest - bound).sum()),
+            "median_deepest_m": float(np.median(deep)),
             "worst_deepest_m": float(worst["deepest_below_start"]),
             "worst_seed": int(float(worst["seed"])),
+            "worst_at_push_m": float(worst["deepest_below_start"]) + float(worst["drop_after_push"]),
             "worst_drop_m": float(worst["drop_after_push"]),
             "worst_least_drop_m": float(worst["least_drop_after_push"]),
-            "worst_push_attitude_rad": float(worst["deepest_push_attitude"]),
-            "worst_push_vy": float(worst["deepest_push_vy"]),
-            "max_least_drop_m": max(float(r["least_drop_after_push"]) for r in runs),
-            "median_excess_m": float(np.median(excess)),
-            "runs_excess_over_tol": int((excess > EXCESS_TOL).sum()),
-            "inverted_at_push": int(sum(np.cos(float(r["deepest_push_attitude"])) < 0 for r in runs)),
+            "median_excess_m": float(np.median(excess)) if excess.size else float("nan"),
+            "inverted_at_push": int(sum(np.cos(float(r["deepest_push_attitude"])) < 0 for r in pushed)),
         })
     return out
 
@@ -237,26 +252,33 @@ def excursion_rows(per_run: list[dict]) -> list[dict]:
 EXCURSION_COLUMNS = [
     ("push_scale", "push scale", "{:g}"),
     ("runs", "runs", "{:d}"),
+    ("push_only_bound_m", "single-push bound [m]", "{:.3f}"),
+    ("runs_beyond_bound", "runs deeper than plan's lowest point minus the bound", "{:d}"),
+    ("median_deepest_m", "median deepest below start [m]", "{:.3f}"),
     ("worst_deepest_m", "worst deepest below start [m]", "{:.2f}"),
     ("worst_seed", "its seed", "{:d}"),
-    ("worst_drop_m", "its drop after the push [m]", "{:.2f}"),
-    ("worst_least_drop_m", "least possible drop [m]", "{:.2f}"),
-    ("worst_push_attitude_rad", "body angle at that push [rad]", "{:.2f}"),
-    ("max_least_drop_m", "largest least possible drop, all runs [m]", "{:.2f}"),
-    ("median_excess_m", "median drop minus least drop [m]", "{:.3f}"),
-    ("runs_excess_over_tol", f"runs with drop > least + {EXCESS_TOL} m", "{:d}"),
+    ("worst_at_push_m", "its altitude after the last push before it [m]", "{:.2f}"),
+    ("worst_drop_m", "its drop after that push [m]", "{:.2f}"),
+    ("worst_least_drop_m", "least possible drop from there [m]", "{:.2f}"),
+    ("median_excess_m", "median drop minus least drop, all runs [m]", "{:.3f}"),
     ("inverted_at_push", "runs inverted at that push", "{:d}"),
 ]
 
 
-def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault) -> None:
-    bc.write_csv(out / "robustness.csv", per_run)
-    bc.write_csv(out / "robustness_summary.csv", rows + sweep_rows)
+def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault, csvs=True) -> None:
+    """Every output file; ``csvs=False`` (``--replot``) leaves the measured CSV files and the run record alone."""
+    if csvs:
+        bc.write_csv(out / "robustness.csv", per_run)
+        bc.write_csv(out / "robustness_summary.csv", rows + sweep_rows)
+        run = {"machine": info, "walls_s": walls, "seeds": list(n_main), "sweep_seeds": n_sweep,
+               "fault_seeds": n_fault}
+        (out / "robustness_run.json").write_text(json.dumps(run, indent=1) + "\n")
     header = ["study"] + [label for _, label, _ in COLUMNS]
     table = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in rows]
     sweep = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in sweep_rows]
     by = {r["study"]: r for r in rows}
-    exc = excursion_rows([r for r in per_run if r["study"] == "sweep" or r["study"] == "part2"])
+    lowest = plan_lowest()
+    exc = excursion_rows([r for r in per_run if r["study"] == "sweep" or r["study"] == "part2"], lowest)
     bc.write_csv(out / "robustness_excursions.csv", exc)
     md = [
         "# Closed-loop robustness", "",
@@ -272,38 +294,44 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         f"Wrapped angle: largest thrust difference to the raw-angle run of the same seed, Part 2 "
         f"{by['part2']['max_du_wrapped_N']:.1e} N, Bonus {by['bonus']['max_du_wrapped_N']:.1e} N.", "",
         "QP fault studies: "
-        + "; ".join(f"{k}: {by[k + ' with 10% QP failures']['injected_failures']} of "
-                    f"{by[k + ' with 10% QP failures']['qp_calls']} QP calls failed" for k in ("part2", "bonus"))
+        + "; ".join(f"{k}: {int(float(by[k + ' with 10% QP failures']['injected_failures']))} of "
+                    f"{int(float(by[k + ' with 10% QP failures']['qp_calls']))} QP calls failed"
+                    for k in ("part2", "bonus"))
         + ".", "",
         "## Push scale and horizon (Part 2)", "",
         bc.markdown_table(header, sweep), "",
-        "## Where the deepest points come from (Part 2, N = 50, push-scale sweep)", "",
-        "For each run, the last push before its lowest point: *drop* is the altitude lost from right after "
-        "that push to the lowest point, *least possible drop* what any controller would lose from the same "
-        "state with the body upright and both rotors at full thrust from the first step on (a lower bound: "
-        "the Euler step moves p_y by dt v_y before the thrust acts, and a tilted or inverted body has less "
-        "upward authority). Drop minus least drop is the controller's share.", "",
+        "## Where the deepest points come from (Part 2, N = 50)", "",
+        "*Single-push bound*: the altitude one push of the scale costs a controller that answers at once with "
+        "both rotors at full thrust (dt sum_l max(0, s - l dt (2 u_max/m - g)), the Bonus back-off with the push "
+        "bound s): what physics forces. A run deeper than the plan's own lowest point "
+        f"({lowest:.3f} m relative to the start) minus that bound was pushed further down by the closed loop. "
+        "For the deepest run: its altitude right after the last push before its lowest point, the drop "
+        "from there, and the least any controller could lose from that state (upright, "
+        "full thrust from the first step on; it includes the descent the closed loop had already built up). "
+        "Drop minus least drop is the controller's share after that push.", "",
         bc.markdown_table([label for _, label, _ in EXCURSION_COLUMNS],
                           [[_cell(r, k, f) for k, _, f in EXCURSION_COLUMNS] for r in exc]), "",
         f"Wall time of the main studies: Part 2 {walls['part2']:.0f} s, Bonus {walls['bonus']:.0f} s "
         "(raw and wrapped runs).", "",
-        "Per run: `robustness.csv`; per study: `robustness_summary.csv`; figure `robustness_sweep.pdf`.", "",
+        "Per run: `robustness.csv`; per study: `robustness_summary.csv`; per push scale: "
+        "`robustness_excursions.csv`; figures `robustness_sweep.pdf`, `robustness_excursions.pdf`, "
+        "`robustness_bonus_altitude.pdf`; machine and wall times: `robustness_run.json`.", "",
         "## Machine", "", bc.machine_markdown(info), "",
     ]
     (out / "robustness.md").write_text("\n".join(md))
     write_tex_table(out, rows, sweep_rows)
     plot_sweep(out, sweep_rows)
-    plot_excursions(out, [r for r in per_run if r["study"] in ("sweep", "part2")])
+    plot_excursions(out, [r for r in per_run if r["study"] in ("sweep", "part2")], lowest)
     plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
                         [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
     hardest = max(exc, key=lambda r: r["push_scale"])
     scale_rows = {r["push_scale"]: r for r in sweep_rows if r["horizon"] == 50}
     macros = {
-        "StudyRuns": str(by["part2"]["runs"]),
+        "StudyRuns": str(int(float(by["part2"]["runs"]))),
         "StudyCompletion": f"{by['part2']['completed_pct']:.1f}",
         "StudyWrappedCompletion": f"{by['part2 wrapped']['completed_pct']:.1f}",
         "StudyWrappedMaxDu": f"{by['part2']['max_du_wrapped_N']:.1e}",
-        "StudyBonusRuns": str(by["bonus"]["runs"]),
+        "StudyBonusRuns": str(int(float(by["bonus"]["runs"]))),
         "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
         "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
         "StudyBonusMinAltitude": f"{by['bonus']['min_altitude_m']:.2e}",
@@ -313,21 +341,27 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         "StudyMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
         "StudyFaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
         "StudyBonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
-        "StudySweepRuns": str(scale_rows[max(scale_rows)]["runs"]),
+        "StudySweepRuns": str(int(float(scale_rows[max(scale_rows)]["runs"]))),
         "StudyHardestScale": f"{hardest['push_scale']:g}",
         "StudyHardestCompletion": f"{scale_rows[hardest['push_scale']]['completed_pct']:.1f}",
         "StudyHardestSettled": f"{scale_rows[hardest['push_scale']]['settled_pct']:.1f}",
         "StudyScaleTwoCompletion": f"{scale_rows[2.0]['completed_pct']:.1f}",
         "StudyScaleOneHalfCompletion": f"{scale_rows[1.5]['completed_pct']:.1f}",
         "StudyHardestDeepest": f"{hardest['worst_deepest_m']:.2f}",
+        "StudyHardestWorstSeed": str(hardest["worst_seed"]),
+        "StudyHardestWorstAtPush": f"{hardest['worst_at_push_m']:.2f}",
         "StudyHardestWorstDrop": f"{hardest['worst_drop_m']:.2f}",
         "StudyHardestWorstLeastDrop": f"{hardest['worst_least_drop_m']:.2f}",
-        "StudyHardestWorstAttitude": f"{hardest['worst_push_attitude_rad']:.2f}",
-        "StudyHardestMaxLeastDrop": f"{hardest['max_least_drop_m']:.2f}",
-        "StudyHardestExcessRuns": str(hardest["runs_excess_over_tol"]),
+        "StudyHardestBound": f"{hardest['push_only_bound_m']:.3f}",
+        "StudyHardestBeyondBound": str(hardest["runs_beyond_bound"]),
+        "StudyHardestMedianDeepest": f"{hardest['median_deepest_m']:.2f}",
         "StudyHardestInverted": str(hardest["inverted_at_push"]),
-        "StudyExcessTol": f"{EXCESS_TOL:g}",
-        "StudyCourseMaxLeastDrop": f"{min(exc, key=lambda r: r['push_scale'])['max_least_drop_m']:.2f}",
+        "StudyHardestMedianExcess": f"{hardest['median_excess_m']:.2f}",
+        "StudyCourseBound": f"{min(exc, key=lambda r: r['push_scale'])['push_only_bound_m']:.3f}",
+        "StudyCourseBeyondBound": str(min(exc, key=lambda r: r["push_scale"])["runs_beyond_bound"]),
+        "StudyCourseRuns": str(min(exc, key=lambda r: r["push_scale"])["runs"]),
+        "StudyPlanLowest": f"{lowest:.3f}",
+        "StudyCourseMedianDeepest": f"{min(exc, key=lambda r: r['push_scale'])['median_deepest_m']:.3f}",
     }
     bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
     print((out / "robustness.md").read_text())
@@ -353,7 +387,7 @@ def write_tex_table(out: Path, rows, sweep_rows) -> None:
 
 
 def replot(out: Path) -> None:
-    """Redraw both figures from ``robustness_summary.csv`` and ``robustness.csv`` in ``out``."""
+    """Rewrite the tables, figures and macros of ``out`` from its CSV files and ``robustness_run.json``."""
     import csv
 
     def rows(name):
@@ -367,34 +401,44 @@ def replot(out: Path) -> None:
     sweep_rows = [r for r in summary if r.get("push_scale") not in (None, "")]
     main_rows = [r for r in summary if r.get("push_scale") in (None, "")]
     per_run = [num(r) for r in rows("robustness.csv")]
-    write_tex_table(out, main_rows, sweep_rows)
-    plot_sweep(out, sweep_rows)
-    plot_excursions(out, [r for r in per_run if r["study"] in ("sweep", "part2")])
-    plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
-                        [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
+    run = json.loads((out / "robustness_run.json").read_text())
+    write_outputs(out, main_rows, sweep_rows, per_run, run["machine"], run["walls_s"], tuple(run["seeds"]),
+                  run["sweep_seeds"], run["fault_seeds"], csvs=False)
 
 
-def plot_excursions(out: Path, runs: list[dict]) -> None:
-    """Drop after the push before the lowest point against the least possible drop, per push scale."""
+def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
+    """Deepest point of every run against push scale, with the single-push bound; drop after the
+    last push against the least possible drop from the same state."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = [r for r in runs if r["horizon"] == 50 and np.isfinite(float(r["drop_after_push"]))]
-    fig, ax = plt.subplots(figsize=(6.3, 2.6), constrained_layout=True)
-    for i, a in enumerate(sorted({r["push_scale"] for r in runs})):
-        group = [r for r in runs if r["push_scale"] == a]
-        ax.scatter([float(r["least_drop_after_push"]) for r in group], [float(r["drop_after_push"]) for r in group],
-                   s=8, color=f"C{i}", alpha=0.7, label=f"$s = {a:g}$ ({len(group)} runs)")
-    top = max(float(r["least_drop_after_push"]) for r in runs)
-    ax.plot([0, top], [0, top], "k-", linewidth=0.8, label="drop = least possible drop")
-    ax.set_yscale("symlog", linthresh=0.1)
-    ax.set(xlabel="least possible drop after the push [m]", ylabel="drop to the lowest point [m]")
-    ax.legend(fontsize=7, loc="upper left")
-    ax.tick_params(labelsize=8)
-    ax.xaxis.label.set_size(8)
-    ax.yaxis.label.set_size(8)
+    runs = [r for r in runs if int(float(r["horizon"])) == 50]
+    scales = sorted({float(r["push_scale"]) for r in runs})
+    rng = np.random.default_rng(0)  # horizontal jitter of the strip plot only
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(6.3, 2.6), constrained_layout=True)
+    for i, a in enumerate(scales):
+        group = [r for r in runs if float(r["push_scale"]) == a]
+        ax1.scatter(a + 0.06 * rng.standard_normal(len(group)), [float(r["deepest_below_start"]) for r in group],
+                    s=4, color=f"C{i}", alpha=0.5)
+        pushed = [r for r in group if np.isfinite(float(r["drop_after_push"]))]
+        ax2.scatter([float(r["least_drop_after_push"]) for r in pushed], [float(r["drop_after_push"]) for r in pushed],
+                    s=6, color=f"C{i}", alpha=0.6, label=f"$s = {a:g}$")
+    fine = np.linspace(min(scales), max(scales), 50)
+    ax1.plot(fine, [lowest - push_only_bound(a) for a in fine], "k-", linewidth=1.0,
+             label="plan's lowest point $-$ single-push bound")
+    ax1.set_yscale("symlog", linthresh=1.0)
+    ax1.set(xlabel="push scale $s$", ylabel="deepest below start [m]")
+    ax1.legend(fontsize=7, loc="lower left")
+    top = max(float(r["least_drop_after_push"]) for r in runs if np.isfinite(float(r["least_drop_after_push"])))
+    ax2.plot([0, top], [0, top], "k-", linewidth=0.8)
+    ax2.set(xlabel="least possible drop after the last push [m]", ylabel="drop to the lowest point [m]")
+    ax2.legend(fontsize=7, loc="upper left")
+    for ax in (ax1, ax2):
+        ax.tick_params(labelsize=8)
+        ax.xaxis.label.set_size(8)
+        ax.yaxis.label.set_size(8)
     fig.savefig(out / "robustness_excursions.pdf", metadata={"CreationDate": None})
     fig.savefig(out / "robustness_excursions.png", dpi=150, metadata={"Software": None})
     plt.close(fig)

@@ -259,13 +259,15 @@ print(f"wrapped, not lifted: rotation {mu.rotation:.1f} rad ({mu.rotation / (2 *
 # ## A short robustness study
 #
 # The same disturbed 10 s run for a few seeds (the 1000-seed study is in `benchmarks/`). A loop counts
-# as completed when the body turns at least $2\pi - 0.3$ rad and the path comes back within 0.3 m of
-# the start afterwards. The plan is solved once and passed to every run.
+# as **completed** when the body turns at least $2\pi - 0.3$ rad and the path comes back within 0.3 m of
+# the start afterwards: a full rotation, then back to the start. Separately, a flight is **settled** when
+# it *ends* within 0.3 m of the start and within 0.3 rad of one turn; the last push comes at 9 s, so a
+# large one can leave a completed loop unsettled at 10 s. The plan is solved once and passed to every run.
 
 # %%
 records = robustness_study(plan, range(1, 9), processes=2)
 for r in records:
-    print(f"seed {r.seed}: completed {r.completed}, rotation {r.rotation:.2f} rad, "
+    print(f"seed {r.seed}: completed {r.completed}, settled {r.settled}, rotation {r.rotation:.2f} rad, "
           f"closure {r.closure_error:.3f} m, max error {r.max_tracking_error:.3f} m, failures {r.qp_failures}")
 summary = summarize(records)
 print(f"completion rate: {summary['completion_rate']:.0%}")
@@ -316,18 +318,32 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
 # ## Harder pushes
 #
 # The course push is uniform in $[-1, 1]$; `push_scale` $s$ makes it uniform in $[-s, s]$. Eight seeds per
-# scale (the benchmark uses 200): how often the loop completes, and the deepest point below the start.
+# scale (the benchmark uses 150): how often the loop completes and how often the flight has settled at
+# 10 s, and the deepest point below the start. For each run, `drop_after_push` is the altitude lost
+# after the push that precedes the lowest point, and `least_drop_after_push` the least *any* controller
+# could lose from the same state (upright, both rotors at full thrust at once): what lies above the
+# diagonal of the right-hand plot is the controller's share, not physics.
 
 # %% tags=["nbval-ignore-output"]
 scales = (1.0, 1.5, 2.0, 2.5)
 harder = sweep(plan, range(8), push_scales=scales, processes=2)
 rate = [np.mean([r.completed for r in harder if r.push_scale == s]) for s in scales]
+settled = [np.mean([r.settled for r in harder if r.push_scale == s]) for s in scales]
 deepest = [min(r.deepest_below_start for r in harder if r.push_scale == s) for s in scales]
-fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(7.0, 2.6), constrained_layout=True)
-ax1.plot(scales, 100 * np.array(rate), "o-")
-ax1.set(xlabel="push scale $s$", ylabel="loops completed [%]", ylim=(0, 105))
+fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(9.0, 2.6), constrained_layout=True)
+ax1.plot(scales, 100 * np.array(rate), "o-", label="loop completed")
+ax1.plot(scales, 100 * np.array(settled), "s--", label="settled at 10 s")
+ax1.set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
+ax1.legend(fontsize=8)
 ax2.plot(scales, deepest, "o-")
 ax2.set(xlabel="push scale $s$", ylabel="deepest point below start [m]")
+pushed = [r for r in harder if np.isfinite(r.drop_after_push)]
+points = ax3.scatter([r.least_drop_after_push for r in pushed], [r.drop_after_push for r in pushed],
+                     c=[r.push_scale for r in pushed], s=12)
+fig.colorbar(points, ax=ax3, label="push scale $s$")
+top = max(r.least_drop_after_push for r in pushed)
+ax3.plot([0, top], [0, top], "k-", linewidth=0.8)
+ax3.set(xlabel="least possible drop [m]", ylabel="drop after the push [m]")
 viz.show_figure(fig)
 
 # %% [markdown]

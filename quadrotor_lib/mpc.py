@@ -112,7 +112,11 @@ class MPCWeights:
 
 @dataclass
 class MPCStats:
-    """Per-step statistics of an :class:`MPCController` (one entry per call)."""
+    """Per-step statistics of an :class:`MPCController` (one entry per call).
+
+    ``qp_rows`` is the number of bound rows in the step's last QP (0: an equality-only QP,
+    which an interior-point backend solves with one linear solve).
+    """
 
     solve_time: list[float] = field(default_factory=list)
     preparation_time: list[float] = field(default_factory=list)
@@ -122,6 +126,7 @@ class MPCStats:
     failed: list[bool] = field(default_factory=list)
     cost: list[float] = field(default_factory=list)
     max_slack: list[float] = field(default_factory=list)
+    qp_rows: list[int] = field(default_factory=list)
 
     @property
     def failures(self) -> int:
@@ -373,6 +378,7 @@ class MPCController:
         st.feedback_time.append(result.feedback_time)
         st.sqp_iterations.append(result.iterations)
         st.qp_status.append(result.history[-1].qp_status if result.history else str(result.status))
+        st.qp_rows.append(result.history[-1].qp_rows if result.history else 0)
         st.failed.append(not ok)
         st.cost.append(result.cost)
         soft = ok and self.min_altitude is not None

@@ -125,7 +125,10 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
         push_theta = float(np.mod(z[k + 1, 4], 2 * np.pi))
         drop = float(z[k + 1, 2] - z[deepest, 2])
         falling = PushModel(bound=(0.0, max(0.0, -float(z[k + 1, 3])), 0.0))
-        least_drop = float(altitude_backoff(falling, p, steps)[-1])
+        try:
+            least_drop = float(altitude_backoff(falling, p, steps)[-1])
+        except ValueError:  # the thrust cannot lift this vehicle at all: it falls forever
+            least_drop = float("inf")
     record = RunRecord(
         seed=int(spec.seed),
         push_scale=float(spec.push_scale),

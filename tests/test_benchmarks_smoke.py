@@ -30,3 +30,6 @@ def test_bench_robustness_quick(tmp_path):
     assert rows["part2"]["max_du_wrapped_N"] <= 1e-6  # the wrapped angle changes nothing
     assert rows["bonus"]["min_altitude_m"] >= -1e-6
     assert {(r["push_scale"], r["horizon"]) for r in out["sweep"]} >= {(2.5, 50), (1.0, 10)}
+    assert (tmp_path / "robustness_excursions.pdf").exists()
+    macros = (tmp_path / "robustness_macros.tex").read_text()
+    assert "StudyHardestWorstLeastDrop" in macros and "StudyHardestSettled" in macros

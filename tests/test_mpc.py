@@ -54,7 +54,7 @@ def assert_controls_ok(u: np.ndarray):
 
 
 def assert_stats_lengths(stats: MPCStats, n: int):
-    for name in ("solve_time", "sqp_iterations", "qp_status", "failed", "cost", "max_slack"):
+    for name in ("solve_time", "sqp_iterations", "qp_status", "failed", "cost", "max_slack", "qp_rows"):
         assert len(getattr(stats, name)) == n, name
 
 
@@ -156,6 +156,7 @@ def test_robust_min_altitude_disturbed(plan0, seed):
     assert_controls_ok(u)
     assert ctrl.stats.failures == 0
     assert all(np.isfinite(ctrl.stats.max_slack))
+    assert max(ctrl.stats.qp_rows) > 0  # the altitude rows enter the QPs
 
 
 # --------------------------------------------------------------------------- fault injection
