@@ -61,7 +61,10 @@ from .tightening import altitude_backoff, recovery_acceleration
 
 __all__ = ["MPCController", "MPCStats", "MPCWeights", "plan_arrays"]
 
-SQP_TIME_BUDGET = 0.012  # s, per control step in mode="sqp": well inside the 40 ms period
+# s, per control step in mode="sqp". A step can overrun it by the QP in flight and the bookkeeping:
+# with 12 ms the disturbed run's p99 was 15-19 ms on the 2-core benchmark machine, with 8 ms about
+# 10 ms (max 13 ms), for the same tracking error (benchmarks/bench_mpc.py).
+SQP_TIME_BUDGET = 0.008
 
 
 @dataclass(frozen=True)
@@ -201,7 +204,7 @@ class MPCController:
     sqp_options : SQPOptions, optional
         SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
         small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
-        iterations and a time budget of ``SQP_TIME_BUDGET`` (12 ms) per step, after which the
+        iterations and a time budget of ``SQP_TIME_BUDGET`` (8 ms) per step, after which the
         last accepted iterate is applied (status ``time_limit``; the flight then depends on
         the machine's speed); ``"rti"`` mode forces one iteration, full steps and no budget.
     lift_angle : bool
