@@ -325,12 +325,17 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
                         [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
     hardest = max(exc, key=lambda r: r["push_scale"])
+    margin_seeds_low = min(float(r["min_altitude"]) for r in per_run
+                           if r["study"] == "bonus" and float(r["seed"]) < n_sweep)  # the margin studies' seeds
     scale_rows = {r["push_scale"]: r for r in sweep_rows if r["horizon"] == 50}
     macros = {
         "StudyRuns": str(int(float(by["part2"]["runs"]))),
         "StudyCompletion": f"{by['part2']['completed_pct']:.1f}",
         "StudyWrappedCompletion": f"{by['part2 wrapped']['completed_pct']:.1f}",
         "StudyWrappedMaxDu": f"{by['part2']['max_du_wrapped_N']:.1e}",
+        "StudyBonusWrappedMaxDu": f"{by['bonus']['max_du_wrapped_N']:.1e}",
+        "StudyMarginRuns": str(int(float(by["bonus half back-off"]["runs"]))),
+        "StudyBonusMarginSeedsMinAltitude": f"{margin_seeds_low:.2e}",
         "StudyBonusRuns": str(int(float(by["bonus"]["runs"]))),
         "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
         "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
@@ -428,13 +433,15 @@ def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
     fine = np.linspace(min(scales), max(scales), 50)
     ax1.plot(fine, [lowest - push_only_bound(a) for a in fine], "k-", linewidth=1.0,
              label="plan's lowest point $-$ single-push bound")
-    ax1.set_yscale("symlog", linthresh=1.0)
+    ax1.set_yscale("symlog", linthresh=0.5)  # linear above -0.5 m, logarithmic below
+    ticks = [0.0, -0.25, -0.5, -1.0, -2.0, -4.0, -8.0]
+    ax1.set_yticks(ticks, [f"{t:g}".replace("-", "\u2212") for t in ticks])
     ax1.set(xlabel="push scale $s$", ylabel="deepest below start [m]")
     ax1.legend(fontsize=7, loc="lower left")
     top = max(float(r["least_drop_after_push"]) for r in runs if np.isfinite(float(r["least_drop_after_push"])))
-    ax2.plot([0, top], [0, top], "k-", linewidth=0.8)
+    ax2.plot([0, top], [0, top], "k-", linewidth=0.8, label="drop = least possible drop")
     ax2.set(xlabel="least possible drop after the last push [m]", ylabel="drop to the lowest point [m]")
-    ax2.legend(fontsize=7, loc="upper left")
+    ax2.legend(fontsize=7, loc="upper right")
     for ax in (ax1, ax2):
         ax.tick_params(labelsize=8)
         ax.xaxis.label.set_size(8)
