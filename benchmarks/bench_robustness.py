@@ -171,7 +171,8 @@ def main(argv=None) -> dict:
                              {"injected_failures": injected, "qp_calls": calls}))
             per_run += [{"study": f"{key} faults", **asdict(r)} for r in recs]
 
-    write_outputs(out, rows, sweep_rows, per_run, info, walls, (n_main, n_bonus), n_sweep, n_fault)
+    write_outputs(out, rows, sweep_rows, per_run, info, walls, (n_main, n_bonus), n_sweep, n_fault,
+                  plan_lowest(plans["part2"].states))
     return {"rows": rows, "sweep": sweep_rows, "output_dir": out}
 
 
@@ -205,10 +206,10 @@ def push_only_bound(scale: float) -> float:
     return float(altitude_backoff(PushModel.course().scaled(scale), steps=250)[-1])
 
 
-def plan_lowest() -> float:
+def plan_lowest(plan_states: np.ndarray) -> float:
     """Lowest altitude of the Part-2 plan below its start (it dips a little at the loop's bottom)."""
-    x = solve_looping().states[:, 2]
-    return float(x.min() - x[0])
+    y = plan_states[:, 2]
+    return float(y.min() - y[0])
 
 
 def excursion_rows(per_run: list[dict], lowest: float) -> list[dict]:
@@ -265,8 +266,10 @@ EXCURSION_COLUMNS = [
 ]
 
 
-def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault, csvs=True) -> None:
-    """Every output file; ``csvs=False`` (``--replot``) leaves the measured CSV files and the run record alone."""
+def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault, lowest: float,
+                  csvs=True) -> None:
+    """Every output file; ``lowest`` is :func:`plan_lowest` of the Part-2 plan; ``csvs=False``
+    (``--replot``) leaves the measured CSV files and the run record alone."""
     if csvs:
         bc.write_csv(out / "robustness.csv", per_run)
         bc.write_csv(out / "robustness_summary.csv", rows + sweep_rows)
@@ -277,8 +280,8 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     table = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in rows]
     sweep = [[r["study"]] + [_cell(r, k, s) for k, _, s in COLUMNS] for r in sweep_rows]
     by = {r["study"]: r for r in rows}
-    lowest = plan_lowest()
-    exc = excursion_rows([r for r in per_run if r["study"] == "sweep" or r["study"] == "part2"], lowest)
+    part2_runs = [r for r in per_run if r["study"] in ("sweep", "part2")]  # every push scale and horizon
+    exc = excursion_rows(part2_runs, lowest)
     bc.write_csv(out / "robustness_excursions.csv", exc)
     md = [
         "# Closed-loop robustness", "",
@@ -321,10 +324,11 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
     (out / "robustness.md").write_text("\n".join(md))
     write_tex_table(out, rows, sweep_rows)
     plot_sweep(out, sweep_rows)
-    plot_excursions(out, [r for r in per_run if r["study"] in ("sweep", "part2")], lowest)
+    plot_excursions(out, part2_runs, lowest)
     plot_bonus_altitude(out, [r for r in per_run if r["study"] == "bonus"],
                         [r for r in per_run if r["study"] == "bonus nominal bound (no back-off)"])
     hardest = max(exc, key=lambda r: r["push_scale"])
+    course = min(exc, key=lambda r: r["push_scale"])
     margin_seeds_low = min(float(r["min_altitude"]) for r in per_run
                            if r["study"] == "bonus" and float(r["seed"]) < n_sweep)  # the margin studies' seeds
     scale_rows = {r["push_scale"]: r for r in sweep_rows if r["horizon"] == 50}
@@ -362,11 +366,11 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         "StudyHardestMedianDeepest": f"{hardest['median_deepest_m']:.2f}",
         "StudyHardestInverted": str(hardest["inverted_at_push"]),
         "StudyHardestMedianExcess": f"{hardest['median_excess_m']:.2f}",
-        "StudyCourseBound": f"{min(exc, key=lambda r: r['push_scale'])['push_only_bound_m']:.3f}",
-        "StudyCourseBeyondBound": str(min(exc, key=lambda r: r["push_scale"])["runs_beyond_bound"]),
-        "StudyCourseRuns": str(min(exc, key=lambda r: r["push_scale"])["runs"]),
+        "StudyCourseBound": f"{course['push_only_bound_m']:.3f}",
+        "StudyCourseBeyondBound": str(course["runs_beyond_bound"]),
+        "StudyCourseRuns": str(course["runs"]),
         "StudyPlanLowest": f"{lowest:.3f}",
-        "StudyCourseMedianDeepest": f"{min(exc, key=lambda r: r['push_scale'])['median_deepest_m']:.3f}",
+        "StudyCourseMedianDeepest": f"{course['median_deepest_m']:.3f}",
     }
     bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
     print((out / "robustness.md").read_text())
@@ -409,7 +413,7 @@ def replot(out: Path) -> None:
     per_run = [num(r) for r in rows("robustness.csv")]
     run = json.loads((out / "robustness_run.json").read_text())
     write_outputs(out, main_rows, sweep_rows, per_run, run["machine"], run["walls_s"], tuple(run["seeds"]),
-                  run["sweep_seeds"], run["fault_seeds"], csvs=False)
+                  run["sweep_seeds"], run["fault_seeds"], plan_lowest(solve_looping().states), csvs=False)
 
 
 def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
