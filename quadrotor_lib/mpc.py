@@ -31,7 +31,12 @@ bound.
 
 - **Warm start**: the previous primal solution and costates are shifted by one step
   (the last knot repeats the reference), and so is the QP working set (the bound rows
-  active or crossed in the previous solve), so that those rows are in the first QP.
+  active or crossed in the previous solve): it is where the active-set solve of the QP
+  (:mod:`~quadrotor_lib.solver.active_set`) starts. The rows the previous solve needed
+  beyond its shifted set are proposed again at the same stages: an active set anchored to
+  the end of the horizon (the terminal cost's) stays where it is instead of moving one
+  stage towards the start. On the robust Bonus this cut the mean number of KKT solves
+  per step from 3.2 to 2.0 and 1.9 (seeds 0 and 1).
 - **Real-time iteration** (``mode="rti"``): one SQP iteration (one QP, full step) per
   control step, the standard RTI scheme (Diehl, Bock and Schlöder 2005); ``mode="sqp"``
   iterates to convergence (with the merit line search, at most 20 iterations) within a
@@ -117,8 +122,10 @@ class MPCWeights:
 class MPCStats:
     """Per-step statistics of an :class:`MPCController` (one entry per call).
 
-    ``qp_rows`` is the number of bound rows in the step's last QP (0: an equality-only QP,
-    which an interior-point backend solves with one linear solve).
+    ``qp_rows`` is the number of bound rows in the step's last QP (0: an equality-only QP);
+    ``backend_solves`` the QPs of the step that went to the backend (0 when the active-set
+    path of :mod:`~quadrotor_lib.solver.active_set` solved them all), ``kkt_solves`` the
+    banded KKT solves of that path.
     """
 
     solve_time: list[float] = field(default_factory=list)
@@ -130,6 +137,8 @@ class MPCStats:
     cost: list[float] = field(default_factory=list)
     max_slack: list[float] = field(default_factory=list)
     qp_rows: list[int] = field(default_factory=list)
+    backend_solves: list[int] = field(default_factory=list)
+    kkt_solves: list[int] = field(default_factory=list)
 
     @property
     def failures(self) -> int:
@@ -280,6 +289,8 @@ class MPCController:
         self._U: np.ndarray | None = None
         self._lam: np.ndarray | None = None
         self._working_set: np.ndarray | None = None
+        self._drift: np.ndarray | None = None
+        self._shifted: np.ndarray | None = None
         self._last_i: int | None = None
         self.stats = MPCStats()
         self.last_result: SQPResult | None = None
@@ -334,6 +345,9 @@ class MPCController:
         X[: self.horizon + 1 - shift, THETA] += self.lift_angle(X[0, THETA], z[THETA]) - X[0, THETA]
         X[0] = z
         ws = None if self._working_set is None else self.qp.shift_working_set(self._working_set, shift)
+        self._shifted = ws
+        if ws is not None and self._drift is not None:
+            ws = ws | self._drift
         return X, U, lam, ws
 
     # ------------------------------------------------------------------ control law
@@ -365,6 +379,7 @@ class MPCController:
         if ok:
             self._X, self._U, self._lam = result.states, result.controls, result.costates
             self._working_set = result.working_set
+            self._drift = None if self._shifted is None else result.working_set & ~self._shifted
             u = result.controls[0]
         else:
             # fallback: the shifted previous plan (already in U), or hover
@@ -382,6 +397,8 @@ class MPCController:
         st.sqp_iterations.append(result.iterations)
         st.qp_status.append(result.history[-1].qp_status if result.history else str(result.status))
         st.qp_rows.append(result.history[-1].qp_rows if result.history else 0)
+        st.backend_solves.append(sum(h.qp_solves for h in result.history))
+        st.kkt_solves.append(sum(h.kkt_solves for h in result.history))
         st.failed.append(not ok)
         st.cost.append(result.cost)
         soft = ok and self.min_altitude is not None

@@ -17,13 +17,16 @@ from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController, MPCStats
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
-from quadrotor_lib.solver import SQPOptions
+from quadrotor_lib.solver import SQPOptions, driver
 from quadrotor_lib.solver.faults import random_qp_failures
 from quadrotor_lib.tightening import altitude_backoff, recovery_acceleration
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0
 HOVER = hover_thrust()
+# every QP to the backend, for the tests that make the backend itself fail (the active-set
+# path would otherwise solve most QPs without calling it)
+BACKEND_ONLY = SQPOptions(hessian="gauss-newton", max_iterations=20, active_set_iterations=0)
 
 
 @pytest.fixture(scope="module")
@@ -184,7 +187,7 @@ class FlakyQP:
 def test_flaky_qp_backend(plan, monkeypatch, how):
     flaky = FlakyQP(qpsolvers.solve_problem, every=7, how=how)
     monkeypatch.setattr(qpsolvers, "solve_problem", flaky)
-    ctrl = MPCController(plan=plan)
+    ctrl = MPCController(plan=plan, sqp_options=BACKEND_ONLY)
     _, z, u = run(ctrl, disturbance=True, seed=0)
     assert flaky.calls >= STEPS - 1 and flaky.injected > 0
     assert np.all(np.isfinite(z))
@@ -209,7 +212,7 @@ Z_OFF = np.array([0.05, 0.1, -0.05, 0.2, 0.05, -0.1])
 
 def test_always_failing_qp_hover_fallback(plan, monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", _always_fail)
-    ctrl = MPCController(plan=plan)
+    ctrl = MPCController(plan=plan, sqp_options=BACKEND_ONLY)
     z = Z_OFF
     u0 = ctrl(z, 0)
     np.testing.assert_allclose(u0, [HOVER, HOVER])  # no previous plan: hover
@@ -224,7 +227,7 @@ def test_always_failing_qp_hover_fallback(plan, monkeypatch):
 
 def test_always_failing_qp_in_simulator(plan, monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", _always_fail)
-    ctrl = MPCController(plan=plan, mode="sqp")
+    ctrl = MPCController(plan=plan, mode="sqp", sqp_options=BACKEND_ONLY)
     _, z, u = simulate(Z_OFF, ctrl, 20, disturbance=True, seed=1)  # the course call and layout
     assert z.shape == (6, 21) and u.shape == (2, 20)
     assert np.all(np.isfinite(z))
@@ -233,7 +236,7 @@ def test_always_failing_qp_in_simulator(plan, monkeypatch):
 
 
 def test_fallback_applies_shifted_previous_plan(plan, monkeypatch):
-    ctrl = MPCController(plan=plan)
+    ctrl = MPCController(plan=plan, sqp_options=BACKEND_ONLY)
     z = Z_OFF
     ctrl(z, 0)
     assert ctrl.stats.failures == 0
@@ -247,7 +250,7 @@ def test_fallback_applies_shifted_previous_plan(plan, monkeypatch):
 def test_recovers_after_qp_outage(plan, monkeypatch):
     flaky = FlakyQP(qpsolvers.solve_problem, every=1, how="raise")  # every call fails
     monkeypatch.setattr(qpsolvers, "solve_problem", flaky)
-    ctrl = MPCController(plan=plan)
+    ctrl = MPCController(plan=plan, sqp_options=BACKEND_ONLY)
     z = Z_OFF
     for i in range(3):
         ctrl(z, i)
@@ -518,7 +521,7 @@ def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, see
     ctrl = MPCController(plan0, min_altitude=0.0) if bonus else MPCController(plan)
     with random_qp_failures(0.1, seed=100 + seed) as flaky:
         _, z, u = run(ctrl, disturbance=True, seed=seed)
-    assert qpsolvers.solve_problem is not flaky  # restored
+    assert driver.solve_subproblem is not flaky  # restored
     assert flaky.injected > 10
     assert ctrl.stats.failures > 0
     assert_controls_ok(u)

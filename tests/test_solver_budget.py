@@ -91,7 +91,8 @@ def test_real_time_iteration_keeps_the_bounds_and_carries_the_working_set():
     every row (it stays within the bounds); the crossed rows come back in the working set, so
     the next real-time iteration holds them in its first QP and needs one QP only."""
     problem = double_integrator()
-    options = SQPOptions(hessian="gauss-newton", line_search=False, max_iterations=1)
+    # the backend path (bound screening applies to it; the active-set path checks every row)
+    options = SQPOptions(hessian="gauss-newton", line_search=False, max_iterations=1, active_set_iterations=0)
     result = solve_sqp(problem, options=options)
     assert result.iterations == 1 and result.history[0].qp_solves == 2  # screened, then every row
     qp = OCPQP(problem)

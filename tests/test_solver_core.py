@@ -68,7 +68,9 @@ def dense_double_integrator_qp():
     G[N * nu :, nX:] = -np.eye(N * nu)
     h = np.full(2 * N * nu, DI_UMAX)
     problem = qpsolvers.Problem(sp.csc_matrix(P), q, sp.csc_matrix(G), h, sp.csc_matrix(Aeq), beq)
-    solution = qpsolvers.solve_problem(problem, solver="clarabel")
+    # tight tolerances: the reference must be more accurate than the 1e-6 the tests ask
+    solution = qpsolvers.solve_problem(problem, solver="clarabel", tol_gap_abs=1e-12, tol_gap_rel=1e-12,
+                                       tol_feas=1e-12, tol_ktratio=1e-10)
     assert solution.found
     z = solution.x
     return z[:nX].reshape(N + 1, nx), z[nX:].reshape(N, nu), float(0.5 * z @ P @ z + q @ z)
@@ -446,7 +448,7 @@ def test_result_fields(pendulum_solution):
             assert np.isfinite(getattr(entry, name)), name
         assert 0 < entry.step_length <= 1
         assert entry.qp_time >= 0 and entry.assembly_time >= 0 and entry.line_search_time >= 0
-        assert entry.qp_solves >= 1
+        assert entry.qp_solves >= 1 or (entry.active_set and entry.kkt_solves >= 1)
     # history is measured at the iterate each QP was built on: the last one is not yet
     # converged, the returned point is; the first one is the default guess (rollout of u_ref = 0)
     last = result.history[-1]

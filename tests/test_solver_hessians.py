@@ -86,8 +86,10 @@ def test_finite_difference_jacobians_still_converge(make, dynamics, nx):
 
 
 def test_inertia_correction_is_exercised():
-    """The pendulum swing-up from rest has an indefinite reduced Hessian on the way."""
-    result = _solve(pendulum(), hessian="exact")
+    """The pendulum swing-up from rest has an indefinite reduced Hessian on the way. (With the
+    QPs sent to Clarabel: the active-set path answers the plain indefinite QPs with other
+    steps, and on this run the correction is not needed.)"""
+    result = _solve(pendulum(), hessian="exact", active_set_iterations=0)
     assert result.converged
     deltas = result.history_array("inertia_delta")
     assert deltas.max() > 0  # H + delta I was needed and passed the inertia test

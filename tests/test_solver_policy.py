@@ -55,7 +55,8 @@ def test_option_errors_are_value_errors_of_the_solver():
     assert issubclass(InvalidOptionError, ValueError) and issubclass(InvalidOptionError, SQPError)
     assert issubclass(InvalidInputError, ValueError) and issubclass(InvalidInputError, SQPError)
     for bad in ({"max_time": 0.0}, {"max_time": "1"}, {"line_search": "yes"}, {"hessian": "newton"},
-                {"inertia_delta_growth": 1.0}, {"acceptable_iterations": 0}, {"multiplier_scale": -1.0}):
+                {"inertia_delta_growth": 1.0}, {"acceptable_iterations": 0}, {"multiplier_scale": -1.0},
+                {"active_set_iterations": -1}, {"active_set_iterations": 2.5}):
         with pytest.raises(InvalidOptionError, match=next(iter(bad))):
             SQPOptions(**bad)
 
@@ -64,13 +65,18 @@ def _off_guess():
     return np.zeros((DI_N + 1, 2)) + 0.1, None
 
 
+# every QP to the backend: these tests make the backend fail (the active-set path would
+# solve the double integrator's QPs without calling it)
+BACKEND = SQPOptions(active_set_iterations=0)
+
+
 @pytest.mark.parametrize("error", [qpsolvers.SolverError("injected"), qpsolvers.ProblemError("injected")])
 def test_backend_failure_is_a_status(monkeypatch, error):
     def failing(*args, **kwargs):
         raise error
 
     monkeypatch.setattr(qpsolvers, "solve_problem", failing)
-    result = solve_sqp(double_integrator(), *_off_guess())
+    result = solve_sqp(double_integrator(), *_off_guess(), options=BACKEND)
     assert result.status is SQPStatus.QP_FAILED and not result.status.usable
     assert type(error).__name__ in result.message
     assert result.history[0].qp_status.startswith(type(error).__name__)
@@ -78,7 +84,7 @@ def test_backend_failure_is_a_status(monkeypatch, error):
 
 def test_backend_without_solution_is_a_status(monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", lambda problem, **kw: qpsolvers.Solution(problem, found=False))
-    result = solve_sqp(pendulum())
+    result = solve_sqp(pendulum(), options=BACKEND)
     assert result.status == "qp_failed" and result.iterations == 0
 
 
@@ -88,7 +94,7 @@ def test_programming_error_below_the_solver_propagates(monkeypatch):
 
     monkeypatch.setattr(qpsolvers, "solve_problem", broken)
     with pytest.raises(RuntimeError, match="a bug"):
-        solve_sqp(double_integrator(), *_off_guess())
+        solve_sqp(double_integrator(), *_off_guess(), options=BACKEND)
 
 
 def test_error_in_user_callback_propagates():
@@ -116,7 +122,7 @@ def test_backend_warnings_are_recorded(monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", warning)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing escapes to the caller
-        result = solve_sqp(double_integrator())
+        result = solve_sqp(double_integrator(), options=BACKEND)
     assert result.converged
     assert "backend says hello" in result.history[0].qp_warnings
     assert result.qp_warnings.count("backend says hello") == sum(h.qp_solves for h in result.history)

@@ -183,6 +183,7 @@ def solve_sqp(
             qp_time=sub.backend_time, assembly_time=t_qp - t_asm + sub.assembly_time, line_search_time=0.0,
             hessian=sub.hessian, inertia_delta=sub.delta, convexified=sub.convexified, dual_scale=kkt.dual_scale,
             complementarity_scale=kkt.complementarity_scale, qp_warnings=sub.warnings,
+            kkt_solves=sub.kkt_solves, active_set=sub.active_set,
         )
         if sub.d is None:
             history.append(SQPIteration(**record))

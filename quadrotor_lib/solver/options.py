@@ -75,10 +75,15 @@ class SQPOptions:
         is better: on the looping MPC (N=50, pushes, same run) it gave median/p99 step
         times of 2.18/4.85 ms against 2.58/7.15 ms with 0.05, with the same tracking
         (0, active rows only, doubled the tracking error). The default stays 0.05: with
-        0.01, OSQP lost a pendulum solve (its QP failed at iteration 22). A step that crosses
-        left-out rows is kept in real-time mode (``line_search=False``: one QP per
-        iteration, the crossed rows go to the next QP) and re-solved with them otherwise
-        (see :mod:`~quadrotor_lib.solver.subproblem`).
+        0.01, OSQP lost a pendulum solve (its QP failed at iteration 22). A backend step that
+        crosses left-out rows is solved again with every row (see
+        :mod:`~quadrotor_lib.solver.subproblem`). Screening applies to the backend QP only:
+        the active-set path checks every row.
+    active_set_iterations : int
+        Primal-dual active-set iterations (one banded KKT solve each, see
+        :mod:`~quadrotor_lib.solver.active_set`) tried on each QP, from the working set,
+        before it goes to ``qp_solver``; a QP whose active set settles within them is solved
+        exactly without a backend call. ``0`` sends every QP to the backend.
     curvature_threshold : float
         A step of a Lagrangian Hessian needs :math:`d^\top H d \ge` this times :math:`\|d\|^2`.
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
@@ -115,6 +120,7 @@ class SQPOptions:
     min_step_length: float = 1e-8
     penalty_margin: float = 2.0
     bound_screening: float | None = 0.05
+    active_set_iterations: int = 25
     curvature_threshold: float = 1e-8
     inertia_delta_init: float = 1e-4
     inertia_delta_growth: float = 8.0
@@ -125,6 +131,7 @@ class SQPOptions:
         _check_choice("hessian", self.hessian, HESSIANS)
         for name in ("max_iterations", "acceptable_iterations"):
             _check_int(name, getattr(self, name), minimum=1)
+        _check_int("active_set_iterations", self.active_set_iterations, minimum=0)
         for name in ("adaptive_qp_tolerance", "line_search", "verbose"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidOptionError(f"{name} must be True or False, got {getattr(self, name)!r}")

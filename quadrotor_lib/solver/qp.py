@@ -165,8 +165,10 @@ class OCPQP:
 
         Row :math:`(k, \\text{bound})` of the result takes the value of row
         :math:`(k + \\text{shift}, \\text{bound})` of ``working_set``; stages past the end
-        repeat the last stage that has that bound, as the MPC warm start repeats its last
-        knot. ``shift = 0`` returns a copy.
+        repeat the last non-terminal stage that has that bound, as the MPC warm start repeats
+        its last knot, and the terminal stage :math:`N` keeps its own rows (its active bounds
+        come from the terminal cost, the same from one step to the next). ``shift = 0``
+        returns a copy.
 
         Parameters
         ----------
@@ -184,8 +186,11 @@ class OCPQP:
             raise ValueError(f"working_set must have shape ({self.n_bounds},), got {mask.shape}")
         if isinstance(shift, bool) or not isinstance(shift, int | np.integer) or shift < 0:
             raise ValueError(f"shift must be a non-negative integer, got {shift!r}")
-        last = self._last_stage()
-        source_stage = np.minimum(self.bound_stage + shift, last[self.bound_key])
+        last = self._last_stage()[self.bound_key]
+        # the terminal stage keeps its own rows (its cost differs); the others take the rows of
+        # stage k + shift, at most the last non-terminal stage
+        terminal = self.bound_stage == self.N
+        source_stage = np.where(terminal, self.N, np.minimum(self.bound_stage + shift, np.minimum(last, self.N - 1)))
         source = self._row_of[self.bound_key, source_stage]
         return np.where(source >= 0, mask[np.maximum(source, 0)], False)
 

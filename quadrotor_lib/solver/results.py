@@ -32,9 +32,15 @@ class SQPIteration:
     penalty : float
         Merit penalty :math:`\mu`.
     qp_status : str
-        Backend status of the last QP of the iteration (with the reason of a rejection).
+        Backend status of the last QP of the iteration (with the reason of a rejection), or
+        ``"active set converged"`` when the active-set path solved it.
     qp_solves, qp_rows : int
-        QPs solved, and bound rows in the last one.
+        Backend QP solves, and bound rows in the last QP: the rows sent to the backend, or
+        the rows at their bound in the active-set solution.
+    kkt_solves : int
+        Banded KKT solves of the active-set path (:mod:`~quadrotor_lib.solver.active_set`).
+    active_set : bool
+        True when the accepted step came from the active-set path (no backend call).
     hessian : str
         Hessian of the accepted step: ``"exact"``, ``"finite-difference"`` or ``"gauss-newton"``.
     hessian_fallback : bool
@@ -48,7 +54,7 @@ class SQPIteration:
     qp_warnings : list of str
         Warnings the backend emitted during this iteration's QP solves.
     qp_time : float
-        *Feedback* time (s): the backend calls only.
+        *Feedback* time (s): the QP solves (active-set iterations and backend calls).
     assembly_time : float
         *Preparation* time (s): evaluation of the dynamics, Jacobians and Hessian,
         KKT measures, assembly of the QP data.
@@ -79,6 +85,8 @@ class SQPIteration:
     dual_scale: float = 1.0
     complementarity_scale: float = 1.0
     qp_warnings: list[str] = field(default_factory=list)
+    kkt_solves: int = 0
+    active_set: bool = False
 
 
 @dataclass

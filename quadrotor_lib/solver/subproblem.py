@@ -46,6 +46,7 @@ import numpy as np
 import qpsolvers
 
 from ..ocp import OptimalControlProblem
+from .active_set import active_set_solve, banded_kkt
 from .backend import solve_qp
 from .convexify import Convexified, convexify
 from .options import SQPOptions
@@ -72,6 +73,8 @@ class Subproblem:
     assembly_time: float
     crossed: np.ndarray  # rows left out of the QP that the step crosses
     warnings: list[str] = field(default_factory=list)
+    kkt_solves: int = 0  # banded KKT solves of the active-set method
+    active_set: bool = False  # solved by the active-set method (no backend call)
 
     @property
     def infeasible(self) -> bool:
@@ -176,18 +179,42 @@ def solve_subproblem(
         in_qp = np.ones(qp.n_bounds, dtype=bool)
     else:
         in_qp = working_set | (gaps <= opts.bound_screening * qp.bound_scale)
-    rows = np.flatnonzero(in_qp)
-    G, h, q_s = qp.inequalities(rows, gaps, rho)
-    n_s = q_s.size
-    C_pad = pad_columns(C, n_s)
     b_tol = 1e-6 * (1.0 + np.abs(b).max(initial=0.0))
-    solves, status, messages = 0, "not solved", []
+    solves, kkt_solves, status, messages = 0, 0, "not solved", []
     crossed_rows = np.zeros(qp.n_bounds, dtype=bool)
     resolved = False
     candidates = _candidates(qp, problem, opts, blocks_fn, kind, A, B, -defects[1:], memory)
     cand = next(candidates)
+    rows = G = None
     while cand is not None:
         q = grad if cand.q_shift is None else grad + qp.stage_vector(cand.q_shift)
+        plain = cand.hessian != "gauss-newton" and cand.convex is None
+        if opts.active_set_iterations and not resolved:
+            t_b = time.perf_counter()
+            guess = active_set_solve(qp, banded_kkt(qp), cand.P, C, q, b, gaps, rho, working_set,
+                                     opts.active_set_iterations)
+            backend_time += time.perf_counter() - t_b
+            kkt_solves += guess.iterations
+            if guess.converged:
+                d = guess.d
+                curvature = float(d @ (cand.P @ d))
+                if not (plain and curvature < opts.curvature_threshold * float(d @ d)):
+                    lam = guess.lam if cand.convex is None else cand.convex.multipliers(guess.lam, d[qp.x_idx])
+                    elapsed = time.perf_counter() - t0
+                    return Subproblem(d, lam, guess.z, guess.slack, "active set converged", solves, guess.active,
+                                      cand.hessian, cand.delta, cand.convex is not None, backend_time,
+                                      elapsed - backend_time, crossed_rows, messages, kkt_solves, True)
+                status = f"active set converged (rejected: curvature {curvature:.1e})"
+                memory.plain_failed()
+                cand = next(candidates, None)
+                continue
+            in_qp = in_qp | guess.rows  # the backend QP gets the rows the last iterate needed
+            rows = None
+        if rows is None:
+            rows = np.flatnonzero(in_qp)
+            G, h, q_s = qp.inequalities(rows, gaps, rho)
+            n_s = q_s.size
+            C_pad = pad_columns(C, n_s)
         t_b = time.perf_counter()
         outcome = solve_qp(opts.qp_solver, qpsolvers.Problem(
             pad_columns(cand.P, n_s, square=True), np.concatenate([q, q_s]), G, h, C_pad, b), qp_kwargs)
@@ -199,7 +226,7 @@ def solve_subproblem(
         if sol is None:
             if _primal_infeasible(status):
                 break
-            if cand.hessian != "gauss-newton" and cand.convex is None:
+            if plain:
                 memory.plain_failed()
             cand = next(candidates, None)
             continue
@@ -208,7 +235,6 @@ def solve_subproblem(
         curvature = float(d @ (cand.P @ d))
         # the curvature test guards a plain Lagrangian Hessian only: a convexified one passed
         # the inertia test, Gauss-Newton is convex already
-        plain = cand.hessian != "gauss-newton" and cand.convex is None
         if eq_res > b_tol or (plain and curvature < opts.curvature_threshold * float(d @ d)):
             status = f"{status} (rejected: equality residual {eq_res:.1e}, curvature {curvature:.1e})"
             if plain:
@@ -240,7 +266,9 @@ def solve_subproblem(
             lam = cand.convex.multipliers(lam, d[qp.x_idx])
         elapsed = time.perf_counter() - t0
         return Subproblem(d, lam, z, sol.x[qp.n_w :], status, solves, rows.size, cand.hessian, cand.delta,
-                          cand.convex is not None, backend_time, elapsed - backend_time, crossed_rows, messages)
+                          cand.convex is not None, backend_time, elapsed - backend_time, crossed_rows, messages,
+                          kkt_solves)
     elapsed = time.perf_counter() - t0
-    return Subproblem(None, None, None, None, status, solves, rows.size, "gauss-newton", 0.0, False, backend_time,
-                      elapsed - backend_time, np.zeros(qp.n_bounds, dtype=bool), messages)
+    return Subproblem(None, None, None, None, status, solves, 0 if rows is None else rows.size, "gauss-newton", 0.0,
+                      False, backend_time, elapsed - backend_time, np.zeros(qp.n_bounds, dtype=bool), messages,
+                      kkt_solves)

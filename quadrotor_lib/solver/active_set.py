@@ -1,0 +1,394 @@
+r"""Primal-dual active-set solve of the OCP QP by banded KKT factorizations.
+
+Most QPs of an SQP run or of an MPC step are close to one whose active bound rows are
+known: the working set of the previous iteration or control step. For those, one or a
+few linear solves give the exact QP solution, where an interior-point backend needs 10-20
+factorizations and its set-up. :func:`active_set_solve` runs the *primal-dual active-set*
+method (Hintermüller, Ito & Kunisch 2003, for bound constraints) on the QP of
+:mod:`~quadrotor_lib.solver.qp`, starting from a given set:
+
+1. with the active rows fixed at their bound (:math:`\sigma_r d_{v_r} = g_r`) and the
+   saturated soft rows priced at :math:`\rho`, solve the equality-constrained KKT system
+
+   .. math::
+
+       \begin{bmatrix} H & C^\top \\ C & 0 \end{bmatrix}
+       \begin{bmatrix} d \\ \lambda \end{bmatrix} = \begin{bmatrix} -\nabla J \\ b \end{bmatrix}
+
+   with the fixed variables held at their bounds (:meth:`BandedKKT.solve`); the multiplier
+   of an active row is then :math:`z_r = -\sigma_r (H d + \nabla J + C^\top\lambda)_{v_r}`;
+2. rows the step violates become active, active rows with :math:`z_r < 0` inactive, soft
+   active rows with :math:`z_r > \rho` saturated (slack :math:`s_r > 0`, :math:`z_r = \rho`),
+   saturated rows whose slack would be negative active again;
+3. stop when nothing changes: then every row is feasible and every multiplier has its
+   sign, i.e. :math:`(d, \lambda, z)` satisfies the KKT conditions of the QP with *all*
+   bound rows (bound screening is not needed on this path). For a convex QP that is its
+   solution; for a plain Lagrangian Hessian the caller's curvature test still applies.
+
+Safeguards: when the rows an iteration adds conflict with the active ones (a degenerate
+set whose bound values the dynamics cannot meet), only the more violated half is added,
+and a single conflicting row is left out; when a set comes back (a cycle), one change is
+made per iteration. The method is not guaranteed to converge; when the set has not
+settled after the allowed iterations the caller sends the QP to the backend (Clarabel)
+with the rows the last iterate found active or violated. On the looping MPC (N = 50) the
+set settles within 21 iterations on every step of the disturbed runs measured, in one
+iteration on most steps.
+
+The KKT matrix is ordered stage by stage, :math:`[\lambda_k, x_k, u_k]`, so it is banded
+with half-bandwidth :math:`2 n_x + n_u - 1`, and a banded LU (LAPACK ``gbtrf``) costs
+:math:`O(N (2 n_x + n_u)^3)`: about 0.15 ms at :math:`N = 50` here. Later iterations reuse
+it when they only add fixed variables (a Schur complement on those), and the corrections
+of the fixed-variable targets are carried from one solve to the next.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg.lapack import dgbtrf, dgbtrs
+
+from .qp import OCPQP
+
+__all__ = ["ActiveSetSolution", "BandedKKT", "active_set_solve", "banded_kkt"]
+
+_INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
+
+
+@dataclass
+class ActiveSetSolution:
+    """Outcome of :func:`active_set_solve`.
+
+    ``d``, ``lam``, ``z`` and ``slack`` are None unless ``converged``; ``rows`` flags the
+    rows of the last iterate that were active, saturated or violated (what a backend
+    solve should contain when the method did not converge).
+    """
+
+    converged: bool
+    iterations: int
+    rows: np.ndarray
+    d: np.ndarray | None = None
+    lam: np.ndarray | None = None
+    z: np.ndarray | None = None
+    slack: np.ndarray | None = None
+
+    @property
+    def active(self) -> int:
+        """Number of rows at their bound (active or saturated) in the solution."""
+        return int(self.rows.sum())
+
+
+class BandedKKT:
+    """Banded storage of the KKT matrix of an :class:`~quadrotor_lib.solver.qp.OCPQP`.
+
+    Built once per QP structure; :meth:`assemble` fills the band from the Hessian and the
+    equality Jacobian, :meth:`solve` fixes variables and solves.
+    """
+
+    max_updates = 12  # added fixed variables up to which a solve reuses the last factorization
+    refinements = 6  # corrections of the penalty targets before a fixed set counts as inconsistent
+
+    def __init__(self, qp: OCPQP) -> None:
+        N, nx, nu = qp.N, qp.nx, qp.nu
+        block = 2 * nx + nu
+        self.pos_w = np.empty(qp.n_w, dtype=np.intp)
+        self.pos_w[qp.x_idx] = (np.arange(N + 1) * block)[:, None] + nx + np.arange(nx)
+        self.pos_w[qp.u_idx] = (np.arange(N) * block)[:, None] + 2 * nx + np.arange(nu)
+        self.pos_lam = ((np.arange(N + 1) * block)[:, None] + np.arange(nx)).ravel()
+        self.n = N * block + 2 * nx
+        self.n_w = qp.n_w
+        # structure of the Hessian and Jacobian OCPQP assembles (their .data follow it)
+        H = sp.csc_matrix((np.ones(qp._h_indices.size), qp._h_indices, qp._h_indptr), shape=(qp.n_w, qp.n_w))
+        C = qp.constraint_jacobian(np.ones((N, nx, nx)), np.ones((N, nx, nu)))
+        self._patterns = (H.indices, H.indptr, C.indices, C.indptr)
+        Hc, Cc = H.tocoo(), C.tocoo()
+        rows = np.concatenate([self.pos_w[Hc.row], self.pos_lam[Cc.row]])
+        cols = np.concatenate([self.pos_w[Hc.col], self.pos_w[Cc.col]])
+        self.kl = self.ku = int(np.abs(rows - cols).max())  # bandwidths from the actual sparsity
+        self._offsets = np.arange(-self.kl, self.ku + 1)
+        self.width = 2 * self.kl + self.ku + 1  # LAPACK gbtrf layout: kl extra rows for the LU fill
+        self._flat = self._band_index(*self._coo(H, C)[:2])
+
+    def _coo(self, H: sp.spmatrix, C: sp.spmatrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows, columns (KKT order) and values of the entries of :math:`[H, C^T; C, 0]`."""
+        Hc, Cc = H.tocoo(), C.tocoo()
+        r = np.concatenate([self.pos_w[Hc.row], self.pos_lam[Cc.row], self.pos_w[Cc.col]])
+        c = np.concatenate([self.pos_w[Hc.col], self.pos_w[Cc.col], self.pos_lam[Cc.row]])
+        return r, c, np.concatenate([Hc.data, Cc.data, Cc.data])
+
+    def _band_index(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Flat index of entry (r, c) in the band, ``ab[kl + ku + r - c, c] = a[r, c]``."""
+        return (self.kl + self.ku + r - c) * self.n + c
+
+    def assemble(self, H: sp.csc_matrix, C: sp.csc_matrix) -> np.ndarray:
+        """Band of :math:`[H, C^T; C, 0]` in the layout of LAPACK ``gbtrf``."""
+        band = np.zeros(self.width * self.n)
+        patterns = (H.indices, H.indptr, C.indices, C.indptr)
+        if all(np.array_equal(a, b) for a, b in zip(patterns, self._patterns, strict=True)):
+            band[self._flat] = np.concatenate([H.data, C.data, C.data])  # the structure OCPQP builds
+        else:
+            r, c, v = self._coo(H, C)
+            np.add.at(band, self._band_index(r, c), v)
+        return band.reshape(self.width, self.n)
+
+    def factor(self, band: np.ndarray, pos: np.ndarray, penalty: float) -> KKTFactor:
+        """Banded LU (LAPACK ``gbtrf``) of the matrix with ``penalty`` added on the diagonal at
+        the KKT positions ``pos`` (sorted) of the fixed variables.
+
+        Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular.
+        """
+        ab = band.copy()
+        ab[self.kl + self.ku, pos] += penalty
+        lu, piv, info = dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"KKT matrix singular (gbtrf info {info})")
+        mask = np.zeros(self.n, dtype=bool)
+        mask[pos] = True
+        return KKTFactor(lu, piv, pos, mask, penalty)
+
+    def solve(self, band: np.ndarray, factor: KKTFactor | None, rhs_w: np.ndarray, rhs_lam: np.ndarray,
+              fixed: np.ndarray, values: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, KKTFactor]:
+        """Solve with the variables ``fixed`` (indices into :math:`w`) set to ``values``.
+
+        A factored variable gets a penalty :math:`\\delta (w_j - t_j)^2/2` (:math:`\\delta` =
+        1e6 times the largest Hessian diagonal), so the matrix keeps its band and stays regular
+        when the fixed set is degenerate (more bounds than the dynamics leave free, consistent);
+        its target :math:`t_j` is corrected until :math:`w_j = v_j` to 1e-10 (the method of
+        multipliers). ``offset`` (one entry per KKT position, updated in place) keeps the last
+        correction :math:`t_j - v_j`, so that the next solve of a similar set starts from it and
+        usually needs one back-substitution. With the ``factor`` of a set that lacks at most
+        ``max_updates`` of the variables (and has no others), the solve reuses it: the added
+        variables are fixed exactly by a Schur complement on them; otherwise it factors anew.
+        Returns ``(d, lam, factor)``.
+
+        Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values
+        are inconsistent with the dynamics.
+        """
+        pos = self.pos_w[fixed]
+        values = np.asarray(values, dtype=float)
+        penalty = 1e6 * (1.0 + np.abs(band[self.kl + self.ku, self.pos_w]).max())
+        base = np.empty(self.n)
+        base[self.pos_w] = rhs_w
+        base[self.pos_lam] = rhs_lam
+        target = np.zeros(self.n)
+        target[pos] = values
+        if factor is not None and factor.penalty == penalty:
+            added = pos[~factor.mask[pos]]
+            now = np.zeros(self.n, dtype=bool)
+            now[pos] = True
+            if now[factor.fixed].all() and added.size <= self.max_updates:
+                x = self._refine(factor, base, target, offset, added)
+                if x is not None:
+                    return x[self.pos_w], x[self.pos_lam], factor
+        factor = self.factor(band, np.sort(pos), penalty)
+        x = self._refine(factor, base, target, offset, pos[:0])
+        if x is None:
+            raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
+        return x[self.pos_w], x[self.pos_lam], factor
+
+    def _refine(self, factor: KKTFactor, base: np.ndarray, target: np.ndarray, offset: np.ndarray,
+                added: np.ndarray) -> np.ndarray | None:
+        """Penalty solves on ``factor`` (plus the ``added`` positions fixed exactly) with corrected
+        targets until every fixed variable hits its value; None if that does not happen."""
+        F, pen = factor.fixed, factor.penalty
+        values = target[F]
+        tol = 1e-10 * (1.0 + np.abs(target).max(initial=0.0))
+        if added.size:  # Schur complement on the added positions: x = y + Y mu, x[added] = target
+            E = np.zeros((self.n, added.size))
+            E[added, np.arange(added.size)] = 1.0
+            Y = factor.apply(E)
+            try:
+                S_inv = np.linalg.inv(Y[added, :])
+            except np.linalg.LinAlgError:
+                return None
+            if not np.all(np.isfinite(S_inv)) or np.abs(S_inv).max() * np.abs(Y[added, :]).max() > 1e10:
+                return None
+        t = values + offset[F]
+        for _ in range(self.refinements):
+            rhs = base.copy()
+            rhs[F] += pen * t
+            x = factor.apply(rhs)
+            if added.size:
+                mu = S_inv @ (target[added] - x[added])
+                x = x + Y @ mu
+            error = values - x[F]
+            if np.abs(error).max(initial=0.0) <= tol:
+                offset[F] = t - values
+                if added.size:
+                    offset[added] = mu / pen
+                    x[added] = target[added]
+                x[F] = values
+                return x
+            t = t + error
+        return None
+
+@dataclass
+class KKTFactor:
+    """Banded LU of the KKT matrix with ``penalty`` on the diagonal at the positions ``fixed``."""
+
+    lu: np.ndarray
+    piv: np.ndarray
+    fixed: np.ndarray
+    mask: np.ndarray  # fixed, as a mask over the KKT positions
+    penalty: float
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        """:math:`M^{-1}` rhs (one or several right-hand sides) by LAPACK ``gbtrs``."""
+        kl = (self.lu.shape[0] - 1) // 3
+        return dgbtrs(self.lu, kl, kl, rhs, self.piv)[0]
+
+
+def banded_kkt(qp: OCPQP) -> BandedKKT:
+    """The :class:`BandedKKT` of ``qp``, built at the first call and kept on it."""
+    kkt = getattr(qp, "_banded_kkt", None)
+    if kkt is None:
+        kkt = qp._banded_kkt = BandedKKT(qp)
+    return kkt
+
+
+def _accurate(H, C, CT, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.ndarray, fixed: np.ndarray) -> bool:
+    """Residual test of a solve that reused a factorization: dynamics and free stationarity rows."""
+    stationarity = H @ d + q + CT @ lam
+    stationarity[fixed] = 0.0
+    tol = 1e-9 * (1.0 + np.abs(q).max() + np.abs(b).max())
+    return bool(np.abs(C @ d - b).max() <= tol and np.abs(stationarity).max() <= tol * (1.0 + np.abs(lam).max()))
+
+
+def determined_rows(qp: OCPQP, C: sp.csc_matrix) -> np.ndarray:
+    """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (zero row of :math:`B_0`)."""
+    reached = np.zeros(qp.n_w, dtype=bool)
+    for col in qp.u_idx[0]:  # columns of u_0 in C hold -B_0 (rows of x_1)
+        span = slice(C.indptr[col], C.indptr[col + 1])
+        rows = C.indices[span][C.data[span] != 0.0]
+        reached[qp.x_idx[1][rows[(rows >= qp.nx) & (rows < 2 * qp.nx)] - qp.nx]] = True
+    return (qp.bound_stage == 1) & np.isin(qp.bound_var, qp.x_idx[1]) & ~reached[qp.bound_var]
+
+
+def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, q: np.ndarray,
+                     b: np.ndarray, gaps: np.ndarray, rho: float, start: np.ndarray,
+                     max_iterations: int) -> ActiveSetSolution:
+    """Primal-dual active-set iterations on the QP (module docstring) from the rows ``start``.
+
+    Two safeguards: a row on a state of :math:`x_1` that :math:`u_0` does not reach is never
+    active (:math:`x_0` fixes it; a soft one may be saturated), and when the rows an
+    iteration adds make the KKT matrix singular (degenerate: more active rows than the
+    dynamics leave free), only the more violated half of them is added instead.
+
+    Parameters
+    ----------
+    qp : OCPQP
+        Layout of the bound rows.
+    kkt : BandedKKT
+        Banded KKT structure of ``qp``.
+    H, C : sparse matrix
+        QP Hessian (n_w, n_w) and equality Jacobian (n_eq, n_w).
+    q, b : ndarray
+        Gradient (n_w,) and equality right-hand side (n_eq,).
+    gaps : ndarray, shape (n_bounds,)
+        Gaps :math:`g_r` of the rows (:math:`\\sigma_r d_{v_r} \\le g_r`).
+    rho : float
+        Price of a soft row's slack (0 when there is no soft row).
+    start : ndarray of bool, shape (n_bounds,)
+        Rows active at the first iterate.
+    max_iterations : int
+        Linear solves allowed.
+    """
+    sign, var, soft = qp.bound_sign, qp.bound_var, qp.bound_soft
+    determined = determined_rows(qp, C)
+    start = start & ~determined
+    both = np.bincount(var[start], minlength=qp.n_w) > 1  # both bounds of a variable: keep neither
+    state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
+    tol_primal = 1e-9 * (1.0 + qp.bound_scale)
+    band = kkt.assemble(H, C)
+    CT = C.T.tocsr()
+    factor, last, single = None, None, False
+    offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
+    seen: set[bytes] = set()
+    blocked = np.zeros(qp.n_bounds, dtype=bool)  # rows whose activation made the matrix singular
+    for it in range(1, max_iterations + 1):
+        active, saturated = state == _ACTIVE, state == _SATURATED
+        fixed = var[active]
+        q_it = q.copy()
+        np.add.at(q_it, var[saturated], sign[saturated] * rho)
+        try:
+            d, lam, new_factor = kkt.solve(band, factor, -q_it, b, fixed, sign[active] * gaps[active], offset)
+            if new_factor is factor and not _accurate(H, C, CT, d, lam, q_it, b, fixed):
+                d, lam, new_factor = kkt.solve(band, None, -q_it, b, fixed, sign[active] * gaps[active], offset)
+            factor = new_factor
+        except np.linalg.LinAlgError:
+            if last is None:
+                return ActiveSetSolution(False, it, state != _INACTIVE)
+            # degenerate: the rows just added conflict with the active ones; add the more violated
+            # half of them (a single one that conflicts is left out)
+            entered = np.flatnonzero((state == _ACTIVE) & (last.state != _ACTIVE))
+            if entered.size <= 1:
+                blocked[entered] = True
+            state = _next_state(last, single, blocked, limit=max(1, entered.size // 2))
+            if state is None:
+                return ActiveSetSolution(False, it, last.state != _INACTIVE)
+            continue
+        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
+            return ActiveSetSolution(False, it, state != _INACTIVE)
+        residual = H @ d + q + CT @ lam
+        z = np.zeros(qp.n_bounds)
+        z[active] = -sign[active] * residual[fixed]
+        z[saturated] = rho
+        excess = sign * d[var] - gaps  # > 0: the row is violated
+        tol_dual = 1e-9 * (1.0 + np.abs(z).max(initial=0.0))
+        violated = excess > tol_primal
+        leave = np.flatnonzero(active & (z < -tol_dual))
+        saturate = np.flatnonzero(active & soft & (z > rho + tol_dual))
+        # a determined row is inactive, or saturated (soft); a violated hard one goes to the backend
+        relax = np.flatnonzero((saturated & (excess < -tol_primal)) | (determined & saturated & ~violated))
+        enter = np.flatnonzero(violated & (state == _INACTIVE) & ~(determined & ~soft))
+        enter = enter[np.argsort(-excess[enter] / (1.0 + qp.bound_scale[enter]))]  # most violated first
+        if not (leave.size or saturate.size or relax.size or enter.size):
+            z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
+            slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft]
+            return ActiveSetSolution(True, it, state != _INACTIVE, d, lam.reshape(qp.N + 1, qp.nx), z, slack)
+        last = _Proposal(state, leave[np.argsort(z[leave])], saturate, relax, enter, determined)
+        seen.add(state.tobytes())
+        nxt = _next_state(last, single, blocked)
+        if nxt is not None and nxt.tobytes() in seen:  # a cycle: one change per iteration from here
+            single = True
+            nxt = _next_state(last, single, blocked)
+        if nxt is None or nxt.tobytes() in seen:
+            return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)
+        state = nxt
+    return ActiveSetSolution(False, max_iterations, state != _INACTIVE)
+
+
+@dataclass
+class _Proposal:
+    """The changes the solution of the set ``state`` asks for (each array: row indices)."""
+
+    state: np.ndarray
+    leave: np.ndarray  # active with z < 0, most negative first
+    saturate: np.ndarray  # soft, active with z > rho
+    relax: np.ndarray  # saturated with a negative slack
+    enter: np.ndarray  # violated, most violated first
+    determined: np.ndarray
+
+
+def _next_state(p: _Proposal, single: bool, blocked: np.ndarray, limit: int | None = None) -> np.ndarray | None:
+    """All proposed changes (primal-dual active-set step; at most ``limit`` rows entering), or
+    one, after a cycle: the most violated row enters, else the most negative multiplier leaves."""
+    new = p.state.copy()
+    enter = p.enter[~blocked[p.enter]][:limit]
+    if not single:
+        new[p.leave] = _INACTIVE
+        new[p.saturate] = _SATURATED
+        new[p.relax] = np.where(p.determined[p.relax], _INACTIVE, _ACTIVE)
+        new[enter] = np.where(p.determined[enter], _SATURATED, _ACTIVE)
+    elif enter.size:
+        new[enter[0]] = _SATURATED if p.determined[enter[0]] else _ACTIVE
+    elif p.leave.size:
+        new[p.leave[0]] = _INACTIVE
+    elif p.saturate.size:
+        new[p.saturate[0]] = _SATURATED
+    elif p.relax.size:
+        new[p.relax[0]] = _INACTIVE if p.determined[p.relax[0]] else _ACTIVE
+    else:
+        return None
+    return None if np.array_equal(new, p.state) else new

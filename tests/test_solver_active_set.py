@@ -1,0 +1,178 @@
+"""The active-set path of the QP (quadrotor_lib.solver.active_set) against Clarabel.
+
+The QPs are the ones the looping MPC solves in disturbed closed loop (Part 2 and the
+robust Bonus, with soft altitude rows), captured as the controller flies; the reference is
+Clarabel on the same QP with every bound row and tight tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+from solver_systems import double_integrator
+
+import quadrotor_lib.solver.subproblem as subproblem
+from quadrotor_lib.disturbance import PushModel
+from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.mpc import MPCController
+from quadrotor_lib.simulator import fly
+from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
+from quadrotor_lib.solver.active_set import active_set_solve, banded_kkt
+from quadrotor_lib.solver.qp import pad_columns
+
+TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
+
+
+def _captured_qps(min_altitude, steps=60, seed=0):
+    """(arguments of active_set_solve, iterations it took) at every step of a disturbed run."""
+    plan = solve_looping(min_altitude=min_altitude)
+    ctrl = MPCController(plan, min_altitude=min_altitude)
+    calls = []
+    real = subproblem.active_set_solve
+
+    def spy(*args):
+        out = real(*args)
+        calls.append((args, out.iterations))
+        return out
+
+    subproblem.active_set_solve = spy
+    try:
+        fly(np.zeros(6), ctrl, steps, pushes=PushModel.course(), seed=seed)
+    finally:
+        subproblem.active_set_solve = real
+    return calls
+
+
+@pytest.fixture(scope="module", params=[None, 0.0], ids=["part2", "bonus"])
+def mpc_qps(request):
+    return _captured_qps(request.param)
+
+
+def _clarabel_full_qp(qp, H, C, q, b, gaps, rho):
+    """The QP with every bound row, by Clarabel with tight tolerances: (d, y, z, slack sum)."""
+    rows = np.arange(qp.n_bounds)
+    G, h, q_s = qp.inequalities(rows, gaps, rho)
+    n_s = q_s.size
+    problem = qpsolvers.Problem(pad_columns(H, n_s, square=True), np.concatenate([q, q_s]), G, h,
+                                pad_columns(C, n_s), b)
+    sol = qpsolvers.solve_problem(problem, solver="clarabel", **TIGHT)
+    assert sol.found
+    return sol.x[: qp.n_w], sol.y, sol.z[: qp.n_bounds], sol.x[qp.n_w :].sum()
+
+
+def _pick(calls, count=8):
+    """The hardest QPs of the run (most active-set iterations) and a few ordinary ones."""
+    order = np.argsort([-its for _, its in calls], kind="stable")
+    return [calls[i][0] for i in list(order[:count]) + list(order[-2:])]
+
+
+def test_active_set_solution_is_the_qp_solution(mpc_qps):
+    for args in _pick(mpc_qps):
+        qp, kkt, H, C, q, b, gaps, rho, start, _ = args
+        sol = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, start, 50)
+        assert sol.converged
+        d, _, _, slack = _clarabel_full_qp(qp, H, C, q, b, gaps, rho)
+        scale = 1.0 + np.abs(d).max()
+        np.testing.assert_allclose(sol.d, d, rtol=0, atol=1e-6 * scale)  # the primal solution is unique
+        assert sol.slack.sum() == pytest.approx(slack, abs=1e-8)
+        # the multipliers need not be Clarabel's (on a degenerate QP they are not unique), but
+        # they must make the point a KKT point: stationarity, signs, complementarity
+        lam, z = sol.lam.ravel(), sol.z
+        stationarity = H @ sol.d + q + C.T @ lam + qp.bound_multipliers(z)
+        assert np.abs(stationarity).max() <= 1e-8 * (1.0 + np.abs(q).max() + np.abs(lam).max())
+        assert z.min() >= 0.0 and z[qp.bound_soft].max(initial=0.0) <= rho
+        excess = qp.bound_sign * sol.d[qp.bound_var] - gaps
+        assert excess[~qp.bound_soft].max(initial=-1.0) <= 1e-9 * scale  # feasible for every row
+        hard = ~qp.bound_soft
+        assert np.abs(z[hard] * excess[hard]).max(initial=0.0) <= 1e-7 * (1.0 + z.max(initial=0.0))
+
+
+def test_start_set_does_not_change_the_solution(mpc_qps):
+    qp, kkt, H, C, q, b, gaps, rho, start, _ = _pick(mpc_qps)[0]
+    cold = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, np.zeros_like(start), 60)
+    warm = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, start, 60)
+    everything = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, np.ones_like(start), 60)
+    for other in (cold, everything):
+        assert other.converged
+        np.testing.assert_allclose(other.d, warm.d, rtol=0, atol=1e-8 * (1.0 + np.abs(warm.d).max()))
+
+
+def test_reused_factorization_matches_a_fresh_one(mpc_qps):
+    qp, kkt, H, C, q, b, gaps, rho, _, _ = mpc_qps[-1][0]
+    band = kkt.assemble(H, C)
+    rng = np.random.default_rng(1)
+    controls = qp.u_idx.ravel()
+    first = rng.choice(controls, 8, replace=False)
+    _, _, factor = kkt.solve(band, None, -q, b, first, np.zeros(8), np.zeros(kkt.n))
+    for _ in range(5):
+        more = np.concatenate([first, rng.choice(np.setdiff1d(controls, first), 3, replace=False)])
+        values = rng.normal(size=more.size)
+        d1, lam1, reused = kkt.solve(band, factor, -q, b, more, values, np.zeros(kkt.n))
+        d2, lam2, fresh = kkt.solve(band, None, -q, b, more, values, np.zeros(kkt.n))
+        assert reused is factor and fresh is not factor
+        np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-9 * (1.0 + np.abs(d2).max()))
+        np.testing.assert_allclose(lam1, lam2, rtol=0, atol=1e-7 * (1.0 + np.abs(lam2).max()))
+        np.testing.assert_allclose(d1[more], values, rtol=0, atol=1e-10)
+
+
+def test_degenerate_fixed_set():
+    """Fixing a variable the dynamics already determine: consistent values solve, others raise."""
+    problem = double_integrator()
+    qp = OCPQP(problem)
+    kkt = banded_kkt(qp)
+    N, nx = qp.N, qp.nx
+    A = np.broadcast_to(np.array([[1.0, 0.1], [0.0, 1.0]]), (N, nx, nx))
+    B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
+    C = qp.constraint_jacobian(A, B)
+    H = qp.hessian_matrix(problem, np.tile(np.eye(nx + 1), (N, 1, 1)))
+    band = kkt.assemble(H, C)
+    b = np.zeros(qp.n_eq)
+    b[:nx] = [0.3, -0.2]  # d_x0
+    # position at x_1 is x0 position + 0.1 * x0 velocity = 0.28, whatever u_0
+    fixed = np.array([qp.x_idx[1, 0], qp.u_idx[0, 0]])
+    d, _, _ = kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.28, 0.5]), np.zeros(kkt.n))
+    np.testing.assert_allclose(d[fixed], [0.28, 0.5], atol=1e-12)
+    np.testing.assert_allclose(C @ d, b, atol=1e-10)
+    with pytest.raises(np.linalg.LinAlgError):
+        kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), np.zeros(kkt.n))
+
+
+def test_backend_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch):
+    """With one active-set iteration the hard QPs do not settle; the backend then solves them."""
+    qp, kkt, H, C, q, b, gaps, rho, start, _ = _pick(mpc_qps)[0]
+    assert not active_set_solve(qp, kkt, H, C, q, b, gaps, rho, start, 1).converged
+    calls = []
+    real = qpsolvers.solve_problem
+
+    def counting(*a, **kw):
+        calls.append(1)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", counting)
+    cold = np.zeros((double_integrator().horizon + 1, 2)) + 0.1
+    one = solve_sqp(double_integrator(), cold, options=SQPOptions(hessian="gauss-newton", active_set_iterations=1))
+    n_backend = len(calls)
+    many = solve_sqp(double_integrator(), cold, options=SQPOptions(hessian="gauss-newton"))
+    assert one.converged and many.converged
+    assert n_backend >= 1 and any(not h.active_set for h in one.history)
+    # Clarabel stops at its tolerance: on this nearly flat QP the controls agree to 1e-4
+    assert one.cost == pytest.approx(many.cost, rel=1e-8)
+    np.testing.assert_allclose(one.controls, many.controls, rtol=0, atol=1e-4)
+
+
+@pytest.mark.parametrize("min_altitude", [None, 0.0], ids=["part2", "bonus"])
+def test_closed_loop_same_as_with_every_qp_in_clarabel(min_altitude):
+    plan = solve_looping(min_altitude=min_altitude)
+    runs = []
+    for iterations in (SQPOptions().active_set_iterations, 0):
+        ctrl = MPCController(plan, min_altitude=min_altitude,
+                             sqp_options=SQPOptions(hessian="gauss-newton", active_set_iterations=iterations))
+        runs.append(fly(np.zeros(6), ctrl, 250, pushes=PushModel.course(), seed=3))
+        stats = ctrl.stats
+        if iterations:
+            assert sum(stats.backend_solves) < 0.05 * len(stats.backend_solves)  # the backend is rarely needed
+        else:
+            assert np.mean(np.array(stats.backend_solves) >= 1) > 0.95 and max(stats.kkt_solves) == 0
+    # Clarabel stops at its tolerance; the closed loops agree to well below the thrust scale
+    np.testing.assert_allclose(runs[0].controls, runs[1].controls, rtol=0, atol=1e-3)
