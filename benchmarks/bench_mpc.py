@@ -121,26 +121,33 @@ def controllers(plan, reference: MPCController, bonus_plan=None) -> list[dict]:
     def mpc(**kw):
         return MPCController(plan=plan, **kw)
 
-    def rti(qp_solver, qp_options):
-        return mpc(mode="rti", sqp_options=SQPOptions(hessian="gauss-newton", qp_solver=qp_solver,
-                                                      qp_options=qp_options))
+    def only(qp_solver="clarabel", qp_options=None):  # every QP to the backend, no active-set path
+        return SQPOptions(hessian="gauss-newton", qp_solver=qp_solver, qp_options=qp_options or {},
+                          active_set_iterations=0)
 
+    bonus = [] if bonus_plan is None else [
+        {"key": "rti_bonus", "label": "RTI robust Bonus (active set, Clarabel)", "own_plan": True, "main": True,
+         "ctrl": MPCController(plan=bonus_plan, min_altitude=0.0)},
+        {"key": "rti_bonus_clarabel_only", "label": "RTI robust Bonus (Clarabel only)", "own_plan": True,
+         "main": True, "ctrl": MPCController(plan=bonus_plan, min_altitude=0.0, mode="rti", sqp_options=only())},
+    ]
     return [
-        {"key": "rti_clarabel", "label": "RTI (Clarabel)", "ctrl": mpc(mode="rti"), "main": True},
-        {"key": "sqp_clarabel", "label": "SQP (Clarabel)", "ctrl": mpc(mode="sqp"), "main": True},
-        {"key": "rti_osqp", "label": "RTI (OSQP)", "ctrl": rti("osqp", OSQP_OPTIONS), "main": True,
-         "options": OSQP_OPTIONS},
-        {"key": "rti_piqp", "label": "RTI (PIQP)", "ctrl": mpc(mode="rti", qp_solver="piqp"), "main": True},
-        {"key": "rti_proxqp", "label": "RTI (ProxQP)", "ctrl": rti("proxqp", PROXQP_OPTIONS), "main": True,
+        {"key": "rti_clarabel", "label": "RTI (active set, Clarabel)", "ctrl": mpc(mode="rti"), "main": True},
+        {"key": "sqp_clarabel", "label": "SQP (active set, Clarabel)", "ctrl": mpc(mode="sqp"), "main": True},
+        {"key": "rti_clarabel_only", "label": "RTI (Clarabel only)", "ctrl": mpc(mode="rti", sqp_options=only()),
+         "main": True},
+        {"key": "rti_osqp", "label": "RTI (OSQP only)",
+         "ctrl": mpc(mode="rti", sqp_options=only("osqp", OSQP_OPTIONS)), "main": True, "options": OSQP_OPTIONS},
+        {"key": "rti_piqp", "label": "RTI (PIQP only)", "ctrl": mpc(mode="rti", sqp_options=only("piqp")),
+         "main": True},
+        {"key": "rti_proxqp", "label": "RTI (ProxQP only)",
+         "ctrl": mpc(mode="rti", sqp_options=only("proxqp", PROXQP_OPTIONS)), "main": True,
          "options": PROXQP_OPTIONS},
-        *([{"key": "rti_bonus", "label": "RTI robust Bonus (Clarabel)", "own_plan": True, "main": True,
-             "ctrl": MPCController(plan=bonus_plan, min_altitude=0.0)}] if bonus_plan is not None else []),
-        {"key": "rti_osqp_default", "label": "RTI (OSQP, default tolerances)",
-         "ctrl": rti("osqp", OSQP_SOLVER_DEFAULTS),
-         "main": False},
-        {"key": "rti_proxqp_default", "label": "RTI (ProxQP, default tolerances)",
-         "ctrl": rti("proxqp", PROXQP_SOLVER_DEFAULTS),
-         "main": False},
+        *bonus,
+        {"key": "rti_osqp_default", "label": "RTI (OSQP only, default tolerances)",
+         "ctrl": mpc(mode="rti", sqp_options=only("osqp", OSQP_SOLVER_DEFAULTS)), "main": False},
+        {"key": "rti_proxqp_default", "label": "RTI (ProxQP only, default tolerances)",
+         "ctrl": mpc(mode="rti", sqp_options=only("proxqp", PROXQP_SOLVER_DEFAULTS)), "main": False},
         {"key": "ipopt", "label": "IPOPT NMPC", "ctrl": IpoptNMPC(reference), "main": True},
         {"key": "ipopt_warm", "label": "IPOPT NMPC (warm multipliers)",
          "ctrl": IpoptNMPC(reference, warm_multipliers=True), "main": True},
@@ -156,7 +163,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
     z, u = flight.states, flight.controls
     wall = time.perf_counter() - t0
     prep = feed = np.full(STEPS, np.nan)  # the split is measured by our solver only
-    no_rows = float("nan")
+    no_rows = backend_share = mean_kkt = float("nan")
     if isinstance(ctrl, IpoptNMPC):
         times, iters, failures = np.array(ctrl.solve_times), np.array(ctrl.iterations), int(sum(ctrl.failed))
     else:
@@ -164,6 +171,8 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         times, iters, failures = np.array(st.solve_time), np.array(st.sqp_iterations), st.failures
         prep, feed = np.array(st.preparation_time), np.array(st.feedback_time)
         no_rows = float(np.mean(np.array(st.qp_rows) == 0))
+        backend_share = float(np.mean(np.array(st.backend_solves) > 0))
+        mean_kkt = float(np.mean(st.kkt_solves))
     if entry.get("own_plan"):
         reference_states = ctrl.reference_states
     m = loop_metrics(z, reference_states[: STEPS + 1])
@@ -178,6 +187,8 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "feedback_p99_ms": 1e3 * float(np.percentile(feed, 99)),
         "steps_over_period": int((times > QuadrotorParams().dt).sum()),
         "equality_only_share": no_rows,
+        "backend_step_share": backend_share,
+        "mean_kkt_solves": mean_kkt,
         "mean_iterations": float(iters.mean()),
         "failures": failures,
         "completed": m.completed,
@@ -193,9 +204,23 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
 
 # ----------------------------------------------------------------------------- outputs
 LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "prep_median_ms", "feedback_median_ms",
-               "feedback_p99_ms", "steps_over_period", "equality_only_share", "mean_iterations",
+               "feedback_p99_ms", "steps_over_period", "equality_only_share", "backend_step_share", "mean_kkt_solves",
+               "mean_iterations",
                "failures", "completed", "closure_error", "max_tracking_error", "rms_tracking_error", "min_altitude",
                "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s"]
+
+
+# shorter names for the report's table
+TEX_LABELS = {
+    "rti_clarabel": "RTI (default)", "sqp_clarabel": "SQP", "rti_clarabel_only": "RTI, Clarabel only",
+    "rti_osqp": "RTI, OSQP only", "rti_piqp": "RTI, PIQP only", "rti_proxqp": "RTI, ProxQP only",
+    "rti_bonus": "Bonus RTI (default)", "rti_bonus_clarabel_only": "Bonus RTI, Clarabel only",
+    "ipopt": "IPOPT NMPC", "ipopt_warm": "IPOPT NMPC, warm mult.",
+}
+
+
+def _pct(share: float) -> str:
+    return "n/a" if not np.isfinite(share) else f"{100 * share:.0f} %"
 
 
 def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) -> None:
@@ -207,11 +232,13 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     bc.write_csv(out / "mpc_benchmark.csv", runs, LOOP_FIELDS)
     header = ["controller", "median [ms]", "p99 [ms]", "max [ms]", "preparation median [ms]",
               "feedback median / p99 [ms]", "steps > 40 ms", "median / IPOPT",
-              "mean iterations", "failures", "loop completed", "max tracking error [m]", "RMS tracking error [m]",
+              "mean iterations", "steps calling the backend", "mean KKT solves", "failures", "loop completed",
+              "max tracking error [m]", "RMS tracking error [m]",
               "max abs(u - u_IPOPT) [N]"]
     body = [[r["label"], bc.fmt(r["median_ms"]), bc.fmt(r["p99_ms"]), bc.fmt(r["max_ms"]), bc.fmt(r["prep_median_ms"]),
              f"{bc.fmt(r['feedback_median_ms'])} / {bc.fmt(r['feedback_p99_ms'])}", r["steps_over_period"],
-             bc.fmt(r["median_over_ipopt"]), bc.fmt(r["mean_iterations"]), r["failures"],
+             bc.fmt(r["median_over_ipopt"]), bc.fmt(r["mean_iterations"]), _pct(r["backend_step_share"]),
+             bc.fmt(r["mean_kkt_solves"]), r["failures"],
              "yes" if r["completed"] else "no", bc.fmt(r["max_tracking_error"]), bc.fmt(r["rms_tracking_error"]),
              bc.fmt(r["max_du_ipopt"], 2)] for r in runs]
     md = [
@@ -225,13 +252,20 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "(same pushes). *Preparation*: linearization and QP assembly; *feedback*: the QP solves (the acados "
         "split; measured inside our solver, so not for IPOPT).", "",
         bc.markdown_table(header, body), "",
+        "*Active set, Clarabel* (the library's default): each QP is first solved by primal-dual active-set "
+        "iterations on the banded KKT system from the shifted working set (`quadrotor_lib.solver.active_set`), "
+        "and goes to Clarabel (through qpsolvers) only when its active set does not settle within "
+        f"`SQPOptions.active_set_iterations` = {SQPOptions().active_set_iterations} iterations; *steps calling the "
+        "backend* counts the steps where that happened, *mean KKT solves* the banded solves per step. *... only*: "
+        "every QP sent to that backend (`active_set_iterations=0`), which is how the backends compare.", "",
         "*RTI robust Bonus*: the Bonus plan (`solve_looping(min_altitude=0.0)`) tracked by "
         "`MPCController(plan, min_altitude=0.0)` (the tightened soft altitude bound) under the same pushes; its "
         "tracking error is to its own plan, and it is not compared with the IPOPT run (another plan). Its median "
         "step over the Part-2 RTI's in this run: "
-        f"**{by['rti_bonus']['median_ms'] / by['rti_clarabel']['median_ms']:.3g}**; "
-        f"lowest altitude {by['rti_bonus']['min_altitude']:.2e} m. Steps whose last QP had no inequality row: "
-        f"{100 * by['rti_bonus']['equality_only_share']:.0f} % (Bonus) against "
+        f"**{by['rti_bonus']['median_ms'] / by['rti_clarabel']['median_ms']:.3g}** (Clarabel only: "
+        f"{by['rti_bonus_clarabel_only']['median_ms'] / by['rti_clarabel_only']['median_ms']:.3g}); "
+        f"lowest altitude {by['rti_bonus']['min_altitude']:.2e} m. Steps whose last QP had no bound row at its "
+        f"bound: {100 * by['rti_bonus']['equality_only_share']:.0f} % (Bonus) against "
         f"{100 * by['rti_clarabel']['equality_only_share']:.0f} % (Part-2 RTI).", "",
         f"Backend options: OSQP `{OSQP_OPTIONS}`, ProxQP `{PROXQP_OPTIONS}` (Gauss-Newton Hessian, like the default "
         "MPC; the library's defaults for these backends). The rows *default tolerances* pass the backends' own "
@@ -241,7 +275,8 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         f"IPOPT NMPC: `IpoptOCP` built once (build {1e3 * plan_info['ipopt_build_s']:.0f} ms, excluded), tol 1e-10, "
         "MUMPS, primal warm start from the shifted previous solution; the *warm multipliers* variant also shifts "
         "the multipliers and sets IPOPT's warm_start_init_point (mu_init 1e-4).", "",
-        f"Ratio RTI (Clarabel) median / IPOPT NMPC median: **{by['rti_clarabel']['median_over_ipopt']:.3g}** "
+        "Ratio RTI (active set, Clarabel) median / IPOPT NMPC median: "
+        f"**{by['rti_clarabel']['median_over_ipopt']:.3g}** "
         f"(against the warm-multiplier IPOPT: "
         f"{by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.3g}).", "",
         f"Plan: Part-1 SQP, {plan_info['iterations']} iterations, {plan_info['status']}.", "",
@@ -251,18 +286,20 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "especially); the ratios are measured in one run.", "",
     ]
     (out / "mpc_benchmark.md").write_text("\n".join(md))
-    tex_rows = [[bc.tex_escape(r["label"]), bc.tex_num(r["median_ms"]), bc.tex_num(r["p99_ms"]),
-                 bc.tex_num(r["max_ms"]), str(r["steps_over_period"]), bc.tex_num(r["median_over_ipopt"]),
-                 bc.tex_num(r["mean_iterations"]), str(r["failures"]), bc.tex_num(r["max_tracking_error"]),
+    tex_rows = [[bc.tex_escape(TEX_LABELS.get(r["key"], r["label"])), bc.tex_num(r["median_ms"]),
+                 bc.tex_num(r["p99_ms"]), bc.tex_num(r["max_ms"]), str(r["steps_over_period"]),
+                 bc.tex_num(r["median_over_ipopt"]), bc.tex_num(r["mean_iterations"]),
+                 "--" if not np.isfinite(r["backend_step_share"]) else f"{100 * r['backend_step_share']:.0f}",
+                 str(r["failures"]), bc.tex_num(r["max_tracking_error"]),
                  bc.tex_num(r["rms_tracking_error"]), bc.tex_num(r["max_du_ipopt"], 2)]
                 for r in runs if r["main"]]
     tex = bc.tex_tabular(
-        "lrrrrrrrrrr",
-        [["", "\\multicolumn{5}{c}{Solve time per step}", "", "", "\\multicolumn{2}{c}{Position error}", ""],
-         ["\\cmidrule(lr){2-6}\\cmidrule(lr){9-10} Controller", "Median", "p99", "Max", "$>$\\,40\\,ms",
-          "/\\,IPOPT", "Iter.", "Fail.", "Max", "RMS", "$\\max|u - u_{\\mathrm{IPOPT}}|$"],
-         ["", "[ms]", "[ms]", "[ms]", "steps", "median", "", "", "[m]", "[m]", "[N]"]],
-        [tex_rows[:-2], tex_rows[-2:]], tabcolsep="3pt",
+        "lrrrrrrrrrrr",
+        [["", "\\multicolumn{5}{c}{Solve time per step}", "", "", "", "\\multicolumn{2}{c}{Position error}", ""],
+         ["\\cmidrule(lr){2-6}\\cmidrule(lr){10-11} Controller", "Median", "p99", "Max", "$>$\\,40\\,ms",
+          "/\\,IPOPT", "Iter.", "Backend", "Fail.", "Max", "RMS", "$\\max|u - u_{\\mathrm{IPOPT}}|$"],
+         ["", "[ms]", "[ms]", "[ms]", "steps", "median", "", "[\\%]", "", "[m]", "[m]", "[N]"]],
+        [tex_rows[:-4], tex_rows[-4:-2], tex_rows[-2:]], tabcolsep="3pt",
         comment="Generated by benchmarks/bench_mpc.py. Per-step solve times, disturbed 10 s run, seed 0.",
     )
     (out / "mpc_benchmark.tex").write_text(tex)
@@ -273,7 +310,7 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     rows = [{k: (int(v[i]) if k == "step" else f"{v[i]:.4f}") for k, v in cols.items()} for i in range(STEPS)]
     bc.write_csv(out / "mpc_solve_times.csv", rows, list(cols))
     # the figure shows the four that matter (the table has all of them)
-    plotted = ("rti_clarabel", "sqp_clarabel", "rti_piqp", "ipopt")
+    plotted = ("rti_clarabel", "sqp_clarabel", "rti_clarabel_only", "rti_bonus", "ipopt")
     series = {r["label"]: r["times"] for r in runs if r["key"] in plotted}
     plot_times(series, out)
 
@@ -304,7 +341,8 @@ def write_macros(out: Path, runs: list[dict]) -> dict:
     macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt)}
     for key, prefix in (("rti_clarabel", "Rti"), ("sqp_clarabel", "SqpMpc"), ("ipopt", "IpoptMpc"),
                         ("ipopt_warm", "IpoptMpcWarm"), ("rti_osqp", "OsqpRti"), ("rti_piqp", "PiqpRti"),
-                        ("rti_proxqp", "ProxqpRti"), ("rti_bonus", "BonusRti")):
+                        ("rti_proxqp", "ProxqpRti"), ("rti_bonus", "BonusRti"),
+                        ("rti_clarabel_only", "RtiClarabelOnly"), ("rti_bonus_clarabel_only", "BonusRtiClarabelOnly")):
         r = by[key]
         macros.update({
             f"{prefix}MedianMs": bc.macro_value(r["median_ms"]),
@@ -329,6 +367,12 @@ def write_macros(out: Path, runs: list[dict]) -> dict:
     macros["BonusRtiEqualityOnlyPct"] = f"{100 * by['rti_bonus']['equality_only_share']:.0f}"
     macros["RtiEqualityOnlyPct"] = f"{100 * by['rti_clarabel']['equality_only_share']:.0f}"
     macros["BonusRtiOverRti"] = bc.macro_value(by["rti_bonus"]["median_ms"] / by["rti_clarabel"]["median_ms"], 2)
+    macros["BonusRtiOverRtiClarabelOnly"] = bc.macro_value(
+        by["rti_bonus_clarabel_only"]["median_ms"] / by["rti_clarabel_only"]["median_ms"], 2)
+    for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti"), ("sqp_clarabel", "SqpMpc")):
+        macros[f"{prefix}BackendStepPct"] = f"{100 * by[key]['backend_step_share']:.0f}"
+        macros[f"{prefix}MeanKktSolves"] = bc.macro_value(by[key]["mean_kkt_solves"], 2)
+    macros["ActiveSetIterations"] = str(SQPOptions().active_set_iterations)
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)

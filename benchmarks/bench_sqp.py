@@ -121,20 +121,29 @@ def ipopt_row(problem, case: Case, build: float) -> tuple[dict, object]:
     return row, res
 
 
-def sqp_case(problem, guess, reps: int, qp_solver="clarabel", qp_options=None, hessian="exact") -> Case:
-    opts = SQPOptions(qp_solver=qp_solver, qp_options=dict(qp_options or {}), hessian=hessian)
+def sqp_case(problem, guess, reps: int, qp_solver="clarabel", qp_options=None, hessian="exact",
+             active_set=True) -> Case:
+    opts = SQPOptions(qp_solver=qp_solver, qp_options=dict(qp_options or {}), hessian=hessian,
+                      **({} if active_set else {"active_set_iterations": 0}))
     return Case(f"SQP {hessian} {qp_solver}", lambda: solve_sqp(problem, *guess, options=opts), reps)
 
 
+def backend_label(qp_solver: str, active_set: bool) -> str:
+    """'active set, Clarabel' (the default path) or 'Clarabel only' (every QP to the backend)."""
+    name = BACKEND_NAMES.get(qp_solver, qp_solver)
+    return f"active set, {name}" if active_set else f"{name} only"
+
+
 def sqp_row(problem, case: Case, u_ipopt, qp_solver="clarabel", qp_options=None, hessian="exact",
-            label=None) -> tuple[dict, object]:
+            label=None, active_set=True) -> tuple[dict, object]:
     res, _ = median_run(case.times, case.results)
     hess = "Gauss--Newton" if hessian == "gauss-newton" else "exact"
-    label = label or f"SQP {hess} ({BACKEND_NAMES.get(qp_solver, qp_solver)})"
+    label = label or f"SQP {hess} ({backend_label(qp_solver, active_set)})"
     row = base_row("sqp", label, problem.horizon, case.times, problem, res.states, res.controls, u_ipopt)
     tb = res.time_breakdown()
     row.update(
         qp_solver=qp_solver, qp_options=repr(dict(qp_options or {})), hessian=hessian, iterations=res.iterations,
+        active_set=active_set, kkt_solves=int(sum(h.kkt_solves for h in res.history)),
         status=res.status, converged=res.converged, qp_solves=int(sum(h.qp_solves for h in res.history)),
         hessian_fallbacks=int(sum(h.hessian_fallback for h in res.history)),
         internal_solve_ms=1e3 * res.solve_time, qp_ms=1e3 * tb["qp"], assembly_ms=1e3 * tb["assembly"],
@@ -166,23 +175,27 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
         build = time.perf_counter() - t0
         ipopt = Case("IPOPT", lambda nlp=nlp, problem=problem, guess=guess: nlp.solve(
             problem.x0, problem.x_ref, problem.u_ref, *guess), reps)
-        # (kind, qp_solver, qp_options, hessian, case)
-        configs = [("main", q, o, "exact", sqp_case(problem, guess, reps, q, o))
-                   for q, o in (BACKENDS if N == 250 else BACKENDS[:1])]
-        configs.append(("main", "clarabel", {}, "gauss-newton", sqp_case(problem, guess, reps, hessian="gauss-newton")))
+        # (kind, qp_solver, qp_options, hessian, active set path, case); the backends compare with
+        # every QP sent to them (active_set_iterations=0)
+        configs = [("main", "clarabel", {}, "exact", True, sqp_case(problem, guess, reps))]
         if N == 250:
-            configs += [("default", q, o, "exact", sqp_case(problem, guess, 1, q, o))
+            configs += [("main", q, o, "exact", False, sqp_case(problem, guess, reps, q, o, active_set=False))
+                        for q, o in BACKENDS]
+        configs.append(("main", "clarabel", {}, "gauss-newton", True,
+                        sqp_case(problem, guess, reps, hessian="gauss-newton")))
+        if N == 250:
+            configs += [("default", q, o, "exact", False, sqp_case(problem, guess, 1, q, o, active_set=False))
                         for q, o in DEFAULT_TOLERANCE_CHECKS]
         progress(f"N={N}: IPOPT and SQP, {reps} interleaved rounds")
         run_interleaved([ipopt] + [c[-1] for c in configs], progress)
         irow, ires = ipopt_row(problem, ipopt, build)
         ipopt_rows[N] = irow
-        for kind, q, o, hess, case in configs:
-            label = f"SQP exact ({BACKEND_NAMES[q]}, default tolerances)" if kind == "default" else None
-            row, res = sqp_row(problem, case, ires.controls, q, o, hess, label=label)
+        for kind, q, o, hess, active, case in configs:
+            label = f"SQP exact ({BACKEND_NAMES[q]} only, default tolerances)" if kind == "default" else None
+            row, res = sqp_row(problem, case, ires.controls, q, o, hess, label=label, active_set=active)
             if kind == "default":
                 row["default_tolerance_check"] = True
-            elif q == "clarabel" and hess == "exact":
+            elif q == "clarabel" and hess == "exact" and active:
                 main[N] = (row, res)
             rows.append(row)
         rows.append(irow)
@@ -231,10 +244,11 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
         exact_iterations = None
         for h, case in cases.items():
             res, t_ms = median_run(case.times, case.results)
-            row = base_row("sqp", f"SQP {h} (Clarabel)", problem.horizon, case.times, problem, res.states,
-                           res.controls, ires.controls)
+            row = base_row("sqp", f"SQP {h} (active set, Clarabel)", problem.horizon, case.times, problem,
+                           res.states, res.controls, ires.controls)
             tb = res.time_breakdown()
-            row.update(system=name, qp_solver="clarabel", hessian=h, iterations=res.iterations,
+            row.update(system=name, qp_solver="clarabel", hessian=h, iterations=res.iterations, active_set=True,
+                       kkt_solves=int(sum(x.kkt_solves for x in res.history)),
                        status=str(res.status), converged=res.converged,
                        qp_solves=int(sum(x.qp_solves for x in res.history)),
                        hessian_fallbacks=int(sum(x.hessian_fallback for x in res.history)),
@@ -250,10 +264,11 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
     return rows
 
 
-def find(rows, solver, N, qp_solver=None, hessian=None, default_check=False):
+def find(rows, solver, N, qp_solver=None, hessian=None, default_check=False, active_set=True):
     for r in rows:
         if (r["solver"] == solver and r["horizon"] == N and (qp_solver is None or r.get("qp_solver") == qp_solver)
                 and (hessian is None or r.get("hessian") == hessian)
+                and (solver != "sqp" or bool(r.get("active_set")) == active_set)
                 and bool(r.get("default_tolerance_check")) == default_check):
             return r
     return None
@@ -265,7 +280,7 @@ CSV_FIELDS = [
     "time_max_ms", "time_over_ipopt", "time_over_sqp", "iterations", "qp_solves", "hessian_fallbacks", "status",
     "converged", "cost", "max_defect", "max_bound_violation", "max_violation", "max_du_ipopt", "build_ms",
     "internal_solve_ms", "qp_ms", "assembly_ms", "line_search_ms", "other_ms", "default_tolerance_check",
-    "inertia_corrections", "iterations_over_exact",
+    "inertia_corrections", "iterations_over_exact", "active_set", "kkt_solves",
 ]
 
 
@@ -349,7 +364,8 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     md += [bc.markdown_table(["ratio of wall times", "N", "value"], ratio_rows), ""]
 
     md += ["## Where the time goes in our SQP (N=250, the median run)", "",
-           "From `SQPResult.time_breakdown()`: *qp* is the qpsolvers calls (incl. re-solves), *assembly* the "
+           "From `SQPResult.time_breakdown()`: *qp* is the QP solves (active-set iterations and qpsolvers calls, "
+           "incl. re-solves), *assembly* the "
            "Jacobians, gradient and KKT measures, *line search* the merit evaluations, *other* the rest "
            "(set-up, Hessian blocks, packing). Total is the solver's own `solve_time`.", ""]
     bt_rows = []
@@ -359,18 +375,19 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
             bt_rows.append([r["label"], r["iterations"], r["qp_solves"], bc.fmt(b["total"])]
                            + [f"{bc.fmt(b[k])} ({b[k + '_share']:.0f} %)"
                               for k in ("qp", "assembly", "line_search", "other")])
-    md += [bc.markdown_table(["solver", "iterations", "QP solves", "total [ms]", "QP [ms]", "assembly [ms]",
+    md += [bc.markdown_table(["solver", "iterations", "backend QPs", "total [ms]", "QP [ms]", "assembly [ms]",
                               "line search [ms]", "other [ms]"], bt_rows), ""]
 
-    md += ["## Hessian: exact vs Gauss-Newton (Clarabel)", ""]
+    md += ["## Hessian: exact vs Gauss-Newton (active set, Clarabel)", "",
+           "*Backend QPs*: QPs sent to Clarabel; *KKT solves*: banded solves of the active-set path.", ""]
     h_rows = []
     for N in HORIZONS:
         for hess in ("exact", "gauss-newton"):
             r = find(rows, "sqp", N, "clarabel", hess)
-            h_rows.append([N, hess, r["iterations"], r["qp_solves"], r["hessian_fallbacks"], bc.fmt(r["time_ms"]),
-                           status_text(r), bc.fmt(r["cost"], 7)])
-    md += [bc.markdown_table(["N", "Hessian", "iterations", "QP solves", "GN fallbacks", "time [ms]", "status",
-                              "cost"], h_rows), ""]
+            h_rows.append([N, hess, r["iterations"], r["qp_solves"], r["kkt_solves"], r["hessian_fallbacks"],
+                           bc.fmt(r["time_ms"]), status_text(r), bc.fmt(r["cost"], 7)])
+    md += [bc.markdown_table(["N", "Hessian", "iterations", "backend QPs", "KKT solves", "GN fallbacks", "time [ms]",
+                              "status", "cost"], h_rows), ""]
     if jac_rows:
         md += ["## Systems without a hand-written Hessian", "",
                "Pendulum (N=80) and cart-pole (N=80 swing-up, N=40 recovery from 0.6 rad, 0.6 m) of "
@@ -380,10 +397,12 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
                "iterations with H + delta I; *GN fallbacks*: iterations that used Gauss-Newton instead. Median "
                f"of {reps} interleaved runs.", ""]
         j_body = [[r["system"], r["label"], r["iterations"], bc.fmt(r.get("iterations_over_exact")),
-                   r.get("qp_solves", ""), r.get("inertia_corrections", ""), r.get("hessian_fallbacks", ""),
+                   r.get("qp_solves", ""), r.get("kkt_solves", ""), r.get("inertia_corrections", ""),
+                   r.get("hessian_fallbacks", ""),
                    bc.fmt(r["time_ms"]), bc.fmt(r["time_over_ipopt"]), status_text(r), bc.fmt(r["cost"], 7),
                    bc.fmt(r["max_du_ipopt"], 2)] for r in jac_rows]
-        md += [bc.markdown_table(["system", "solver", "iterations", "x exact it.", "QP solves", "inertia corr.",
+        md += [bc.markdown_table(["system", "solver", "iterations", "x exact it.", "backend QPs", "KKT solves",
+                                  "inertia corr.",
                                   "GN fallbacks", "time [ms]", "x IPOPT", "status", "cost",
                                   "max abs(u - u_IPOPT)"], j_body), ""]
     md += ["## Machine", "", bc.machine_markdown(info), "",
@@ -411,7 +430,8 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     bt_tex = bc.tex_tabular(
         "lrrrrrr", [["SQP ($N=250$)", "Iter.", "Total", "QP", "Assembly", "Line search", "Other"],
                     ["QP solver, Hessian", "", "[ms]", "[ms]", "[ms]", "[ms]", "[ms]"]],
-        [[[f"{BACKEND_NAMES[r['qp_solver']]}, {'Gauss--Newton' if r['hessian'] == 'gauss-newton' else 'exact'}",
+        [[[f"{backend_label(r['qp_solver'], r['active_set'])}, "
+           f"{'Gauss--Newton' if r['hessian'] == 'gauss-newton' else 'exact'}",
            str(r["iterations"]), bc.tex_num(breakdown(r)["total"])]
           + [f"{bc.tex_num(breakdown(r)[k])} ({breakdown(r)[k + '_share']:.0f}\\,\\%)"
              for k in ("qp", "assembly", "line_search", "other")]
@@ -448,8 +468,14 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
         "SqpLineSearchShare": f"{b['line_search_share']:.0f}",
         "SqpOtherShare": f"{b['other_share']:.0f}",
     }
+    only = find(rows, "sqp", 250, "clarabel", "exact", active_set=False)
+    macros["ClarabelOnlySqpTimeMs"] = bc.macro_value(only["time_ms"])
+    macros["ClarabelOnlySqpIpoptRatio"] = bc.macro_value(only["time_ms"] / ip250["time_ms"], 2)
+    macros["ClarabelOnlySqpIpoptMaxDu"] = bc.macro_value(only["max_du_ipopt"], 2)
+    macros["SqpQpSolves"] = str(m250["qp_solves"])
+    macros["SqpKktSolves"] = str(m250["kkt_solves"])
     for q in ("osqp", "piqp", "proxqp"):
-        r = find(rows, "sqp", 250, q, "exact")
+        r = find(rows, "sqp", 250, q, "exact", active_set=False)
         cap = q.capitalize()
         macros[f"{cap}SqpTimeMs"] = bc.macro_value(r["time_ms"]) if r["converged"] else "failed"
         macros[f"{cap}SqpIterations"] = str(r["iterations"])
@@ -481,7 +507,8 @@ def summary(data: dict, out: Path) -> str:
     lines = [
         "",
         "=== SQP benchmark summary ===",
-        f"N=250: SQP (exact, Clarabel) {m250['time_ms']:.1f} ms, {m250['iterations']} it, cost {m250['cost']:.6f}; "
+        f"N=250: SQP (exact, active set, Clarabel) {m250['time_ms']:.1f} ms, {m250['iterations']} it, "
+        f"cost {m250['cost']:.6f}; "
         f"IPOPT {ip250['time_ms']:.1f} ms, {ip250['iterations']} it, cost {ip250['cost']:.6f} "
         f"(build {ip250['build_ms']:.0f} ms, excluded) -> SQP/IPOPT = {m250['time_ms'] / ip250['time_ms']:.2f}; "
         f"max|u - u_IPOPT| = {m250['max_du_ipopt']:.1e}",
@@ -490,7 +517,7 @@ def summary(data: dict, out: Path) -> str:
         f"other {b['other_share']:.0f} %",
     ]
     for r in rows:
-        if r["horizon"] == 250 and r["solver"] == "sqp" and r["hessian"] == "exact" and r["qp_solver"] != "clarabel":
+        if r["horizon"] == 250 and r["solver"] == "sqp" and r["hessian"] == "exact" and not r["active_set"]:
             lines.append(f"  backend {r['label']}: {bc.fmt(r['time_ms'])} ms, {r['iterations']} it, "
                          f"{status_text(r)}")
     gn = find(rows, "sqp", 250, "clarabel", "gauss-newton")

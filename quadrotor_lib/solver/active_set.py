@@ -247,9 +247,9 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
     return kkt
 
 
-def _accurate(H, C, CT, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.ndarray, fixed: np.ndarray) -> bool:
+def _accurate(H, C, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.ndarray, fixed: np.ndarray) -> bool:
     """Residual test of a solve that reused a factorization: dynamics and free stationarity rows."""
-    stationarity = H @ d + q + CT @ lam
+    stationarity = H @ d + q + _transpose_dot(C, lam)
     stationarity[fixed] = 0.0
     tol = 1e-9 * (1.0 + np.abs(q).max() + np.abs(b).max())
     return bool(np.abs(C @ d - b).max() <= tol and np.abs(stationarity).max() <= tol * (1.0 + np.abs(lam).max()))
@@ -257,12 +257,30 @@ def _accurate(H, C, CT, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.nda
 
 def determined_rows(qp: OCPQP, C: sp.csc_matrix) -> np.ndarray:
     """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (zero row of :math:`B_0`)."""
-    reached = np.zeros(qp.n_w, dtype=bool)
+    reached = np.zeros(qp.nx, dtype=bool)
     for col in qp.u_idx[0]:  # columns of u_0 in C hold -B_0 (rows of x_1)
         span = slice(C.indptr[col], C.indptr[col + 1])
         rows = C.indices[span][C.data[span] != 0.0]
-        reached[qp.x_idx[1][rows[(rows >= qp.nx) & (rows < 2 * qp.nx)] - qp.nx]] = True
-    return (qp.bound_stage == 1) & np.isin(qp.bound_var, qp.x_idx[1]) & ~reached[qp.bound_var]
+        reached[rows[(rows >= qp.nx) & (rows < 2 * qp.nx)] - qp.nx] = True
+    rows, comps = _stage_one_rows(qp)
+    out = np.zeros(qp.n_bounds, dtype=bool)
+    out[rows] = ~reached[comps]
+    return out
+
+
+def _stage_one_rows(qp: OCPQP) -> tuple[np.ndarray, np.ndarray]:
+    """Bound rows on :math:`x_1` and their state components (kept on ``qp``)."""
+    cached = getattr(qp, "_stage_one_rows", None)
+    if cached is None:
+        rows = np.flatnonzero((qp.bound_stage == 1) & np.isin(qp.bound_var, qp.x_idx[1]))
+        cached = qp._stage_one_rows = (rows, qp.bound_var[rows] - qp.x_idx[1][0])
+    return cached
+
+
+def _transpose_dot(C: sp.csc_matrix, lam: np.ndarray) -> np.ndarray:
+    """:math:`C^\\top \\lambda` for a CSC matrix, without building the transpose."""
+    columns = np.repeat(np.arange(C.shape[1]), np.diff(C.indptr))
+    return np.bincount(columns, weights=C.data * lam[C.indices], minlength=C.shape[1])
 
 
 def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, q: np.ndarray,
@@ -301,7 +319,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
     band = kkt.assemble(H, C)
-    CT = C.T.tocsr()
+    C = sp.csc_matrix(C)
     factor, last, single = None, None, False
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
     seen: set[bytes] = set()
@@ -313,14 +331,17 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         np.add.at(q_it, var[saturated], sign[saturated] * rho)
         try:
             d, lam, new_factor = kkt.solve(band, factor, -q_it, b, fixed, sign[active] * gaps[active], offset)
-            if new_factor is factor and not _accurate(H, C, CT, d, lam, q_it, b, fixed):
+            if new_factor is factor and not _accurate(H, C, d, lam, q_it, b, fixed):
                 d, lam, new_factor = kkt.solve(band, None, -q_it, b, fixed, sign[active] * gaps[active], offset)
             factor = new_factor
         except np.linalg.LinAlgError:
-            if last is None:
-                return ActiveSetSolution(False, it, state != _INACTIVE)
+            if last is None:  # the start set itself conflicts: start again from no active row
+                if not np.any(state != _INACTIVE):
+                    return ActiveSetSolution(False, it, state != _INACTIVE)
+                state = np.zeros_like(state)
+                continue
             # degenerate: the rows just added conflict with the active ones; add the more violated
-            # half of them (a single one that conflicts is left out)
+            # half of them (a single row that conflicts is left out)
             entered = np.flatnonzero((state == _ACTIVE) & (last.state != _ACTIVE))
             if entered.size <= 1:
                 blocked[entered] = True
@@ -330,7 +351,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
             continue
         if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
             return ActiveSetSolution(False, it, state != _INACTIVE)
-        residual = H @ d + q + CT @ lam
+        residual = H @ d + q + _transpose_dot(C, lam)
         z = np.zeros(qp.n_bounds)
         z[active] = -sign[active] * residual[fixed]
         z[saturated] = rho
@@ -343,6 +364,8 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         relax = np.flatnonzero((saturated & (excess < -tol_primal)) | (determined & saturated & ~violated))
         enter = np.flatnonzero(violated & (state == _INACTIVE) & ~(determined & ~soft))
         enter = enter[np.argsort(-excess[enter] / (1.0 + qp.bound_scale[enter]))]  # most violated first
+        if np.any(violated & determined & ~soft):  # a hard bound x_0 already violates: the backend's case
+            return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)
         if not (leave.size or saturate.size or relax.size or enter.size):
             z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
             slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft]
@@ -372,8 +395,9 @@ class _Proposal:
 
 
 def _next_state(p: _Proposal, single: bool, blocked: np.ndarray, limit: int | None = None) -> np.ndarray | None:
-    """All proposed changes (primal-dual active-set step; at most ``limit`` rows entering), or
-    one, after a cycle: the most violated row enters, else the most negative multiplier leaves."""
+    """All proposed changes (primal-dual active-set step; at most ``limit`` rows entering, the
+    most violated first), or one, after a cycle: the most violated row enters, else the most
+    negative multiplier leaves."""
     new = p.state.copy()
     enter = p.enter[~blocked[p.enter]][:limit]
     if not single:

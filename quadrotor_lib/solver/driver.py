@@ -134,6 +134,7 @@ def solve_sqp(
     penalty, n_acceptable, memory = 0.0, 0, HessianMemory()
     status, message = SQPStatus.MAX_ITERATIONS, f"stopped after {opts.max_iterations} iterations"
     crossed = np.zeros(qp.n_bounds, dtype=bool)
+    start = carried  # rows the next QP starts from: the caller's, then the last QP's active rows
     kkt = None
     for it in range(opts.max_iterations + 1):
         t_asm = time.perf_counter()
@@ -172,7 +173,7 @@ def solve_sqp(
             return lagrangian_blocks(use, problem, X, U, lam, A, B)
 
         t_qp = time.perf_counter()
-        sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, carried | crossed,
+        sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, start | crossed,
                                _qp_kwargs(opts, kkt.residual, time_left), memory)
         crossed |= sub.crossed
         record = dict(
@@ -229,6 +230,8 @@ def solve_sqp(
             message = f"no sufficient merit decrease along the QP step at iteration {it}; kept the last accepted point"
             break
         w, X, U, defects, obj, viol = w_new, X_new, U_new, defects_new, obj_new, viol_new
+        if sub.active_rows is not None:
+            start = sub.active_rows
         lam = lam + alpha * (sub.lam - lam)
         z = z + alpha * (sub.z - z)
 

@@ -75,6 +75,7 @@ class Subproblem:
     warnings: list[str] = field(default_factory=list)
     kkt_solves: int = 0  # banded KKT solves of the active-set method
     active_set: bool = False  # solved by the active-set method (no backend call)
+    active_rows: np.ndarray | None = None  # rows at their bound in the solution (the next QP's start)
 
     @property
     def infeasible(self) -> bool:
@@ -97,6 +98,12 @@ class HessianMemory:
     delta: float = 0.0  # last inertia correction (the next one starts from a third of it, as in IPOPT)
     skip: int = 0  # iterations left that go straight to Gauss-Newton
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction
+    active_set_skip: int = 0  # QPs left that go straight to the backend
+    active_set_backoff: int = 1  # length of the next such skip, doubled at each unsettled active set
+
+    def active_set_failed(self) -> None:
+        """The active set did not settle: send the next 1, 2, 4, ... QPs straight to the backend."""
+        self.active_set_skip, self.active_set_backoff = self.active_set_backoff, 2 * self.active_set_backoff
 
     def plain_failed(self) -> None:
         """The plain (indefinite) QP failed: use the convexified form for a while."""
@@ -189,13 +196,17 @@ def solve_subproblem(
     while cand is not None:
         q = grad if cand.q_shift is None else grad + qp.stage_vector(cand.q_shift)
         plain = cand.hessian != "gauss-newton" and cand.convex is None
-        if opts.active_set_iterations and not resolved:
+        use_active_set = opts.active_set_iterations and not resolved and memory.active_set_skip == 0
+        if opts.active_set_iterations and not resolved and memory.active_set_skip > 0:
+            memory.active_set_skip -= 1
+        if use_active_set:
             t_b = time.perf_counter()
             guess = active_set_solve(qp, banded_kkt(qp), cand.P, C, q, b, gaps, rho, working_set,
                                      opts.active_set_iterations)
             backend_time += time.perf_counter() - t_b
             kkt_solves += guess.iterations
             if guess.converged:
+                memory.active_set_backoff = 1
                 d = guess.d
                 curvature = float(d @ (cand.P @ d))
                 if not (plain and curvature < opts.curvature_threshold * float(d @ d)):
@@ -203,11 +214,12 @@ def solve_subproblem(
                     elapsed = time.perf_counter() - t0
                     return Subproblem(d, lam, guess.z, guess.slack, "active set converged", solves, guess.active,
                                       cand.hessian, cand.delta, cand.convex is not None, backend_time,
-                                      elapsed - backend_time, crossed_rows, messages, kkt_solves, True)
+                                      elapsed - backend_time, crossed_rows, messages, kkt_solves, True, guess.rows)
                 status = f"active set converged (rejected: curvature {curvature:.1e})"
                 memory.plain_failed()
                 cand = next(candidates, None)
                 continue
+            memory.active_set_failed()
             in_qp = in_qp | guess.rows  # the backend QP gets the rows the last iterate needed
             rows = None
         if rows is None:
@@ -267,7 +279,7 @@ def solve_subproblem(
         elapsed = time.perf_counter() - t0
         return Subproblem(d, lam, z, sol.x[qp.n_w :], status, solves, rows.size, cand.hessian, cand.delta,
                           cand.convex is not None, backend_time, elapsed - backend_time, crossed_rows, messages,
-                          kkt_solves)
+                          kkt_solves, False, z > 1e-6 * max(1.0, float(z.max(initial=0.0))))
     elapsed = time.perf_counter() - t0
     return Subproblem(None, None, None, None, status, solves, 0 if rows is None else rows.size, "gauss-newton", 0.0,
                       False, backend_time, elapsed - backend_time, np.zeros(qp.n_bounds, dtype=bool), messages,
