@@ -288,7 +288,8 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         f"Disturbed 10 s runs from the origin (course simulator, pushes every second). Main studies: seeds "
         f"0..{n_main[0] - 1} (Part 2) and 0..{n_main[1] - 1} (Bonus); margins and sweeps: seeds 0..{n_sweep - 1}; "
         f"QP faults: seeds 0..{n_fault - 1}. "
-        "RTI MPC, Clarabel, N = 50 unless stated. *Loop completed*: the body turns at least 2 pi - 0.3 rad and "
+        "RTI MPC (library defaults: active-set QP solves, Clarabel when an active set does not settle), N = 50 "
+        "unless stated. *Loop completed*: the body turns at least 2 pi - 0.3 rad and "
         "the path then comes back within 0.3 m of the start. *Settled at 10 s*: the final position is within "
         "0.3 m of the start and the final attitude within 0.3 rad of one turn (the last push comes at 9 s). "
         "*Deepest below start*: lowest p_y minus the start "
@@ -298,7 +299,7 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         f"{by['part2']['max_du_wrapped_N']:.1e} N, Bonus {by['bonus']['max_du_wrapped_N']:.1e} N.", "",
         "QP fault studies: "
         + "; ".join(f"{k}: {int(float(by[k + ' with 10% QP failures']['injected_failures']))} of "
-                    f"{int(float(by[k + ' with 10% QP failures']['qp_calls']))} QP calls failed"
+                    f"{int(float(by[k + ' with 10% QP failures']['qp_calls']))} QP subproblems failed"
                     for k in ("part2", "bonus"))
         + ".", "",
         "## Push scale and horizon (Part 2)", "",

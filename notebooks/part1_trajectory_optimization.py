@@ -95,10 +95,12 @@ print("N =", problem.horizon, " horizon length =", problem.horizon * params.dt, 
 # ## SQP solve
 #
 # Each SQP iteration solves a sparse QP (exact Lagrangian Hessian with a curvature safeguard,
-# linearized dynamics, thrust bounds) with **Clarabel through `qpsolvers`**, then a backtracking
-# line search on an exact L1 merit function. Convergence is declared on KKT measures: primal
-# infeasibility $\le 10^{-8}$ and stationarity $\le 10^{-6}$. The initial guess is the
-# differentially flat trajectory of the reference path (it already loops).
+# linearized dynamics, thrust bounds), then a backtracking line search on an exact L1 merit function.
+# The QP is solved by a primal-dual active-set method on its banded KKT system, starting from the
+# previous QP's active bounds; a QP whose active set does not settle goes to **Clarabel through
+# `qpsolvers`** (`SQPOptions(active_set_iterations=0)` sends every QP there). Convergence is
+# declared on KKT measures: primal infeasibility $\le 10^{-8}$ and stationarity $\le 10^{-6}$. The
+# initial guess is the differentially flat trajectory of the reference path (it already loops).
 
 # %%
 result = ql.solve_looping(params, horizon=250, design=design)
@@ -106,6 +108,8 @@ print(result.status, "-", result.message)
 print("iterations:", result.iterations)
 print(f"cost: {result.cost:.6f}")
 print(f"primal infeasibility: {result.primal_infeasibility:.1e}  (tolerance 1e-8)")
+print("banded KKT solves:", sum(h.kkt_solves for h in result.history), "| Clarabel calls:",
+      sum(h.qp_solves for h in result.history))
 print(f"stationarity below 1e-6: {result.stationarity <= 1e-6}")
 
 # %% tags=["nbval-ignore-output"]

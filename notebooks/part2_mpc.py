@@ -54,8 +54,10 @@ print(params)
 #   lifted to the branch nearest the reference angle before the solve. A wrapped measurement, as an attitude
 #   estimator reports it, gives the same thrusts, and the controller never turns a full extra circle.
 #
-# * **Warm start:** the previous solution (states, controls, costates) shifted by one step.
-# * **Real-time iteration (RTI):** one SQP iteration — one sparse QP solved by Clarabel — per step, with
+# * **Warm start:** the previous solution (states, controls, costates) shifted by one step, and the
+#   bounds that were active: the QP's active-set solve starts from them (one banded KKT solve on most
+#   steps; Clarabel takes over when the active set does not settle).
+# * **Real-time iteration (RTI):** one SQP iteration — one sparse QP — per step, with
 #   the Gauss-Newton Hessian (convex; it drops only the curvature of the dynamics). `mode="sqp"` iterates to
 #   convergence instead.
 # * **Fallback:** if a QP fails, the next control of the shifted previous plan is applied and counted;
@@ -93,7 +95,8 @@ s = mpc.stats.summary()
 print(f"solve time per step: median {1e3 * s['median_solve_time']:.2f} ms, "
       f"p99 {1e3 * s['p99_solve_time']:.2f} ms, max {1e3 * s['max_solve_time']:.2f} ms "
       f"(control period {1e3 * params.dt:.0f} ms)")
-fig = viz.plot_solve_times({"RTI (Clarabel)": np.array(mpc.stats.solve_time)}, period=params.dt)
+print("steps that called Clarabel:", sum(n > 0 for n in mpc.stats.backend_solves), "of", len(mpc.stats.backend_solves))
+fig = viz.plot_solve_times({"RTI": np.array(mpc.stats.solve_time)}, period=params.dt)
 viz.show_figure(fig)
 
 # %% tags=["nbval-ignore-output"]

@@ -1,7 +1,8 @@
 r"""A sparse, globalized SQP solver for :class:`~quadrotor_lib.ocp.OptimalControlProblem`.
 
-Each iteration solves one structured QP (:class:`OCPQP`) through
-:func:`qpsolvers.solve_problem` (Clarabel by default, any qpsolvers backend by name) and
+Each iteration solves one structured QP (:class:`OCPQP`) -- by primal-dual active-set
+iterations on its banded KKT system, or, when the active set does not settle, through
+:func:`qpsolvers.solve_problem` (Clarabel by default, any qpsolvers backend by name) -- and
 takes a merit-line-search step. Modules, one job each:
 
 =================  =====================================================================
@@ -13,8 +14,10 @@ takes a merit-line-search step. Modules, one job each:
 ``hessian``        exact, finite-difference and Gauss-Newton Hessian blocks
 ``convexify``      Riccati inertia test and sparsity-preserving convexification
 ``kkt``            KKT measures and the scaled (IPOPT-style) convergence test
+``active_set``     primal-dual active-set QP solve on the banded KKT system (LAPACK)
 ``backend``        qpsolvers glue: option checks, backend defaults, the guarded call
-``subproblem``     one QP: bound screening, curvature test, inertia correction, fallback
+``subproblem``     one QP: active set, bound screening, curvature test, inertia correction
+``faults``         fault injection: a seeded fraction of the QP solves fails
 ``inputs``         checks of the guesses and of the shapes the user's callbacks return
 ``driver``         :func:`solve_sqp`: the iteration, line search, termination
 =================  =====================================================================

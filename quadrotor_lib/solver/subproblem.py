@@ -1,6 +1,15 @@
-r"""One SQP subproblem: bound screening, the Hessian safeguards and the backend calls.
+r"""One SQP subproblem: the active-set path, bound screening, the Hessian safeguards and the backend calls.
 
-**Bound screening.** Only the bound rows in the working set, or whose gap is below
+**Active-set path** (``SQPOptions.active_set_iterations`` > 0, the default): each candidate QP
+is first given to :func:`~quadrotor_lib.solver.active_set.active_set_solve`, started from the
+working set (the previous QP's active rows, or the MPC's shifted set). A settled active set is
+the exact solution of the QP with every bound row, and no backend is called. Otherwise the QP
+goes to the backend, with the rows the active-set iterations found active or violated added to
+the screened ones; and since an unsettled set tends to recur, the next 1, 2, 4, ... QPs of the
+solve go straight to the backend (reset by the next settled set), so that a problem on which the
+method does not work costs little more than the backend alone.
+
+**Bound screening** (backend QPs). Only the bound rows in the working set, or whose gap is below
 ``bound_screening`` times their scale, enter the QP. A solution of this relaxed QP that
 keeps every left-out row satisfied solves the QP with all rows (a minimizer of a
 relaxation that is feasible for the full problem is optimal for it). When the step
