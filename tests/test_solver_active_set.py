@@ -176,3 +176,51 @@ def test_closed_loop_same_as_with_every_qp_in_clarabel(min_altitude):
             assert np.mean(np.array(stats.backend_solves) >= 1) > 0.95 and max(stats.kkt_solves) == 0
     # Clarabel stops at its tolerance; the closed loops agree to well below the thrust scale
     np.testing.assert_allclose(runs[0].controls, runs[1].controls, rtol=0, atol=1e-3)
+
+
+def _random_linear_ocp(seed: int, soft: bool) -> object:
+    """A random linear OCP (3 states, 2 controls, N = 15) with control and state bounds."""
+    from quadrotor_lib.ocp import OptimalControlProblem
+
+    rng = np.random.default_rng(seed)
+    nx, nu, N = 3, 2, 15
+    A = np.eye(nx) + 0.1 * rng.normal(size=(nx, nx))
+    B = 0.1 * rng.normal(size=(nx, nu))
+    Q = np.diag(rng.uniform(0.0, 10.0, nx) * (rng.random(nx) < 0.8))  # possibly singular
+    x_min = np.full((N + 1, nx), -np.inf)
+    x_max = np.full((N + 1, nx), np.inf)
+    x_max[:, 0] = rng.uniform(0.2, 1.0)
+    x_min[:, 1] = -rng.uniform(0.2, 1.0)
+
+    def dynamics(X, U):
+        return X @ A.T + U @ B.T
+
+    def jacobians(X, U):
+        n = len(X)
+        return np.broadcast_to(A, (n, nx, nx)).copy(), np.broadcast_to(B, (n, nx, nu)).copy()
+
+    return OptimalControlProblem(
+        horizon=N, x0=rng.uniform(-0.1, 0.1, nx), dynamics=dynamics, dynamics_jacobians=jacobians,
+        Q=Q, R=np.diag(rng.uniform(0.01, 1.0, nu)), Q_terminal=10 * np.eye(nx),
+        x_ref=np.tile(rng.normal(scale=2.0, size=nx), (N + 1, 1)), u_ref=np.zeros((N, nu)),
+        u_min=-rng.uniform(0.5, 2.0, nu), u_max=rng.uniform(0.5, 2.0, nu), x_min=x_min, x_max=x_max,
+        state_bound_penalty=1e3 if soft else None, name=f"random linear {seed}",
+    )
+
+
+@pytest.mark.parametrize("soft", [False, True], ids=["hard", "soft"])
+def test_random_linear_ocps_match_clarabel(soft):
+    """On random convex OCPs of another size, with hard or soft state bounds, the active-set path and
+    Clarabel (tight tolerances) give the same solution, and the same status when the QP is infeasible."""
+    agree = 0
+    for seed in range(20):
+        problem = _random_linear_ocp(seed, soft)
+        base = {"hessian": "gauss-newton", "max_iterations": 3}
+        ours = solve_sqp(problem, options=SQPOptions(**base))
+        ref = solve_sqp(problem, options=SQPOptions(**base, active_set_iterations=0, qp_options=TIGHT))
+        assert ours.status == ref.status, (seed, ours.message, ref.message)
+        if ref.converged:
+            np.testing.assert_allclose(ours.controls, ref.controls, rtol=0, atol=1e-6, err_msg=f"seed {seed}")
+            assert ours.cost == pytest.approx(ref.cost, rel=1e-8)  # soft rows: violations at the 1e-9 tolerance
+            agree += 1
+    assert agree >= 10
