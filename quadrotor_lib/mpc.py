@@ -278,7 +278,7 @@ class MPCController:
         if qp_solver is not None:
             base = replace(base, qp_solver=qp_solver)
         # RTI: one QP and no time budget, so a run does not depend on the machine's load
-        rti = replace(base, max_iterations=1, line_search=False, max_time=None)
+        rti = replace(base, max_iterations=1, line_search=False, max_time=None, final_kkt_measures=False)
         self.sqp_options = rti if mode == "rti" else base
         self.reset()
 

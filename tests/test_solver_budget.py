@@ -103,3 +103,17 @@ def test_real_time_iteration_keeps_the_bounds_and_carries_the_working_set():
                     working_set=crossed)
     assert nxt.history[0].qp_solves == 1 and nxt.history[0].qp_rows >= crossed.sum()
     assert qp.bound_gaps(qp.pack(nxt.states, nxt.controls)).min() >= -1e-7
+
+
+def test_real_time_iteration_can_skip_the_final_kkt_evaluation():
+    """``final_kkt_measures=False`` (the MPC's RTI) changes what is reported, not the step."""
+    problem = double_integrator()
+    kw = {"hessian": "gauss-newton", "line_search": False, "max_iterations": 1}
+    full = solve_sqp(problem, options=SQPOptions(**kw))
+    lean = solve_sqp(problem, options=SQPOptions(**kw, final_kkt_measures=False))
+    for name in ("states", "controls", "costates", "working_set"):
+        np.testing.assert_array_equal(getattr(lean, name), getattr(full, name))
+    # the convex problem is solved by one QP: only the full evaluation can tell
+    assert full.status == "converged" and lean.status == "max_iterations" and lean.status.usable
+    assert np.isnan(lean.stationarity) and np.isnan(lean.kkt_residual) and np.isfinite(full.stationarity)
+    assert lean.primal_infeasibility == pytest.approx(full.primal_infeasibility, abs=1e-12)

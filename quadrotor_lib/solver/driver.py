@@ -141,6 +141,9 @@ def solve_sqp(
         if not (np.all(np.isfinite(defects)) and np.isfinite(obj)):
             status, message = SQPStatus.NONFINITE, "the dynamics or cost returned NaN/inf at the current iterate"
             break
+        if it == opts.max_iterations and it > 0 and not opts.final_kkt_measures:
+            kkt = None  # not evaluated at the returned iterate (real-time iteration)
+            break
         A, B = problem.dynamics_jacobians(X[:-1], U)
         C = qp.constraint_jacobian(A, B)
         grad = qp.gradient(problem, X, U)
@@ -245,7 +248,9 @@ def _result(problem, qp, opts, X, U, lam, z, obj, defects, kkt, status, message,
     gaps = qp.bound_gaps(qp.pack(X, U))
     active = (z > 1e-6 * max(1.0, float(z.max(initial=0.0)))) | (gaps <= 1e-6 * qp.bound_scale)
     bm = qp.bound_multipliers(z)
-    primal = kkt.primal if kkt is not None else float(np.abs(defects).max())
+    primal = kkt.primal if kkt is not None else float(max(np.abs(defects).max(), qp.hard_violation(qp.pack(X, U)).max(
+        initial=0.0)))
+    unknown = np.nan if kkt is None and history else np.inf  # not evaluated / no iterate evaluated
     return SQPResult(
         states=X.copy(),
         controls=U.copy(),
@@ -254,9 +259,9 @@ def _result(problem, qp, opts, X, U, lam, z, obj, defects, kkt, status, message,
         iterations=sum(1 for h_ in history if np.isfinite(h_.step_norm)),
         cost=float(obj),
         primal_infeasibility=float(primal) if np.isfinite(primal) else float(np.abs(defects).max()),
-        stationarity=kkt.stationarity if kkt is not None else np.inf,
-        complementarity=kkt.complementarity if kkt is not None else np.inf,
-        kkt_residual=kkt.residual if kkt is not None else np.inf,
+        stationarity=kkt.stationarity if kkt is not None else unknown,
+        complementarity=kkt.complementarity if kkt is not None else unknown,
+        kkt_residual=kkt.residual if kkt is not None else unknown,
         costates=lam.copy(),
         state_bound_multipliers=bm[qp.x_idx],
         control_bound_multipliers=bm[qp.u_idx],

@@ -84,6 +84,14 @@ class SQPOptions:
         :mod:`~quadrotor_lib.solver.active_set`) tried on each QP, from the working set,
         before it goes to ``qp_solver``; a QP whose active set settles within them is solved
         exactly without a backend call. ``0`` sends every QP to the backend.
+    final_kkt_measures : bool
+        Evaluate the KKT measures at the returned iterate when the solve stops at
+        ``max_iterations`` (Jacobians, gradient, multiplier residuals: about a fifth of a
+        real-time iteration here). ``False`` skips that evaluation, as acados' RTI does by
+        default: the result's stationarity, complementarity and KKT residual are then NaN, its
+        primal infeasibility is that of the returned iterate, and its status stays
+        ``MAX_ITERATIONS`` even where that iterate would have passed the convergence test. The MPC's ``mode="rti"``
+        sets it to ``False``; the control does not depend on it.
     curvature_threshold : float
         A step of a Lagrangian Hessian needs :math:`d^\top H d \ge` this times :math:`\|d\|^2`.
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
@@ -121,6 +129,7 @@ class SQPOptions:
     penalty_margin: float = 2.0
     bound_screening: float | None = 0.05
     active_set_iterations: int = 25
+    final_kkt_measures: bool = True
     curvature_threshold: float = 1e-8
     inertia_delta_init: float = 1e-4
     inertia_delta_growth: float = 8.0
@@ -132,7 +141,7 @@ class SQPOptions:
         for name in ("max_iterations", "acceptable_iterations"):
             _check_int(name, getattr(self, name), minimum=1)
         _check_int("active_set_iterations", self.active_set_iterations, minimum=0)
-        for name in ("adaptive_qp_tolerance", "line_search", "verbose"):
+        for name in ("adaptive_qp_tolerance", "line_search", "verbose", "final_kkt_measures"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidOptionError(f"{name} must be True or False, got {getattr(self, name)!r}")
         positive = (
