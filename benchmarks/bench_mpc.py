@@ -192,6 +192,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "mean_iterations": float(iters.mean()),
         "failures": failures,
         "completed": m.completed,
+        "settled": m.settled,
         "closure_error": m.closure_error,
         "max_tracking_error": m.max_tracking_error,
         "rms_tracking_error": m.rms_tracking_error,
@@ -205,8 +206,8 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
 # ----------------------------------------------------------------------------- outputs
 LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "prep_median_ms", "feedback_median_ms",
                "feedback_p99_ms", "steps_over_period", "equality_only_share", "backend_step_share", "mean_kkt_solves",
-               "mean_iterations",
-               "failures", "completed", "closure_error", "max_tracking_error", "rms_tracking_error", "min_altitude",
+               "mean_iterations", "failures", "completed", "settled", "closure_error", "max_tracking_error",
+               "rms_tracking_error", "min_altitude",
                "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s"]
 
 
@@ -233,13 +234,14 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     header = ["controller", "median [ms]", "p99 [ms]", "max [ms]", "preparation median [ms]",
               "feedback median / p99 [ms]", "steps > 40 ms", "median / IPOPT",
               "mean iterations", "steps calling the backend", "mean KKT solves", "failures", "loop completed",
-              "max tracking error [m]", "RMS tracking error [m]",
+              "settled at 10 s", "max tracking error [m]", "RMS tracking error [m]",
               "max abs(u - u_IPOPT) [N]"]
     body = [[r["label"], bc.fmt(r["median_ms"]), bc.fmt(r["p99_ms"]), bc.fmt(r["max_ms"]), bc.fmt(r["prep_median_ms"]),
              f"{bc.fmt(r['feedback_median_ms'])} / {bc.fmt(r['feedback_p99_ms'])}", r["steps_over_period"],
              bc.fmt(r["median_over_ipopt"]), bc.fmt(r["mean_iterations"]), _pct(r["backend_step_share"]),
              bc.fmt(r["mean_kkt_solves"]), r["failures"],
-             "yes" if r["completed"] else "no", bc.fmt(r["max_tracking_error"]), bc.fmt(r["rms_tracking_error"]),
+             "yes" if r["completed"] else "no", "yes" if r["settled"] else "no",
+             bc.fmt(r["max_tracking_error"]), bc.fmt(r["rms_tracking_error"]),
              bc.fmt(r["max_du_ipopt"], 2)] for r in runs]
     md = [
         "# Part 2: MPC solve times in the disturbed 10 s run", "",
