@@ -122,7 +122,8 @@ class MPCWeights:
 class MPCStats:
     """Per-step statistics of an :class:`MPCController` (one entry per call).
 
-    ``qp_rows`` is the number of bound rows in the step's last QP (0: an equality-only QP);
+    ``qp_rows`` is the number of bound rows of the step's last QP: those at their bound in the
+    active-set solution, or those sent to the backend (0: an equality-only QP);
     ``backend_solves`` the QPs of the step that went to the backend (0 when the active-set
     path of :mod:`~quadrotor_lib.solver.active_set` solved them all), ``kkt_solves`` the
     banded KKT solves of that path.
@@ -215,7 +216,8 @@ class MPCController:
         small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
         iterations and a time budget of ``SQP_TIME_BUDGET`` (8 ms) per step, after which the
         last accepted iterate is applied (status ``time_limit``; the flight then depends on
-        the machine's speed); ``"rti"`` mode forces one iteration, full steps and no budget.
+        the machine's speed); ``"rti"`` mode forces one iteration, full steps, no budget and no
+        KKT evaluation at the returned iterate (``final_kkt_measures=False``).
     lift_angle : bool
         Lift the measured angle to the reference branch (default). ``False`` takes it as
         measured, for comparison only: a wrapped or shifted measurement then makes the
@@ -336,6 +338,7 @@ class MPCController:
         if self._X is None or self._last_i is None or i <= self._last_i:
             X, U = x_ref.copy(), u_ref.copy()
             X[0] = z
+            self._shifted = self._drift = None
             return X, U, None, None
         shift = min(i - self._last_i, self.horizon)
         X = np.vstack([self._X[shift:], x_ref[-shift:]])

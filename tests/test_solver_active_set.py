@@ -224,3 +224,22 @@ def test_random_linear_ocps_match_clarabel(soft):
             assert ours.cost == pytest.approx(ref.cost, rel=1e-8)  # soft rows: violations at the 1e-9 tolerance
             agree += 1
     assert agree >= 10
+
+
+def test_unbounded_qp_is_not_reported_solved():
+    """A QP without a minimizer (singular Hessian, gradient outside its range) gives a numerically
+    singular KKT matrix whose LU LAPACK accepts: the residual test must refuse it."""
+    from quadrotor_lib.ocp import OptimalControlProblem
+
+    problem = OptimalControlProblem(
+        horizon=1, x0=np.zeros(1), dynamics=lambda X, U: X,
+        dynamics_jacobians=lambda X, U: (np.ones((len(X), 1, 1)), np.zeros((len(X), 1, 2))),
+        Q=np.eye(1), R=np.eye(2), Q_terminal=np.eye(1), x_ref=np.zeros((2, 1)), u_ref=np.zeros((1, 2)),
+        u_min=np.full(2, -np.inf), u_max=np.full(2, np.inf))
+    qp = OCPQP(problem)
+    C = qp.constraint_jacobian(np.ones((1, 1, 1)), np.zeros((1, 1, 2)))
+    block = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 3.0], [0.0, 3.0, 9.0]])  # rank-1 control block
+    H = qp.hessian_matrix(problem, block[None], terminal=np.eye(1))
+    q = np.array([0.0, 3.0, -1.0, 0.0])  # control part orthogonal to the range of that block
+    sol = active_set_solve(qp, banded_kkt(qp), H, C, q, np.zeros(qp.n_eq), np.zeros(0), 0.0, np.zeros(0, bool), 25)
+    assert not sol.converged

@@ -51,7 +51,7 @@ from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from .qp import OCPQP
 
-__all__ = ["ActiveSetSolution", "BandedKKT", "active_set_solve", "banded_kkt"]
+__all__ = ["ActiveSetSolution", "BandedKKT", "KKTFactor", "active_set_solve", "banded_kkt", "determined_rows"]
 
 _INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
 
@@ -138,7 +138,7 @@ class BandedKKT:
 
         Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular.
         """
-        ab = band.copy()
+        ab = np.array(band, order="F")  # the layout LAPACK works in, so f2py does not copy again
         ab[self.kl + self.ku, pos] += penalty
         lu, piv, info = dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
         if info != 0:
@@ -152,7 +152,7 @@ class BandedKKT:
         """Solve with the variables ``fixed`` (indices into :math:`w`) set to ``values``.
 
         A factored variable gets a penalty :math:`\\delta (w_j - t_j)^2/2` (:math:`\\delta` =
-        1e6 times the largest Hessian diagonal), so the matrix keeps its band and stays regular
+        :math:`10^6 (1 + \\max_j |H_{jj}|)`), so the matrix keeps its band and stays regular
         when the fixed set is degenerate (more bounds than the dynamics leave free, consistent);
         its target :math:`t_j` is corrected until :math:`w_j = v_j` to 1e-10 (the method of
         multipliers). ``offset`` (one entry per KKT position, updated in place) keeps the last
@@ -160,7 +160,27 @@ class BandedKKT:
         usually needs one back-substitution. With the ``factor`` of a set that lacks at most
         ``max_updates`` of the variables (and has no others), the solve reuses it: the added
         variables are fixed exactly by a Schur complement on them; otherwise it factors anew.
-        Returns ``(d, lam, factor)``.
+        Parameters
+        ----------
+        band : ndarray
+            The unfixed KKT band of :meth:`assemble`.
+        factor : KKTFactor or None
+            A factorization to reuse, when it fits (above).
+        rhs_w, rhs_lam : ndarray
+            Right-hand side: :math:`-\\nabla J` (n_w,) and :math:`b` (n_eq,).
+        fixed : ndarray of int
+            Variables of :math:`w` held fixed, each at most once.
+        values : ndarray
+            Their values.
+        offset : ndarray, shape (n,)
+            Target corrections per KKT position, read and updated.
+
+        Returns
+        -------
+        d, lam : ndarray
+            Step (n_w,) and equality multipliers (n_eq,).
+        factor : KKTFactor
+            The factorization used (the one passed in when it was reused).
 
         Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values
         are inconsistent with the dynamics.
@@ -223,6 +243,7 @@ class BandedKKT:
             t = t + error
         return None
 
+
 @dataclass
 class KKTFactor:
     """Banded LU of the KKT matrix with ``penalty`` on the diagonal at the positions ``fixed``."""
@@ -247,16 +268,34 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
     return kkt
 
 
-def _accurate(H, C, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.ndarray, fixed: np.ndarray) -> bool:
-    """Residual test of a solve that reused a factorization: dynamics and free stationarity rows."""
+def _accurate(H: sp.csc_matrix, C: sp.csc_matrix, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.ndarray,
+              fixed: np.ndarray) -> bool:
+    """Residual test of a solve: the dynamics rows and the stationarity rows of the free variables
+    (a numerically singular factorization passes LAPACK's pivot test but not this one)."""
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
+        return False
     stationarity = H @ d + q + _transpose_dot(C, lam)
     stationarity[fixed] = 0.0
-    tol = 1e-9 * (1.0 + np.abs(q).max() + np.abs(b).max())
-    return bool(np.abs(C @ d - b).max() <= tol and np.abs(stationarity).max() <= tol * (1.0 + np.abs(lam).max()))
+    tol = 1e-9 * (1.0 + np.abs(q).max(initial=0.0) + np.abs(b).max(initial=0.0))
+    return bool(np.abs(C @ d - b).max(initial=0.0) <= tol
+                and np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(lam).max(initial=0.0)))
 
 
 def determined_rows(qp: OCPQP, C: sp.csc_matrix) -> np.ndarray:
-    """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (zero row of :math:`B_0`)."""
+    """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (zero row of :math:`B_0`).
+
+    Parameters
+    ----------
+    qp : OCPQP
+        Layout of the bound rows.
+    C : scipy.sparse.csc_matrix
+        Equality Jacobian of the QP (its :math:`u_0` columns hold :math:`-B_0`).
+
+    Returns
+    -------
+    ndarray of bool, shape (n_bounds,)
+        Rows :math:`x_0` fixes: never active in the active-set method.
+    """
     reached = np.zeros(qp.nx, dtype=bool)
     for col in qp.u_idx[0]:  # columns of u_0 in C hold -B_0 (rows of x_1)
         span = slice(C.indptr[col], C.indptr[col + 1])
@@ -313,13 +352,13 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         Linear solves allowed.
     """
     sign, var, soft = qp.bound_sign, qp.bound_var, qp.bound_soft
+    H, C = sp.csc_matrix(H), sp.csc_matrix(C)
     determined = determined_rows(qp, C)
     start = start & ~determined
     both = np.bincount(var[start], minlength=qp.n_w) > 1  # both bounds of a variable: keep neither
     state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
     band = kkt.assemble(H, C)
-    C = sp.csc_matrix(C)
     factor, last, single = None, None, False
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
     seen: set[bytes] = set()
@@ -331,8 +370,12 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         np.add.at(q_it, var[saturated], sign[saturated] * rho)
         try:
             d, lam, new_factor = kkt.solve(band, factor, -q_it, b, fixed, sign[active] * gaps[active], offset)
-            if new_factor is factor and not _accurate(H, C, d, lam, q_it, b, fixed):
+            if not _accurate(H, C, d, lam, q_it, b, fixed):
+                if new_factor is not factor:  # a fresh factorization that is numerically singular
+                    raise np.linalg.LinAlgError("KKT solve inaccurate")
                 d, lam, new_factor = kkt.solve(band, None, -q_it, b, fixed, sign[active] * gaps[active], offset)
+                if not _accurate(H, C, d, lam, q_it, b, fixed):
+                    raise np.linalg.LinAlgError("KKT solve inaccurate")
             factor = new_factor
         except np.linalg.LinAlgError:
             if last is None:  # the start set itself conflicts: start again from no active row
@@ -346,11 +389,9 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
             if entered.size <= 1:
                 blocked[entered] = True
             state = _next_state(last, single, blocked, limit=max(1, entered.size // 2))
-            if state is None:
+            if state is None or state.tobytes() in seen:
                 return ActiveSetSolution(False, it, last.state != _INACTIVE)
             continue
-        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
-            return ActiveSetSolution(False, it, state != _INACTIVE)
         residual = H @ d + q + _transpose_dot(C, lam)
         z = np.zeros(qp.n_bounds)
         z[active] = -sign[active] * residual[fixed]

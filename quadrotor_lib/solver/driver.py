@@ -1,8 +1,9 @@
 r"""The SQP driver :func:`solve_sqp`.
 
 Each iteration linearizes the problem at :math:`(w, \lambda)`, solves the QP of
-:mod:`quadrotor_lib.solver.qp` (:mod:`~quadrotor_lib.solver.subproblem`: bound screening,
-Hessian safeguards) and takes a step :math:`w \leftarrow w + \alpha d`,
+:mod:`quadrotor_lib.solver.qp` (:mod:`~quadrotor_lib.solver.subproblem`: the active-set path,
+started from the previous QP's active rows, then the backend with bound screening; Hessian
+safeguards) and takes a step :math:`w \leftarrow w + \alpha d`,
 :math:`(\lambda, z) \leftarrow (\lambda, z) + \alpha\,(\lambda_{QP} - \lambda, z_{QP} - z)`.
 
 **Globalization.** Backtracking (Armijo) line search on the exact L1 merit function
@@ -17,8 +18,8 @@ that value when larger, so one early spike cannot freeze the line search later.
 a primal-feasible point; the acceptable test; the iteration and time budgets; failures.
 
 **Timing** (as acados reports it): per iteration, *preparation* (``assembly_time``:
-dynamics, Jacobians, Hessian, KKT measures, QP data) and *feedback* (``qp_time``: the
-backend calls); :attr:`SQPResult.preparation_time` and :attr:`SQPResult.feedback_time`
+dynamics, Jacobians, Hessian, KKT measures, QP data) and *feedback* (``qp_time``: the QP
+solves, active-set iterations and backend calls); :attr:`SQPResult.preparation_time` and :attr:`SQPResult.feedback_time`
 sum them.
 """
 
@@ -84,9 +85,10 @@ def solve_sqp(
     qp : OCPQP, optional
         A prebuilt QP structure for this problem's sizes and bounds (reused by MPC).
     working_set : ndarray of bool, shape (qp.n_bounds,), optional
-        Bound rows to put in every QP in addition to those bound screening selects,
-        e.g. the previous solve's :attr:`SQPResult.working_set`, shifted by
-        :meth:`OCPQP.shift_working_set` in an MPC.
+        Bound rows the first QP starts from (the active-set path) and holds (bound screening
+        of a backend QP), e.g. the previous solve's :attr:`SQPResult.working_set`, shifted by
+        :meth:`OCPQP.shift_working_set` in an MPC. Later QPs start from the rows active in
+        the QP before them.
 
     Returns
     -------

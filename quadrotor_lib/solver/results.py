@@ -108,7 +108,9 @@ class SQPResult:
     primal_infeasibility, stationarity, complementarity : float
         Unscaled KKT measures (inf-norms) at the final iterate and multipliers:
         dynamics defects and bound violation; :math:`\|\nabla J + \nabla c\,\lambda + G^\top z\|_\infty`;
-        :math:`\|z \circ g\|_\infty` with :math:`g` the bound gaps.
+        :math:`\|z \circ g\|_\infty` with :math:`g` the bound gaps. With
+        ``SQPOptions(final_kkt_measures=False)`` and a stop at ``max_iterations`` the last two
+        are NaN (not evaluated; the scalings below are then 1).
     kkt_residual : float
         The largest of the three.
     dual_scale, complementarity_scale : float
@@ -166,7 +168,7 @@ class SQPResult:
 
     @property
     def feedback_time(self) -> float:
-        """Total feedback time (s): the backend's QP solves, over all iterations."""
+        """Total feedback time (s): the QP solves (active-set iterations, backend calls), over all iterations."""
         return float(self.history_array("qp_time").sum())
 
     @property

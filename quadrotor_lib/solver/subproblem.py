@@ -29,8 +29,9 @@ to 0.88 m and stalled the Gauss-Newton cart-pole swing-up.
 stage blocks may be indefinite while the QP is convex on the dynamics null space:
 
 1. the plain QP is solved and its step accepted by an inertia-free curvature test
-   :math:`d^\top H d \ge \kappa \|d\|^2` (Clarabel solves mildly indefinite QPs such as
-   the looping's); after a failure of the plain QP, the following 1, 2, 4, ... iterations
+   :math:`d^\top H d \ge \kappa \|d\|^2` (the active-set path finds a KKT point of a mildly
+   indefinite QP such as the looping's, and Clarabel solves them too); after a failure of the
+   plain QP, the following 1, 2, 4, ... iterations
    with indefinite blocks go straight to step 2;
 2. otherwise (or when that fails) the inertia test of
    :mod:`~quadrotor_lib.solver.convexify` (a Riccati sweep, no QP): if the reduced
@@ -78,7 +79,7 @@ class Subproblem:
     hessian: str
     delta: float
     convexified: bool
-    backend_time: float
+    backend_time: float  # QP-solve time: active-set iterations and backend calls
     assembly_time: float
     crossed: np.ndarray  # rows left out of the QP that the step crosses
     warnings: list[str] = field(default_factory=list)
@@ -184,8 +185,10 @@ def solve_subproblem(
 
     ``blocks_fn(kind)`` returns the stage blocks of the Hessian of that kind; ``A``, ``B``
     are the dynamics Jacobians and ``C`` the equality Jacobian; ``working_set`` (bool, one
-    per bound row) forces rows into the QP; ``qp_kwargs`` go to the backend; ``memory`` is
-    read and updated.
+    per bound row) is where the active-set path starts and forces rows into a backend QP;
+    ``qp_kwargs`` go to the backend; ``memory`` is read and updated. ``backend_time`` of the
+    result is the whole QP-solve time (active-set iterations and backend calls); ``slack``
+    has one entry per soft row of the QP that was solved (all soft rows on the active-set path).
     """
     t0 = time.perf_counter()
     backend_time = 0.0
