@@ -210,7 +210,8 @@ class MPCController:
         tracking cost of a rotation error at the loop exit (with 1e4 a push there still cost
         9 mm of altitude).
     qp_solver : str, optional
-        qpsolvers backend for the QPs (overrides ``sqp_options.qp_solver``; default Clarabel).
+        qpsolvers backend for the QPs whose active set does not settle (overrides
+        ``sqp_options.qp_solver``; default Clarabel).
     sqp_options : SQPOptions, optional
         SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
         small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
