@@ -46,6 +46,10 @@ from quadrotor_lib.tightening import altitude_backoff
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 HORIZONS = (10, 25, 50, 100)
 FAULT_RATE = 0.1
+# An altitude floor for the Part-2 MPC (the Bonus's tightened soft bound, ``min_altitude``) below
+# the plan's own dip: what it does to the excursions the controller could avoid.
+ALTITUDE_FLOOR = -0.1
+FLOOR_SCALES = (1.0, 2.5)
 
 
 # ----------------------------------------------------------------------------- tasks (run in workers)
@@ -71,6 +75,10 @@ def _with_faults(plan, kwargs: dict, seeds: tuple[int, ...]):
 
 
 # ----------------------------------------------------------------------------- summaries
+def _floor_label(scale: float) -> str:
+    return f"part2 push x{scale:g}, altitude floor {ALTITUDE_FLOOR:g} m"
+
+
 def _row(label: str, records, extra: dict | None = None) -> dict:
     s = summarize(records)
     row = {
@@ -161,6 +169,12 @@ def main(argv=None) -> dict:
                                  lift_angle=False)
             rows.append(_row(f"part2 push x{a:g}, angle not lifted", unlifted))
             per_run += [{"study": f"push x{a:g} unlifted", **asdict(r)} for r in unlifted]
+        print(f"altitude floor {ALTITUDE_FLOOR:g} m, {n_sweep} seeds ...", flush=True)
+        for a in FLOOR_SCALES:
+            floor = run_study(arrays["part2"], [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
+                              min_altitude=ALTITUDE_FLOOR)
+            rows.append(_row(_floor_label(a), floor))
+            per_run += [{"study": _floor_label(a), **asdict(r)} for r in floor]
         print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
         for key in ("part2", "bonus"):
             res = map_chunks(_with_faults, arrays[key], kwargs[key], range(n_fault), executor=pool)
@@ -373,8 +387,33 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         "StudyPlanLowest": f"{lowest:.3f}",
         "StudyCourseMedianDeepest": f"{course['median_deepest_m']:.3f}",
     }
+    macros.update(_floor_macros(by, scale_rows, per_run, n_sweep))
     bc.write_macros(out / "robustness_macros.tex", macros, "benchmarks/bench_robustness.py")
     print((out / "robustness.md").read_text())
+
+
+def _floor_macros(by: dict, scale_rows: dict, per_run: list[dict], n_sweep: int) -> dict[str, str]:
+    """The altitude-floor rows against the runs of the same seeds without the floor."""
+    def deepest(study, scale=None):
+        return np.array([float(r["deepest_below_start"]) for r in per_run if r["study"] == study
+                         and (scale is None or float(r["push_scale"]) == scale) and float(r["seed"]) < n_sweep])
+
+    macros = {"StudyFloorM": f"{ALTITUDE_FLOOR:g}"}
+    for scale, word in zip(FLOOR_SCALES, ("Course", "Hard"), strict=True):
+        base, floor = scale_rows[scale], by[_floor_label(scale)]
+        base_runs = deepest("part2") if scale == 1.0 else deepest("sweep", scale)
+        macros.update({
+            f"StudyFloor{word}Scale": f"{scale:g}",
+            f"StudyFloor{word}Deepest": f"{floor['deepest_below_start_m']:.3f}",
+            f"StudyFloor{word}MedianDeepest": f"{np.median(deepest(_floor_label(scale))):.3f}",
+            f"StudyFloor{word}Settled": f"{floor['settled_pct']:.1f}",
+            f"StudyFloor{word}Rms": f"{floor['mean_rms_tracking_m']:.3f}",
+            f"StudyNoFloor{word}Deepest": f"{base['deepest_below_start_m']:.3f}",
+            f"StudyNoFloor{word}MedianDeepest": f"{np.median(base_runs):.3f}",
+            f"StudyNoFloor{word}Settled": f"{base['settled_pct']:.1f}",
+            f"StudyNoFloor{word}Rms": f"{base['mean_rms_tracking_m']:.3f}",
+        })
+    return macros
 
 
 def write_tex_table(out: Path, rows, sweep_rows) -> None:
