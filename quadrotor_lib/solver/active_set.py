@@ -102,13 +102,10 @@ class BandedKKT:
         H = sp.csc_matrix((np.ones(qp._h_indices.size), qp._h_indices, qp._h_indptr), shape=(qp.n_w, qp.n_w))
         C = qp.constraint_jacobian(np.ones((N, nx, nx)), np.ones((N, nx, nu)))
         self._patterns = (H.indices, H.indptr, C.indices, C.indptr)
-        Hc, Cc = H.tocoo(), C.tocoo()
-        rows = np.concatenate([self.pos_w[Hc.row], self.pos_lam[Cc.row]])
-        cols = np.concatenate([self.pos_w[Hc.col], self.pos_w[Cc.col]])
+        rows, cols, _ = self._coo(H, C)
         self.kl = self.ku = int(np.abs(rows - cols).max())  # bandwidths from the actual sparsity
-        self._offsets = np.arange(-self.kl, self.ku + 1)
         self.width = 2 * self.kl + self.ku + 1  # LAPACK gbtrf layout: kl extra rows for the LU fill
-        self._flat = self._band_index(*self._coo(H, C)[:2])
+        self._flat = self._band_index(rows, cols)
 
     def _coo(self, H: sp.spmatrix, C: sp.spmatrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rows, columns (KKT order) and values of the entries of :math:`[H, C^T; C, 0]`."""
@@ -268,17 +265,25 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
     return kkt
 
 
-def _accurate(H: sp.csc_matrix, C: sp.csc_matrix, d: np.ndarray, lam: np.ndarray, q: np.ndarray, b: np.ndarray,
-              fixed: np.ndarray) -> bool:
+def _checked(H: sp.csc_matrix, C: sp.csc_matrix, d: np.ndarray, lam: np.ndarray, q: np.ndarray, q_it: np.ndarray,
+             b: np.ndarray, fixed: np.ndarray) -> np.ndarray | None:
     """Residual test of a solve: the dynamics rows and the stationarity rows of the free variables
-    (a numerically singular factorization passes LAPACK's pivot test but not this one)."""
+    (a numerically singular factorization passes LAPACK's pivot test but not this one).
+
+    Returns :math:`H d + q + C^\\top \\lambda` (without the saturated rows' prices), from which
+    the bound multipliers are read, or None when the test fails.
+    """
     if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
-        return False
-    stationarity = H @ d + q + _transpose_dot(C, lam)
+        return None
+    Hd, Cl = H @ d, _transpose_dot(C, lam)
+    stationarity = Hd + q_it + Cl
     stationarity[fixed] = 0.0
-    tol = 1e-9 * (1.0 + np.abs(q).max(initial=0.0) + np.abs(b).max(initial=0.0))
-    return bool(np.abs(C @ d - b).max(initial=0.0) <= tol
-                and np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(lam).max(initial=0.0)))
+    tol = 1e-9 * (1.0 + np.abs(q_it).max(initial=0.0) + np.abs(b).max(initial=0.0))
+    if np.abs(C @ d - b).max(initial=0.0) <= tol and (
+        np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(lam).max(initial=0.0))
+    ):
+        return Hd + q + Cl
+    return None
 
 
 def determined_rows(qp: OCPQP, C: sp.csc_matrix) -> np.ndarray:
@@ -370,11 +375,13 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         np.add.at(q_it, var[saturated], sign[saturated] * rho)
         try:
             d, lam, new_factor = kkt.solve(band, factor, -q_it, b, fixed, sign[active] * gaps[active], offset)
-            if not _accurate(H, C, d, lam, q_it, b, fixed):
+            residual = _checked(H, C, d, lam, q, q_it, b, fixed)
+            if residual is None:
                 if new_factor is not factor:  # a fresh factorization that is numerically singular
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
                 d, lam, new_factor = kkt.solve(band, None, -q_it, b, fixed, sign[active] * gaps[active], offset)
-                if not _accurate(H, C, d, lam, q_it, b, fixed):
+                residual = _checked(H, C, d, lam, q, q_it, b, fixed)
+                if residual is None:
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
             factor = new_factor
         except np.linalg.LinAlgError:
@@ -392,7 +399,6 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
             if state is None or state.tobytes() in seen:
                 return ActiveSetSolution(False, it, last.state != _INACTIVE)
             continue
-        residual = H @ d + q + _transpose_dot(C, lam)
         z = np.zeros(qp.n_bounds)
         z[active] = -sign[active] * residual[fixed]
         z[saturated] = rho

@@ -41,8 +41,7 @@ class RandomQPFailures:
         self.calls += 1
         if self.rng.random() < self.rate:
             self.injected += 1
-            return Subproblem(None, None, None, None, "injected failure", 0, 0, "gauss-newton", 0.0, False, 0.0,
-                              0.0, np.zeros(qp.n_bounds, dtype=bool))
+            return Subproblem.failed("injected failure", qp.n_bounds)
         return self.real(qp, *args, **kwargs)
 
 

@@ -87,6 +87,13 @@ class Subproblem:
     active_set: bool = False  # solved by the active-set method (no backend call)
     active_rows: np.ndarray | None = None  # rows at their bound in the solution (the next QP's start)
 
+    @classmethod
+    def failed(cls, status: str, n_bounds: int, solves: int = 0, rows: int = 0, backend_time: float = 0.0,
+               assembly_time: float = 0.0, warnings: list[str] | None = None, kkt_solves: int = 0) -> Subproblem:
+        """A subproblem that was not solved (no step), with its statistics."""
+        return cls(None, None, None, None, status, solves, rows, "gauss-newton", 0.0, False, backend_time,
+                   assembly_time, np.zeros(n_bounds, dtype=bool), warnings or [], kkt_solves)
+
     @property
     def infeasible(self) -> bool:
         """True when the backend reported the QP infeasible."""
@@ -110,6 +117,13 @@ class HessianMemory:
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction
     active_set_skip: int = 0  # QPs left that go straight to the backend
     active_set_backoff: int = 1  # length of the next such skip, doubled at each unsettled active set
+
+    def active_set_turn(self) -> bool:
+        """True when this QP may try the active-set path (counts down a skip otherwise)."""
+        if self.active_set_skip > 0:
+            self.active_set_skip -= 1
+            return False
+        return True
 
     def active_set_failed(self) -> None:
         """The active set did not settle: send the next 1, 2, 4, ... QPs straight to the backend."""
@@ -208,10 +222,7 @@ def solve_subproblem(
     while cand is not None:
         q = grad if cand.q_shift is None else grad + qp.stage_vector(cand.q_shift)
         plain = cand.hessian != "gauss-newton" and cand.convex is None
-        use_active_set = opts.active_set_iterations and not resolved and memory.active_set_skip == 0
-        if opts.active_set_iterations and not resolved and memory.active_set_skip > 0:
-            memory.active_set_skip -= 1
-        if use_active_set:
+        if opts.active_set_iterations and not resolved and memory.active_set_turn():
             t_b = time.perf_counter()
             guess = active_set_solve(qp, banded_kkt(qp), cand.P, C, q, b, gaps, rho, working_set,
                                      opts.active_set_iterations)
@@ -293,6 +304,5 @@ def solve_subproblem(
                           cand.convex is not None, backend_time, elapsed - backend_time, crossed_rows, messages,
                           kkt_solves, False, z > 1e-6 * max(1.0, float(z.max(initial=0.0))))
     elapsed = time.perf_counter() - t0
-    return Subproblem(None, None, None, None, status, solves, 0 if rows is None else rows.size, "gauss-newton", 0.0,
-                      False, backend_time, elapsed - backend_time, np.zeros(qp.n_bounds, dtype=bool), messages,
-                      kkt_solves)
+    return Subproblem.failed(status, qp.n_bounds, solves, 0 if rows is None else rows.size, backend_time,
+                             elapsed - backend_time, messages, kkt_solves)
