@@ -322,6 +322,10 @@ def test_bad_sqp_options_raise():
         SQPOptions(backtracking=1.0)
     with pytest.raises(ValueError, match="tol_primal"):
         SQPOptions(tol_primal=0.0)
+    with pytest.raises(ValueError, match="globalization"):
+        SQPOptions(globalization="filtre")
+    with pytest.raises(ValueError, match="damping_init"):
+        SQPOptions(damping_init=-1.0)
 
 
 # --------------------------------------------------------------------------- bad input
@@ -410,6 +414,54 @@ def test_infeasible_qp_ends_without_exception(hessian):
     assert result.iterations == 0
     assert len(result.history) == 1 and np.isnan(result.history[0].step_norm)
     assert result.states.shape == (DI_N + 1, 2) and np.all(np.isfinite(result.states))
+
+
+def test_inconsistent_linearization_is_relaxed():
+    """x_{k+1} = x_k + u_k^3 with x_k >= 0.5 from x_0 = 0: at u = 0.1 the linearized dynamics cannot
+    reach the bound (B = 0.03), though the problem is feasible (u = 0.8). The QP asks for a share of
+    the defects (Powell) instead of stopping as infeasible."""
+    N = 3
+
+    def hessian(X, U, L):
+        H = np.zeros((len(X), 2, 2))
+        H[:, 1, 1] = 6.0 * U[:, 0] * L[:, 0]
+        return H
+
+    x_min = np.full((N + 1, 1), -np.inf)
+    x_min[1:, 0] = 0.5
+    problem = OptimalControlProblem(
+        horizon=N, x0=np.zeros(1), dynamics=lambda X, U: X + U**3,
+        dynamics_jacobians=lambda X, U: (np.ones((len(X), 1, 1)), (3.0 * U**2)[:, :, None]),
+        dynamics_hessian=hessian, Q=np.eye(1), R=np.eye(1), Q_terminal=np.eye(1), x_ref=np.zeros(1),
+        u_ref=np.zeros(1), u_min=[-1.0], u_max=[1.0], x_min=x_min, x_max=np.full((N + 1, 1), np.inf))
+    result = solve_sqp(problem, np.full((N + 1, 1), 0.6), np.full((N, 1), 0.1))
+    assert result.converged, result.message
+    np.testing.assert_allclose(result.states[1:, 0], 0.5, atol=1e-8)
+    np.testing.assert_allclose(result.controls[0, 0], 0.5 ** (1 / 3), atol=1e-8)
+
+
+@pytest.mark.parametrize("hessian", ["exact", "gauss-newton"])
+def test_filter_and_merit_reach_the_same_optimum(hessian, pendulum_solution):
+    merit = solve_sqp(pendulum(), options=SQPOptions(hessian=hessian, globalization="merit", max_iterations=300))
+    assert merit.converged, merit.message
+    np.testing.assert_allclose(merit.controls, pendulum_solution[1].controls, atol=1e-5)
+
+
+def test_filter_rejects_dominated_trials():
+    from quadrotor_lib.solver.globalization import Filter
+
+    filt = Filter.start(theta0=1.0)
+    filt.taken(theta=1.0, f=10.0, slope=-1.0, alpha=1.0)  # an h-type step: (1, 10) enters the filter
+    assert filt.pairs == [(1.0, 10.0)]
+    # from (0.5, 12): a trial worse in both than a filter pair is refused, better in one is judged
+    assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=1.2, f_t=11.0)
+    assert filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=0.4, f_t=12.5)
+    assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=0.6, f_t=12.5)  # no progress on either
+    assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=np.nan, f_t=1.0)
+    # at a feasible point with a descent direction the step is f-type: Armijo on the objective
+    assert filt.f_type(0.0, -1.0, 1.0)
+    assert filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=0.0, f_t=11.0)
+    assert not filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=0.0, f_t=12.0)
 
 
 @pytest.mark.parametrize("backend", ["osqp", "piqp", "proxqp"])

@@ -86,19 +86,90 @@ def test_finite_difference_jacobians_still_converge(make, dynamics, nx):
 
 
 def test_inertia_correction_is_exercised():
-    """The pendulum swing-up from rest has an indefinite reduced Hessian on the way. (With the
-    QPs sent to Clarabel: the active-set path answers the plain indefinite QPs with other
-    steps, and on this run the correction is not needed.)"""
-    result = _solve(pendulum(), hessian="exact", active_set_iterations=0)
-    assert result.converged
+    """With every QP sent to Clarabel (which needs a convex QP), the cart-pole swing-up has an
+    indefinite reduced Hessian on the way: the Riccati convexification with H + delta I is used."""
+    result = _solve(cartpole(jacobians_only=True), active_set_iterations=0)
+    assert result.converged, result.message
     deltas = result.history_array("inertia_delta")
     assert deltas.max() > 0  # H + delta I was needed and passed the inertia test
     assert any(h.convexified for h in result.history)
-    assert any(h.hessian_fallback for h in result.history)  # and Gauss-Newton took over later
+    assert any(h.hessian_fallback for h in result.history)  # and Gauss-Newton took over where delta > cap
     # recorded per iteration: delta follows the geometric sequence 1e-4 * 8^j
     used = deltas[deltas > 0]
     j = np.log(used / 1e-4) / np.log(8.0)
     np.testing.assert_allclose(j, np.round(j), atol=1e-9)
+
+
+def _dense_reduced_min_eigenvalue(blocks, terminal, A, B, fixed, delta):
+    """Smallest eigenvalue of Z^T (H + delta I) Z, Z a basis of {d: C d = 0, d_F = 0} (dense reference)."""
+    from scipy.linalg import block_diag, null_space
+
+    N, ns, _ = blocks.shape
+    nx = terminal.shape[0]
+    n = N * ns + nx
+    H = block_diag(*blocks, terminal) + delta * np.eye(n)
+    rows = [np.eye(nx, n)]
+    for k in range(N):
+        r = np.zeros((nx, n))
+        r[:, k * ns : k * ns + nx] = -A[k]
+        r[:, k * ns + nx : (k + 1) * ns] = -B[k]
+        r[:, (k + 1) * ns : (k + 1) * ns + nx] = np.eye(nx)
+        rows.append(r)
+    rows.append(np.eye(n)[fixed])
+    Z = null_space(np.vstack(rows))
+    return np.linalg.eigvalsh(Z.T @ H @ Z)[0] if Z.shape[1] else np.inf
+
+
+def test_active_set_inertia_matches_the_dense_reduced_hessian():
+    """The banded Cholesky test (Finsler) agrees with the eigenvalues of the reduced Hessian, with and
+    without fixed variables, on random indefinite stage blocks."""
+    from quadrotor_lib.solver.convexify import ActiveSetInertia
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    for trial in range(40):
+        N, nx, nu = int(rng.integers(3, 7)), int(rng.integers(1, 4)), int(rng.integers(1, 3))
+        ns = nx + nu
+        M = rng.normal(size=(N, ns, ns))
+        blocks = 0.5 * (M + np.swapaxes(M, 1, 2)) + rng.uniform(0.0, 2.0) * np.eye(ns)
+        terminal = np.diag(rng.uniform(0.5, 2.0, nx))
+        A = np.eye(nx) + 0.3 * rng.normal(size=(N, nx, nx))
+        B = rng.normal(size=(N, nx, nu))
+        n = N * ns + nx
+        fixed = np.sort(rng.choice(np.arange(nx, n), size=int(rng.integers(0, N)), replace=False))
+        test = ActiveSetInertia(blocks, terminal, A, B, fixed)
+        for delta in (0.0, 0.5, 2.0, 8.0):
+            reference = _dense_reduced_min_eigenvalue(blocks, terminal, A, B, fixed, delta)
+            if abs(reference) < 1e-3:
+                continue  # too close to singular to call
+            assert test.positive(delta) == (reference > 0), (trial, delta, reference)
+            checked += 1
+    assert checked > 100
+
+
+def test_hessian_indefinite_only_along_a_fixed_variable_passes():
+    """Negative curvature on a variable the active set holds at its bound does not count."""
+    from quadrotor_lib.solver.convexify import ActiveSetInertia
+
+    N, nx, nu = 4, 1, 1
+    blocks = np.broadcast_to(np.eye(2), (N, 2, 2)).copy()
+    blocks[2, 1, 1] = -5.0  # u_2 has negative curvature
+    A, B = np.ones((N, 1, 1)), np.ones((N, 1, 1))
+    u2 = 2 * (nx + nu) + nx
+    assert not ActiveSetInertia(blocks, np.eye(1), A, B, np.array([], dtype=int)).positive()
+    assert ActiveSetInertia(blocks, np.eye(1), A, B, np.array([u2])).positive()
+
+
+def test_cartpole_swing_up_converges_superlinearly_at_the_end():
+    """Near the optimum the Lagrangian step is taken uncorrected (the inertia test sees the active
+    bounds), so the last iterations converge fast instead of at the linear rate of H + delta I."""
+    result = _solve(cartpole(jacobians_only=True))
+    assert result.converged, result.message
+    residual = result.history_array("kkt_residual")
+    near = np.flatnonzero(residual < 1e-2)
+    assert near.size and result.iterations - near[0] <= 5
+    tail = result.history[near[0]:]
+    assert all(h.step_length == 1.0 and h.inertia_delta == 0.0 and h.hessian == "finite-difference" for h in tail)
 
 
 def test_convexified_qp_gives_the_same_step():

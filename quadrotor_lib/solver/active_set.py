@@ -54,6 +54,7 @@ from .qp import OCPQP
 __all__ = ["ActiveSetSolution", "BandedKKT", "KKTFactor", "active_set_solve", "banded_kkt", "determined_rows"]
 
 _INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
+STALL_LIMIT = 10  # iterations without a new fewest number of changes after which the method gives up
 
 
 @dataclass
@@ -72,6 +73,7 @@ class ActiveSetSolution:
     lam: np.ndarray | None = None
     z: np.ndarray | None = None
     slack: np.ndarray | None = None
+    fixed: np.ndarray | None = None  # rows held at their bound (active, not saturated) in the solution
 
     @property
     def active(self) -> int:
@@ -365,6 +367,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
     band = kkt.assemble(H, C)
     factor, last, single = None, None, False
+    fewest, stalled = np.inf, 0  # fewest changes an iteration asked for, iterations since
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
     seen: set[bytes] = set()
     blocked = np.zeros(qp.n_bounds, dtype=bool)  # rows whose activation made the matrix singular
@@ -416,9 +419,17 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         if not (leave.size or saturate.size or relax.size or enter.size):
             z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
             slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft]
-            return ActiveSetSolution(True, it, state != _INACTIVE, d, lam.reshape(qp.N + 1, qp.nx), z, slack)
+            return ActiveSetSolution(True, it, state != _INACTIVE, d, lam.reshape(qp.N + 1, qp.nx), z, slack,
+                                     active)
         last = _Proposal(state, leave[np.argsort(z[leave])], saturate, relax, enter, determined)
         seen.add(state.tobytes())
+        changes = leave.size + saturate.size + relax.size + enter.size
+        if changes < fewest:
+            fewest, stalled = changes, 0
+        else:
+            stalled += 1
+            if stalled >= STALL_LIMIT:  # no new fewest changes for a while: the set is not settling
+                return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)
         nxt = _next_state(last, single, blocked)
         if nxt is not None and nxt.tobytes() in seen:  # a cycle: one change per iteration from here
             single = True

@@ -36,8 +36,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dpbtrf
 
-__all__ = ["Convexified", "convexify"]
+__all__ = ["ActiveSetInertia", "Convexified", "convexify"]
 
 
 @dataclass
@@ -95,3 +96,76 @@ def convexify(
         P_all[k] = P
     shift = np.einsum("kji,kjl,kl->ki", AB, P_all[1:], b_dyn)
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
+
+
+
+
+class ActiveSetInertia:
+    r"""Inertia test of :math:`H + \delta I` on the null space of the dynamics *and* of the fixed variables.
+
+    The second-order condition of a QP solution (a strict local minimizer) asks for a positive
+    definite Hessian only on the directions that keep the active bound rows at their bounds,
+    :math:`\{d : C d = 0,\ d_j = 0\ (j \in \mathcal F)\}`. By Finsler's lemma that holds iff
+
+    .. math::
+
+        M(\delta) = H + \delta I + \rho\,C^\top C + \sigma \textstyle\sum_{j\in\mathcal F} e_j e_j^\top \succ 0
+
+    for all large enough :math:`\rho, \sigma`. In the stage-interleaved layout of
+    :mod:`~quadrotor_lib.solver.qp`, :math:`C^\top C` is a sum of stage blocks
+    :math:`[-A_k\ {-B_k}\ I]^\top [-A_k\ {-B_k}\ I]` on :math:`(x_k, u_k, x_{k+1})`, so
+    :math:`M` is banded (half-bandwidth :math:`2 n_x + n_u - 1`) and one banded Cholesky
+    factorization (LAPACK ``pbtrf``, :math:`O(N (2n_x+n_u)^2 (n_x+n_u))`) decides, with
+    :math:`\rho = \sigma = 10^6 (1 + \max_j |H_{jj}|)`, the scale with which
+    :mod:`~quadrotor_lib.solver.active_set` fixes variables. The test never passes an indefinite
+    reduced Hessian (a direction of negative curvature in that null space keeps its sign for any
+    :math:`\rho, \sigma`); it may refuse one whose smallest eigenvalue is below about
+    :math:`10^{-10}` of that scale, which the correction then treats as indefinite.
+
+    The fixed variables play the part of IPOPT's barrier term :math:`\Sigma = Z S^{-1}` on the
+    bounds it sees active. Without them, an optimum whose Hessian is indefinite only along an
+    active bound (a saturated force, a cart at the end of its track) would be corrected at every
+    iteration, and converge linearly.
+
+    Parameters
+    ----------
+    blocks : ndarray, shape (N, nx+nu, nx+nu)
+        Stage blocks :math:`H_k`.
+    terminal : ndarray, shape (nx, nx)
+        Terminal block :math:`H_N`.
+    A, B : ndarray, shapes (N, nx, nx) and (N, nx, nu)
+        Dynamics Jacobians.
+    fixed : ndarray of int
+        Indices in :math:`w` of the fixed variables.
+    """
+
+    def __init__(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
+                 fixed: np.ndarray) -> None:
+        N, ns, _ = blocks.shape
+        nx = terminal.shape[0]
+        m = ns + nx
+        self.u, self.n = m - 1, N * ns + nx
+        a, b = np.triu_indices(m)
+        flat = (self.u + a - b) * self.n + b  # upper band storage, stage offset added below
+        offsets = np.arange(N) * ns
+        scale = 1e6 * (1.0 + max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diag(terminal)).max()))
+        E = np.concatenate([-A, -B, np.broadcast_to(np.eye(nx), (N, nx, nx))], axis=2)  # (N, nx, m)
+        G = scale * np.einsum("kia,kib->kab", E, E)
+        G[:, :ns, :ns] += blocks
+        G[-1, ns:, ns:] += terminal
+        values = G[:, a, b]
+        index = flat[None, :] + offsets[:, None]
+        diagonal = np.zeros(self.n)
+        diagonal[:nx] = scale  # the rows fixing x_0
+        diagonal[fixed] += scale
+        band = np.bincount(index.ravel(), values.ravel(), minlength=(self.u + 1) * self.n)
+        self.ab = band.reshape(self.u + 1, self.n)
+        self.ab[self.u] += diagonal
+
+    def positive(self, delta: float = 0.0) -> bool:
+        r"""True when :math:`M(\delta)` has a Cholesky factor: the reduced Hessian of :math:`H + \delta I` is
+        positive definite."""
+        ab = np.array(self.ab, order="F")
+        ab[self.u] += delta
+        _, info = dpbtrf(ab, lower=0, overwrite_ab=1)
+        return info == 0

@@ -6,12 +6,13 @@ started from the previous QP's active rows, then the backend with bound screenin
 safeguards) and takes a step :math:`w \leftarrow w + \alpha d`,
 :math:`(\lambda, z) \leftarrow (\lambda, z) + \alpha\,(\lambda_{QP} - \lambda, z_{QP} - z)`.
 
-**Globalization.** Backtracking (Armijo) line search on the exact L1 merit function
-:math:`\phi_\mu(w) = J(w) + \mu\,(\|c(w)\|_1 + \|\text{bound violation}\|_1)`, from
-:math:`\alpha = 1`. The
-penalty is set from the QP multipliers, :math:`\mu \ge \text{margin}\cdot\|(\lambda, z)\|_\infty`
-(soft rows excluded); it is raised at once when too small and relaxed halfway towards
-that value when larger, so one early spike cannot freeze the line search later.
+**Globalization** (:mod:`~quadrotor_lib.solver.globalization`): backtracking from
+:math:`\alpha = 1` with IPOPT's filter (``globalization="filter"``, the default), falling back to the
+exact L1 merit function :math:`\phi_\mu(w) = J(w) + \mu\,(\|c(w)\|_1 + \|\text{bound violation}\|_1)`
+for an iteration in which the filter accepts no step (``globalization="merit"``: the merit function
+alone). When the linearized constraints are inconsistent (an infeasible QP), the QP asks for only a
+share of the defects, :math:`C d = \tau b` with :math:`\tau = 1/2, 1/4, \dots` (Powell, 1978): at an
+iterate within the bounds :math:`d = 0` is feasible for :math:`\tau = 0`.
 
 **Termination** (:class:`~quadrotor_lib.solver.SQPStatus`): the scaled KKT test of
 :mod:`~quadrotor_lib.solver.kkt`, or a full step of inf-norm :math:`\le` ``tol_step`` at
@@ -32,6 +33,7 @@ import numpy as np
 from ..ocp import OptimalControlProblem
 from .backend import BACKEND_DEFAULT_OPTIONS, clarabel_tolerances
 from .errors import InvalidInputError
+from .globalization import Filter, backtrack
 from .hessian import lagrangian_blocks, resolve_hessian
 from .inputs import check_callbacks, initial_guess
 from .kkt import kkt_measures
@@ -42,6 +44,8 @@ from .status import SQPStatus
 from .subproblem import HessianMemory, solve_subproblem
 
 __all__ = ["solve_sqp"]
+
+_MIN_RELAXATION = 2.0**-10  # smallest share of the defects an inconsistent QP is relaxed to
 
 
 def _qp_kwargs(opts: SQPOptions, kkt: float, time_left: float | None) -> dict:
@@ -134,6 +138,7 @@ def solve_sqp(
     X, U, defects, obj, viol = evaluate(w)
     history: list[SQPIteration] = []
     penalty, n_acceptable, memory = 0.0, 0, HessianMemory()
+    filt = None
     status, message = SQPStatus.MAX_ITERATIONS, f"stopped after {opts.max_iterations} iterations"
     crossed = np.zeros(qp.n_bounds, dtype=bool)
     start = carried  # rows the next QP starts from: the caller's, then the last QP's active rows
@@ -180,6 +185,13 @@ def solve_sqp(
         t_qp = time.perf_counter()
         sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, start | crossed,
                                _qp_kwargs(opts, kkt.residual, time_left), memory)
+        relaxation = 1.0
+        while sub.infeasible and relaxation > _MIN_RELAXATION and viol.max(initial=0.0) == 0.0:
+            # linearized constraints inconsistent (Powell, 1978): ask the step to remove only part of the
+            # defects; d = 0 is feasible when none is asked, as the iterate meets the bounds
+            relaxation *= 0.5
+            sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, relaxation * defects, gaps,
+                                   start | crossed, _qp_kwargs(opts, kkt.residual, time_left), memory)
         crossed |= sub.crossed
         record = dict(
             iteration=it, cost=obj, merit=merit(obj, defects, viol, penalty), primal_infeasibility=kkt.primal,
@@ -200,27 +212,37 @@ def solve_sqp(
                 message = f"QP subproblem at iteration {it} not solved by {opts.qp_solver}: {sub.status}"
             break
         d = sub.d
-        # ------------------------------------------------------------ merit line search
+        # ------------------------------------------------------------ line search
         t_ls = time.perf_counter()
         need = opts.penalty_margin * max(np.abs(sub.lam).max(), np.abs(sub.z[~qp.bound_soft]).max(initial=0.0))
         penalty = need if penalty < need else max(need, 0.5 * (penalty + need))
-        phi0 = merit(obj, defects, viol, penalty)
-        slope = float(grad @ d) - penalty * (np.abs(defects).sum() + viol.sum())
+        theta = float(np.abs(defects).sum() + viol.sum())
+        if filt is None:
+            filt = Filter.start(theta)
+        slope_f = float(grad @ d)
         if rho_soft:
-            slope += rho_soft * (sub.slack.sum() - problem.state_bound_violation(X).sum())
-        alpha = 1.0
-        while True:
-            w_new = w + alpha * d
-            X_new, U_new, defects_new, obj_new, viol_new = evaluate(w_new)
-            phi_new = merit(obj_new, defects_new, viol_new, penalty)
-            if not opts.line_search or (
-                np.isfinite(phi_new)
-                and phi_new <= phi0 + opts.armijo * alpha * min(slope, 0.0) + 1e-12 * max(1.0, abs(phi0))
-            ):
-                break
-            alpha *= opts.backtracking
-            if alpha < opts.min_step_length:
-                break
+            slope_f += rho_soft * (sub.slack.sum() - problem.state_bound_violation(X).sum())
+        phi0 = merit(obj, defects, viol, penalty)
+        slope = slope_f - penalty * theta
+        phi_tol = 1e-12 * max(1.0, abs(phi0))
+
+        def merit_test(alpha_, trial, penalty=penalty, phi0=phi0, slope=slope, phi_tol=phi_tol):
+            phi_new = merit(trial[4], trial[3], trial[5], penalty)
+            return np.isfinite(phi_new) and phi_new <= phi0 + opts.armijo * alpha_ * min(slope, 0.0) + phi_tol
+
+        def filter_test(alpha_, trial, filt=filt, theta=theta, obj=obj, slope_f=slope_f):
+            return filt.acceptable(theta, obj, slope_f, alpha_, float(np.abs(trial[3]).sum() + trial[5].sum()),
+                                   trial[4])
+
+        tests = [filter_test, merit_test] if opts.globalization == "filter" else [merit_test]
+        alpha, used, trial = backtrack(lambda w_: (w_, *evaluate(w_)), w, d, tests, opts.line_search,
+                                       opts.backtracking, opts.min_step_length)
+        w_new, X_new, U_new, defects_new, obj_new, viol_new = trial
+        if alpha >= opts.min_step_length and opts.line_search:
+            if tests[used] is filter_test:
+                filt.taken(theta, obj, slope_f, alpha)
+            else:
+                filt = Filter.start(theta)  # the merit step may not be acceptable to the old filter
         record.update(step_norm=float(np.abs(d).max()), step_length=alpha, penalty=penalty, merit=phi0,
                       line_search_time=time.perf_counter() - t_ls)
         history.append(SQPIteration(**record))
@@ -234,6 +256,7 @@ def solve_sqp(
             status = SQPStatus.LINE_SEARCH_FAILED
             message = f"no sufficient merit decrease along the QP step at iteration {it}; kept the last accepted point"
             break
+        memory.stepped(alpha, opts)
         w, X, U, defects, obj, viol = w_new, X_new, U_new, defects_new, obj_new, viol_new
         if sub.active_rows is not None:
             start = sub.active_rows

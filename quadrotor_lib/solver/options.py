@@ -14,6 +14,7 @@ from .errors import InvalidOptionError
 __all__ = ["SQPOptions", "HESSIANS"]
 
 HESSIANS = ("auto", "exact", "finite-difference", "gauss-newton")
+GLOBALIZATIONS = ("merit", "filter")
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ class SQPOptions:
     adaptive_qp_tolerance : bool
         For Clarabel: loose QP tolerances far from the solution, tight near it.
     line_search : bool
-        Globalize with the merit line search; ``False`` takes full steps (real-time iteration).
+        Backtracking line search (see ``globalization``); ``False`` takes full steps (real-time iteration).
     armijo, backtracking, min_step_length : float
         Sufficient-decrease constant, step shrink factor, smallest step tried.
     penalty_margin : float
@@ -93,18 +94,25 @@ class SQPOptions:
         ``MAX_ITERATIONS`` even where that iterate would have passed the convergence test. The MPC's ``mode="rti"``
         sets it to ``False``; the control does not depend on it.
     curvature_threshold : float
-        A step of a Lagrangian Hessian needs :math:`d^\top H d \ge` this times :math:`\|d\|^2`.
+        A step of a Lagrangian Hessian whose blocks are positive semidefinite needs
+        :math:`d^\top H d \ge` this times :math:`\|d\|^2`. (With indefinite blocks the step must
+        pass the inertia test on its active set instead; see :mod:`~quadrotor_lib.solver.subproblem`.)
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
         Inertia correction of a Lagrangian Hessian whose reduced Hessian is indefinite
-        (see :mod:`~quadrotor_lib.solver.convexify`): :math:`H + \delta I` with
-        :math:`\delta` starting at ``inertia_delta_init`` (or a third of the last
-        successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
+        (see :mod:`~quadrotor_lib.solver.subproblem` and :mod:`~quadrotor_lib.solver.convexify`):
+        :math:`H + \delta I` with :math:`\delta` starting at ``inertia_delta_init`` (or a third of
+        the last successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
         inertia test passes (IPOPT's :math:`\bar\delta_w^0 = 10^{-4}`, :math:`\kappa_w^+ = 8`);
-        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian. The cap is
-        small on purpose: on the pendulum and cart-pole swing-ups a :math:`\delta` of 0.1-1
-        passes the test but damps the steps so much that the solve took 175-500 iterations
-        where Gauss-Newton needs 38-382; with 1e-2 the correction is used where it is cheap
-        and Gauss-Newton takes over elsewhere.
+        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian. The cap is small
+        on purpose: a :math:`\delta` of 0.1-1 passes the test but damps the steps so much that the
+        pendulum and cart-pole swing-ups with every QP sent to Clarabel took 130 iterations
+        (measured with the filter) where the cap of 1e-2 and Gauss-Newton need 34 and 148.
+    damping_init : float
+        First Levenberg-Marquardt damping of a Lagrangian Hessian after a short step (see
+        :mod:`~quadrotor_lib.solver.subproblem`); 0 turns the damping off.
+    globalization : {"filter", "merit"}
+        Line search acceptance (:mod:`~quadrotor_lib.solver.globalization`): IPOPT's filter, with the
+        L1 merit function as a fall-back (default), or the L1 merit function alone.
     verbose : bool
         Print one line per iteration.
     """
@@ -123,6 +131,7 @@ class SQPOptions:
     qp_options: dict[str, Any] = field(default_factory=dict)
     adaptive_qp_tolerance: bool = True
     line_search: bool = True
+    globalization: str = "filter"
     armijo: float = 1e-4
     backtracking: float = 0.5
     min_step_length: float = 1e-8
@@ -134,10 +143,12 @@ class SQPOptions:
     inertia_delta_init: float = 1e-4
     inertia_delta_growth: float = 8.0
     inertia_delta_max: float = 1e-2
+    damping_init: float = 1e-1
     verbose: bool = False
 
     def __post_init__(self) -> None:
         _check_choice("hessian", self.hessian, HESSIANS)
+        _check_choice("globalization", self.globalization, GLOBALIZATIONS)
         for name in ("max_iterations", "acceptable_iterations"):
             _check_int(name, getattr(self, name), minimum=1)
         _check_int("active_set_iterations", self.active_set_iterations, minimum=0)
@@ -150,6 +161,7 @@ class SQPOptions:
         )
         for name in positive:
             _check_real(name, getattr(self, name), lower=0.0, allow_inf=name == "multiplier_scale")
+        _check_real("damping_init", self.damping_init, lower=0.0, closed=True)
         _check_real("backtracking", self.backtracking, lower=0.0, upper=1.0)
         _check_real("armijo", self.armijo, lower=0.0, upper=1.0)
         _check_real("penalty_margin", self.penalty_margin, lower=1.0, closed=True)

@@ -4,9 +4,9 @@ r"""One SQP subproblem: the active-set path, bound screening, the Hessian safegu
 is first given to :func:`~quadrotor_lib.solver.active_set.active_set_solve`, started from the
 working set (the previous QP's active rows, or the MPC's shifted set). A settled active set is
 the exact solution of the QP with every bound row, and no backend is called. Otherwise the QP
-goes to the backend, with the rows the active-set iterations found active or violated added to
-the screened ones; and since an unsettled set tends to recur, the next 1, 2, 4, ... QPs of the
-solve go straight to the backend (reset by the next settled set), so that a problem on which the
+goes to the backend with every bound row (the active set is not known, so screening would likely
+leave out rows the step crosses and cost a second solve); and since an unsettled set tends to
+recur, the next 1, 2, 4, ... QPs of the solve go straight to the backend (reset by the next settled set), so that a problem on which the
 method does not work costs little more than the backend alone.
 
 **Bound screening** (backend QPs). Only the bound rows in the working set, or whose gap is below
@@ -26,24 +26,43 @@ Cutting the step at the first crossed row instead kept one QP but raised the tra
 to 0.88 m and stalled the Gauss-Newton cart-pole swing-up.
 
 **Hessian safeguards** for a Lagrangian Hessian (exact or finite differences), whose
-stage blocks may be indefinite while the QP is convex on the dynamics null space:
+stage blocks may be indefinite while the QP is convex where it matters:
 
-1. the plain QP is solved and its step accepted by an inertia-free curvature test
-   :math:`d^\top H d \ge \kappa \|d\|^2` (the active-set path finds a KKT point of a mildly
-   indefinite QP such as the looping's, and Clarabel solves them too); after a failure of the
-   plain QP, the following 1, 2, 4, ... iterations
-   with indefinite blocks go straight to step 2;
-2. otherwise (or when that fails) the inertia test of
-   :mod:`~quadrotor_lib.solver.convexify` (a Riccati sweep, no QP): if the reduced
-   Hessian is positive definite the QP is sent in its convexified form (same step); if
-   not, the *inertia correction* :math:`H + \delta I`, :math:`\delta` from
-   ``inertia_delta_init`` (or a third of the last one) growing by
-   ``inertia_delta_growth`` up to ``inertia_delta_max``;
-3. then the Gauss-Newton Hessian :math:`H = \nabla^2 J` (convex by construction). After a
+1. the plain QP, on the active-set path only: its solution is accepted when it is a strict local
+   minimizer of the QP, i.e. when the reduced Hessian is positive definite on the null space of the
+   dynamics *and of the active bound rows* (:class:`~quadrotor_lib.solver.convexify.ActiveSetInertia`,
+   one banded Cholesky factorization); an indefinite QP is never sent to the backend (an interior-point
+   method needs a convex one);
+2. otherwise (a saddle point, or a set that does not settle) the *inertia correction on that active
+   set*: :math:`H + \delta I` with the smallest :math:`\delta` of IPOPT's sequence
+   (``inertia_delta_init`` or a third of the last one, times ``inertia_delta_growth``, up to
+   ``inertia_delta_max``) that passes the same test, solved on the active-set path and tested again;
+3. then the inertia test of :mod:`~quadrotor_lib.solver.convexify` on the dynamics alone (a Riccati
+   sweep): if the reduced Hessian is positive definite the QP is sent in its convexified form (same
+   step); if not, the same correction without the active set;
+4. then the Gauss-Newton Hessian :math:`H = \nabla^2 J` (convex by construction). After a
    fall-back the Lagrangian Hessian is skipped for 1, 2, 4, ... iterations, so a problem
    on which it keeps failing costs no more than Gauss-Newton.
 
-An infeasible QP stops at once: its feasible set does not depend on :math:`H`.
+Step 2 is what keeps the convergence superlinear at an optimum whose Hessian is indefinite only
+along active bounds (the cart-pole swing-up: the force saturates): the equality-only test of step 3
+corrects such an iterate at every iteration, with :math:`\delta \approx 10^{-2}`, and the last
+digits then come at a linear rate (on that problem about 25 iterations from a stationarity of
+:math:`10^{-2}` to :math:`10^{-6}`, against 3 with the active set in the test).
+
+**Damping** (``SQPOptions.damping_init``). Far from a solution the Lagrangian step can be long and
+poor (a swing-up: the pole turned by 10 rad in one step), and the line search then cuts it at every
+iteration. After a step shorter than 1/5 (three halvings or more) a Levenberg-Marquardt term
+:math:`\mu I` is added to the Lagrangian Hessian, :math:`\mu` starting at ``damping_init`` and
+growing by ``inertia_delta_growth`` while steps stay short; each full step divides it by 3, and it
+is dropped below :math:`10^{-6}` ``damping_init``. Near the solution steps are full and the damping
+vanishes geometrically, so the local rate is kept. Measured on the benchmark's three systems and
+eight others (acrobot, pendulum and cart-pole variants): cart-pole swing-up 100 iterations without
+it, 57 with it; the same at N = 100, 131 and 115; an acrobot swing-up 274 and 284; the other eight
+within two iterations.
+
+An infeasible QP ends the candidate loop at once (its feasible set does not depend on :math:`H`);
+:func:`~quadrotor_lib.solver.solve_sqp` then relaxes the linearized constraints.
 """
 
 from __future__ import annotations
@@ -58,7 +77,7 @@ import qpsolvers
 from ..ocp import OptimalControlProblem
 from .active_set import active_set_solve, banded_kkt
 from .backend import solve_qp
-from .convexify import Convexified, convexify
+from .convexify import ActiveSetInertia, Convexified, convexify
 from .options import SQPOptions
 from .qp import OCPQP, pad_columns
 
@@ -110,13 +129,21 @@ def _primal_infeasible(status: str) -> bool:
 class HessianMemory:
     """What one iteration's Hessian safeguards tell the next (IPOPT keeps the last :math:`\\delta` too)."""
 
-    plain_skip: int = 0  # iterations left that skip the plain QP for the convexified one
-    plain_backoff: int = 1  # length of the next such skip, doubled at each failure of the plain QP
     delta: float = 0.0  # last inertia correction (the next one starts from a third of it, as in IPOPT)
     skip: int = 0  # iterations left that go straight to Gauss-Newton
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction
     active_set_skip: int = 0  # QPs left that go straight to the backend
     active_set_backoff: int = 1  # length of the next such skip, doubled at each unsettled active set
+    damping: float = 0.0  # Levenberg-Marquardt term on a Lagrangian Hessian, adapted to the step lengths
+
+    def stepped(self, alpha: float, opts: SQPOptions) -> None:
+        """Adapt :attr:`damping` to the step length ``alpha`` the line search took (module docstring)."""
+        if opts.damping_init == 0.0:
+            return
+        if alpha < _SHORT_STEP:
+            self.damping = max(opts.damping_init, opts.inertia_delta_growth * self.damping)
+        elif alpha == 1.0 and self.damping > 0.0:
+            self.damping = self.damping / 3.0 if self.damping > _DAMPING_FLOOR * opts.damping_init else 0.0
 
     def active_set_turn(self) -> bool:
         """True when this QP may try the active-set path (counts down a skip otherwise)."""
@@ -129,13 +156,13 @@ class HessianMemory:
         """The active set did not settle: send the next 1, 2, 4, ... QPs straight to the backend."""
         self.active_set_skip, self.active_set_backoff = self.active_set_backoff, 2 * self.active_set_backoff
 
-    def plain_failed(self) -> None:
-        """The plain (indefinite) QP failed: use the convexified form for a while."""
-        self.plain_skip, self.plain_backoff = self.plain_backoff, 2 * self.plain_backoff
-
     def gave_up(self) -> None:
         """The Lagrangian Hessian failed (correction above its cap): skip it for a while."""
         self.skip, self.backoff = self.backoff, 2 * self.backoff
+
+
+_SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
+_DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
 
 
 @dataclass
@@ -145,6 +172,8 @@ class _Candidate:
     q_shift: np.ndarray | None = None  # gradient correction of a convexified QP
     convex: Convexified | None = None
     delta: float = 0.0
+    blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (active-set path only)
+    terminal: np.ndarray | None = None
 
 
 def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blocks_fn, kind: str,
@@ -155,11 +184,12 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
     elif kind != "gauss-newton":
         blocks = blocks_fn(kind)
         terminal = 2.0 * problem.Q_terminal
+        if memory.damping > 0.0:
+            blocks = blocks + memory.damping * np.eye(blocks.shape[1])
+            terminal = terminal + memory.damping * np.eye(qp.nx)
         indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
-        if indefinite and memory.plain_skip > 0:
-            memory.plain_skip -= 1
-        else:
-            yield _Candidate(kind, qp.hessian_matrix(problem, blocks))
+        yield _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
+                         terminal=terminal)
         if indefinite:
             convex, delta = convexify(blocks, terminal, A, B, b_dyn), 0.0
             if convex is None:  # inertia correction: H + delta I, delta growing geometrically
@@ -177,6 +207,34 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
                 yield _Candidate(kind, qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal),
                                  convex.gradient_shift, convex, delta)
     yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
+
+
+def _minimizer(cand: _Candidate, qp: OCPQP, A: np.ndarray, B: np.ndarray, guess, opts: SQPOptions) -> bool:
+    """True when the active-set solution ``guess`` of an indefinite plain candidate is a strict local
+    minimizer of its QP (inertia on its active set) and passes the curvature test."""
+    return ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[guess.fixed]).positive()
+
+
+def _corrected(qp, problem, opts, cand, A, B, C, q, b, gaps, rho, guess, memory):
+    """Inertia correction on the active set of ``guess``: the smallest :math:`\\delta` of IPOPT's sequence
+    for which :class:`~quadrotor_lib.solver.convexify.ActiveSetInertia` passes, then the QP with
+    :math:`H + \\delta I` from that set. Returns ``(solution, candidate)``; the solution is None when the
+    correction exceeds ``inertia_delta_max`` (the candidate too then)."""
+    fixed = guess.fixed if guess.fixed is not None else guess.rows & ~qp.bound_soft
+    test = ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[fixed])
+    delta = max(opts.inertia_delta_init, memory.delta / 3.0)
+    while not test.positive(delta):
+        delta *= opts.inertia_delta_growth
+        if delta > opts.inertia_delta_max:
+            return None, None
+    memory.delta = delta
+    blocks = cand.blocks + delta * np.eye(cand.blocks.shape[1])
+    terminal = cand.terminal + delta * np.eye(qp.nx)
+    corrected = _Candidate(cand.hessian, qp.hessian_matrix(problem, blocks, terminal), delta=delta, blocks=blocks,
+                           terminal=terminal)
+    second = active_set_solve(qp, banded_kkt(qp), corrected.P, C, q, b, gaps, rho, guess.rows,
+                              opts.active_set_iterations)
+    return second, corrected
 
 
 def solve_subproblem(
@@ -226,25 +284,43 @@ def solve_subproblem(
             t_b = time.perf_counter()
             guess = active_set_solve(qp, banded_kkt(qp), cand.P, C, q, b, gaps, rho, working_set,
                                      opts.active_set_iterations)
-            backend_time += time.perf_counter() - t_b
             kkt_solves += guess.iterations
-            if guess.converged:
+            accepted = guess.converged
+            if cand.blocks is not None and not (accepted and _minimizer(cand, qp, A, B, guess, opts)):
+                # a saddle point of the indefinite QP, or a set that does not settle: correct the
+                # Hessian on the (last) active set
+                status = ("active set converged (rejected: reduced Hessian indefinite on its active set)" if accepted
+                          else "active set not settled on the indefinite QP")
+                second, corrected = _corrected(qp, problem, opts, cand, A, B, C, q, b, gaps, rho, guess, memory)
+                accepted = False
+                if second is not None:
+                    kkt_solves += second.iterations
+                    cand, guess = corrected, second
+                    accepted = second.converged and _minimizer(corrected, qp, A, B, second, opts)
+            elif accepted and plain and cand.blocks is None:
+                curvature = float(guess.d @ (cand.P @ guess.d))
+                if curvature < opts.curvature_threshold * float(guess.d @ guess.d):
+                    status, accepted = f"active set converged (rejected: curvature {curvature:.1e})", False
+            backend_time += time.perf_counter() - t_b
+            if accepted:
                 memory.active_set_backoff = 1
                 d = guess.d
-                curvature = float(d @ (cand.P @ d))
-                if not (plain and curvature < opts.curvature_threshold * float(d @ d)):
-                    lam = guess.lam if cand.convex is None else cand.convex.multipliers(guess.lam, d[qp.x_idx])
-                    elapsed = time.perf_counter() - t0
-                    return Subproblem(d, lam, guess.z, guess.slack, "active set converged", solves, guess.active,
-                                      cand.hessian, cand.delta, cand.convex is not None, backend_time,
-                                      elapsed - backend_time, crossed_rows, messages, kkt_solves, True, guess.rows)
-                status = f"active set converged (rejected: curvature {curvature:.1e})"
-                memory.plain_failed()
+                lam = guess.lam if cand.convex is None else cand.convex.multipliers(guess.lam, d[qp.x_idx])
+                elapsed = time.perf_counter() - t0
+                return Subproblem(d, lam, guess.z, guess.slack, "active set converged", solves, guess.active,
+                                  cand.hessian, cand.delta, cand.convex is not None, backend_time,
+                                  elapsed - backend_time, crossed_rows, messages, kkt_solves, True, guess.rows)
+            if guess.converged:  # rejected by a test on the Hessian: try the next one
                 cand = next(candidates, None)
                 continue
             memory.active_set_failed()
-            in_qp = in_qp | guess.rows  # the backend QP gets the rows the last iterate needed
+            # the active set is not known: the backend QP gets every row (screening would likely leave
+            # out rows the step crosses, and cost a second solve)
+            in_qp = np.ones(qp.n_bounds, dtype=bool)
             rows = None
+        if cand.blocks is not None:  # an indefinite QP is not sent to the backend: its convexified form is
+            cand = next(candidates, None)
+            continue
         if rows is None:
             rows = np.flatnonzero(in_qp)
             G, h, q_s = qp.inequalities(rows, gaps, rho)
@@ -261,8 +337,6 @@ def solve_subproblem(
         if sol is None:
             if _primal_infeasible(status):
                 break
-            if plain:
-                memory.plain_failed()
             cand = next(candidates, None)
             continue
         d = sol.x[: qp.n_w]
@@ -272,8 +346,6 @@ def solve_subproblem(
         # the inertia test, Gauss-Newton is convex already
         if eq_res > b_tol or (plain and curvature < opts.curvature_threshold * float(d @ d)):
             status = f"{status} (rejected: equality residual {eq_res:.1e}, curvature {curvature:.1e})"
-            if plain:
-                memory.plain_failed()
             cand = next(candidates, None)
             continue
         # rows left out of the QP that the step crosses join the working set

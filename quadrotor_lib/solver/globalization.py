@@ -1,0 +1,107 @@
+r"""Globalization of the SQP step: backtracking with the filter (the default) or the L1 merit function.
+
+:func:`backtrack` tries :math:`\alpha = 1, \beta, \beta^2, \dots` with each acceptance test in
+turn: the filter's, then (when the filter finds no acceptable step) the merit function's.
+
+**Filter** (Wächter & Biegler, 2006; IPOPT's globalization). A trial point :math:`w + \alpha d`
+is judged by two numbers, the constraint violation
+:math:`\theta(w) = \|c(w)\|_1 + \|\text{hard bound violation}\|_1` and the objective
+:math:`f(w) = J(w)` (soft-bound penalties included), instead of one weighted sum: no
+penalty parameter has to be chosen, so large multipliers (a heavy terminal weight, a long
+horizon) do not shorten the steps that reduce the objective while the dynamics defects
+grow a little. With the constants of the paper,
+
+* the trial is **rejected** if :math:`\theta > \theta_{\max}` or if the filter holds a pair
+  :math:`(\theta_j, f_j)` with :math:`\theta \ge (1-\gamma_\theta)\theta_j` and
+  :math:`f \ge f_j - \gamma_f \theta_j`;
+* an **f-type** step: when the QP step predicts an objective decrease that dominates the
+  violation (the *switching condition* :math:`m < 0`,
+  :math:`\alpha(-m)^{s_f} > \delta\,\theta^{s_\theta}`, with the predicted decrease
+  :math:`m = \nabla f^\top d`) and :math:`\theta \le \theta_{\min}`, the trial needs the Armijo
+  decrease :math:`f_+ \le f + \eta\,\alpha\,m`;
+* otherwise an **h-type** step needs :math:`\theta_+ \le (1-\gamma_\theta)\theta` or
+  :math:`f_+ \le f - \gamma_f\theta`, and the current pair joins the filter once the step is
+  taken.
+
+IPOPT's feasibility restoration phase is not implemented: when the step length falls below
+``min_step_length``, the merit line search takes over for that iteration and a new filter is started.
+
+**L1 merit** (``SQPOptions(globalization="merit")``):
+:math:`\phi_\mu(w) = J(w) + \mu\,\theta(w)` with the Armijo test
+:math:`\phi_\mu(w + \alpha d) \le \phi_\mu(w) + \eta\,\alpha\,D\phi_\mu(w; d)`; the penalty is
+set from the QP multipliers, :math:`\mu \ge \text{margin}\cdot\|(\lambda, z)\|_\infty` (soft rows
+excluded), raised at once when too small and relaxed halfway towards that value when larger, so one
+early spike cannot freeze the line search later. With large multipliers (a heavy terminal weight)
+:math:`\mu` is large and steps that trade a little defect for a large decrease of :math:`J` are cut.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Filter", "backtrack"]
+
+_GAMMA_THETA, _GAMMA_F = 1e-5, 1e-5
+_S_THETA, _S_F, _DELTA = 1.1, 2.3, 1.0
+_ETA = 1e-4
+
+
+@dataclass
+class Filter:
+    """The filter of one SQP solve: its pairs and the bounds :math:`\\theta_{\\min}, \\theta_{\\max}`."""
+
+    theta_min: float
+    theta_max: float
+    pairs: list[tuple[float, float]] = field(default_factory=list)
+
+    @classmethod
+    def start(cls, theta0: float) -> Filter:
+        """A new, empty filter for a solve whose first violation is ``theta0`` (IPOPT's bounds)."""
+        scale = max(1.0, theta0)
+        return cls(1e-4 * scale, 1e4 * scale)
+
+    def f_type(self, theta: float, slope: float, alpha: float) -> bool:
+        """True when the step of length ``alpha`` is an objective (f-type) step."""
+        return theta <= self.theta_min and slope < 0.0 and alpha * (-slope) ** _S_F > _DELTA * theta**_S_THETA
+
+    def acceptable(self, theta: float, f: float, slope: float, alpha: float, theta_t: float, f_t: float) -> bool:
+        """True when the trial pair ``(theta_t, f_t)`` at step ``alpha`` is accepted (module docstring)."""
+        if not (theta_t <= self.theta_max and f_t == f_t):  # also rejects NaN
+            return False
+        for theta_j, f_j in self.pairs:
+            if theta_t >= (1.0 - _GAMMA_THETA) * theta_j and f_t >= f_j - _GAMMA_F * theta_j:
+                return False
+        tol = 1e-12 * max(1.0, abs(f))
+        if self.f_type(theta, slope, alpha):
+            return f_t <= f + _ETA * alpha * slope + tol
+        return theta_t <= (1.0 - _GAMMA_THETA) * theta or f_t <= f - _GAMMA_F * theta + tol
+
+    def taken(self, theta: float, f: float, slope: float, alpha: float) -> None:
+        """Record a step taken from ``(theta, f)``: an h-type step adds that pair to the filter."""
+        if not self.f_type(theta, slope, alpha):
+            self.pairs = [(t, g) for t, g in self.pairs if not (t >= theta and g >= f)]
+            self.pairs.append((theta, f))
+
+
+def backtrack(evaluate: Callable, w: np.ndarray, d: np.ndarray, tests: list[Callable], enabled: bool,
+              backtracking: float, min_step_length: float) -> tuple[float, int, tuple]:
+    """Backtracking from :math:`\\alpha = 1` with each of ``tests`` in turn.
+
+    ``evaluate(w)`` returns the trial tuple the tests read, ``test(alpha, trial)`` says whether it is
+    accepted. Returns the step length, the index of the test that accepted it (the last one when
+    none did: the length is then below ``min_step_length``) and the trial at that length. With
+    ``enabled`` False the full step is taken.
+    """
+    for index, test in enumerate(tests):
+        alpha = 1.0
+        while True:
+            trial = evaluate(w + alpha * d)
+            if not enabled or test(alpha, trial):
+                return alpha, index, trial
+            alpha *= backtracking
+            if alpha < min_step_length:
+                break
+    return alpha, len(tests) - 1, trial
