@@ -6,8 +6,9 @@ working set (the previous QP's active rows, or the MPC's shifted set). A settled
 the exact solution of the QP with every bound row, and no backend is called. Otherwise the QP
 goes to the backend with every bound row (the active set is not known, so screening would likely
 leave out rows the step crosses and cost a second solve); and since an unsettled set tends to
-recur, the next 1, 2, 4, ... QPs of the solve go straight to the backend (reset by the next settled set), so that a problem on which the
-method does not work costs little more than the backend alone.
+recur, the next 1, 2, 4, ... QPs of the solve go straight to the backend (reset by the next
+settled set), so that a problem on which the method does not work costs little more than the
+backend alone.
 
 **Bound screening** (backend QPs). Only the bound rows in the working set, or whose gap is below
 ``bound_screening`` times their scale, enter the QP. A solution of this relaxed QP that
