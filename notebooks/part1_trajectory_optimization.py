@@ -94,8 +94,9 @@ print("N =", problem.horizon, " horizon length =", problem.horizon * params.dt, 
 # %% [markdown]
 # ## SQP solve
 #
-# Each SQP iteration solves a sparse QP (exact Lagrangian Hessian with a curvature safeguard,
-# linearized dynamics, thrust bounds), then a backtracking line search on an exact L1 merit function.
+# Each SQP iteration solves a sparse QP (exact Lagrangian Hessian, accepted when the step is a local
+# minimizer of its QP, with an inertia correction otherwise; linearized dynamics, thrust bounds), then a
+# backtracking line search with IPOPT's filter (the exact L1 merit function when the filter finds no step).
 # The QP is solved by a primal-dual active-set method on its banded KKT system, starting from the
 # previous QP's active bounds; a QP whose active set does not settle goes to **Clarabel through
 # `qpsolvers`** (`SQPOptions(active_set_iterations=0)` sends every QP there). Convergence is

@@ -39,7 +39,7 @@ bound.
   per step from 3.2 to 2.0 and 1.9 (seeds 0 and 1).
 - **Real-time iteration** (``mode="rti"``): one SQP iteration (one QP, full step) per
   control step, the standard RTI scheme (Diehl, Bock and Schlöder 2005); ``mode="sqp"``
-  iterates to convergence (with the merit line search, at most 20 iterations) within a
+  iterates to convergence (with the filter line search, at most 20 iterations) within a
   time budget of ``SQP_TIME_BUDGET`` per step. A call whose time index does not move
   forward (e.g. the first step of a new run) cold-starts from the reference.
 - **Latency split**: ``stats.preparation_time`` (linearization, QP assembly) and
