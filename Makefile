@@ -51,6 +51,7 @@ benchmark: setup
 	$(PY) benchmarks/bench_sqp.py
 	$(PY) benchmarks/bench_mpc.py
 	$(PY) benchmarks/bench_robustness.py
+	$(PY) benchmarks/bench_excursions.py
 
 clean:
 	rm -rf report/build .pytest_cache

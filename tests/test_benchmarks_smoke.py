@@ -33,3 +33,14 @@ def test_bench_robustness_quick(tmp_path):
     assert (tmp_path / "robustness_excursions.pdf").exists()
     macros = (tmp_path / "robustness_macros.tex").read_text()
     assert "StudyHardestWorstLeastDrop" in macros and "StudyHardestSettled" in macros
+
+
+def test_bench_excursions_quick(tmp_path):
+    import bench_excursions
+
+    out = bench_excursions.main(["--quick", "--output-dir", str(tmp_path)])
+    assert {(r["variant"], r["push_scale"]) for r in out["rows"]} == {
+        (key, s) for key, _, _ in bench_excursions.VARIANTS for s in bench_excursions.SCALES}
+    assert all(r["runs"] == 2 and r["worst_deepest_m"] <= r["median_deepest_m"] for r in out["rows"])
+    assert "ExcFloorHardWorstDeepest" in (tmp_path / "excursion_macros.tex").read_text()
+    assert (tmp_path / "excursion_variants.tex").exists()

@@ -29,11 +29,13 @@ to 0.88 m and stalled the Gauss-Newton cart-pole swing-up.
 **Hessian safeguards** for a Lagrangian Hessian (exact or finite differences), whose
 stage blocks may be indefinite while the QP is convex where it matters:
 
-1. the plain QP, on the active-set path only: its solution is accepted when it is a strict local
+1. the plain QP: on the active-set path its solution is accepted when it is a strict local
    minimizer of the QP, i.e. when the reduced Hessian is positive definite on the null space of the
    dynamics *and of the active bound rows* (:class:`~quadrotor_lib.solver.convexify.ActiveSetInertia`,
-   one banded Cholesky factorization); an indefinite QP is never sent to the backend (an interior-point
-   method needs a convex one);
+   one banded Cholesky factorization); the backend gets it only when its reduced Hessian on the
+   dynamics null space is positive definite (the QP is then convex on its feasible set, which is what
+   an interior-point method needs; the same test without fixed variables), with the curvature test
+   :math:`d^\top H d \ge \kappa \|d\|^2` on its step;
 2. otherwise (a saddle point, or a set that does not settle) the *inertia correction on that active
    set*: :math:`H + \delta I` with the smallest :math:`\delta` of IPOPT's sequence
    (``inertia_delta_init`` or a third of the last one, times ``inertia_delta_growth``, up to
@@ -162,6 +164,7 @@ class HessianMemory:
         self.skip, self.backoff = self.backoff, 2 * self.backoff
 
 
+_NONE = np.zeros(0, dtype=int)  # no fixed variable
 _SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
 _DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
 
@@ -319,7 +322,9 @@ def solve_subproblem(
             # out rows the step crosses, and cost a second solve)
             in_qp = np.ones(qp.n_bounds, dtype=bool)
             rows = None
-        if cand.blocks is not None:  # an indefinite QP is not sent to the backend: its convexified form is
+        if cand.blocks is not None and not ActiveSetInertia(cand.blocks, cand.terminal, A, B, _NONE).positive():
+            # an interior-point backend needs a QP convex on its feasible set: this one is not (the
+            # reduced Hessian on the dynamics null space is indefinite), its convexified form may be
             cand = next(candidates, None)
             continue
         if rows is None:

@@ -1,0 +1,151 @@
+#!/usr/bin/env python
+"""Can the controller reduce the deep excursions under hard pushes? Part-2 MPC variants at push scale 2.5.
+
+Run from the repository root::
+
+    python benchmarks/bench_excursions.py            # full run -> benchmarks/results/excursion_variants*
+    python benchmarks/bench_excursions.py --quick    # smoke run (2 seeds) -> a temporary folder
+
+Each variant of the Part-2 controller flies seeds 0..``--seeds``-1 with the course pushes scaled
+by 2.5 and by 1 (the course), from the origin, on the same plan (``solve_looping()``): the
+library default (RTI, :math:`N = 50`), a longer horizon (:math:`N = 100`: more room to plan a
+recovery), attitude-first weights (:math:`\\theta, \\omega` weighted 5 times more), a thrust
+penalty 10 times larger (less bang-bang), and a soft altitude floor 0.1 m below the start with a
+moderate penalty (it prices altitude without overriding the attitude, unlike the Bonus's exact
+penalty). A change of the cost that pays at 2.5 must not cost at the course scale: both are
+reported, with the same seeds for every variant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
+import numpy as np
+
+from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.mpc import MPCWeights
+from quadrotor_lib.robustness import RunSpec, run_study, summarize
+
+DEFAULT_Q = MPCWeights().q
+VARIANTS = (
+    ("default", "library default (RTI, N = 50)", {}),
+    ("horizon100", "horizon N = 100", {"horizon": 100}),
+    ("attitude", "attitude weights x5", {"weights": MPCWeights(q=DEFAULT_Q[:4] + tuple(5 * w for w in DEFAULT_Q[4:]))}),
+    ("thrust", "thrust weight x10", {"weights": MPCWeights(r=tuple(10 * w for w in MPCWeights().r))}),
+    ("floor", "soft floor -0.1 m, penalty 1e3", {"min_altitude": -0.1, "slack_penalty": 1e3}),
+)
+SCALES = (2.5, 1.0)
+MACRO_KEYS = {"default": "Default", "horizon100": "HorizonHundred", "attitude": "Attitude", "thrust": "Thrust",
+              "floor": "Floor"}
+
+
+def run(seeds: int, pool) -> list[dict]:
+    plan = solve_looping()
+    arrays = (plan.states, plan.controls)
+    rows = []
+    for key, label, kwargs in VARIANTS:
+        kwargs = dict(kwargs)
+        horizon = kwargs.pop("horizon", 50)
+        for scale in SCALES:
+            print(f"{label}, push scale {scale:g}, {seeds} seeds ...", flush=True)
+            records = run_study(arrays, [RunSpec(s, push_scale=scale, horizon=horizon) for s in range(seeds)],
+                                executor=pool, **kwargs)
+            s = summarize(records)
+            deepest = np.array([r.deepest_below_start for r in records])
+            final = np.array([r.final_position_error for r in records])
+            rows.append({
+                "variant": key, "label": label, "push_scale": scale, "runs": s["runs"],
+                "completed_pct": 100 * s["completion_rate"], "settled_pct": 100 * s["settled_rate"],
+                "median_deepest_m": float(np.median(deepest)), "p90_deepest_m": float(np.percentile(deepest, 10)),
+                "worst_deepest_m": float(deepest.min()), "median_final_error_m": float(np.median(final)),
+                "max_final_error_m": float(final.max()), "mean_rms_tracking_m": s["mean_rms_tracking_error"],
+            })
+    return rows
+
+
+def write_outputs(out: Path, rows: list[dict], seeds: int, info: dict, wall: float) -> dict[str, str]:
+    """The CSV, markdown and LaTeX tables and the report's macros (plain numbers, for ``\\qty``)."""
+    bc.write_csv(out / "excursion_variants.csv", rows, list(rows[0]))
+    header = ["variant", "push scale", "runs", "loop completed [%]", "settled [%]", "median deepest [m]",
+              "10 % deepest [m]", "worst deepest [m]", "median final error [m]", "max final error [m]",
+              "mean RMS tracking [m]"]
+    body = [[r["label"], f"{r['push_scale']:g}", r["runs"], bc.fmt(r["completed_pct"]), bc.fmt(r["settled_pct"]),
+             bc.fmt(r["median_deepest_m"]), bc.fmt(r["p90_deepest_m"]), bc.fmt(r["worst_deepest_m"]),
+             bc.fmt(r["median_final_error_m"]), bc.fmt(r["max_final_error_m"]), bc.fmt(r["mean_rms_tracking_m"])]
+            for r in rows]
+    md = ["# Part-2 MPC variants under hard pushes", "",
+          f"Seeds 0..{seeds - 1}, pushes uniform in [-s, s] (s = 2.5 and the course's 1), from the origin, "
+          "plan `solve_looping()`. *Deepest*: lowest altitude below the start over the run; *10 % deepest*: the "
+          "10th percentile (one run in ten goes deeper); *final error*: distance to the start at t = 10 s.", "",
+          bc.markdown_table(header, body), "",
+          f"Wall time {wall:.0f} s.", "", "## Machine", "", bc.machine_markdown(info), ""]
+    (out / "excursion_variants.md").write_text("\n".join(md))
+    by = {(r["variant"], r["push_scale"]): r for r in rows}
+    groups = [[[bc.tex_escape(label) if scale == SCALES[0] else "", f"{scale:g}",
+                bc.tex_num(by[key, scale]["median_deepest_m"]), bc.tex_num(by[key, scale]["p90_deepest_m"]),
+                bc.tex_num(by[key, scale]["worst_deepest_m"]), bc.tex_num(by[key, scale]["median_final_error_m"]),
+                bc.tex_num(by[key, scale]["max_final_error_m"]), bc.tex_num(by[key, scale]["settled_pct"])]
+               for scale in SCALES] for key, label, _ in VARIANTS]
+    tex = bc.tex_tabular(
+        "lrrrrrrr",
+        [["Variant", "Push", "\\multicolumn{3}{c}{Deepest below start [m]}", "", "",
+          "\\multicolumn{2}{c}{Final error [m]}", "", "Settled"],
+         ["", "scale", "median", "10\\,\\%", "worst", "median", "max", "[\\%]"]],
+        groups, tabcolsep="4pt", comment=f"Generated by benchmarks/bench_excursions.py, seeds 0..{seeds - 1}.")
+    tex = tex.replace("\\multicolumn{3}{c}{Deepest below start [m]} &  &  &",
+                      "\\multicolumn{3}{c}{Deepest below start [m]} &")
+    tex = tex.replace("\\multicolumn{2}{c}{Final error [m]} &  &", "\\multicolumn{2}{c}{Final error [m]} &")
+    (out / "excursion_variants.tex").write_text(tex)
+    macros = {"ExcursionSeeds": str(seeds)}
+    for key, word in MACRO_KEYS.items():
+        for scale, sw in zip(SCALES, ("Hard", "Course"), strict=True):
+            r = by[key, scale]
+            macros[f"Exc{word}{sw}MedianDeepest"] = f"{r['median_deepest_m']:.3g}"
+            macros[f"Exc{word}{sw}WorstDeepest"] = f"{r['worst_deepest_m']:.3g}"
+            macros[f"Exc{word}{sw}MedianFinal"] = f"{r['median_final_error_m']:.3g}"
+            macros[f"Exc{word}{sw}MaxFinal"] = f"{r['max_final_error_m']:.3g}"
+            macros[f"Exc{word}{sw}Settled"] = f"{r['settled_pct']:.1f}"
+    bc.write_macros(out / "excursion_macros.tex", macros, "benchmarks/bench_excursions.py")
+    return macros
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smoke run: 2 seeds, output to a temporary folder")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds per variant and scale (default 150, quick 4)")
+    ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
+    ap.add_argument("--replot", action="store_true", help="rewrite the outputs from the CSV of a previous run")
+    args = ap.parse_args(argv)
+    seeds = args.seeds or (2 if args.quick else 150)
+    out = bc.output_directory(args.quick, args.output_dir, "bench_excursions_")
+    info = bc.machine_info()
+    t0 = time.perf_counter()
+    if args.replot:  # presentation only: the records of the last run, re-read from its CSV
+        import csv
+
+        with open(out / "excursion_variants.csv") as f:
+            text = ("variant", "label")
+            rows = [{k: (v if k in text else float(v)) for k, v in r.items()} for r in csv.DictReader(f)]
+        for r in rows:
+            r["runs"] = int(r["runs"])
+        seeds = rows[0]["runs"]
+        wall = float((out / "excursion_variants.md").read_text().split("Wall time ")[1].split(" s")[0])
+    else:
+        with ProcessPoolExecutor(2) as pool:
+            rows = run(seeds, pool)
+        wall = time.perf_counter() - t0
+    macros = write_outputs(out, rows, seeds, info, wall)
+    for r in rows:
+        print(f"{r['label']:34s} s={r['push_scale']:g}: deepest median {r['median_deepest_m']:.3f} worst "
+              f"{r['worst_deepest_m']:.2f} m, final error median {r['median_final_error_m']:.3f} max "
+              f"{r['max_final_error_m']:.2f} m, settled {r['settled_pct']:.1f} %")
+    print(f"Results written to {out}")
+    return {"rows": rows, "macros": macros, "output_dir": out}
+
+
+if __name__ == "__main__":
+    main()
