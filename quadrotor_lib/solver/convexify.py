@@ -29,6 +29,11 @@ reduced Hessian is indefinite, and :func:`~quadrotor_lib.solver.subproblem.solve
 applies IPOPT's rule: the recursion is run again on :math:`H + \delta I`, :math:`\delta`
 growing geometrically until it passes. Each trial costs one backward sweep of :math:`N`
 small dense operations (a failing sweep stops at the first failing stage), not a QP.
+
+**Inertia on an active set** (:class:`ActiveSetInertia`). The same question with the bound rows
+a QP solution holds active added to the dynamics (the second-order condition of that solution),
+answered by one banded Cholesky factorization instead of the sweep; the active-set path of
+:mod:`~quadrotor_lib.solver.subproblem` uses it to accept a plain step or to size its correction.
 """
 
 from __future__ import annotations

@@ -176,7 +176,7 @@ class _Candidate:
     q_shift: np.ndarray | None = None  # gradient correction of a convexified QP
     convex: Convexified | None = None
     delta: float = 0.0
-    blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (active-set path only)
+    blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (for the inertia tests)
     terminal: np.ndarray | None = None
 
 
