@@ -438,6 +438,12 @@ def test_inconsistent_linearization_is_relaxed():
     assert result.converged, result.message
     np.testing.assert_allclose(result.states[1:, 0], 0.5, atol=1e-8)
     np.testing.assert_allclose(result.controls[0, 0], 0.5 ** (1 / 3), atol=1e-8)
+    first = result.history[0]
+    assert first.relaxation < 1.0 and first.qp_solves >= 2  # the inconsistent QP and a relaxed one, both counted
+    # an iterate a rounding error outside a bound (as a step onto the bound can land) is relaxed too
+    x_guess = np.full((N + 1, 1), 0.6)
+    x_guess[3, 0] = 0.5 - 1e-16
+    assert solve_sqp(problem, x_guess, np.full((N, 1), 0.1)).converged
 
 
 @pytest.mark.parametrize("hessian", ["exact", "gauss-newton"])
@@ -451,17 +457,34 @@ def test_filter_rejects_dominated_trials():
     from quadrotor_lib.solver.globalization import Filter
 
     filt = Filter.start(theta0=1.0)
-    filt.taken(theta=1.0, f=10.0, slope=-1.0, alpha=1.0)  # an h-type step: (1, 10) enters the filter
-    assert filt.pairs == [(1.0, 10.0)]
+    filt.taken(theta=1.0, f=10.0, slope=-1.0, alpha=1.0)  # an h-type step: (1, 10) enters, with its margins
+    assert filt.pairs == [(1.0 - 1e-5, 10.0 - 1e-5)]
     # from (0.5, 12): a trial worse in both than a filter pair is refused, better in one is judged
     assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=1.2, f_t=11.0)
     assert filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=0.4, f_t=12.5)
     assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=0.6, f_t=12.5)  # no progress on either
     assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=np.nan, f_t=1.0)
+    assert not filt.acceptable(0.5, 12.0, -1.0, 1.0, theta_t=0.1, f_t=np.inf)
     # at a feasible point with a descent direction the step is f-type: Armijo on the objective
     assert filt.f_type(0.0, -1.0, 1.0)
     assert filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=0.0, f_t=11.0)
     assert not filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=0.0, f_t=12.0)
+
+
+def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
+    from quadrotor_lib.solver.subproblem import HessianMemory
+
+    opts, memory = SQPOptions(), HessianMemory()
+    memory.stepped(0.1, opts, lagrangian=False)  # a short Gauss-Newton step: no damping
+    assert memory.damping == 0.0
+    for _ in range(40):  # short Lagrangian steps: the damping grows, to a cap
+        memory.stepped(0.1, opts, lagrangian=True)
+    assert memory.damping == pytest.approx(1e4 * opts.damping_init)
+    memory.stepped(1.0, opts, lagrangian=True)  # a full step divides it by 3
+    assert memory.damping == pytest.approx(1e4 * opts.damping_init / 3)
+    off = HessianMemory()
+    off.stepped(0.1, SQPOptions(damping_init=0.0), lagrangian=True)
+    assert off.damping == 0.0
 
 
 @pytest.mark.parametrize("backend", ["osqp", "piqp", "proxqp"])

@@ -23,14 +23,15 @@ method (Hintermüller, Ito & Kunisch 2003, for bound constraints) on the QP of
 3. stop when nothing changes: then every row is feasible and every multiplier has its
    sign, i.e. :math:`(d, \lambda, z)` satisfies the KKT conditions of the QP with *all*
    bound rows (bound screening is not needed on this path). For a convex QP that is its
-   solution; for a plain Lagrangian Hessian the caller's curvature test still applies.
+   solution; for an indefinite Lagrangian Hessian the caller tests the inertia on the active set.
 
 Safeguards: when the rows an iteration adds conflict with the active ones (a degenerate
 set whose bound values the dynamics cannot meet), only the more violated half is added,
 and a single conflicting row is left out; when a set comes back (a cycle), one change is
-made per iteration. The method is not guaranteed to converge; when the set has not
-settled after the allowed iterations the caller sends the QP to the backend (Clarabel)
-with the rows the last iterate found active or violated. On the looping MPC (N = 50) the
+made per iteration; and when no iteration has asked for fewer changes than the best so far for
+``STALL_LIMIT`` iterations, the method gives up (the set is not settling). It is not
+guaranteed to converge; when the set has not settled after the allowed iterations the caller
+sends the QP to the backend (Clarabel) with every bound row. On the looping MPC (N = 50) the
 set settles within 21 iterations on every step of the disturbed runs measured, in one
 iteration on most steps.
 
@@ -61,9 +62,8 @@ STALL_LIMIT = 10  # iterations without a new fewest number of changes after whic
 class ActiveSetSolution:
     """Outcome of :func:`active_set_solve`.
 
-    ``d``, ``lam``, ``z`` and ``slack`` are None unless ``converged``; ``rows`` flags the
-    rows of the last iterate that were active, saturated or violated (what a backend
-    solve should contain when the method did not converge).
+    ``d``, ``lam``, ``z``, ``slack`` and ``fixed`` are None unless ``converged``; ``rows`` flags
+    the rows of the last iterate that were active, saturated or violated (the next QP's start).
     """
 
     converged: bool

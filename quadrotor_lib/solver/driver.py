@@ -46,6 +46,7 @@ from .subproblem import HessianMemory, solve_subproblem
 __all__ = ["solve_sqp"]
 
 _MIN_RELAXATION = 2.0**-10  # smallest share of the defects an inconsistent QP is relaxed to
+_BOUND_TOL = 1e-9  # a hard-bound violation below this (times 1 + the bound's scale) counts as none
 
 
 def _qp_kwargs(opts: SQPOptions, kkt: float, time_left: float | None) -> dict:
@@ -164,7 +165,7 @@ def solve_sqp(
             status, message = SQPStatus.CONVERGED, "scaled KKT tolerances met"
             break
         if last is not None and kkt.primal <= opts.tol_primal and last.step_length == 1.0 and (
-            last.step_norm <= opts.tol_step
+            last.step_norm <= opts.tol_step and last.damping == 0.0 and last.relaxation == 1.0
         ):
             status, message = SQPStatus.CONVERGED, "full step below tol_step with primal feasibility"
             break
@@ -183,25 +184,32 @@ def solve_sqp(
             return lagrangian_blocks(use, problem, X, U, lam, A, B)
 
         t_qp = time.perf_counter()
+        damping = memory.damping if kind != "gauss-newton" else 0.0
         sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, start | crossed,
                                _qp_kwargs(opts, kkt.residual, time_left), memory)
-        relaxation = 1.0
-        while sub.infeasible and relaxation > _MIN_RELAXATION and viol.max(initial=0.0) == 0.0:
+        relaxation, spent = 1.0, [0, 0.0, 0]  # backend solves, QP time, KKT solves of the relaxed attempts
+        within = bool(np.all(viol <= _BOUND_TOL * (1.0 + qp.bound_scale[~qp.bound_soft])))
+        while sub.infeasible and relaxation > _MIN_RELAXATION and within:
             # linearized constraints inconsistent (Powell, 1978): ask the step to remove only part of the
             # defects; d = 0 is feasible when none is asked, as the iterate meets the bounds
+            if opts.max_time is not None and time.perf_counter() - t_start >= opts.max_time:
+                break
+            spent = [spent[0] + sub.solves, spent[1] + sub.backend_time, spent[2] + sub.kkt_solves]
             relaxation *= 0.5
+            left = None if opts.max_time is None else max(opts.max_time - (time.perf_counter() - t_start), 0.0)
             sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, relaxation * defects, gaps,
-                                   start | crossed, _qp_kwargs(opts, kkt.residual, time_left), memory)
+                                   start | crossed, _qp_kwargs(opts, kkt.residual, left), memory)
         crossed |= sub.crossed
         record = dict(
             iteration=it, cost=obj, merit=merit(obj, defects, viol, penalty), primal_infeasibility=kkt.primal,
             stationarity=kkt.stationarity, complementarity=kkt.complementarity, kkt_residual=kkt.residual,
-            step_norm=np.nan, step_length=0.0, penalty=penalty, qp_status=sub.status, qp_solves=sub.solves,
+            step_norm=np.nan, step_length=0.0, penalty=penalty, qp_status=sub.status, qp_solves=sub.solves + spent[0],
             qp_rows=sub.rows, hessian_fallback=kind != "gauss-newton" and sub.hessian == "gauss-newton",
-            qp_time=sub.backend_time, assembly_time=t_qp - t_asm + sub.assembly_time, line_search_time=0.0,
+            qp_time=sub.backend_time + spent[1], assembly_time=t_qp - t_asm + sub.assembly_time, line_search_time=0.0,
             hessian=sub.hessian, inertia_delta=sub.delta, convexified=sub.convexified, dual_scale=kkt.dual_scale,
             complementarity_scale=kkt.complementarity_scale, qp_warnings=sub.warnings,
-            kkt_solves=sub.kkt_solves, active_set=sub.active_set,
+            kkt_solves=sub.kkt_solves + spent[2], active_set=sub.active_set,
+            damping=damping if sub.hessian != "gauss-newton" else 0.0, relaxation=relaxation,
         )
         if sub.d is None:
             history.append(SQPIteration(**record))
@@ -223,7 +231,7 @@ def solve_sqp(
         if rho_soft:
             slope_f += rho_soft * (sub.slack.sum() - problem.state_bound_violation(X).sum())
         phi0 = merit(obj, defects, viol, penalty)
-        slope = slope_f - penalty * theta
+        slope = slope_f - penalty * relaxation * theta  # a relaxed step removes the share tau of the defects
         phi_tol = 1e-12 * max(1.0, abs(phi0))
 
         def merit_test(alpha_, trial, penalty=penalty, phi0=phi0, slope=slope, phi_tol=phi_tol):
@@ -254,9 +262,11 @@ def solve_sqp(
             )
         if alpha < opts.min_step_length:
             status = SQPStatus.LINE_SEARCH_FAILED
-            message = f"no sufficient merit decrease along the QP step at iteration {it}; kept the last accepted point"
+            message = (f"no step along the QP step at iteration {it} acceptable to the "
+                       f"{'filter or the merit function' if opts.globalization == 'filter' else 'merit function'}; "
+                       "kept the last accepted point")
             break
-        memory.stepped(alpha, opts)
+        memory.stepped(alpha, opts, sub.hessian != "gauss-newton")
         w, X, U, defects, obj, viol = w_new, X_new, U_new, defects_new, obj_new, viol_new
         if sub.active_rows is not None:
             start = sub.active_rows

@@ -11,9 +11,10 @@ penalty parameter has to be chosen, so large multipliers (a heavy terminal weigh
 horizon) do not shorten the steps that reduce the objective while the dynamics defects
 grow a little. With the constants of the paper,
 
-* the trial is **rejected** if :math:`\theta > \theta_{\max}` or if the filter holds a pair
-  :math:`(\theta_j, f_j)` with :math:`\theta \ge (1-\gamma_\theta)\theta_j` and
-  :math:`f \ge f_j - \gamma_f \theta_j`;
+* the trial is **rejected** if it is not finite, if :math:`\theta > \theta_{\max}`, or if the
+  filter holds a pair :math:`(\theta_j, f_j)` of an earlier iterate with
+  :math:`\theta \ge (1-\gamma_\theta)\theta_j` and :math:`f \ge f_j - \gamma_f \theta_j` (the pairs are
+  stored with these margins, as IPOPT does);
 * an **f-type** step: when the QP step predicts an objective decrease that dominates the
   violation (the *switching condition* :math:`m < 0`,
   :math:`\alpha(-m)^{s_f} > \delta\,\theta^{s_\theta}`, with the predicted decrease
@@ -69,10 +70,10 @@ class Filter:
 
     def acceptable(self, theta: float, f: float, slope: float, alpha: float, theta_t: float, f_t: float) -> bool:
         """True when the trial pair ``(theta_t, f_t)`` at step ``alpha`` is accepted (module docstring)."""
-        if not (theta_t <= self.theta_max and f_t == f_t):  # also rejects NaN
+        if not (np.isfinite(theta_t) and np.isfinite(f_t) and theta_t <= self.theta_max):
             return False
-        for theta_j, f_j in self.pairs:
-            if theta_t >= (1.0 - _GAMMA_THETA) * theta_j and f_t >= f_j - _GAMMA_F * theta_j:
+        for theta_j, f_j in self.pairs:  # stored with their margins
+            if theta_t >= theta_j and f_t >= f_j:
                 return False
         tol = 1e-12 * max(1.0, abs(f))
         if self.f_type(theta, slope, alpha):
@@ -80,10 +81,12 @@ class Filter:
         return theta_t <= (1.0 - _GAMMA_THETA) * theta or f_t <= f - _GAMMA_F * theta + tol
 
     def taken(self, theta: float, f: float, slope: float, alpha: float) -> None:
-        """Record a step taken from ``(theta, f)``: an h-type step adds that pair to the filter."""
+        """Record a step taken from ``(theta, f)``: an h-type step adds the pair, with its margins
+        :math:`((1-\\gamma_\\theta)\\theta, f - \\gamma_f\\theta)`, to the filter (and drops the pairs it dominates)."""
         if not self.f_type(theta, slope, alpha):
-            self.pairs = [(t, g) for t, g in self.pairs if not (t >= theta and g >= f)]
-            self.pairs.append((theta, f))
+            pair = ((1.0 - _GAMMA_THETA) * theta, f - _GAMMA_F * theta)
+            self.pairs = [(t, g) for t, g in self.pairs if not (t >= pair[0] and g >= pair[1])]
+            self.pairs.append(pair)
 
 
 def backtrack(evaluate: Callable, w: np.ndarray, d: np.ndarray, tests: list[Callable], enabled: bool,

@@ -95,8 +95,9 @@ class SQPOptions:
         sets it to ``False``; the control does not depend on it.
     curvature_threshold : float
         A step of a Lagrangian Hessian whose blocks are positive semidefinite needs
-        :math:`d^\top H d \ge` this times :math:`\|d\|^2`. (With indefinite blocks the step must
-        pass the inertia test on its active set instead; see :mod:`~quadrotor_lib.solver.subproblem`.)
+        :math:`d^\top H d \ge` this times :math:`\|d\|^2`, and so does a backend step of indefinite
+        blocks; an active-set step of indefinite blocks must pass the inertia test on its active set
+        instead (see :mod:`~quadrotor_lib.solver.subproblem`).
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
         Inertia correction of a Lagrangian Hessian whose reduced Hessian is indefinite
         (see :mod:`~quadrotor_lib.solver.subproblem` and :mod:`~quadrotor_lib.solver.convexify`):

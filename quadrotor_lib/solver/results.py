@@ -59,7 +59,12 @@ class SQPIteration:
         *Preparation* time (s): evaluation of the dynamics, Jacobians and Hessian,
         KKT measures, assembly of the QP data.
     line_search_time : float
-        Merit line search (s).
+        Line search (s).
+    damping : float
+        Levenberg-Marquardt term :math:`\\mu` on the Lagrangian Hessian of the step (0: none).
+    relaxation : float
+        Share :math:`\\tau` of the defects the QP was asked to remove (1; less after an inconsistent
+        linearization).
     """
 
     iteration: int
@@ -87,6 +92,8 @@ class SQPIteration:
     qp_warnings: list[str] = field(default_factory=list)
     kkt_solves: int = 0
     active_set: bool = False
+    damping: float = 0.0
+    relaxation: float = 1.0
 
 
 @dataclass

@@ -22,7 +22,7 @@ class SQPStatus(StrEnum):
                                   search stalled (see :class:`~quadrotor_lib.solver.SQPOptions`)
     ``MAX_ITERATIONS``            iteration limit reached
     ``TIME_LIMIT``                ``max_time`` reached; the last accepted iterate
-    ``LINE_SEARCH_FAILED``        no sufficient merit decrease along the QP step
+    ``LINE_SEARCH_FAILED``        no step along the QP step acceptable to the line search
     ``QP_INFEASIBLE``             the backend reports the QP subproblem infeasible
     ``QP_FAILED``                 the backend failed otherwise (raised a solver error,
                                   did not converge, returned a non-finite step)

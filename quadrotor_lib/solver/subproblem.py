@@ -57,11 +57,13 @@ digits then come at a linear rate (on that problem about 25 iterations from a st
 poor (a swing-up: the pole turned by 10 rad in one step), and the line search then cuts it at every
 iteration. After a step shorter than 1/5 (three halvings or more) a Levenberg-Marquardt term
 :math:`\mu I` is added to the Lagrangian Hessian, :math:`\mu` starting at ``damping_init`` and
-growing by ``inertia_delta_growth`` while steps stay short; each full step divides it by 3, and it
-is dropped below :math:`10^{-6}` ``damping_init``. Near the solution steps are full and the damping
+growing by ``inertia_delta_growth`` while steps stay short, up to :math:`10^4` ``damping_init``;
+each full step divides it by 3, and it is dropped below :math:`10^{-6}` ``damping_init``. Only
+steps of the Lagrangian Hessian adapt it (a Gauss-Newton fall-back step does not), and a damped
+step never counts for the ``tol_step`` convergence test. Near the solution steps are full and the damping
 vanishes geometrically, so the local rate is kept. Measured on the benchmark's three systems and
 eight others (acrobot, pendulum and cart-pole variants): cart-pole swing-up 100 iterations without
-it, 57 with it; the same at N = 100, 131 and 115; an acrobot swing-up 274 and 284; the other eight
+it, 57 with it; the same at N = 100, 131 and 88; an acrobot swing-up 274 and 284; the other eight
 within two iterations.
 
 An infeasible QP ends the candidate loop at once (its feasible set does not depend on :math:`H`);
@@ -139,12 +141,15 @@ class HessianMemory:
     active_set_backoff: int = 1  # length of the next such skip, doubled at each unsettled active set
     damping: float = 0.0  # Levenberg-Marquardt term on a Lagrangian Hessian, adapted to the step lengths
 
-    def stepped(self, alpha: float, opts: SQPOptions) -> None:
-        """Adapt :attr:`damping` to the step length ``alpha`` the line search took (module docstring)."""
-        if opts.damping_init == 0.0:
+    def stepped(self, alpha: float, opts: SQPOptions, lagrangian: bool) -> None:
+        """Adapt :attr:`damping` to the step length ``alpha`` the line search took (module docstring);
+        ``lagrangian`` says whether the step came from the (damped) Lagrangian Hessian: a Gauss-Newton
+        step leaves the damping as it is."""
+        if opts.damping_init == 0.0 or not lagrangian:
             return
         if alpha < _SHORT_STEP:
-            self.damping = max(opts.damping_init, opts.inertia_delta_growth * self.damping)
+            self.damping = min(_DAMPING_CAP * opts.damping_init,
+                               max(opts.damping_init, opts.inertia_delta_growth * self.damping))
         elif alpha == 1.0 and self.damping > 0.0:
             self.damping = self.damping / 3.0 if self.damping > _DAMPING_FLOOR * opts.damping_init else 0.0
 
@@ -167,6 +172,7 @@ class HessianMemory:
 _NONE = np.zeros(0, dtype=int)  # no fixed variable
 _SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
 _DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
+_DAMPING_CAP = 1e4  # the damping stays below this multiple of damping_init
 
 
 @dataclass
@@ -213,9 +219,9 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
     yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
 
 
-def _minimizer(cand: _Candidate, qp: OCPQP, A: np.ndarray, B: np.ndarray, guess, opts: SQPOptions) -> bool:
+def _minimizer(cand: _Candidate, qp: OCPQP, A: np.ndarray, B: np.ndarray, guess) -> bool:
     """True when the active-set solution ``guess`` of an indefinite plain candidate is a strict local
-    minimizer of its QP (inertia on its active set) and passes the curvature test."""
+    minimizer of its QP (inertia on its active set)."""
     return ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[guess.fixed]).positive()
 
 
@@ -230,6 +236,7 @@ def _corrected(qp, problem, opts, cand, A, B, C, q, b, gaps, rho, guess, memory)
     while not test.positive(delta):
         delta *= opts.inertia_delta_growth
         if delta > opts.inertia_delta_max:
+            memory.delta = 0.0
             return None, None
     memory.delta = delta
     blocks = cand.blocks + delta * np.eye(cand.blocks.shape[1])
@@ -290,7 +297,7 @@ def solve_subproblem(
                                      opts.active_set_iterations)
             kkt_solves += guess.iterations
             accepted = guess.converged
-            if cand.blocks is not None and not (accepted and _minimizer(cand, qp, A, B, guess, opts)):
+            if cand.blocks is not None and not (accepted and _minimizer(cand, qp, A, B, guess)):
                 # a saddle point of the indefinite QP, or a set that does not settle: correct the
                 # Hessian on the (last) active set
                 status = ("active set converged (rejected: reduced Hessian indefinite on its active set)" if accepted
@@ -300,7 +307,7 @@ def solve_subproblem(
                 if second is not None:
                     kkt_solves += second.iterations
                     cand, guess = corrected, second
-                    accepted = second.converged and _minimizer(corrected, qp, A, B, second, opts)
+                    accepted = second.converged and _minimizer(corrected, qp, A, B, second)
             elif accepted and plain and cand.blocks is None:
                 curvature = float(guess.d @ (cand.P @ guess.d))
                 if curvature < opts.curvature_threshold * float(guess.d @ guess.d):
