@@ -55,6 +55,7 @@ from .qp import OCPQP
 __all__ = ["ActiveSetSolution", "BandedKKT", "KKTFactor", "active_set_solve", "banded_kkt", "determined_rows"]
 
 _INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
+FIX_PENALTY = 1e6  # fixed variables are held by this times 1 + max |H_jj| (also the inertia test's weight)
 STALL_LIMIT = 10  # iterations without a new fewest number of changes after which the method gives up
 
 
@@ -186,7 +187,7 @@ class BandedKKT:
         """
         pos = self.pos_w[fixed]
         values = np.asarray(values, dtype=float)
-        penalty = 1e6 * (1.0 + np.abs(band[self.kl + self.ku, self.pos_w]).max())
+        penalty = FIX_PENALTY * (1.0 + np.abs(band[self.kl + self.ku, self.pos_w]).max())
         base = np.empty(self.n)
         base[self.pos_w] = rhs_w
         base[self.pos_lam] = rhs_lam

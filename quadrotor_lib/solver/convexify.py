@@ -43,6 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dpbtrf
 
+from .active_set import FIX_PENALTY
+
 __all__ = ["ActiveSetInertia", "Convexified", "convexify"]
 
 
@@ -103,8 +105,6 @@ def convexify(
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
 
 
-
-
 class ActiveSetInertia:
     r"""Inertia test of :math:`H + \delta I` on the null space of the dynamics *and* of the fixed variables.
 
@@ -153,7 +153,8 @@ class ActiveSetInertia:
         a, b = np.triu_indices(m)
         flat = (self.u + a - b) * self.n + b  # upper band storage, stage offset added below
         offsets = np.arange(N) * ns
-        scale = 1e6 * (1.0 + max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diag(terminal)).max()))
+        h_max = max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diag(terminal)).max())
+        scale = FIX_PENALTY * (1.0 + h_max)
         E = np.concatenate([-A, -B, np.broadcast_to(np.eye(nx), (N, nx, nx))], axis=2)  # (N, nx, m)
         G = scale * np.einsum("kia,kib->kab", E, E)
         G[:, :ns, :ns] += blocks

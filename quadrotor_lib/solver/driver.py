@@ -128,8 +128,12 @@ def solve_sqp(
         defects_ = problem.dynamics_defects(X_, U_)
         return X_, U_, defects_, problem.objective(X_, U_), qp.hard_violation(w_)
 
+    def violation(defects_: np.ndarray, viol_: np.ndarray) -> float:
+        """theta(w): L1 norm of the dynamics defects and of the hard-bound violation."""
+        return float(np.abs(defects_).sum() + viol_.sum())
+
     def merit(obj_: float, defects_: np.ndarray, viol_: np.ndarray, mu: float) -> float:
-        return obj_ + mu * (np.abs(defects_).sum() + viol_.sum())
+        return obj_ + mu * violation(defects_, viol_)
 
     w = qp.pack(X, U)
     key = (id(problem), problem.dynamics, problem.dynamics_jacobians, problem.dynamics_hessian, kind == "exact")
@@ -184,12 +188,11 @@ def solve_sqp(
             return lagrangian_blocks(use, problem, X, U, lam, A, B)
 
         t_qp = time.perf_counter()
-        damping = memory.damping if kind != "gauss-newton" else 0.0
         sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, start | crossed,
                                _qp_kwargs(opts, kkt.residual, time_left), memory)
         relaxation, spent = 1.0, [0, 0.0, 0]  # backend solves, QP time, KKT solves of the relaxed attempts
-        within = bool(np.all(viol <= _BOUND_TOL * (1.0 + qp.bound_scale[~qp.bound_soft])))
-        while sub.infeasible and relaxation > _MIN_RELAXATION and within:
+        while sub.infeasible and relaxation > _MIN_RELAXATION and np.all(
+                viol <= _BOUND_TOL * (1.0 + qp.bound_scale[~qp.bound_soft])):
             # linearized constraints inconsistent (Powell, 1978): ask the step to remove only part of the
             # defects; d = 0 is feasible when none is asked, as the iterate meets the bounds
             if opts.max_time is not None and time.perf_counter() - t_start >= opts.max_time:
@@ -209,7 +212,7 @@ def solve_sqp(
             hessian=sub.hessian, inertia_delta=sub.delta, convexified=sub.convexified, dual_scale=kkt.dual_scale,
             complementarity_scale=kkt.complementarity_scale, qp_warnings=sub.warnings,
             kkt_solves=sub.kkt_solves + spent[2], active_set=sub.active_set,
-            damping=damping if sub.hessian != "gauss-newton" else 0.0, relaxation=relaxation,
+            damping=memory.damping if sub.hessian != "gauss-newton" else 0.0, relaxation=relaxation,
         )
         if sub.d is None:
             history.append(SQPIteration(**record))
@@ -224,7 +227,7 @@ def solve_sqp(
         t_ls = time.perf_counter()
         need = opts.penalty_margin * max(np.abs(sub.lam).max(), np.abs(sub.z[~qp.bound_soft]).max(initial=0.0))
         penalty = need if penalty < need else max(need, 0.5 * (penalty + need))
-        theta = float(np.abs(defects).sum() + viol.sum())
+        theta = violation(defects, viol)
         if filt is None:
             filt = Filter.start(theta)
         slope_f = float(grad @ d)
@@ -239,8 +242,7 @@ def solve_sqp(
             return np.isfinite(phi_new) and phi_new <= phi0 + opts.armijo * alpha_ * min(slope, 0.0) + phi_tol
 
         def filter_test(alpha_, trial, filt=filt, theta=theta, obj=obj, slope_f=slope_f):
-            return filt.acceptable(theta, obj, slope_f, alpha_, float(np.abs(trial[3]).sum() + trial[5].sum()),
-                                   trial[4])
+            return filt.acceptable(theta, obj, slope_f, alpha_, violation(trial[3], trial[5]), trial[4])
 
         tests = [filter_test, merit_test] if opts.globalization == "filter" else [merit_test]
         alpha, used, trial = backtrack(lambda w_: (w_, *evaluate(w_)), w, d, tests, opts.line_search,

@@ -192,25 +192,17 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
     if kind != "gauss-newton" and memory.skip > 0:
         memory.skip -= 1
     elif kind != "gauss-newton":
-        blocks = blocks_fn(kind)
-        terminal = 2.0 * problem.Q_terminal
-        if memory.damping > 0.0:
-            blocks = blocks + memory.damping * np.eye(blocks.shape[1])
-            terminal = terminal + memory.damping * np.eye(qp.nx)
+        blocks, terminal = _shifted(blocks_fn(kind), 2.0 * problem.Q_terminal, memory.damping)
         indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
         yield _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
                          terminal=terminal)
         if indefinite:
             convex, delta = convexify(blocks, terminal, A, B, b_dyn), 0.0
             if convex is None:  # inertia correction: H + delta I, delta growing geometrically
-                delta = max(opts.inertia_delta_init, memory.delta / 3.0)
-                eye_s, eye_x = np.eye(blocks.shape[1]), np.eye(qp.nx)
-                while delta <= opts.inertia_delta_max:
-                    convex = convexify(blocks + delta * eye_s, terminal + delta * eye_x, A, B, b_dyn)
-                    if convex is not None:
-                        break
-                    delta *= opts.inertia_delta_growth
-            memory.delta = delta if convex is not None else 0.0
+                delta, convex = _correction(lambda dl: convexify(*_shifted(blocks, terminal, dl), A, B, b_dyn),
+                                            opts, memory)
+            else:
+                memory.delta = 0.0
             if convex is None:
                 memory.gave_up()
             else:
@@ -219,28 +211,43 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
     yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
 
 
-def _minimizer(cand: _Candidate, qp: OCPQP, A: np.ndarray, B: np.ndarray, guess) -> bool:
-    """True when the active-set solution ``guess`` of an indefinite plain candidate is a strict local
-    minimizer of its QP (inertia on its active set)."""
-    return ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[guess.fixed]).positive()
+def _shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Stage and terminal blocks plus :math:`\\delta I` (the same arrays when :math:`\\delta = 0`)."""
+    if delta == 0.0:
+        return blocks, terminal
+    return blocks + delta * np.eye(blocks.shape[1]), terminal + delta * np.eye(terminal.shape[0])
 
 
-def _corrected(qp, problem, opts, cand, A, B, C, q, b, gaps, rho, guess, memory):
-    """Inertia correction on the active set of ``guess``: the smallest :math:`\\delta` of IPOPT's sequence
-    for which :class:`~quadrotor_lib.solver.convexify.ActiveSetInertia` passes, then the QP with
-    :math:`H + \\delta I` from that set. Returns ``(solution, candidate)``; the solution is None when the
-    correction exceeds ``inertia_delta_max`` (the candidate too then)."""
-    fixed = guess.fixed if guess.fixed is not None else guess.rows & ~qp.bound_soft
-    test = ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[fixed])
+def _correction(trial: Callable[[float], object], opts: SQPOptions, memory: HessianMemory):
+    """IPOPT's inertia-correction sequence: :math:`\\delta` from ``inertia_delta_init`` (or a third of the
+    last one) times ``inertia_delta_growth`` up to ``inertia_delta_max``, until ``trial(delta)`` is
+    truthy. Returns ``(delta, trial(delta))``, or ``(0, None)`` past the cap; ``memory.delta`` keeps it."""
     delta = max(opts.inertia_delta_init, memory.delta / 3.0)
-    while not test.positive(delta):
+    while delta <= opts.inertia_delta_max:
+        outcome = trial(delta)
+        if outcome:
+            memory.delta = delta
+            return delta, outcome
         delta *= opts.inertia_delta_growth
-        if delta > opts.inertia_delta_max:
-            memory.delta = 0.0
-            return None, None
-    memory.delta = delta
-    blocks = cand.blocks + delta * np.eye(cand.blocks.shape[1])
-    terminal = cand.terminal + delta * np.eye(qp.nx)
+    memory.delta = 0.0
+    return 0.0, None
+
+
+def _active_set_inertia(cand: _Candidate, qp: OCPQP, A: np.ndarray, B: np.ndarray, guess) -> ActiveSetInertia:
+    """The inertia test of an indefinite plain candidate on the fixed rows of the active-set iterate ``guess``
+    (its last iterate when it did not settle)."""
+    fixed = guess.fixed if guess.fixed is not None else guess.rows & ~qp.bound_soft
+    return ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[fixed])
+
+
+def _corrected(qp, problem, opts, cand, test: ActiveSetInertia, C, q, b, gaps, rho, guess, memory):
+    """Inertia correction on the active set of ``guess`` (``test``, its inertia test): the smallest
+    :math:`\\delta` of IPOPT's sequence for which the test passes, then the QP with :math:`H + \\delta I` from
+    that set. Returns ``(solution, candidate)``, both None when the correction exceeds ``inertia_delta_max``."""
+    delta, passed = _correction(test.positive, opts, memory)
+    if not passed:
+        return None, None
+    blocks, terminal = _shifted(cand.blocks, cand.terminal, delta)
     corrected = _Candidate(cand.hessian, qp.hessian_matrix(problem, blocks, terminal), delta=delta, blocks=blocks,
                            terminal=terminal)
     second = active_set_solve(qp, banded_kkt(qp), corrected.P, C, q, b, gaps, rho, guess.rows,
@@ -297,17 +304,18 @@ def solve_subproblem(
                                      opts.active_set_iterations)
             kkt_solves += guess.iterations
             accepted = guess.converged
-            if cand.blocks is not None and not (accepted and _minimizer(cand, qp, A, B, guess)):
+            test = None if cand.blocks is None else _active_set_inertia(cand, qp, A, B, guess)
+            if test is not None and not (accepted and test.positive()):
                 # a saddle point of the indefinite QP, or a set that does not settle: correct the
                 # Hessian on the (last) active set
                 status = ("active set converged (rejected: reduced Hessian indefinite on its active set)" if accepted
                           else "active set not settled on the indefinite QP")
-                second, corrected = _corrected(qp, problem, opts, cand, A, B, C, q, b, gaps, rho, guess, memory)
+                second, corrected = _corrected(qp, problem, opts, cand, test, C, q, b, gaps, rho, guess, memory)
                 accepted = False
                 if second is not None:
                     kkt_solves += second.iterations
                     cand, guess = corrected, second
-                    accepted = second.converged and _minimizer(corrected, qp, A, B, second)
+                    accepted = second.converged and _active_set_inertia(corrected, qp, A, B, second).positive()
             elif accepted and plain and cand.blocks is None:
                 curvature = float(guess.d @ (cand.P @ guess.d))
                 if curvature < opts.curvature_threshold * float(guess.d @ guess.d):
