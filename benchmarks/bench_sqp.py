@@ -218,12 +218,13 @@ JACOBIAN_SYSTEMS = (
 )
 JACOBIAN_MACRO_KEYS = {"pendulum swing-up": "Pendulum", "cart-pole swing-up": "Cartpole",
                        "cart-pole recovery": "Recovery"}
-# (variant, Hessian, globalization): the library default (auto, filter), then the alternatives
+# (variant, Hessian, globalization, name in the report's table, word in its macros): the library
+# default (auto, filter), then the alternatives
 JACOBIAN_VARIANTS = (
-    ("auto", "auto", "filter"),
-    ("gauss-newton", "gauss-newton", "filter"),
-    ("exact", "exact", "filter"),
-    ("auto, merit", "auto", "merit"),
+    ("auto", "auto", "filter", "SQP auto", "Auto"),
+    ("gauss-newton", "gauss-newton", "filter", "SQP Gauss--Newton", "GN"),
+    ("exact", "exact", "filter", "SQP exact", "Exact"),
+    ("auto, merit", "auto", "merit", "SQP auto, merit line search", "Merit"),
 )
 
 
@@ -233,7 +234,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
     for name, build, casadi_name, overrides in JACOBIAN_SYSTEMS:
         if quick and name == "cart-pole swing-up":
             continue
-        problems = {v: build(jacobians_only=h != "exact", **overrides) for v, h, _ in JACOBIAN_VARIANTS}
+        problems = {v: build(jacobians_only=h != "exact", **overrides) for v, h, *_ in JACOBIAN_VARIANTS}
         problem = problems["exact"]
         U0 = np.zeros((problem.horizon, problem.nu))
         guess = (problem.rollout(U0), U0)
@@ -241,7 +242,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
         ipopt = Case("IPOPT", lambda nlp=nlp, p=problem, g=guess: nlp.solve(p.x0, p.x_ref, p.u_ref, *g), reps)
         cases = {v: Case(f"SQP {v}", lambda p=problems[v], h=h, gl=gl, g=guess: solve_sqp(
             p, *g, options=SQPOptions(hessian=h, globalization=gl, max_iterations=500)), reps)
-            for v, h, gl in JACOBIAN_VARIANTS}
+            for v, h, gl, *_ in JACOBIAN_VARIANTS}
         progress(f"{name}: IPOPT and SQP ({'; '.join(cases)}), {reps} interleaved rounds")
         run_interleaved([ipopt, *cases.values()], progress)
         ires, it_ms = median_run(ipopt.times, ipopt.results)
@@ -251,7 +252,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
                     converged=ires.success, time_over_ipopt=1.0)
         rows.append(irow)
         exact_iterations = None
-        for (v, h, gl), case in zip(JACOBIAN_VARIANTS, cases.values(), strict=True):
+        for (v, h, gl, *_), case in zip(JACOBIAN_VARIANTS, cases.values(), strict=True):
             res, t_ms = median_run(case.times, case.results)
             label = f"SQP {h} (active set, Clarabel{', merit line search' if gl == 'merit' else ''})"
             row = base_row("sqp", label, problem.horizon, case.times, problem, res.states, res.controls, ires.controls)
@@ -450,10 +451,10 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     )
     (out / "sqp_breakdown.tex").write_text(bt_tex)
     if jac_rows:
+        tex_names = {v[0]: v[3] for v in JACOBIAN_VARIANTS}
+
         def jac_tex_row(r):
-            name = "IPOPT (MUMPS)" if r["solver"] == "ipopt" else {
-                "auto": "SQP auto", "gauss-newton": "SQP Gauss--Newton", "exact": "SQP exact",
-                "auto, merit": "SQP auto, merit line search"}[r["variant"]]
+            name = "IPOPT (MUMPS)" if r["solver"] == "ipopt" else tex_names[r["variant"]]
             return [name, str(r["iterations"]), bc.tex_num(r["time_ms"]), bc.tex_num(r["time_over_ipopt"]),
                     str(r.get("hessian_fallbacks", "--")) if r["solver"] != "ipopt" else "--",
                     bc.tex_num(r["cost"], 7) + ("" if r["converged"] else " (not converged)")]
@@ -527,8 +528,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     macros["SlsqpSqpRatio"] = macros["SlsqpSqpRatioNHundred"]
     for sys_name, key in JACOBIAN_MACRO_KEYS.items():
         by = {("ipopt" if r["solver"] == "ipopt" else r["variant"]): r for r in jac_rows if r["system"] == sys_name}
-        for v, word in (("ipopt", "Ipopt"), ("auto", "Auto"), ("exact", "Exact"), ("gauss-newton", "GN"),
-                        ("auto, merit", "Merit")):
+        for v, word in (("ipopt", "Ipopt"), *((v[0], v[4]) for v in JACOBIAN_VARIANTS)):
             r = by.get(v)
             macros[f"Jac{key}{word}Iterations"] = str(r["iterations"]) if r else na
             macros[f"Jac{key}{word}Ms"] = bc.macro_value(r["time_ms"]) if r else na
