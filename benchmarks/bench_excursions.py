@@ -8,12 +8,16 @@ Run from the repository root::
 
 Each variant of the Part-2 controller flies seeds 0..``--seeds``-1 with the course pushes scaled
 by 2.5 and by 1 (the course), from the origin, on the same plan (``solve_looping()``): the
-library default (RTI, :math:`N = 50`), a longer horizon (:math:`N = 100`: more room to plan a
-recovery), attitude-first weights (:math:`\\theta, \\omega` weighted 5 times more), a thrust
-penalty 10 times larger (less bang-bang), and a soft altitude floor 0.1 m below the start with a
-moderate penalty (it prices altitude without overriding the attitude, unlike the Bonus's exact
-penalty). A change of the cost that pays at 2.5 must not cost at the course scale: both are
-reported, with the same seeds for every variant.
+library default (RTI, :math:`N = 50`, with its recovery mode: attitude-first weights while the
+position error exceeds 0.5 m), the same controller with the tracking weights at every step
+(``recovery_mode=None``, the default before the recovery mode), and variants of the latter: a
+longer horizon (:math:`N = 100`: more room to plan a recovery), attitude-first weights at every
+step (:math:`\\theta, \\omega` weighted 5 times more), a thrust penalty 10 times larger (less
+bang-bang), and a soft altitude floor 0.1 m below the start with a moderate penalty (it prices
+altitude without overriding the attitude, unlike the Bonus's exact penalty). A change that pays
+at 2.5 must not cost at the course scale: both are reported, with the same seeds for every
+variant. The recovery mode's thresholds were chosen on seeds 0..149, so the default and the
+tracking-only controller also fly 150 *unseen* seeds (1000..1149) at 2.5 and at 2.
 """
 
 from __future__ import annotations
@@ -32,80 +36,120 @@ from quadrotor_lib.robustness import RunSpec, run_study, summarize
 
 DEFAULT_Q = MPCWeights().q
 VARIANTS = (
-    ("default", "library default (RTI, N = 50)", {}),
-    ("horizon100", "horizon N = 100", {"horizon": 100}),
-    ("attitude", "attitude weights x5", {"weights": MPCWeights(q=DEFAULT_Q[:4] + tuple(5 * w for w in DEFAULT_Q[4:]))}),
-    ("thrust", "thrust weight x10", {"weights": MPCWeights(r=tuple(10 * w for w in MPCWeights().r))}),
-    ("floor", "soft floor -0.1 m, penalty 1e3", {"min_altitude": -0.1, "slack_penalty": 1e3}),
+    ("default", "library default (RTI, N = 50, recovery mode)", {}),
+    ("tracking", "tracking weights only (no recovery mode)", {"recovery_mode": None}),
+    ("horizon100", "no recovery mode, N = 100", {"horizon": 100, "recovery_mode": None}),
+    ("attitude", "no recovery mode, attitude weights x5",
+     {"weights": MPCWeights(q=DEFAULT_Q[:4] + tuple(5 * w for w in DEFAULT_Q[4:])), "recovery_mode": None}),
+    ("thrust", "no recovery mode, thrust weight x10",
+     {"weights": MPCWeights(r=tuple(10 * w for w in MPCWeights().r)), "recovery_mode": None}),
+    ("floor", "no recovery mode, soft floor -0.1 m, penalty 1e3",
+     {"min_altitude": -0.1, "slack_penalty": 1e3, "recovery_mode": None}),
 )
 SCALES = (2.5, 1.0)
-MACRO_KEYS = {"default": "Default", "horizon100": "HorizonHundred", "attitude": "Attitude", "thrust": "Thrust",
-              "floor": "Floor"}
+# seeds the recovery mode was not tuned on: (variants, push scales, first seed)
+UNSEEN = (("default", "tracking"), (2.5, 2.0), 1000)
+SCALE_WORDS = {2.5: "Hard", 2.0: "Two"}  # in the macro names
+MACRO_KEYS = {"default": "Default", "tracking": "Tracking", "horizon100": "HorizonHundred", "attitude": "Attitude",
+              "thrust": "Thrust", "floor": "Floor"}
+
+
+def _row(key: str, label: str, scale: float, first: int, records) -> dict:
+    s = summarize(records)
+    deepest = np.array([r.deepest_below_start for r in records])
+    final = np.array([r.final_position_error for r in records])
+    return {
+        "variant": key, "label": label, "push_scale": scale, "first_seed": first, "runs": s["runs"],
+        "completed_pct": 100 * s["completion_rate"], "settled_pct": 100 * s["settled_rate"],
+        "median_deepest_m": float(np.median(deepest)), "p90_deepest_m": float(np.percentile(deepest, 10)),
+        "worst_deepest_m": float(deepest.min()), "median_final_error_m": float(np.median(final)),
+        "max_final_error_m": float(final.max()), "mean_rms_tracking_m": s["mean_rms_tracking_error"],
+        "recovery_steps_per_run": float(np.mean([r.recovery_steps for r in records])),
+    }
 
 
 def run(seeds: int, pool) -> list[dict]:
     plan = solve_looping()
     arrays = (plan.states, plan.controls)
     rows = []
-    for key, label, kwargs in VARIANTS:
+    blocks = [(key, label, kw, scale, 0) for key, label, kw in VARIANTS for scale in SCALES]
+    keys, scales, first = UNSEEN
+    blocks += [(key, label, kw, scale, first) for key, label, kw in VARIANTS if key in keys for scale in scales]
+    for key, label, kwargs, scale, first in blocks:
         kwargs = dict(kwargs)
         horizon = kwargs.pop("horizon", 50)
-        for scale in SCALES:
-            print(f"{label}, push scale {scale:g}, {seeds} seeds ...", flush=True)
-            records = run_study(arrays, [RunSpec(s, push_scale=scale, horizon=horizon) for s in range(seeds)],
-                                executor=pool, **kwargs)
-            s = summarize(records)
-            deepest = np.array([r.deepest_below_start for r in records])
-            final = np.array([r.final_position_error for r in records])
-            rows.append({
-                "variant": key, "label": label, "push_scale": scale, "runs": s["runs"],
-                "completed_pct": 100 * s["completion_rate"], "settled_pct": 100 * s["settled_rate"],
-                "median_deepest_m": float(np.median(deepest)), "p90_deepest_m": float(np.percentile(deepest, 10)),
-                "worst_deepest_m": float(deepest.min()), "median_final_error_m": float(np.median(final)),
-                "max_final_error_m": float(final.max()), "mean_rms_tracking_m": s["mean_rms_tracking_error"],
-            })
+        print(f"{label}, push scale {scale:g}, seeds {first}..{first + seeds - 1} ...", flush=True)
+        specs = [RunSpec(s, push_scale=scale, horizon=horizon) for s in range(first, first + seeds)]
+        records = run_study(arrays, specs, executor=pool, **kwargs)
+        rows.append(_row(key, label, scale, first, records))
     return rows
 
 
 def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: float) -> dict[str, str]:
     """The CSV, markdown and LaTeX tables and the report's macros (plain numbers, for ``\\qty``)."""
     bc.write_csv(out / "excursion_variants.csv", rows, list(rows[0]))
-    header = ["variant", "push scale", "runs", "loop completed [%]", "settled [%]", "median deepest [m]",
+
+    def span(r):
+        first = int(r["first_seed"])
+        return f"{first}..{first + int(r['runs']) - 1}"
+
+    header = ["variant", "push scale", "seeds", "loop completed [%]", "settled [%]", "median deepest [m]",
               "10 % deepest [m]", "worst deepest [m]", "median final error [m]", "max final error [m]",
-              "mean RMS tracking [m]"]
-    body = [[r["label"], f"{r['push_scale']:g}", r["runs"], bc.fmt(r["completed_pct"]), bc.fmt(r["settled_pct"]),
+              "mean RMS tracking [m]", "recovery steps per run"]
+    body = [[r["label"], f"{r['push_scale']:g}", span(r), bc.fmt(r["completed_pct"]), bc.fmt(r["settled_pct"]),
              bc.fmt(r["median_deepest_m"]), bc.fmt(r["p90_deepest_m"]), bc.fmt(r["worst_deepest_m"]),
-             bc.fmt(r["median_final_error_m"]), bc.fmt(r["max_final_error_m"]), bc.fmt(r["mean_rms_tracking_m"])]
+             bc.fmt(r["median_final_error_m"]), bc.fmt(r["max_final_error_m"]), bc.fmt(r["mean_rms_tracking_m"]),
+             bc.fmt(r["recovery_steps_per_run"])]
             for r in rows]
+    keys, scales, first = UNSEEN
     md = ["# Part-2 MPC variants under hard pushes", "",
           f"Seeds 0..{seeds - 1}, pushes uniform in [-s, s] (s = 2.5 and the course's 1), from the origin, "
-          "plan `solve_looping()`. *Deepest*: lowest altitude below the start over the run; *10 % deepest*: the "
-          "10th percentile (one run in ten goes deeper); *final error*: distance to the start at t = 10 s.", "",
+          "plan `solve_looping()`; the last rows fly the library default and the tracking-only controller on "
+          f"seeds {first}..{first + seeds - 1}, which the recovery mode was not tuned on. *Deepest*: lowest altitude "
+          "below the start over the run; *10 % deepest*: the 10th percentile (one run in ten goes deeper); *final "
+          "error*: distance to the start at t = 10 s.", "",
           bc.markdown_table(header, body), "",
           f"Wall time {wall:.0f} s.", "", "## Machine", "", machine, ""]
     (out / "excursion_variants.md").write_text("\n".join(md))
-    by = {(r["variant"], r["push_scale"]): r for r in rows}
-    groups = [[[bc.tex_escape(label) if scale == SCALES[0] else "", f"{scale:g}",
-                bc.tex_num(by[key, scale]["median_deepest_m"]), bc.tex_num(by[key, scale]["p90_deepest_m"]),
-                bc.tex_num(by[key, scale]["worst_deepest_m"]), bc.tex_num(by[key, scale]["median_final_error_m"]),
-                bc.tex_num(by[key, scale]["max_final_error_m"]), bc.tex_num(by[key, scale]["settled_pct"])]
+    by = {(r["variant"], r["push_scale"], int(r["first_seed"])): r for r in rows}
+
+    def cells(r):
+        return [bc.tex_num(r["median_deepest_m"]), bc.tex_num(r["p90_deepest_m"]), bc.tex_num(r["worst_deepest_m"]),
+                bc.tex_num(r["median_final_error_m"]), bc.tex_num(r["max_final_error_m"]), bc.tex_num(r["settled_pct"])]
+
+    groups = [[[bc.tex_escape(label) if scale == SCALES[0] else "", f"{scale:g}", *cells(by[key, scale, 0])]
                for scale in SCALES] for key, label, _ in VARIANTS]
+    groups += [[[bc.tex_escape(f"{label}, seeds {first}..{first + seeds - 1}") if scale == scales[0] else "",
+                 f"{scale:g}", *cells(by[key, scale, first])] for scale in scales]
+               for key, label, _ in VARIANTS if key in keys]
     tex = bc.tex_tabular(
         "lrrrrrrr",
         [["Variant", "Push", "\\multicolumn{3}{c}{Deepest below start [m]}", "\\multicolumn{2}{c}{Final error [m]}",
           "Settled"],
          ["", "scale", "median", "10\\,\\%", "worst", "median", "max", "[\\%]"]],
-        groups, tabcolsep="4pt", comment=f"Generated by benchmarks/bench_excursions.py, seeds 0..{seeds - 1}.")
+        groups, tabcolsep="4pt",
+        comment=f"Generated by benchmarks/bench_excursions.py, seeds 0..{seeds - 1} and {first}..{first + seeds - 1}.")
     (out / "excursion_variants.tex").write_text(tex)
-    macros = {"ExcursionSeeds": str(seeds)}
+    macros = {"ExcursionSeeds": str(seeds), "ExcursionUnseenFirst": str(first),
+              "ExcursionUnseenLast": str(first + seeds - 1)}
+
+    def put(prefix, r):
+        macros[f"{prefix}MedianDeepest"] = f"{r['median_deepest_m']:.3g}"
+        macros[f"{prefix}TenthDeepest"] = f"{r['p90_deepest_m']:.3g}"
+        macros[f"{prefix}WorstDeepest"] = f"{r['worst_deepest_m']:.3g}"
+        macros[f"{prefix}MedianFinal"] = f"{r['median_final_error_m']:.3g}"
+        macros[f"{prefix}MaxFinal"] = f"{r['max_final_error_m']:.3g}"
+        macros[f"{prefix}Settled"] = f"{r['settled_pct']:.1f}"
+        macros[f"{prefix}Completion"] = f"{r['completed_pct']:.1f}"
+        macros[f"{prefix}Rms"] = f"{r['mean_rms_tracking_m']:.3g}"
+        macros[f"{prefix}RecoverySteps"] = f"{r['recovery_steps_per_run']:.1f}"
+
     for key, word in MACRO_KEYS.items():
         for scale, sw in zip(SCALES, ("Hard", "Course"), strict=True):
-            r = by[key, scale]
-            macros[f"Exc{word}{sw}MedianDeepest"] = f"{r['median_deepest_m']:.3g}"
-            macros[f"Exc{word}{sw}WorstDeepest"] = f"{r['worst_deepest_m']:.3g}"
-            macros[f"Exc{word}{sw}MedianFinal"] = f"{r['median_final_error_m']:.3g}"
-            macros[f"Exc{word}{sw}MaxFinal"] = f"{r['max_final_error_m']:.3g}"
-            macros[f"Exc{word}{sw}Settled"] = f"{r['settled_pct']:.1f}"
+            put(f"Exc{word}{sw}", by[key, scale, 0])
+    for key in keys:
+        for scale in scales:
+            put(f"ExcUnseen{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, first])
     bc.write_macros(out / "excursion_macros.tex", macros, "benchmarks/bench_excursions.py")
     return macros
 
@@ -127,7 +171,7 @@ def main(argv=None) -> dict:
             text = ("variant", "label")
             rows = [{k: (v if k in text else float(v)) for k, v in r.items()} for r in csv.DictReader(f)]
         for r in rows:
-            r["runs"] = int(r["runs"])
+            r["runs"], r["first_seed"] = int(r["runs"]), int(r["first_seed"])
         seeds = rows[0]["runs"]
         previous = (out / "excursion_variants.md").read_text()
         wall = float(previous.split("Wall time ")[1].split(" s")[0])
@@ -139,7 +183,8 @@ def main(argv=None) -> dict:
         wall = time.perf_counter() - t0
     macros = write_outputs(out, rows, seeds, machine, wall)
     for r in rows:
-        print(f"{r['label']:34s} s={r['push_scale']:g}: deepest median {r['median_deepest_m']:.3f} worst "
+        print(f"{r['label']:34s} s={r['push_scale']:g} seeds {r['first_seed']}+: deepest median "
+              f"{r['median_deepest_m']:.3f} worst "
               f"{r['worst_deepest_m']:.2f} m, final error median {r['median_final_error_m']:.3f} max "
               f"{r['max_final_error_m']:.2f} m, settled {r['settled_pct']:.1f} %")
     print(f"Results written to {out}")

@@ -9,7 +9,7 @@ from .disturbance import PushModel
 from .looping import LoopingDesign, looping_problem, looping_reference, solve_looping
 from .metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
 from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
-from .mpc import MPCController, MPCStats, MPCWeights
+from .mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
 from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
@@ -42,6 +42,7 @@ __all__ = [
     "MPCController",
     "MPCStats",
     "MPCWeights",
+    "RecoveryMode",
     "altitude_backoff",
     "recovery_acceleration",
     "PushModel",

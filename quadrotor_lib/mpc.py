@@ -29,6 +29,19 @@ The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers
 problem), so the QP is feasible after any push. A push bound of zero gives the nominal soft
 bound.
 
+**Recovery mode** (``recovery_mode``, on by default). The tracking weights are tuned for the course
+pushes: the position is weighted ten times the attitude, so that the loop is flown where the plan
+flies it. Far from the reference, after pushes several times the course's, that cost asks for
+large tilts to bring the position back; the thrust that tilt needs no longer holds the altitude,
+the differential thrust left cannot stop the rotation in time, and the flight swings off by
+metres (the converged SQP and a longer horizon do the same: it is the optimum of this cost, not
+the real-time iteration). While the position error :math:`\|(p_x, p_y) - (p_x^\star, p_y^\star)\|`
+exceeds ``RecoveryMode.enter`` the controller tracks with the attitude weights (of
+:math:`\theta, \omega`) scaled by ``RecoveryMode.attitude_scale``, until the error is back below
+``RecoveryMode.leave`` (hysteresis): attitude first, then position, as a cascaded controller
+does. Under the course pushes the error rarely reaches the threshold, so those flights keep the
+tracking weights (``benchmarks/bench_excursions.py`` measures both).
+
 - **Warm start**: the previous primal solution and costates are shifted by one step
   (the last knot repeats the reference), and so is the QP working set (the bound rows
   active or crossed in the previous solve): it is where the active-set solve of the QP
@@ -64,7 +77,7 @@ from .quadrotor import ALTITUDE, THETA, altitude_bounds, quadrotor_ocp
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
 from .tightening import altitude_backoff, recovery_acceleration
 
-__all__ = ["MPCController", "MPCStats", "MPCWeights", "plan_arrays"]
+__all__ = ["MPCController", "MPCStats", "MPCWeights", "RecoveryMode", "plan_arrays"]
 
 # s, per control step in mode="sqp". A step can overrun it by the QP in flight and the bookkeeping:
 # with 12 ms the disturbed run's p99 was 15-19 ms on the 2-core benchmark machine, with 8 ms about
@@ -118,6 +131,39 @@ class MPCWeights:
         return 0.5 * (P + P.T)
 
 
+@dataclass(frozen=True)
+class RecoveryMode:
+    r"""When the :class:`MPCController` tracks attitude first (module docstring, "Recovery mode";
+    ``MPCController(recovery_mode=...)``).
+
+    Attributes
+    ----------
+    enter : float
+        Position error (m) above which the recovery weights are used.
+    leave : float
+        Position error (m) below which the tracking weights are used again (at most ``enter``).
+    attitude_scale : float
+        Factor on the weights of :math:`\theta` and :math:`\omega` (stage and LQR terminal) while
+        recovering.
+    """
+
+    enter: float = 0.5
+    leave: float = 0.25
+    attitude_scale: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_real(self.enter, "RecoveryMode.enter", minimum=0.0, strict=True)
+        check_real(self.leave, "RecoveryMode.leave", minimum=0.0)
+        if self.leave > self.enter:
+            raise ValueError(f"RecoveryMode.leave ({self.leave}) must be at most RecoveryMode.enter ({self.enter})")
+        check_real(self.attitude_scale, "RecoveryMode.attitude_scale", minimum=0.0, strict=True)
+
+    def weights(self, tracking: MPCWeights) -> MPCWeights:
+        """The recovery weights: ``tracking`` with the attitude weights scaled."""
+        q = tuple(w * (self.attitude_scale if k >= THETA else 1.0) for k, w in enumerate(tracking.q))
+        return replace(tracking, q=q)
+
+
 @dataclass
 class MPCStats:
     """Per-step statistics of an :class:`MPCController` (one entry per call).
@@ -126,7 +172,7 @@ class MPCStats:
     active-set solution, or those sent to the backend (0: an equality-only QP);
     ``backend_solves`` the QPs of the step that went to the backend (0 when the active-set
     path of :mod:`~quadrotor_lib.solver.active_set` solved them all), ``kkt_solves`` the
-    banded KKT solves of that path.
+    banded KKT solves of that path, ``recovering`` whether the step used the recovery weights.
     """
 
     solve_time: list[float] = field(default_factory=list)
@@ -140,6 +186,7 @@ class MPCStats:
     qp_rows: list[int] = field(default_factory=list)
     backend_solves: list[int] = field(default_factory=list)
     kkt_solves: list[int] = field(default_factory=list)
+    recovering: list[bool] = field(default_factory=list)
 
     @property
     def failures(self) -> int:
@@ -148,7 +195,8 @@ class MPCStats:
 
     def summary(self) -> dict[str, float]:
         """Median, 99th percentile and maximum step time (s), the same for its preparation
-        (linearization, QP assembly) and feedback (QP solves) parts, mean iterations, failures."""
+        (linearization, QP assembly) and feedback (QP solves) parts, mean iterations, failures, steps in
+        recovery mode."""
         t = np.asarray(self.solve_time) if self.solve_time else np.zeros(1)
         prep = np.asarray(self.preparation_time) if self.preparation_time else np.zeros(1)
         feed = np.asarray(self.feedback_time) if self.feedback_time else np.zeros(1)
@@ -163,6 +211,7 @@ class MPCStats:
             "p99_feedback_time": float(np.percentile(feed, 99)),
             "mean_sqp_iterations": float(np.mean(self.sqp_iterations)) if self.sqp_iterations else 0.0,
             "failures": self.failures,
+            "recovery_steps": int(sum(self.recovering)),
         }
 
 
@@ -205,6 +254,10 @@ class MPCController:
         :math:`N`, the default). Fewer knots mean fewer QP rows but less room to plan the
         recovery from a push that also turns the body, which can then dip below the bound.
     weights : MPCWeights, optional
+        Tracking weights.
+    recovery_mode : RecoveryMode or None
+        Attitude-first weights while the position error is large (default :class:`RecoveryMode`);
+        ``None``: the tracking weights at every step.
     slack_penalty : float
         L1 weight :math:`\\rho` of the soft altitude constraint. The default 1e5 outbids the
         tracking cost of a rotation error at the loop exit (with 1e4 a push there still cost
@@ -235,6 +288,7 @@ class MPCController:
         pushes: PushModel | None = None,
         constraint_horizon: int | None = None,
         weights: MPCWeights | None = None,
+        recovery_mode: RecoveryMode | None = RecoveryMode(),
         slack_penalty: float = 1e5,
         qp_solver: str | None = None,
         sqp_options: SQPOptions | None = None,
@@ -251,6 +305,8 @@ class MPCController:
             raise TypeError(f"pushes must be a PushModel or None, got {type(pushes).__name__}")
         if weights is not None and not isinstance(weights, MPCWeights):
             raise TypeError(f"weights must be an MPCWeights, got {type(weights).__name__}")
+        if recovery_mode is not None and not isinstance(recovery_mode, RecoveryMode):
+            raise TypeError(f"recovery_mode must be a RecoveryMode or None, got {type(recovery_mode).__name__}")
         if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
             raise TypeError(f"sqp_options must be an SQPOptions, got {type(sqp_options).__name__}")
         self.params, self.horizon, self.mode, self.min_altitude = p, horizon, mode, min_altitude
@@ -270,13 +326,21 @@ class MPCController:
         if min_altitude is not None and not self.pushes.is_zero:
             self.recovery = recovery_acceleration(plan_x, plan_u, min_altitude, self.pushes, p, horizon)
         self.backoff = altitude_backoff(self.pushes, p, horizon, self.recovery)
-        w = self.weights
-        self.problem = quadrotor_ocp(
-            p, horizon, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: horizon + 1],
-            self.reference_controls[:horizon], min_altitude=None if min_altitude is None else self.altitude_bound(0),
-            state_bound_penalty=slack_penalty if min_altitude is not None else None, name="mpc",
-        )
-        self.qp = OCPQP(self.problem)
+        self.recovery_mode = recovery_mode
+        bound = None if min_altitude is None else self.altitude_bound(0)
+        penalty = slack_penalty if min_altitude is not None else None
+
+        def problem(w: MPCWeights, name: str):
+            return quadrotor_ocp(
+                p, horizon, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: horizon + 1],
+                self.reference_controls[:horizon], min_altitude=bound, state_bound_penalty=penalty, name=name,
+            )
+
+        # one problem and QP structure per weight set (same layout: the warm start carries over)
+        self._problems = {False: problem(self.weights, "mpc")}
+        if recovery_mode is not None:
+            self._problems[True] = problem(recovery_mode.weights(self.weights), "mpc (recovery)")
+        self._qps = {k: OCPQP(v) for k, v in self._problems.items()}
         base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
         if qp_solver is not None:
             base = replace(base, qp_solver=qp_solver)
@@ -284,6 +348,16 @@ class MPCController:
         rti = replace(base, max_iterations=1, line_search=False, max_time=None, final_kkt_measures=False)
         self.sqp_options = rti if mode == "rti" else base
         self.reset()
+
+    @property
+    def problem(self):
+        """The OCP solved at the last step (the tracking one before the first step)."""
+        return self._problems[self.recovering]
+
+    @property
+    def qp(self) -> OCPQP:
+        """The QP structure of :attr:`problem`."""
+        return self._qps[self.recovering]
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -295,6 +369,7 @@ class MPCController:
         self._drift: np.ndarray | None = None
         self._shifted: np.ndarray | None = None
         self._last_i: int | None = None
+        self.recovering = False
         self.stats = MPCStats()
         self.last_result: SQPResult | None = None
 
@@ -370,6 +445,11 @@ class MPCController:
         x_ref, u_ref = self.reference_window(i)
         if self.lift:
             z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
+        if self.recovery_mode is not None:
+            error = float(np.hypot(*(z - x_ref[0])[[0, ALTITUDE]]))
+            limit = self.recovery_mode.leave if self.recovering else self.recovery_mode.enter
+            self.recovering = error > limit
+            prob = self.problem
         X, U, lam, working_set = self._warm_start(z, i, x_ref, u_ref)
         if self.min_altitude is None:
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)
@@ -404,6 +484,7 @@ class MPCController:
         st.backend_solves.append(sum(h.qp_solves for h in result.history))
         st.kkt_solves.append(sum(h.kkt_solves for h in result.history))
         st.failed.append(not ok)
+        st.recovering.append(self.recovering)
         st.cost.append(result.cost)
         soft = ok and self.min_altitude is not None
         st.max_slack.append(float(prob.state_bound_violation(result.states)[:, ALTITUDE].max()) if soft else 0.0)

@@ -72,6 +72,7 @@ class RunRecord:
     step on, :math:`\\Delta t \\sum_l \\max(0, -v_y^+ - l\\,\\Delta t\\,(2u_{\\max}/m - g))`
     (:func:`~quadrotor_lib.tightening.altitude_backoff` with the push bound :math:`-v_y^+`),
     the physically unavoidable part. All NaN when no push came before the lowest point.
+    ``recovery_steps`` counts the control steps flown in the controller's recovery mode.
     """
 
     seed: int
@@ -98,6 +99,7 @@ class RunRecord:
     median_solve_time: float
     p99_solve_time: float
     qp_failures: int
+    recovery_steps: int
     u_min: float
     u_max: float
     finite: bool
@@ -154,6 +156,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
         median_solve_time=s["median_solve_time"],
         p99_solve_time=s["p99_solve_time"],
         qp_failures=s["failures"],
+        recovery_steps=s["recovery_steps"],
         u_min=float(u.min()),
         u_max=float(u.max()),
         finite=bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u))),
@@ -300,7 +303,7 @@ def sweep(
 
 
 def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
-    """Aggregate figures: completion rate, worst errors and altitudes, solve times, failures."""
+    """Aggregate figures: completion rate, worst errors and altitudes, solve times, failures, recovery mode."""
     if not records:
         raise ValueError("summarize needs at least one record")
     cols = {k: np.array([asdict(r)[k] for r in records]) for k in asdict(records[0])}
@@ -319,6 +322,8 @@ def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
         "median_solve_time": float(np.median(cols["median_solve_time"])),
         "p99_solve_time": float(np.median(cols["p99_solve_time"])),
         "qp_failures": int(cols["qp_failures"].sum()),
+        "runs_with_recovery": int((cols["recovery_steps"] > 0).sum()),
+        "mean_recovery_steps": float(cols["recovery_steps"].mean()),
         "u_min": float(cols["u_min"].min()),
         "u_max": float(cols["u_max"].max()),
         "all_finite": bool(cols["finite"].all()),

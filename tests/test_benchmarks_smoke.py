@@ -39,8 +39,11 @@ def test_bench_excursions_quick(tmp_path):
     import bench_excursions
 
     out = bench_excursions.main(["--quick", "--output-dir", str(tmp_path)])
-    assert {(r["variant"], r["push_scale"]) for r in out["rows"]} == {
-        (key, s) for key, _, _ in bench_excursions.VARIANTS for s in bench_excursions.SCALES}
+    keys, scales, first = bench_excursions.UNSEEN
+    assert {(r["variant"], r["push_scale"], r["first_seed"]) for r in out["rows"]} == {
+        (key, s, 0) for key, _, _ in bench_excursions.VARIANTS for s in bench_excursions.SCALES} | {
+        (key, s, first) for key in keys for s in scales}
     assert all(r["runs"] == 2 and r["worst_deepest_m"] <= r["median_deepest_m"] for r in out["rows"])
-    assert "ExcFloorHardWorstDeepest" in (tmp_path / "excursion_macros.tex").read_text()
+    macros = (tmp_path / "excursion_macros.tex").read_text()
+    assert "ExcFloorHardWorstDeepest" in macros and "ExcUnseenTrackingHardWorstDeepest" in macros
     assert (tmp_path / "excursion_variants.tex").exists()

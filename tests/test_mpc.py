@@ -15,7 +15,7 @@ from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams, hover_thrust
-from quadrotor_lib.mpc import MPCController, MPCStats
+from quadrotor_lib.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
 from quadrotor_lib.solver import SQPOptions, driver
 from quadrotor_lib.solver.faults import random_qp_failures
@@ -537,3 +537,82 @@ def test_controller_follows_its_own_params():
     flight = fly(np.zeros(6), ctrl, 50, params=heavy)
     # simulated with the controller's (heavier) model, the MPC reproduces its own plan
     np.testing.assert_allclose(flight.states, plan.states[:51], atol=1e-6)
+
+
+# --------------------------------------------------------------------------- recovery mode
+def test_recovery_mode_enters_and_leaves_with_hysteresis(plan):
+    ctrl = MPCController(plan)  # default RecoveryMode: enter 0.5 m, leave 0.25 m
+    hover_i = plan.controls.shape[0] + 10  # past the plan's end: hover at the origin
+    for err, expected in ((0.4, False), (0.6, True), (0.3, True), (0.2, False), (0.4, False)):
+        z = np.zeros(6)
+        z[0] = err
+        ctrl(z, hover_i)
+        hover_i += 1
+        assert ctrl.recovering is expected, err
+    assert ctrl.stats.recovering == [False, True, True, False, False]
+
+
+def test_recovery_weights_scale_only_the_attitude():
+    rec = RecoveryMode(attitude_scale=4.0).weights(MPCWeights())
+    np.testing.assert_allclose(rec.q, np.array(MPCWeights().q) * [1, 1, 1, 1, 4, 4])
+    assert rec.r == MPCWeights().r and rec.terminal == MPCWeights().terminal
+
+
+def test_recovery_mode_uses_its_own_problem(plan):
+    ctrl = MPCController(plan)
+    z = np.zeros(6)
+    z[2] = -1.0  # 1 m below the hover point
+    ctrl(z, plan.controls.shape[0] + 10)
+    assert ctrl.recovering
+    np.testing.assert_allclose(np.diag(ctrl.problem.Q), np.array(MPCWeights().q) * [1, 1, 1, 1, 5, 5])
+    ctrl.reset()
+    assert not ctrl.recovering
+    np.testing.assert_allclose(np.diag(ctrl.problem.Q), MPCWeights().q)
+
+
+def test_without_recovery_mode_the_tracking_weights_fly_every_step(plan):
+    ctrl = MPCController(plan, recovery_mode=None)
+    z = np.zeros(6)
+    z[2] = -1.0
+    u = ctrl(z, plan.controls.shape[0] + 10)
+    assert_controls_ok(u[None])
+    assert not ctrl.recovering and ctrl.stats.recovering == [False]
+
+
+def test_course_pushes_rarely_need_the_recovery_mode(plan):
+    """Under the course pushes the flights are (nearly) those of the tracking weights alone."""
+    for seed in (0, 1, 2):
+        ctrl = MPCController(plan)
+        _, z, u = run(ctrl, disturbance=True, seed=seed)
+        assert_controls_ok(u)
+        assert sum(ctrl.stats.recovering) <= 25, (seed, sum(ctrl.stats.recovering))
+        assert loop_metrics(z, ctrl.reference_states[: STEPS + 1]).completed
+
+
+def test_recovery_mode_keeps_hard_pushes_closer_to_the_start(plan):
+    """Pushes 2.5 times the course's: attitude-first weights when far off lose less altitude (seeds
+    chosen as hard cases of the benchmark's set, where the tracking weights alone lose metres)."""
+    from quadrotor_lib.robustness import RunSpec, run_one
+
+    deeper = []
+    for seed in (69, 139):
+        with_mode = run_one(MPCController(plan), RunSpec(seed, push_scale=2.5))[0]
+        without = run_one(MPCController(plan, recovery_mode=None), RunSpec(seed, push_scale=2.5))[0]
+        assert with_mode.completed and with_mode.recovery_steps > 0 and without.recovery_steps == 0
+        deeper.append(without.deepest_below_start - with_mode.deepest_below_start)
+    assert max(deeper) < 0.0, deeper  # each of these runs dips less with the recovery mode
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"enter": 0.0}, {"enter": -1.0}, {"leave": -0.1}, {"enter": 0.2, "leave": 0.3}, {"attitude_scale": 0.0},
+     {"attitude_scale": np.nan}],
+)
+def test_recovery_mode_bad_arguments(kwargs):
+    with pytest.raises(ValueError):
+        RecoveryMode(**kwargs)
+
+
+def test_recovery_mode_bad_type(plan):
+    with pytest.raises(TypeError, match="recovery_mode"):
+        MPCController(plan, recovery_mode=0.5)

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg.blas import dgbmv
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from .qp import OCPQP
@@ -131,6 +132,20 @@ class BandedKKT:
             r, c, v = self._coo(H, C)
             np.add.at(band, self._band_index(r, c), v)
         return band.reshape(self.width, self.n)
+
+    def matvec_band(self, band: np.ndarray) -> np.ndarray:
+        """The rows of ``band`` (:meth:`assemble`) that BLAS ``gbmv`` reads, in Fortran order (one copy)."""
+        return np.asfortranarray(band[self.kl :])
+
+    def matvec(self, band: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The KKT matrix (``band`` of :meth:`matvec_band`) times ``x``, by BLAS ``gbmv``."""
+        if self.n >= self.kl + self.ku + 1:
+            return dgbmv(self.n, self.n, self.kl, self.ku, 1.0, band, x)
+        dense = np.zeros((self.n, self.n))  # a system smaller than its band (the wrapper refuses it)
+        for t in range(self.kl + self.ku + 1):
+            c = np.arange(max(0, t - self.ku), min(self.n, self.n + t - self.ku))
+            dense[c + self.ku - t, c] = band[t, c]
+        return dense @ x
 
     def factor(self, band: np.ndarray, pos: np.ndarray, penalty: float) -> KKTFactor:
         """Banded LU (LAPACK ``gbtrf``) of the matrix with ``penalty`` added on the diagonal at
@@ -268,24 +283,31 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
     return kkt
 
 
-def _checked(H: sp.csc_matrix, C: sp.csc_matrix, d: np.ndarray, lam: np.ndarray, q: np.ndarray, q_it: np.ndarray,
+def _checked(kkt: BandedKKT, band: np.ndarray, d: np.ndarray, lam: np.ndarray, q: np.ndarray, q_it: np.ndarray,
              b: np.ndarray, fixed: np.ndarray) -> np.ndarray | None:
-    """Residual test of a solve: the dynamics rows and the stationarity rows of the free variables
+    r"""Residual test of a solve: the dynamics rows and the stationarity rows of the free variables
     (a numerically singular factorization passes LAPACK's pivot test but not this one).
 
-    Returns :math:`H d + q + C^\\top \\lambda` (without the saturated rows' prices), from which
+    ``band`` is the unfixed KKT matrix in the layout of BLAS ``gbmv`` (:meth:`BandedKKT.matvec_band`):
+    one banded product gives :math:`H d + C^\top \lambda` and :math:`C d`.
+
+    Returns :math:`H d + q + C^\top \lambda` (without the saturated rows' prices), from which
     the bound multipliers are read, or None when the test fails.
     """
     if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
         return None
-    Hd, Cl = H @ d, _transpose_dot(C, lam)
-    stationarity = Hd + q_it + Cl
+    x = np.empty(kkt.n)
+    x[kkt.pos_w] = d
+    x[kkt.pos_lam] = lam.ravel()
+    Mx = kkt.matvec(band, x)
+    HdCl = Mx[kkt.pos_w]
+    stationarity = HdCl + q_it
     stationarity[fixed] = 0.0
     tol = 1e-9 * (1.0 + np.abs(q_it).max(initial=0.0) + np.abs(b).max(initial=0.0))
-    if np.abs(C @ d - b).max(initial=0.0) <= tol and (
+    if np.abs(Mx[kkt.pos_lam] - b).max(initial=0.0) <= tol and (
         np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(lam).max(initial=0.0))
     ):
-        return Hd + q + Cl
+        return HdCl + q
     return None
 
 
@@ -322,12 +344,6 @@ def _stage_one_rows(qp: OCPQP) -> tuple[np.ndarray, np.ndarray]:
         rows = np.flatnonzero((qp.bound_stage == 1) & np.isin(qp.bound_var, qp.x_idx[1]))
         cached = qp._stage_one_rows = (rows, qp.bound_var[rows] - qp.x_idx[1][0])
     return cached
-
-
-def _transpose_dot(C: sp.csc_matrix, lam: np.ndarray) -> np.ndarray:
-    """:math:`C^\\top \\lambda` for a CSC matrix, without building the transpose."""
-    columns = np.repeat(np.arange(C.shape[1]), np.diff(C.indptr))
-    return np.bincount(columns, weights=C.data * lam[C.indices], minlength=C.shape[1])
 
 
 def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, q: np.ndarray,
@@ -367,6 +383,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
     band = kkt.assemble(H, C)
+    product = kkt.matvec_band(band)
     factor, last, single = None, None, False
     fewest, stalled = np.inf, 0  # fewest changes an iteration asked for, iterations since
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
@@ -379,12 +396,12 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         np.add.at(q_it, var[saturated], sign[saturated] * rho)
         try:
             d, lam, new_factor = kkt.solve(band, factor, -q_it, b, fixed, sign[active] * gaps[active], offset)
-            residual = _checked(H, C, d, lam, q, q_it, b, fixed)
+            residual = _checked(kkt, product, d, lam, q, q_it, b, fixed)
             if residual is None:
                 if new_factor is not factor:  # a fresh factorization that is numerically singular
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
                 d, lam, new_factor = kkt.solve(band, None, -q_it, b, fixed, sign[active] * gaps[active], offset)
-                residual = _checked(H, C, d, lam, q, q_it, b, fixed)
+                residual = _checked(kkt, product, d, lam, q, q_it, b, fixed)
                 if residual is None:
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
             factor = new_factor

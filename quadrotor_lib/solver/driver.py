@@ -34,7 +34,7 @@ from ..ocp import OptimalControlProblem
 from .backend import BACKEND_DEFAULT_OPTIONS, clarabel_tolerances
 from .errors import InvalidInputError
 from .globalization import Filter, backtrack
-from .hessian import lagrangian_blocks, resolve_hessian
+from .hessian import jacobians_with_differences, lagrangian_blocks, resolve_hessian
 from .inputs import check_callbacks, initial_guess
 from .kkt import kkt_measures
 from .options import SQPOptions
@@ -156,7 +156,10 @@ def solve_sqp(
         if it == opts.max_iterations and it > 0 and not opts.final_kkt_measures:
             kkt = None  # not evaluated at the returned iterate (real-time iteration)
             break
-        A, B = problem.dynamics_jacobians(X[:-1], U)
+        if kind == "finite-difference" and memory.skip == 0:  # the Lagrangian Hessian will be needed
+            A, B, differences = jacobians_with_differences(problem, X[:-1], U)
+        else:
+            (A, B), differences = problem.dynamics_jacobians(X[:-1], U), None
         C = qp.constraint_jacobian(A, B)
         grad = qp.gradient(problem, X, U)
         gaps = qp.bound_gaps(w)
@@ -184,8 +187,8 @@ def solve_sqp(
             break
         time_left = None if opts.max_time is None else opts.max_time - elapsed
 
-        def blocks_fn(use: str, X=X, U=U, lam=lam, A=A, B=B) -> np.ndarray:
-            return lagrangian_blocks(use, problem, X, U, lam, A, B)
+        def blocks_fn(use: str, X=X, U=U, lam=lam, A=A, B=B, differences=differences) -> np.ndarray:
+            return lagrangian_blocks(use, problem, X, U, lam, A, B, differences)
 
         t_qp = time.perf_counter()
         sub = solve_subproblem(qp, problem, opts, blocks_fn, kind, grad, A, B, C, defects, gaps, start | crossed,

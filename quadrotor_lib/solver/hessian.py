@@ -75,25 +75,50 @@ def _multiplier_gradient(A: np.ndarray, B: np.ndarray, lam: np.ndarray) -> np.nd
     return np.concatenate([np.einsum("kij,ki->kj", A, lam), np.einsum("kij,ki->kj", B, lam)], axis=1)
 
 
+def _perturbed_points(X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward-difference points of every (perturbed variable j, stage k), rows j-major, shape
+    (ns N, ns), and the actual increments after rounding (N, ns), for an exact divisor."""
+    N, ns = X.shape[0], X.shape[1] + U.shape[1]
+    V = np.concatenate([X, U], axis=1)
+    step = _FD_STEP * np.maximum(1.0, np.abs(V))  # (N, ns)
+    Vp = np.broadcast_to(V, (ns, N, ns)).copy()
+    Vp[np.arange(ns), :, np.arange(ns)] += step.T
+    h = (Vp[np.arange(ns), :, np.arange(ns)] - V.T).T  # (N, ns)
+    return Vp.reshape(ns * N, ns), h
+
+
+def jacobians_with_differences(problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray):
+    """The dynamics Jacobians at the stage points ``X`` (N, nx), ``U`` (N, nu) and at their
+    forward-difference points, in *one* call of ``problem.dynamics_jacobians`` (a vectorized
+    callback costs about the same for N or (1 + nx + nu) N rows).
+
+    Returns ``(A, B, differences)``; ``differences`` goes to :func:`finite_difference_dynamics_hessian`.
+    """
+    N, nx = X.shape
+    Vp, h = _perturbed_points(X, U)
+    A_all, B_all = problem.dynamics_jacobians(np.concatenate([X, Vp[:, :nx]]), np.concatenate([U, Vp[:, nx:]]))
+    A_all, B_all = np.asarray(A_all), np.asarray(B_all)
+    return A_all[:N], B_all[:N], (A_all[N:], B_all[N:], h)
+
+
 def finite_difference_dynamics_hessian(
-    problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray, A: np.ndarray, B: np.ndarray
+    problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray, A: np.ndarray, B: np.ndarray,
+    differences: tuple | None = None,
 ) -> np.ndarray:
-    """Forward-difference :math:`\\nabla^2 (\\lambda_{k+1}^\\top F)(x_k, u_k)`, shape (N, nx+nu, nx+nu).
+    r"""Forward-difference :math:`\nabla^2 (\lambda_{k+1}^\top F)(x_k, u_k)`, shape (N, nx+nu, nx+nu).
 
     ``X`` (N, nx) and ``U`` (N, nu) are the stage points, ``lam`` (N, nx) the multipliers
-    :math:`\\lambda_{k+1}`, ``A``, ``B`` the Jacobians at the stage points.
+    :math:`\lambda_{k+1}`, ``A``, ``B`` the Jacobians at the stage points; ``differences``, the
+    Jacobians at the difference points from :func:`jacobians_with_differences` (evaluated here
+    when None).
     """
     N, nx, nu = X.shape[0], X.shape[1], U.shape[1]
     ns = nx + nu
-    V = np.concatenate([X, U], axis=1)
-    step = _FD_STEP * np.maximum(1.0, np.abs(V))  # (N, ns)
-    # one call over every (perturbed variable j, stage k): rows ordered j-major
-    Vp = np.broadcast_to(V, (ns, N, ns)).copy()
-    Vp[np.arange(ns), :, np.arange(ns)] += step.T
-    # the actual increment after rounding, for an exact divisor
-    h = (Vp[np.arange(ns), :, np.arange(ns)] - V.T).T  # (N, ns)
-    Vp = Vp.reshape(ns * N, ns)
-    Ap, Bp = problem.dynamics_jacobians(Vp[:, :nx], Vp[:, nx:])
+    if differences is None:
+        Vp, h = _perturbed_points(X, U)
+        Ap, Bp = problem.dynamics_jacobians(Vp[:, :nx], Vp[:, nx:])
+    else:
+        Ap, Bp, h = differences
     g0 = _multiplier_gradient(A, B, lam)  # (N, ns)
     gp = _multiplier_gradient(np.asarray(Ap), np.asarray(Bp), np.tile(lam, (ns, 1))).reshape(ns, N, ns)
     H = np.transpose(gp - g0[None], (1, 2, 0)) / h[:, None, :]  # H[k, i, j] = d g_i / d v_j
@@ -102,7 +127,7 @@ def finite_difference_dynamics_hessian(
 
 def lagrangian_blocks(
     kind: str, problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray,
-    A: np.ndarray, B: np.ndarray,
+    A: np.ndarray, B: np.ndarray, differences: tuple | None = None,
 ) -> np.ndarray:
     """Stage blocks (N, nx+nu, nx+nu) of the QP Hessian of the given ``kind``.
 
@@ -116,10 +141,12 @@ def lagrangian_blocks(
         Multipliers of :math:`x_0 = \\hat x_0` and of the dynamics.
     A, B : ndarray
         Dynamics Jacobians at the iterate (used by ``"finite-difference"``).
+    differences : tuple, optional
+        Jacobians at the difference points (:func:`jacobians_with_differences`), if evaluated already.
     """
     blocks = cost_blocks(problem)
     if kind == "exact":
         return blocks - problem.dynamics_hessian(X[:-1], U, lam[1:])
     if kind == "finite-difference":
-        return blocks - finite_difference_dynamics_hessian(problem, X[:-1], U, lam[1:], A, B)
+        return blocks - finite_difference_dynamics_hessian(problem, X[:-1], U, lam[1:], A, B, differences)
     return blocks.copy()
