@@ -7,12 +7,14 @@ Run from the repository root::
     python benchmarks/bench_mpc.py --quick    # smoke run -> a temporary folder
 
 1. One disturbed 10 s run (seed 0, ``simulate(np.zeros(6), ctrl, 250, disturbance=True,
-   seed=0)``) per controller, all in the same process one after the other: our MPC in RTI
-   mode (Clarabel, OSQP, PIQP, ProxQP) and SQP mode (Clarabel), and an IPOPT NMPC
-   (:class:`IpoptNMPC`) solving the same OCP to convergence at every step. All track the
-   same plan (the Part-1 optimal looping). Every controller is called once before its run
-   (untimed warm-up, then reset), so the first step does not carry import or cache costs.
-   Solve time is the wall time of the whole controller call.
+   seed=0)``) per controller, all in the same process: our MPC in RTI mode (Clarabel, OSQP,
+   PIQP, ProxQP) and SQP mode (Clarabel), and an IPOPT NMPC (:class:`IpoptNMPC`) solving the
+   same OCP to convergence at every step. All track the same plan (the Part-1 optimal
+   looping). Every controller is called once before its run (untimed warm-up, then reset), so
+   the first step does not carry import or cache costs. Solve time is the wall time of the
+   whole controller call. The run is flown ``ROUNDS`` times, round-robin over the controllers,
+   so that a burst of load on the shared machine hits every controller alike; each row is the
+   round whose median step time is the median of its rounds (the spread is in the CSV).
 
 The many-seed studies are in :mod:`bench_robustness`.
 """
@@ -36,6 +38,7 @@ from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions
 
 STEPS = 250
 SEED = 0
+ROUNDS = 3  # interleaved repetitions of every closed-loop run (1 with --quick)
 # Tolerances the first-order backends need: the SQP rejects a QP step whose equality
 # residual exceeds 1e-6 (1 + |b|), which OSQP and ProxQP miss at their defaults.
 OSQP_OPTIONS = BACKEND_DEFAULT_OPTIONS["osqp"]
@@ -208,7 +211,7 @@ LOOP_FIELDS = ["key", "label", "median_ms", "p99_ms", "max_ms", "mean_ms", "prep
                "feedback_p99_ms", "steps_over_period", "equality_only_share", "backend_step_share", "mean_kkt_solves",
                "mean_iterations", "failures", "completed", "settled", "closure_error", "max_tracking_error",
                "rms_tracking_error", "min_altitude",
-               "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s"]
+               "u_min", "u_max", "max_du_ipopt", "median_over_ipopt", "wall_s", "rounds", "median_ms_rounds"]
 
 
 # shorter names for the report's table
@@ -282,6 +285,9 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         f"(against the warm-multiplier IPOPT: "
         f"{by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.3g}).", "",
         f"Plan: Part-1 SQP, {plan_info['iterations']} iterations, {plan_info['status']}.", "",
+        f"Each run was flown {runs[0]['rounds']} times, round-robin over the controllers; every row is the round whose "
+        "median step time is the median of its rounds (all rounds' medians: column `median_ms_rounds` of the CSV).",
+        "",
         "Per-step times: `mpc_solve_times.csv` (ms), figure `mpc_solve_times.pdf`/`.png`.", "",
         "## Machine", "", bc.machine_markdown(info), "",
         "The machine is shared with other work while this runs, so the timings are noisy (the p99 and max "
@@ -397,6 +403,14 @@ def summary(runs: list[dict], out: Path) -> str:
     return "\n".join(lines)
 
 
+def median_round(rounds: list[dict]) -> dict:
+    """The round whose median step time is the median of the rounds, with every round's median step time."""
+    chosen = dict(sorted(rounds, key=lambda r: r["median_ms"])[len(rounds) // 2])
+    chosen["rounds"] = len(rounds)
+    chosen["median_ms_rounds"] = " ".join(f"{r['median_ms']:.3f}" for r in rounds)
+    return chosen
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smoke run, output to a temporary folder")
@@ -410,10 +424,13 @@ def main(argv=None) -> dict:
     ipopt_entry = next(e for e in entries if e["key"] == "ipopt")
     plan_info = {"iterations": plan.iterations, "status": plan.status, "ipopt_build_s": ipopt_entry["ctrl"].build_time}
     reference_states = entries[0]["ctrl"].reference_states
-    runs = []
-    for e in entries:
-        print(f"closed loop: {e['label']} ...", flush=True)
-        runs.append(closed_loop(e, reference_states))
+    rounds = 1 if args.quick else ROUNDS
+    flown: dict[str, list[dict]] = {e["key"]: [] for e in entries}
+    for r in range(rounds):
+        for e in entries:
+            print(f"round {r + 1}/{rounds}, closed loop: {e['label']} ...", flush=True)
+            flown[e["key"]].append(closed_loop(e, reference_states))
+    runs = [median_round(flown[e["key"]]) for e in entries]
     write_closed_loop(out, runs, info, plan_info)
     macros = write_macros(out, runs)
     print(summary(runs, out))

@@ -60,6 +60,8 @@ print(params)
 # * **Real-time iteration (RTI):** one SQP iteration — one sparse QP — per step, with
 #   the Gauss-Newton Hessian (convex; it drops only the curvature of the dynamics). `mode="sqp"` iterates to
 #   convergence instead.
+# * **Recovery mode:** while the position error exceeds 0.5 m (back below 0.25 m), the attitude weights
+#   ($\theta$, $\omega$) are 5 times larger: attitude first, then position (below, "Hard pushes").
 # * **Fallback:** if a QP fails, the next control of the shifted previous plan is applied and counted;
 #   the returned control is always finite and inside the thrust bounds.
 
@@ -89,6 +91,8 @@ print(f"final position error: {m.final_position_error:.3f} m")
 print(f"max / RMS tracking error: {m.max_tracking_error:.3f} / {m.rms_tracking_error:.3f} m")
 print(f"thrust range: [{u.min():.3f}, {u.max():.3f}] N, finite: {np.isfinite(u).all()}")
 print("QP failures:", mpc.stats.failures)
+course_steps = int(np.sum(mpc.stats.recovering))
+print("steps in recovery mode (position error above 0.5 m):", course_steps)
 
 # %% tags=["nbval-ignore-output"]
 s = mpc.stats.summary()
@@ -259,6 +263,44 @@ print(f"wrapped, not lifted: rotation {mu.rotation:.1f} rad ({mu.rotation / (2 *
       f"lowest altitude {mu.min_altitude:.2f} m")
 
 # %% [markdown]
+# ## Hard pushes: attitude first when far off (the recovery mode)
+#
+# The tracking weights put the position ten times above the attitude, so that the loop is flown where the
+# plan flies it. Far from the reference that cost asks for large tilts to bring the position back; the
+# thrust of a tilted body no longer holds the altitude, the differential thrust left cannot stop the
+# rotation in time, and the flight swings off by metres. The converged SQP and a horizon of 100 steps
+# do the same, so it is the optimum of this cost, not the real-time iteration. The controller therefore
+# tracks with the attitude weights 5 times larger while the position error exceeds 0.5 m, until it is
+# back below 0.25 m (`ql.RecoveryMode`; `recovery_mode=None` keeps the tracking weights at every step).
+# Under the course pushes the error seldom reaches 0.5 m. Below, pushes 2.5 times the course's, on the
+# seed whose tracking-only run dips deepest among the benchmark's 150 seeds (`benchmarks/bench_excursions.py`
+# compares the two controllers on those seeds and on 150 others).
+
+# %%
+HARD_SEED, HARD_SCALE = 69, 2.5
+hard = ql.PushModel.course(params, HARD_SCALE)
+with_mode = ql.MPCController(plan, params)
+tracking_only = ql.MPCController(plan, params, recovery_mode=None)
+hard_rec = ql.fly(np.zeros(6), with_mode, steps, pushes=hard, seed=HARD_SEED, params=params)
+hard_trk = ql.fly(np.zeros(6), tracking_only, steps, pushes=hard, seed=HARD_SEED, params=params)
+on = np.array(with_mode.stats.recovering)
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 2.8), constrained_layout=True)
+for f, label in ((hard_trk, "tracking weights only"), (hard_rec, "with the recovery mode")):
+    ax1.plot(f.t, f.states[:, 2], label=label)
+    ax2.plot(f.states[:, 0], f.states[:, 2], label=label)
+low = min(hard_trk.states[:, 2].min(), hard_rec.states[:, 2].min())
+ax1.fill_between(hard_rec.t[:-1], low, 0.0, where=on, step="post", color="C1", alpha=0.15,
+                 label="recovery mode on")
+ax1.set(xlabel="time [s]", ylabel="altitude $p_y$ [m]")
+ax2.set(xlabel="$p_x$ [m]", ylabel="$p_y$ [m]", aspect="equal")
+ax1.legend(fontsize=7, loc="lower left")
+viz.save_figure(fig, "part2_recovery", FIG)
+deep_trk, deep_rec = hard_trk.states[:, 2].min(), hard_rec.states[:, 2].min()
+print(f"deepest point: tracking weights only {deep_trk:.2f} m, with the recovery mode {deep_rec:.2f} m "
+      f"({on.sum()} of {steps} steps in recovery mode)")
+print(f"the course run above (seed {SEED}): {course_steps} steps in recovery mode")
+
+# %% [markdown]
 # ## A short robustness study
 #
 # The same disturbed 10 s run for a few seeds (the 1000-seed study is in `benchmarks/`). A loop counts
@@ -315,6 +357,15 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoUnliftedTurns": f"{mu.rotation / (2 * np.pi):.1f}",
     "PartTwoUnliftedMinAlt": f"{mu.min_altitude:.2f}",
     "PartTwoMaxUsed": f"{flight.controls.max():.2f}",
+    "PartTwoHardSeed": HARD_SEED,
+    "PartTwoHardScale": f"{HARD_SCALE:g}",
+    "PartTwoHardDeepestTracking": f"{deep_trk:.2f}",
+    "PartTwoHardDeepestRecovery": f"{deep_rec:.2f}",
+    "PartTwoHardRecoverySteps": int(on.sum()),
+    "PartTwoCourseRecoverySteps": course_steps,
+    "RecoveryEnter": f"{ql.RecoveryMode().enter:g}",
+    "RecoveryLeave": f"{ql.RecoveryMode().leave:g}",
+    "RecoveryScale": f"{ql.RecoveryMode().attitude_scale:g}",
 }, header="notebooks/part2_mpc.ipynb")
 
 # %% [markdown]
@@ -356,4 +407,6 @@ viz.show_figure(fig)
 # looping through a random push every second, with thrusts always inside $[0, 10]$ N, no QP failure,
 # and solve times far below the 40 ms control period. The pushes cost tracking accuracy (tens of
 # centimetres at the worst moment), not the manoeuvre: every seed of the short study completes the
-# loop. The 1000-seed studies and the comparison with an IPOPT NMPC are in `benchmarks/` and the report.
+# loop. Under pushes several times larger, the recovery mode (attitude first while the position error is
+# large) keeps the flights closer to the start than the tracking weights alone. The 1000-seed studies and
+# the comparison with an IPOPT NMPC are in `benchmarks/` and the report.

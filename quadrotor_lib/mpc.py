@@ -34,11 +34,12 @@ pushes: the position is weighted ten times the attitude, so that the loop is flo
 flies it. Far from the reference, after pushes several times the course's, that cost asks for
 large tilts to bring the position back; the thrust that tilt needs no longer holds the altitude,
 the differential thrust left cannot stop the rotation in time, and the flight swings off by
-metres (the converged SQP and a longer horizon do the same: it is the optimum of this cost, not
-the real-time iteration). While the position error :math:`\|(p_x, p_y) - (p_x^\star, p_y^\star)\|`
-exceeds ``RecoveryMode.enter`` the controller tracks with the attitude weights (of
-:math:`\theta, \omega`) scaled by ``RecoveryMode.attitude_scale``, until the error is back below
-``RecoveryMode.leave`` (hysteresis): attitude first, then position, as a cascaded controller
+metres (a horizon of 100 steps does the same, and so did the SQP-mode MPC iterated to
+convergence on the deepest runs we tried: it is this cost's choice, not the real-time
+iteration's). While the position error :math:`\|(p_x, p_y) - (p_x^\star, p_y^\star)\|` exceeds
+``RecoveryMode.enter`` the controller tracks with the attitude weights (of :math:`\theta, \omega`)
+scaled by ``RecoveryMode.attitude_scale``, until the error is back below ``RecoveryMode.leave``
+(hysteresis): attitude first, then position, as a cascaded controller
 does. Under the course pushes the error rarely reaches the threshold, so those flights keep the
 tracking weights (``benchmarks/bench_excursions.py`` measures both).
 

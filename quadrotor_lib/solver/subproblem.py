@@ -5,10 +5,10 @@ is first given to :func:`~quadrotor_lib.solver.active_set.active_set_solve`, sta
 working set (the previous QP's active rows, or the MPC's shifted set). A settled active set is
 the exact solution of the QP with every bound row, and no backend is called. Otherwise the QP
 goes to the backend with every bound row (the active set is not known, so screening would likely
-leave out rows the step crosses and cost a second solve); and since an unsettled set tends to
-recur, the next 1, 2, 4, ... QPs of the solve go straight to the backend (reset by the next
-settled set), so that a problem on which the method does not work costs little more than the
-backend alone.
+leave out rows the step crosses and cost a second solve), and so do the later candidates of the
+same subproblem; and since an unsettled set tends to recur, the next 1, 2, 4, ... subproblems of
+the solve go straight to the backend, with every row too (reset by the next settled set), so that
+a problem on which the method does not work costs little more than the backend alone.
 
 **Bound screening** (backend QPs). Only the bound rows in the working set, or whose gap is below
 ``bound_screening`` times their scale, enter the QP. A solution of this relaxed QP that
@@ -137,7 +137,7 @@ class HessianMemory:
     delta: float = 0.0  # last inertia correction (the next one starts from a third of it, as in IPOPT)
     skip: int = 0  # iterations left that go straight to Gauss-Newton
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction
-    active_set_skip: int = 0  # QPs left that go straight to the backend
+    active_set_skip: int = 0  # subproblems left that go straight to the backend
     active_set_backoff: int = 1  # length of the next such skip, doubled at each unsettled active set
     damping: float = 0.0  # Levenberg-Marquardt term on a Lagrangian Hessian, adapted to the step lengths
 
@@ -154,14 +154,14 @@ class HessianMemory:
             self.damping = self.damping / 3.0 if self.damping > _DAMPING_FLOOR * opts.damping_init else 0.0
 
     def active_set_turn(self) -> bool:
-        """True when this QP may try the active-set path (counts down a skip otherwise)."""
+        """True when this subproblem may try the active-set path (counts down a skip otherwise)."""
         if self.active_set_skip > 0:
             self.active_set_skip -= 1
             return False
         return True
 
     def active_set_failed(self) -> None:
-        """The active set did not settle: send the next 1, 2, 4, ... QPs straight to the backend."""
+        """The active set did not settle: send the next 1, 2, 4, ... subproblems straight to the backend."""
         self.active_set_skip, self.active_set_backoff = self.active_set_backoff, 2 * self.active_set_backoff
 
     def gave_up(self) -> None:
@@ -292,13 +292,18 @@ def solve_subproblem(
     solves, kkt_solves, status, messages = 0, 0, "not solved", []
     crossed_rows = np.zeros(qp.n_bounds, dtype=bool)
     resolved = False
+    # the active-set path: tried once per subproblem, unless unsettled sets sent the last ones to the backend,
+    # which then gets every row (the active set is not known, and screening would likely cost a second solve)
+    try_active = bool(opts.active_set_iterations) and memory.active_set_turn()
+    if opts.active_set_iterations and not try_active:
+        in_qp = np.ones(qp.n_bounds, dtype=bool)
     candidates = _candidates(qp, problem, opts, blocks_fn, kind, A, B, -defects[1:], memory)
     cand = next(candidates)
     rows = G = None
     while cand is not None:
         q = grad if cand.q_shift is None else grad + qp.stage_vector(cand.q_shift)
         plain = cand.hessian != "gauss-newton" and cand.convex is None
-        if opts.active_set_iterations and not resolved and memory.active_set_turn():
+        if try_active and not resolved:
             t_b = time.perf_counter()
             guess = active_set_solve(qp, banded_kkt(qp), cand.P, C, q, b, gaps, rho, working_set,
                                      opts.active_set_iterations)
@@ -333,6 +338,7 @@ def solve_subproblem(
                 cand = next(candidates, None)
                 continue
             memory.active_set_failed()
+            try_active = False  # the later candidates of this subproblem go to the backend too
             # the active set is not known: the backend QP gets every row (screening would likely leave
             # out rows the step crosses, and cost a second solve)
             in_qp = np.ones(qp.n_bounds, dtype=bool)
