@@ -295,6 +295,7 @@ ax1.set(xlabel="time [s]", ylabel="altitude $p_y$ [m]")
 ax2.set(xlabel="$p_x$ [m]", ylabel="$p_y$ [m]", aspect="equal")
 ax1.legend(fontsize=7, loc="lower left")
 viz.save_figure(fig, "part2_recovery", FIG)
+viz.show_figure(fig)
 deep_trk, deep_rec = hard_trk.states[:, 2].min(), hard_rec.states[:, 2].min()
 print(f"deepest point: tracking weights only {deep_trk:.2f} m, with the recovery mode {deep_rec:.2f} m "
       f"({on.sum()} of {steps} steps in recovery mode)")
