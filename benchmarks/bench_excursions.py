@@ -17,7 +17,8 @@ bang-bang), and a soft altitude floor 0.1 m below the start with a moderate pena
 altitude without overriding the attitude, unlike the Bonus's exact penalty). A change that pays
 at 2.5 must not cost at the course scale: both are reported, with the same seeds for every
 variant. The recovery mode's thresholds were chosen on seeds 0..149, so the default and the
-tracking-only controller also fly 150 *unseen* seeds (1000..1149) at 2.5 and at 2.
+tracking-only controller also fly 150 *unseen* seeds (1000..1149) at 2.5 and at 2, and the same
+seeds on a heavier vehicle (m = 0.6 kg, its own plan) at 2.5 and at 1.
 """
 
 from __future__ import annotations
@@ -25,12 +26,14 @@ from __future__ import annotations
 import argparse
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 
 from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.model import QuadrotorParams
 from quadrotor_lib.mpc import MPCWeights
 from quadrotor_lib.robustness import RunSpec, run_study, summarize
 
@@ -49,17 +52,19 @@ VARIANTS = (
 SCALES = (2.5, 1.0)
 # seeds the recovery mode was not tuned on: (variants, push scales, first seed)
 UNSEEN = (("default", "tracking"), (2.5, 2.0), 1000)
-SCALE_WORDS = {2.5: "Hard", 2.0: "Two"}  # in the macro names
+# another vehicle (heavier: less thrust headroom), same seeds: (variants, push scales, mass in kg)
+HEAVY = (("default", "tracking"), (2.5, 1.0), 0.6)
+SCALE_WORDS = {2.5: "Hard", 2.0: "Two", 1.0: "Course"}  # in the macro names
 MACRO_KEYS = {"default": "Default", "tracking": "Tracking", "horizon100": "HorizonHundred", "attitude": "Attitude",
               "thrust": "Thrust", "floor": "Floor"}
 
 
-def _row(key: str, label: str, scale: float, first: int, records) -> dict:
+def _row(key: str, label: str, scale: float, first: int, mass: float, records) -> dict:
     s = summarize(records)
     deepest = np.array([r.deepest_below_start for r in records])
     final = np.array([r.final_position_error for r in records])
     return {
-        "variant": key, "label": label, "push_scale": scale, "first_seed": first, "runs": s["runs"],
+        "variant": key, "label": label, "push_scale": scale, "first_seed": first, "mass_kg": mass, "runs": s["runs"],
         "completed_pct": 100 * s["completion_rate"], "settled_pct": 100 * s["settled_rate"],
         "median_deepest_m": float(np.median(deepest)), "p90_deepest_m": float(np.percentile(deepest, 10)),
         "worst_deepest_m": float(deepest.min()), "median_final_error_m": float(np.median(final)),
@@ -69,19 +74,26 @@ def _row(key: str, label: str, scale: float, first: int, records) -> dict:
 
 
 def run(seeds: int, pool) -> list[dict]:
-    plan = solve_looping()
-    arrays = (plan.states, plan.controls)
+    course = QuadrotorParams()
     rows = []
-    blocks = [(key, label, kw, scale, 0) for key, label, kw in VARIANTS for scale in SCALES]
+    blocks = [(key, label, kw, scale, 0, course) for key, label, kw in VARIANTS for scale in SCALES]
     keys, scales, first = UNSEEN
-    blocks += [(key, label, kw, scale, first) for key, label, kw in VARIANTS if key in keys for scale in scales]
-    for key, label, kwargs, scale, first in blocks:
+    blocks += [(key, label, kw, scale, first, course) for key, label, kw in VARIANTS if key in keys for scale in scales]
+    keys, scales, mass = HEAVY
+    heavy = replace(course, mass=mass)
+    blocks += [(key, label, kw, scale, 0, heavy) for key, label, kw in VARIANTS if key in keys for scale in scales]
+    plans = {}
+    for key, label, kwargs, scale, first, params in blocks:
+        if params not in plans:
+            plan = solve_looping(params)
+            plans[params] = (plan.states, plan.controls)
         kwargs = dict(kwargs)
         horizon = kwargs.pop("horizon", 50)
-        print(f"{label}, push scale {scale:g}, seeds {first}..{first + seeds - 1} ...", flush=True)
+        print(f"{label}, m = {params.mass:g} kg, push scale {scale:g}, seeds {first}..{first + seeds - 1} ...",
+              flush=True)
         specs = [RunSpec(s, push_scale=scale, horizon=horizon) for s in range(first, first + seeds)]
-        records = run_study(arrays, specs, executor=pool, **kwargs)
-        rows.append(_row(key, label, scale, first, records))
+        records = run_study(plans[params], specs, executor=pool, params=params, **kwargs)
+        rows.append(_row(key, label, scale, first, params.mass, records))
     return rows
 
 
@@ -93,35 +105,44 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
         first = int(r["first_seed"])
         return f"{first}..{first + int(r['runs']) - 1}"
 
-    header = ["variant", "push scale", "seeds", "loop completed [%]", "settled [%]", "median deepest [m]",
+    header = ["variant", "mass [kg]", "push scale", "seeds", "loop completed [%]", "settled [%]", "median deepest [m]",
               "10 % deepest [m]", "worst deepest [m]", "median final error [m]", "max final error [m]",
               "mean RMS tracking [m]", "recovery steps per run"]
-    body = [[r["label"], f"{r['push_scale']:g}", span(r), bc.fmt(r["completed_pct"]), bc.fmt(r["settled_pct"]),
+    body = [[r["label"], f"{r['mass_kg']:g}", f"{r['push_scale']:g}", span(r), bc.fmt(r["completed_pct"]),
+             bc.fmt(r["settled_pct"]),
              bc.fmt(r["median_deepest_m"]), bc.fmt(r["p90_deepest_m"]), bc.fmt(r["worst_deepest_m"]),
              bc.fmt(r["median_final_error_m"]), bc.fmt(r["max_final_error_m"]), bc.fmt(r["mean_rms_tracking_m"]),
              bc.fmt(r["recovery_steps_per_run"])]
             for r in rows]
     keys, scales, first = UNSEEN
+    heavy_keys, heavy_scales, mass = HEAVY
+    course_mass = QuadrotorParams().mass
     md = ["# Part-2 MPC variants under hard pushes", "",
           f"Seeds 0..{seeds - 1}, pushes uniform in [-s, s] (s = 2.5 and the course's 1), from the origin, "
           "plan `solve_looping()`; the last rows fly the library default and the tracking-only controller on "
-          f"seeds {first}..{first + seeds - 1}, which the recovery mode was not tuned on. *Deepest*: lowest altitude "
+          f"seeds {first}..{first + seeds - 1}, which the recovery mode was not tuned on, and a heavier vehicle "
+          f"(m = {mass:g} kg instead of {course_mass:g} kg: less thrust headroom; its own plan) on seeds "
+          f"0..{seeds - 1}. "
+          "*Deepest*: lowest altitude "
           "below the start over the run; *10 % deepest*: the 10th percentile (one run in ten goes deeper); *final "
           "error*: distance to the start at t = 10 s.", "",
           bc.markdown_table(header, body), "",
           f"Wall time {wall:.0f} s.", "", "## Machine", "", machine, ""]
     (out / "excursion_variants.md").write_text("\n".join(md))
-    by = {(r["variant"], r["push_scale"], int(r["first_seed"])): r for r in rows}
+    by = {(r["variant"], r["push_scale"], int(r["first_seed"]), float(r["mass_kg"])): r for r in rows}
 
     def cells(r):
         return [bc.tex_num(r["median_deepest_m"]), bc.tex_num(r["p90_deepest_m"]), bc.tex_num(r["worst_deepest_m"]),
                 bc.tex_num(r["median_final_error_m"]), bc.tex_num(r["max_final_error_m"]), bc.tex_num(r["settled_pct"])]
 
-    groups = [[[bc.tex_escape(label) if scale == SCALES[0] else "", f"{scale:g}", *cells(by[key, scale, 0])]
-               for scale in SCALES] for key, label, _ in VARIANTS]
+    groups = [[[bc.tex_escape(label) if scale == SCALES[0] else "", f"{scale:g}",
+                *cells(by[key, scale, 0, course_mass])] for scale in SCALES] for key, label, _ in VARIANTS]
     groups += [[[bc.tex_escape(f"{label}, seeds {first}..{first + seeds - 1}") if scale == scales[0] else "",
-                 f"{scale:g}", *cells(by[key, scale, first])] for scale in scales]
+                 f"{scale:g}", *cells(by[key, scale, first, course_mass])] for scale in scales]
                for key, label, _ in VARIANTS if key in keys]
+    groups += [[[bc.tex_escape(f"{label}, m = {mass:g} kg") if scale == heavy_scales[0] else "",
+                 f"{scale:g}", *cells(by[key, scale, 0, mass])] for scale in heavy_scales]
+               for key, label, _ in VARIANTS if key in heavy_keys]
     tex = bc.tex_tabular(
         "lrrrrrrr",
         [["Variant", "Push", "\\multicolumn{3}{c}{Deepest below start [m]}", "\\multicolumn{2}{c}{Final error [m]}",
@@ -146,10 +167,14 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
 
     for key, word in MACRO_KEYS.items():
         for scale, sw in zip(SCALES, ("Hard", "Course"), strict=True):
-            put(f"Exc{word}{sw}", by[key, scale, 0])
+            put(f"Exc{word}{sw}", by[key, scale, 0, course_mass])
     for key in keys:
         for scale in scales:
-            put(f"ExcUnseen{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, first])
+            put(f"ExcUnseen{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, first, course_mass])
+    for key in heavy_keys:
+        for scale in heavy_scales:
+            put(f"ExcHeavy{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, 0, mass])
+    macros["ExcHeavyMass"] = f"{mass:g}"
     bc.write_macros(out / "excursion_macros.tex", macros, "benchmarks/bench_excursions.py")
     return macros
 

@@ -41,7 +41,11 @@ iteration's). While the position error :math:`\|(p_x, p_y) - (p_x^\star, p_y^\st
 scaled by ``RecoveryMode.attitude_scale``, until the error is back below ``RecoveryMode.leave``
 (hysteresis): attitude first, then position, as a cascaded controller
 does. Under the course pushes the error rarely reaches the threshold, so those flights keep the
-tracking weights (``benchmarks/bench_excursions.py`` measures both).
+tracking weights (``benchmarks/bench_excursions.py`` measures both). The thresholds were chosen on
+the course vehicle; the benchmark also flies a heavier one (m = 0.6 kg), where the tail of the
+hard-push runs improves too but the median flight returns more slowly. It is a gain schedule,
+without a stability proof of its own, and its gain is statistical: single runs can go either way.
+Re-check it for another vehicle, or pass ``recovery_mode=None``.
 
 - **Warm start**: the previous primal solution and costates are shifted by one step
   (the last knot repeats the reference), and so is the QP working set (the bound rows

@@ -40,10 +40,13 @@ def test_bench_excursions_quick(tmp_path):
 
     out = bench_excursions.main(["--quick", "--output-dir", str(tmp_path)])
     keys, scales, first = bench_excursions.UNSEEN
-    assert {(r["variant"], r["push_scale"], r["first_seed"]) for r in out["rows"]} == {
-        (key, s, 0) for key, _, _ in bench_excursions.VARIANTS for s in bench_excursions.SCALES} | {
-        (key, s, first) for key in keys for s in scales}
+    heavy_keys, heavy_scales, mass = bench_excursions.HEAVY
+    assert sorted((r["variant"], r["push_scale"], r["first_seed"], r["mass_kg"]) for r in out["rows"]) == sorted(
+        [(key, s, 0, 0.5) for key, _, _ in bench_excursions.VARIANTS for s in bench_excursions.SCALES]
+        + [(key, s, first, 0.5) for key in keys for s in scales] + [(key, s, 0, mass) for key in heavy_keys
+                                                                      for s in heavy_scales])
     assert all(r["runs"] == 2 and r["worst_deepest_m"] <= r["median_deepest_m"] for r in out["rows"])
     macros = (tmp_path / "excursion_macros.tex").read_text()
     assert "ExcFloorHardWorstDeepest" in macros and "ExcUnseenTrackingHardWorstDeepest" in macros
+    assert "ExcHeavyDefaultHardWorstDeepest" in macros
     assert (tmp_path / "excursion_variants.tex").exists()
