@@ -73,27 +73,37 @@ def _row(key: str, label: str, scale: float, first: int, mass: float, records) -
     }
 
 
-def run(seeds: int, pool) -> list[dict]:
+def _groups(seeds: int) -> list[tuple[str, str, int, QuadrotorParams, tuple[str, ...], tuple[float, ...]]]:
+    """The blocks of runs, one source for the runs, the table and the macros: (macro prefix, label suffix,
+    first seed, vehicle, variants, push scales)."""
     course = QuadrotorParams()
-    rows = []
-    blocks = [(key, label, kw, scale, 0, course) for key, label, kw in VARIANTS for scale in SCALES]
     keys, scales, first = UNSEEN
-    blocks += [(key, label, kw, scale, first, course) for key, label, kw in VARIANTS if key in keys for scale in scales]
-    keys, scales, mass = HEAVY
-    heavy = replace(course, mass=mass)
-    blocks += [(key, label, kw, scale, 0, heavy) for key, label, kw in VARIANTS if key in keys for scale in scales]
+    heavy_keys, heavy_scales, mass = HEAVY
+    return [
+        ("Exc", "", 0, course, tuple(key for key, _, _ in VARIANTS), SCALES),
+        ("ExcUnseen", f", seeds {first}..{first + seeds - 1}", first, course, keys, scales),
+        ("ExcHeavy", f", m = {mass:g} kg", 0, replace(course, mass=mass), heavy_keys, heavy_scales),
+    ]
+
+
+def run(seeds: int, pool) -> list[dict]:
+    rows = []
     plans = {}
-    for key, label, kwargs, scale, first, params in blocks:
+    for _, _, first, params, keys, scales in _groups(seeds):
         if params not in plans:
             plan = solve_looping(params)
             plans[params] = (plan.states, plan.controls)
-        kwargs = dict(kwargs)
-        horizon = kwargs.pop("horizon", 50)
-        print(f"{label}, m = {params.mass:g} kg, push scale {scale:g}, seeds {first}..{first + seeds - 1} ...",
-              flush=True)
-        specs = [RunSpec(s, push_scale=scale, horizon=horizon) for s in range(first, first + seeds)]
-        records = run_study(plans[params], specs, executor=pool, params=params, **kwargs)
-        rows.append(_row(key, label, scale, first, params.mass, records))
+        for key, label, kwargs in VARIANTS:
+            if key not in keys:
+                continue
+            kwargs = dict(kwargs)
+            horizon = kwargs.pop("horizon", 50)
+            for scale in scales:
+                print(f"{label}, m = {params.mass:g} kg, push scale {scale:g}, seeds {first}..{first + seeds - 1} ...",
+                      flush=True)
+                specs = [RunSpec(s, push_scale=scale, horizon=horizon) for s in range(first, first + seeds)]
+                records = run_study(plans[params], specs, executor=pool, params=params, **kwargs)
+                rows.append(_row(key, label, scale, first, params.mass, records))
     return rows
 
 
@@ -114,9 +124,7 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
              bc.fmt(r["median_final_error_m"]), bc.fmt(r["max_final_error_m"]), bc.fmt(r["mean_rms_tracking_m"]),
              bc.fmt(r["recovery_steps_per_run"])]
             for r in rows]
-    keys, scales, first = UNSEEN
-    heavy_keys, heavy_scales, mass = HEAVY
-    course_mass = QuadrotorParams().mass
+    first, mass, course_mass = UNSEEN[2], HEAVY[2], QuadrotorParams().mass
     md = ["# Part-2 MPC variants under hard pushes", "",
           f"Seeds 0..{seeds - 1}, pushes uniform in [-s, s] (s = 2.5 and the course's 1), from the origin, "
           "plan `solve_looping()`; the last rows fly the library default and the tracking-only controller on "
@@ -135,14 +143,10 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
         return [bc.tex_num(r["median_deepest_m"]), bc.tex_num(r["p90_deepest_m"]), bc.tex_num(r["worst_deepest_m"]),
                 bc.tex_num(r["median_final_error_m"]), bc.tex_num(r["max_final_error_m"]), bc.tex_num(r["settled_pct"])]
 
-    groups = [[[bc.tex_escape(label) if scale == SCALES[0] else "", f"{scale:g}",
-                *cells(by[key, scale, 0, course_mass])] for scale in SCALES] for key, label, _ in VARIANTS]
-    groups += [[[bc.tex_escape(f"{label}, seeds {first}..{first + seeds - 1}") if scale == scales[0] else "",
-                 f"{scale:g}", *cells(by[key, scale, first, course_mass])] for scale in scales]
-               for key, label, _ in VARIANTS if key in keys]
-    groups += [[[bc.tex_escape(f"{label}, m = {mass:g} kg") if scale == heavy_scales[0] else "",
-                 f"{scale:g}", *cells(by[key, scale, 0, mass])] for scale in heavy_scales]
-               for key, label, _ in VARIANTS if key in heavy_keys]
+    groups = [[[bc.tex_escape(label + suffix) if scale == scales[0] else "", f"{scale:g}",
+                *cells(by[key, scale, first_seed, params.mass])] for scale in scales]
+              for _, suffix, first_seed, params, keys, scales in _groups(seeds)
+              for key, label, _ in VARIANTS if key in keys]
     tex = bc.tex_tabular(
         "lrrrrrrr",
         [["Variant", "Push", "\\multicolumn{3}{c}{Deepest below start [m]}", "\\multicolumn{2}{c}{Final error [m]}",
@@ -165,15 +169,10 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
         macros[f"{prefix}Rms"] = f"{r['mean_rms_tracking_m']:.3g}"
         macros[f"{prefix}RecoverySteps"] = f"{r['recovery_steps_per_run']:.1f}"
 
-    for key, word in MACRO_KEYS.items():
-        for scale, sw in zip(SCALES, ("Hard", "Course"), strict=True):
-            put(f"Exc{word}{sw}", by[key, scale, 0, course_mass])
-    for key in keys:
-        for scale in scales:
-            put(f"ExcUnseen{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, first, course_mass])
-    for key in heavy_keys:
-        for scale in heavy_scales:
-            put(f"ExcHeavy{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, 0, mass])
+    for prefix, _, first_seed, params, keys, scales in _groups(seeds):
+        for key in keys:
+            for scale in scales:
+                put(f"{prefix}{MACRO_KEYS[key]}{SCALE_WORDS[scale]}", by[key, scale, first_seed, params.mass])
     macros["ExcHeavyMass"] = f"{mass:g}"
     bc.write_macros(out / "excursion_macros.tex", macros, "benchmarks/bench_excursions.py")
     return macros

@@ -446,15 +446,15 @@ class MPCController:
             raise ValueError(f"i must be a non-negative integer time index, got {i!r}")
         i = int(i)
         t0 = time.perf_counter()
-        p, prob = self.params, self.problem
+        p = self.params
         x_ref, u_ref = self.reference_window(i)
         if self.lift:
             z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
         if self.recovery_mode is not None:
-            error = float(np.hypot(*(z - x_ref[0])[[0, ALTITUDE]]))
+            error = float(np.hypot(z[0] - x_ref[0, 0], z[ALTITUDE] - x_ref[0, ALTITUDE]))
             limit = self.recovery_mode.leave if self.recovering else self.recovery_mode.enter
             self.recovering = error > limit
-            prob = self.problem
+        prob = self.problem  # the tracking or the recovery OCP
         X, U, lam, working_set = self._warm_start(z, i, x_ref, u_ref)
         if self.min_altitude is None:
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)

@@ -16,6 +16,7 @@ from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams, hover_thrust
 from quadrotor_lib.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
+from quadrotor_lib.robustness import RunSpec, run_one
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
 from quadrotor_lib.solver import SQPOptions, driver
 from quadrotor_lib.solver.faults import random_qp_failures
@@ -592,8 +593,6 @@ def test_course_pushes_rarely_need_the_recovery_mode(plan):
 def test_recovery_mode_keeps_hard_pushes_closer_to_the_start(plan):
     """Pushes 2.5 times the course's: attitude-first weights when far off lose less altitude (seeds
     chosen as hard cases of the benchmark's set, where the tracking weights alone lose metres)."""
-    from quadrotor_lib.robustness import RunSpec, run_one
-
     deeper = []
     for seed in (69, 139):
         with_mode = run_one(MPCController(plan), RunSpec(seed, push_scale=2.5))[0]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
-from solver_systems import double_integrator
+from solver_systems import cartpole, double_integrator
 
 import quadrotor_lib.solver.subproblem as subproblem
 from quadrotor_lib.disturbance import PushModel
@@ -252,8 +252,6 @@ def test_after_an_unsettled_set_the_backend_gets_every_row_once_per_iteration():
     go to the backend with every bound row, so that no iteration solves a backend QP twice
     (a screened QP whose step crosses a left-out row would be solved again).
     """
-    from solver_systems import cartpole
-
     problem = cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
     U0 = np.zeros((problem.horizon, problem.nu))
     res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))

@@ -156,7 +156,7 @@ def solve_sqp(
         if it == opts.max_iterations and it > 0 and not opts.final_kkt_measures:
             kkt = None  # not evaluated at the returned iterate (real-time iteration)
             break
-        if kind == "finite-difference" and memory.skip == 0:  # the Lagrangian Hessian will be needed
+        if kind == "finite-difference" and not memory.lagrangian_skipped:  # its Hessian will be needed
             A, B, differences = jacobians_with_differences(problem, X[:-1], U)
         else:
             (A, B), differences = problem.dynamics_jacobians(X[:-1], U), None

@@ -153,6 +153,11 @@ class HessianMemory:
         elif alpha == 1.0 and self.damping > 0.0:
             self.damping = self.damping / 3.0 if self.damping > _DAMPING_FLOOR * opts.damping_init else 0.0
 
+    @property
+    def lagrangian_skipped(self) -> bool:
+        """True while a failed Lagrangian Hessian is skipped (this iteration goes straight to Gauss-Newton)."""
+        return self.skip > 0
+
     def active_set_turn(self) -> bool:
         """True when this subproblem may try the active-set path (counts down a skip otherwise)."""
         if self.active_set_skip > 0:
@@ -189,7 +194,7 @@ class _Candidate:
 def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blocks_fn, kind: str,
                 A: np.ndarray, B: np.ndarray, b_dyn: np.ndarray, memory: HessianMemory):
     """Yield the Hessians to try, in order: plain Lagrangian, convexified (with inertia correction), Gauss-Newton."""
-    if kind != "gauss-newton" and memory.skip > 0:
+    if kind != "gauss-newton" and memory.lagrangian_skipped:
         memory.skip -= 1
     elif kind != "gauss-newton":
         blocks, terminal = _shifted(blocks_fn(kind), 2.0 * problem.Q_terminal, memory.damping)
@@ -284,7 +289,10 @@ def solve_subproblem(
     backend_time = 0.0
     rho = problem.state_bound_penalty or 0.0
     b = -defects.ravel()
-    if opts.bound_screening is None:
+    # the active-set path: tried once per subproblem, unless unsettled sets sent the last ones to the backend,
+    # which then gets every row (the active set is not known, and screening would likely cost a second solve)
+    try_active = bool(opts.active_set_iterations) and memory.active_set_turn()
+    if opts.bound_screening is None or (opts.active_set_iterations and not try_active):
         in_qp = np.ones(qp.n_bounds, dtype=bool)
     else:
         in_qp = working_set | (gaps <= opts.bound_screening * qp.bound_scale)
@@ -292,11 +300,6 @@ def solve_subproblem(
     solves, kkt_solves, status, messages = 0, 0, "not solved", []
     crossed_rows = np.zeros(qp.n_bounds, dtype=bool)
     resolved = False
-    # the active-set path: tried once per subproblem, unless unsettled sets sent the last ones to the backend,
-    # which then gets every row (the active set is not known, and screening would likely cost a second solve)
-    try_active = bool(opts.active_set_iterations) and memory.active_set_turn()
-    if opts.active_set_iterations and not try_active:
-        in_qp = np.ones(qp.n_bounds, dtype=bool)
     candidates = _candidates(qp, problem, opts, blocks_fn, kind, A, B, -defects[1:], memory)
     cand = next(candidates)
     rows = G = None
