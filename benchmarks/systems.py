@@ -90,48 +90,56 @@ CP_FMAX, CP_PMAX = 8.0, 0.8
 
 
 def _quotient(N, Ni, Nij, D, Di, Dij):
-    """Value, gradient and Hessian of :math:`N/D` from those of :math:`N` and :math:`D`."""
+    """Value, gradient and Hessian of :math:`N/D` from those of :math:`N` and :math:`D` (the
+    derivatives that are None are not computed)."""
     q = N / D
+    if Ni is None:
+        return q, None, None
     qi = (Ni - q[:, None] * Di) / D[:, None]
+    if Nij is None:
+        return q, qi, None
     qij = (Nij - qi[:, :, None] * Di[:, None, :] - Di[:, :, None] * qi[:, None, :] - q[:, None, None] * Dij)
     return q, qi, qij / D[:, None, None]
 
 
-def _cartpole_accelerations(X: np.ndarray, U: np.ndarray):
-    r"""Accelerations :math:`(\ddot p, \ddot\theta)` with their gradients and Hessians in
-    :math:`(\theta, \omega, F)` (they depend on nothing else)."""
+def _cartpole_accelerations(X: np.ndarray, U: np.ndarray, order: int = 2):
+    r"""Accelerations :math:`(\ddot p, \ddot\theta)` with, up to ``order``, their gradients and Hessians
+    in :math:`(\theta, \omega, F)` (they depend on nothing else); a derivative above ``order`` is None."""
     th, om, F = X[:, 1], X[:, 3], U[:, 0]
     s, c = np.sin(th), np.cos(th)
     n = len(X)
     mp, mc, lp, g = CP_MP, CP_MC, CP_L, CP_GRAV
+    om2 = om**2
     D = mc + mp * s**2
-    Di = np.zeros((n, 3))
-    Di[:, 0] = 2 * mp * s * c
-    Dij = np.zeros((n, 3, 3))
-    Dij[:, 0, 0] = 2 * mp * (c**2 - s**2)
-    # numerator of the cart acceleration
-    Na = F + mp * lp * om**2 * s + mp * g * s * c
-    Nai = np.stack([mp * lp * om**2 * c + mp * g * (c**2 - s**2), 2 * mp * lp * om * s, np.ones(n)], axis=1)
-    Naij = np.zeros((n, 3, 3))
-    Naij[:, 0, 0] = -mp * lp * om**2 * s - 4 * mp * g * s * c
-    Naij[:, 0, 1] = Naij[:, 1, 0] = 2 * mp * lp * om * c
-    Naij[:, 1, 1] = 2 * mp * lp * s
-    # numerator of the pole acceleration, divided by l
-    Nb = (-F * c - mp * lp * om**2 * c * s - (mc + mp) * g * s) / lp
-    Nbi = np.stack([F * s - mp * lp * om**2 * (c**2 - s**2) - (mc + mp) * g * c, -2 * mp * lp * om * c * s, -c],
-                   axis=1) / lp
-    Nbij = np.zeros((n, 3, 3))
-    Nbij[:, 0, 0] = F * c + 4 * mp * lp * om**2 * s * c + (mc + mp) * g * s
-    Nbij[:, 0, 1] = Nbij[:, 1, 0] = -2 * mp * lp * om * (c**2 - s**2)
-    Nbij[:, 1, 1] = -2 * mp * lp * c * s
-    Nbij[:, 0, 2] = Nbij[:, 2, 0] = s
-    Nbij /= lp
+    Na = F + mp * lp * om2 * s + mp * g * s * c  # numerator of the cart acceleration
+    Nb = (-F * c - mp * lp * om2 * c * s - (mc + mp) * g * s) / lp  # of the pole's, divided by l
+    Di = Nai = Nbi = Dij = Naij = Nbij = None
+    if order >= 1:
+        c2s2 = c**2 - s**2
+        Di = np.zeros((n, 3))
+        Di[:, 0] = 2 * mp * s * c
+        Nai = np.stack([mp * lp * om2 * c + mp * g * c2s2, 2 * mp * lp * om * s, np.ones(n)], axis=1)
+        Nbi = np.stack([F * s - mp * lp * om2 * c2s2 - (mc + mp) * g * c, -2 * mp * lp * om * c * s, -c],
+                       axis=1) / lp
+    if order >= 2:
+        Dij = np.zeros((n, 3, 3))
+        Dij[:, 0, 0] = 2 * mp * c2s2
+        Naij = np.zeros((n, 3, 3))
+        Naij[:, 0, 0] = -mp * lp * om2 * s - 4 * mp * g * s * c
+        Naij[:, 0, 1] = Naij[:, 1, 0] = 2 * mp * lp * om * c
+        Naij[:, 1, 1] = 2 * mp * lp * s
+        Nbij = np.zeros((n, 3, 3))
+        Nbij[:, 0, 0] = F * c + 4 * mp * lp * om2 * s * c + (mc + mp) * g * s
+        Nbij[:, 0, 1] = Nbij[:, 1, 0] = -2 * mp * lp * om * c2s2
+        Nbij[:, 1, 1] = -2 * mp * lp * c * s
+        Nbij[:, 0, 2] = Nbij[:, 2, 0] = s
+        Nbij /= lp
     return _quotient(Na, Nai, Naij, D, Di, Dij), _quotient(Nb, Nbi, Nbij, D, Di, Dij)
 
 
 def cartpole_dynamics(X: np.ndarray, U: np.ndarray) -> np.ndarray:
     """Euler step of the cart-pole, rows of ``X`` (n, 4) and ``U`` (n, 1)."""
-    (a, _, _), (b, _, _) = _cartpole_accelerations(X, U)
+    (a, _, _), (b, _, _) = _cartpole_accelerations(X, U, order=0)
     return X + CP_DT * np.stack([X[:, 2], X[:, 3], a, b], axis=1)
 
 
@@ -140,15 +148,14 @@ _CP_VARS = (1, 3, 4)  # (theta, omega, F) in the stage vector (p, theta, v, omeg
 
 def cartpole_jacobians(X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of :func:`cartpole_dynamics`, shapes (n, 4, 4) and (n, 4, 1)."""
-    (_, ai, _), (_, bi, _) = _cartpole_accelerations(X, U)
+    (_, ai, _), (_, bi, _) = _cartpole_accelerations(X, U, order=1)
     n = len(X)
     J = np.zeros((n, 4, 5))
     J[:, :, :4] = np.eye(4)
     J[:, 0, 2] += CP_DT
     J[:, 1, 3] += CP_DT
-    for col, var in enumerate(_CP_VARS):
-        J[:, 2, var] += CP_DT * ai[:, col]
-        J[:, 3, var] += CP_DT * bi[:, col]
+    J[:, 2, _CP_VARS] += CP_DT * ai
+    J[:, 3, _CP_VARS] += CP_DT * bi
     return J[:, :, :4].copy(), J[:, :, 4:].copy()
 
 

@@ -162,6 +162,10 @@ class BandedKKT:
         mask[pos] = True
         return KKTFactor(lu, piv, pos, mask, penalty)
 
+    def penalty(self, band: np.ndarray) -> float:
+        """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables of ``band``."""
+        return FIX_PENALTY * (1.0 + np.abs(band[self.kl + self.ku, self.pos_w]).max())
+
     def solve(self, band: np.ndarray, factor: KKTFactor | None, rhs_w: np.ndarray, rhs_lam: np.ndarray,
               fixed: np.ndarray, values: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, KKTFactor]:
         """Solve with the variables ``fixed`` (indices into :math:`w`) set to ``values``.
@@ -200,9 +204,18 @@ class BandedKKT:
         Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values
         are inconsistent with the dynamics.
         """
+        x, factor = self.solve_stacked(band, factor, rhs_w, rhs_lam, fixed, values, offset)
+        return x[self.pos_w], x[self.pos_lam], factor
+
+    def solve_stacked(self, band: np.ndarray, factor: KKTFactor | None, rhs_w: np.ndarray, rhs_lam: np.ndarray,
+                      fixed: np.ndarray, values: np.ndarray, offset: np.ndarray,
+                      penalty: float | None = None) -> tuple[np.ndarray, KKTFactor]:
+        """:meth:`solve` returning the solution in KKT order (:math:`d` at ``pos_w``, :math:`\\lambda` at
+        ``pos_lam``); ``penalty`` is :meth:`penalty` of ``band`` (computed when None)."""
         pos = self.pos_w[fixed]
         values = np.asarray(values, dtype=float)
-        penalty = FIX_PENALTY * (1.0 + np.abs(band[self.kl + self.ku, self.pos_w]).max())
+        if penalty is None:
+            penalty = self.penalty(band)
         base = np.empty(self.n)
         base[self.pos_w] = rhs_w
         base[self.pos_lam] = rhs_lam
@@ -215,12 +228,12 @@ class BandedKKT:
             if now[factor.fixed].all() and added.size <= self.max_updates:
                 x = self._refine(factor, base, target, offset, added)
                 if x is not None:
-                    return x[self.pos_w], x[self.pos_lam], factor
+                    return x, factor
         factor = self.factor(band, np.sort(pos), penalty)
         x = self._refine(factor, base, target, offset, pos[:0])
         if x is None:
             raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
-        return x[self.pos_w], x[self.pos_lam], factor
+        return x, factor
 
     def _refine(self, factor: KKTFactor, base: np.ndarray, target: np.ndarray, offset: np.ndarray,
                 added: np.ndarray) -> np.ndarray | None:
@@ -283,10 +296,11 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
     return kkt
 
 
-def _checked(kkt: BandedKKT, band: np.ndarray, d: np.ndarray, lam: np.ndarray, q: np.ndarray, q_it: np.ndarray,
-             b: np.ndarray, fixed: np.ndarray) -> np.ndarray | None:
-    r"""Residual test of a solve: the dynamics rows and the stationarity rows of the free variables
-    (a numerically singular factorization passes LAPACK's pivot test but not this one).
+def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, q: np.ndarray, q_it: np.ndarray, b: np.ndarray,
+             b_max: float, fixed: np.ndarray) -> np.ndarray | None:
+    r"""Residual test of a solve ``x`` (KKT order, :meth:`BandedKKT.solve_stacked`): the dynamics rows
+    and the stationarity rows of the free variables (a numerically singular factorization passes
+    LAPACK's pivot test but not this one); ``b_max`` is :math:`\max |b|`.
 
     ``band`` is the unfixed KKT matrix in the layout of BLAS ``gbmv`` (:meth:`BandedKKT.matvec_band`):
     one banded product gives :math:`H d + C^\top \lambda` and :math:`C d`.
@@ -294,21 +308,23 @@ def _checked(kkt: BandedKKT, band: np.ndarray, d: np.ndarray, lam: np.ndarray, q
     Returns :math:`H d + q + C^\top \lambda` (without the saturated rows' prices), from which
     the bound multipliers are read, or None when the test fails.
     """
-    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(lam))):
+    if not np.isfinite(x).all():
         return None
-    x = np.empty(kkt.n)
-    x[kkt.pos_w] = d
-    x[kkt.pos_lam] = lam.ravel()
     Mx = kkt.matvec(band, x)
     HdCl = Mx[kkt.pos_w]
     stationarity = HdCl + q_it
     stationarity[fixed] = 0.0
-    tol = 1e-9 * (1.0 + np.abs(q_it).max(initial=0.0) + np.abs(b).max(initial=0.0))
+    tol = 1e-9 * (1.0 + np.abs(q_it).max(initial=0.0) + b_max)
     if np.abs(Mx[kkt.pos_lam] - b).max(initial=0.0) <= tol and (
-        np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(lam).max(initial=0.0))
+        np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(x[kkt.pos_lam]).max(initial=0.0))
     ):
         return HdCl + q
     return None
+
+
+def _csc(M) -> sp.csc_matrix:
+    """``M`` as a CSC matrix (itself when it is one already)."""
+    return M if sp.issparse(M) and M.format == "csc" else sp.csc_matrix(M)
 
 
 def determined_rows(qp: OCPQP, C: sp.csc_matrix) -> np.ndarray:
@@ -376,7 +392,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         Linear solves allowed.
     """
     sign, var, soft = qp.bound_sign, qp.bound_var, qp.bound_soft
-    H, C = sp.csc_matrix(H), sp.csc_matrix(C)
+    H, C = _csc(H), _csc(C)
     determined = determined_rows(qp, C)
     start = start & ~determined
     both = np.bincount(var[start], minlength=qp.n_w) > 1  # both bounds of a variable: keep neither
@@ -384,6 +400,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
     band = kkt.assemble(H, C)
     product = kkt.matvec_band(band)
+    penalty, b_max = kkt.penalty(band), np.abs(b).max(initial=0.0)
     factor, last, single = None, None, False
     fewest, stalled = np.inf, 0  # fewest changes an iteration asked for, iterations since
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
@@ -392,19 +409,23 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     for it in range(1, max_iterations + 1):
         active, saturated = state == _ACTIVE, state == _SATURATED
         fixed = var[active]
-        q_it = q.copy()
-        np.add.at(q_it, var[saturated], sign[saturated] * rho)
+        q_it = q
+        if saturated.any():
+            q_it = q.copy()
+            np.add.at(q_it, var[saturated], sign[saturated] * rho)
+        values = sign[active] * gaps[active]
         try:
-            d, lam, new_factor = kkt.solve(band, factor, -q_it, b, fixed, sign[active] * gaps[active], offset)
-            residual = _checked(kkt, product, d, lam, q, q_it, b, fixed)
+            x, new_factor = kkt.solve_stacked(band, factor, -q_it, b, fixed, values, offset, penalty)
+            residual = _checked(kkt, product, x, q, q_it, b, b_max, fixed)
             if residual is None:
                 if new_factor is not factor:  # a fresh factorization that is numerically singular
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
-                d, lam, new_factor = kkt.solve(band, None, -q_it, b, fixed, sign[active] * gaps[active], offset)
-                residual = _checked(kkt, product, d, lam, q, q_it, b, fixed)
+                x, new_factor = kkt.solve_stacked(band, None, -q_it, b, fixed, values, offset, penalty)
+                residual = _checked(kkt, product, x, q, q_it, b, b_max, fixed)
                 if residual is None:
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
             factor = new_factor
+            d = x[kkt.pos_w]
         except np.linalg.LinAlgError:
             if last is None:  # the start set itself conflicts: start again from no active row
                 if not np.any(state != _INACTIVE):
@@ -437,8 +458,8 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         if not (leave.size or saturate.size or relax.size or enter.size):
             z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
             slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft]
-            return ActiveSetSolution(True, it, state != _INACTIVE, d, lam.reshape(qp.N + 1, qp.nx), z, slack,
-                                     active)
+            return ActiveSetSolution(True, it, state != _INACTIVE, d, x[kkt.pos_lam].reshape(qp.N + 1, qp.nx), z,
+                                     slack, active)
         last = _Proposal(state, leave[np.argsort(z[leave])], saturate, relax, enter, determined)
         seen.add(state.tobytes())
         changes = leave.size + saturate.size + relax.size + enter.size

@@ -38,6 +38,8 @@ answered by one banded Cholesky factorization instead of the sweep; the active-s
 
 from __future__ import annotations
 
+import copy
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +48,8 @@ from scipy.linalg.lapack import dpbtrf
 from .active_set import FIX_PENALTY
 
 __all__ = ["ActiveSetInertia", "Convexified", "convexify"]
+
+_NO_FIXED = np.zeros(0, dtype=np.intp)
 
 
 @dataclass
@@ -105,6 +109,18 @@ def convexify(
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
 
 
+@functools.lru_cache(maxsize=16)
+def _band_layout(N: int, ns: int, nx: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Upper-triangle indices ``(a, b)`` of a stage's :math:`(x_k, u_k, x_{k+1})` block and the flat
+    index of each stage's entry ``(a, b)`` in the upper band storage of :class:`ActiveSetInertia`
+    (raveled over the stages)."""
+    m = ns + nx
+    u, n = m - 1, N * ns + nx
+    a, b = np.triu_indices(m)
+    flat = (u + a - b) * n + b
+    return a, b, (flat[None, :] + (np.arange(N) * ns)[:, None]).ravel()
+
+
 class ActiveSetInertia:
     r"""Inertia test of :math:`H + \delta I` on the null space of the dynamics *and* of the fixed variables.
 
@@ -140,38 +156,46 @@ class ActiveSetInertia:
         Terminal block :math:`H_N`.
     A, B : ndarray, shapes (N, nx, nx) and (N, nx, nu)
         Dynamics Jacobians.
-    fixed : ndarray of int
-        Indices in :math:`w` of the fixed variables.
+    fixed : ndarray of int, optional
+        Indices in :math:`w` of the fixed variables (default none: the dynamics null space alone).
+        :meth:`on` and :meth:`shifted` give the test of another fixed set or of :math:`H + \\delta I`
+        without building the band again.
     """
 
     def __init__(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
-                 fixed: np.ndarray) -> None:
+                 fixed: np.ndarray = _NO_FIXED) -> None:
         N, ns, _ = blocks.shape
         nx = terminal.shape[0]
-        m = ns + nx
-        self.u, self.n = m - 1, N * ns + nx
-        a, b = np.triu_indices(m)
-        flat = (self.u + a - b) * self.n + b  # upper band storage, stage offset added below
-        offsets = np.arange(N) * ns
+        self.u, self.n = ns + nx - 1, N * ns + nx
+        a, b, index = _band_layout(N, ns, nx)
         h_max = max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diag(terminal)).max())
-        scale = FIX_PENALTY * (1.0 + h_max)
+        self.scale = FIX_PENALTY * (1.0 + h_max)
         E = np.concatenate([-A, -B, np.broadcast_to(np.eye(nx), (N, nx, nx))], axis=2)  # (N, nx, m)
-        G = scale * np.einsum("kia,kib->kab", E, E)
+        G = self.scale * (np.swapaxes(E, 1, 2) @ E)
         G[:, :ns, :ns] += blocks
         G[-1, ns:, ns:] += terminal
-        values = G[:, a, b]
-        index = flat[None, :] + offsets[:, None]
-        diagonal = np.zeros(self.n)
-        diagonal[:nx] = scale  # the rows fixing x_0
-        diagonal[fixed] += scale
-        band = np.bincount(index.ravel(), values.ravel(), minlength=(self.u + 1) * self.n)
-        self.ab = band.reshape(self.u + 1, self.n)
-        self.ab[self.u] += diagonal
+        band = np.bincount(index, G[:, a, b].ravel(), minlength=(self.u + 1) * self.n)
+        self.ab = band.reshape(self.u + 1, self.n)  # without the fixed variables' terms
+        self.ab[self.u, :nx] += self.scale  # the rows fixing x_0
+        self.fixed, self.delta = np.asarray(fixed, dtype=np.intp), 0.0
+
+    def on(self, fixed: np.ndarray) -> ActiveSetInertia:
+        """The same test with the variables ``fixed`` (indices in :math:`w`) instead (the band is shared)."""
+        other = copy.copy(self)
+        other.fixed = np.asarray(fixed, dtype=np.intp)
+        return other
+
+    def shifted(self, delta: float) -> ActiveSetInertia:
+        """The test of :math:`H + \\delta I` (on top of this one's shift; the band is shared)."""
+        other = copy.copy(self)
+        other.delta = self.delta + delta
+        return other
 
     def positive(self, delta: float = 0.0) -> bool:
         r"""True when :math:`M(\delta)` has a Cholesky factor: the reduced Hessian of :math:`H + \delta I` is
         positive definite."""
         ab = np.array(self.ab, order="F")
-        ab[self.u] += delta
+        ab[self.u] += self.delta + delta
+        ab[self.u, self.fixed] += self.scale
         _, info = dpbtrf(ab, lower=0, overwrite_ab=1)
         return info == 0

@@ -189,6 +189,13 @@ class _Candidate:
     delta: float = 0.0
     blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (for the inertia tests)
     terminal: np.ndarray | None = None
+    inertia: ActiveSetInertia | None = None  # inertia test of blocks on the dynamics null space (inertia_test)
+
+    def inertia_test(self, A: np.ndarray, B: np.ndarray) -> ActiveSetInertia:
+        """The :class:`ActiveSetInertia` of :attr:`blocks` without fixed variables, built at the first call."""
+        if self.inertia is None:
+            self.inertia = ActiveSetInertia(self.blocks, self.terminal, A, B)
+        return self.inertia
 
 
 def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blocks_fn, kind: str,
@@ -198,14 +205,20 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
         memory.skip -= 1
     elif kind != "gauss-newton":
         blocks, terminal = _shifted(blocks_fn(kind), 2.0 * problem.Q_terminal, memory.damping)
-        indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
-        yield _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
-                         terminal=terminal)
+        indefinite = not _positive_definite(blocks)
+        plain = _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
+                           terminal=terminal)
+        yield plain
         if indefinite:
-            convex, delta = convexify(blocks, terminal, A, B, b_dyn), 0.0
+            test = plain.inertia_test(A, B)
+
+            def trial(dl: float) -> Convexified | None:
+                # the banded Cholesky test first (one factorization); the Riccati sweep only where it passes
+                return convexify(*_shifted(blocks, terminal, dl), A, B, b_dyn) if test.positive(dl) else None
+
+            convex, delta = trial(0.0), 0.0
             if convex is None:  # inertia correction: H + delta I, delta growing geometrically
-                delta, convex = _correction(lambda dl: convexify(*_shifted(blocks, terminal, dl), A, B, b_dyn),
-                                            opts, memory)
+                delta, convex = _correction(trial, opts, memory)
             else:
                 memory.delta = 0.0
             if convex is None:
@@ -214,6 +227,15 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
                 yield _Candidate(kind, qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal),
                                  convex.gradient_shift, convex, delta)
     yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
+
+
+def _positive_definite(blocks: np.ndarray) -> bool:
+    """True when every stage block has a Cholesky factor (one batched call; cheaper than the eigenvalues)."""
+    try:
+        np.linalg.cholesky(blocks)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -242,7 +264,7 @@ def _active_set_inertia(cand: _Candidate, qp: OCPQP, A: np.ndarray, B: np.ndarra
     """The inertia test of an indefinite plain candidate on the fixed rows of the active-set iterate ``guess``
     (its last iterate when it did not settle)."""
     fixed = guess.fixed if guess.fixed is not None else guess.rows & ~qp.bound_soft
-    return ActiveSetInertia(cand.blocks, cand.terminal, A, B, qp.bound_var[fixed])
+    return cand.inertia_test(A, B).on(qp.bound_var[fixed])
 
 
 def _corrected(qp, problem, opts, cand, test: ActiveSetInertia, C, q, b, gaps, rho, guess, memory):
@@ -254,7 +276,7 @@ def _corrected(qp, problem, opts, cand, test: ActiveSetInertia, C, q, b, gaps, r
         return None, None
     blocks, terminal = _shifted(cand.blocks, cand.terminal, delta)
     corrected = _Candidate(cand.hessian, qp.hessian_matrix(problem, blocks, terminal), delta=delta, blocks=blocks,
-                           terminal=terminal)
+                           terminal=terminal, inertia=test.on(_NONE).shifted(delta))
     second = active_set_solve(qp, banded_kkt(qp), corrected.P, C, q, b, gaps, rho, guess.rows,
                               opts.active_set_iterations)
     return second, corrected
@@ -346,7 +368,7 @@ def solve_subproblem(
             # out rows the step crosses, and cost a second solve)
             in_qp = np.ones(qp.n_bounds, dtype=bool)
             rows = None
-        if cand.blocks is not None and not ActiveSetInertia(cand.blocks, cand.terminal, A, B, _NONE).positive():
+        if cand.blocks is not None and not cand.inertia_test(A, B).positive():
             # an interior-point backend needs a QP convex on its feasible set: this one is not (the
             # reduced Hessian on the dynamics null space is indefinite), its convexified form may be
             cand = next(candidates, None)
