@@ -56,6 +56,8 @@ from .qp import OCPQP
 __all__ = ["ActiveSetSolution", "BandedKKT", "KKTFactor", "active_set_solve", "banded_kkt", "determined_rows"]
 
 _INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
+_NO_INDEX = np.zeros(0, dtype=np.intp)
+_NO_ROWS = np.zeros(0, dtype=bool)  # the saturated mask of a QP without soft rows (never indexed into)
 FIX_PENALTY = 1e6  # fixed variables are held by this times 1 + max |H_jj| (also the inertia test's weight)
 STALL_LIMIT = 10  # iterations without a new fewest number of changes after which the method gives up
 
@@ -398,6 +400,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     both = np.bincount(var[start], minlength=qp.n_w) > 1  # both bounds of a variable: keep neither
     state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
+    any_soft, may_enter = bool(soft.any()), ~(determined & ~soft)  # a hard determined row never enters
     band = kkt.assemble(H, C)
     product = kkt.matvec_band(band)
     penalty, b_max = kkt.penalty(band), np.abs(b).max(initial=0.0)
@@ -407,10 +410,11 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     seen: set[bytes] = set()
     blocked = np.zeros(qp.n_bounds, dtype=bool)  # rows whose activation made the matrix singular
     for it in range(1, max_iterations + 1):
-        active, saturated = state == _ACTIVE, state == _SATURATED
+        active = state == _ACTIVE
+        saturated = state == _SATURATED if any_soft else _NO_ROWS
         fixed = var[active]
         q_it = q
-        if saturated.any():
+        if any_soft and saturated.any():
             q_it = q.copy()
             np.add.at(q_it, var[saturated], sign[saturated] * rho)
         values = sign[active] * gaps[active]
@@ -442,22 +446,30 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
                 return ActiveSetSolution(False, it, last.state != _INACTIVE)
             continue
         z = np.zeros(qp.n_bounds)
-        z[active] = -sign[active] * residual[fixed]
-        z[saturated] = rho
+        z_active = -sign[active] * residual[fixed]
+        z[active] = z_active
         excess = sign * d[var] - gaps  # > 0: the row is violated
-        tol_dual = 1e-9 * (1.0 + np.abs(z).max(initial=0.0))
         violated = excess > tol_primal
+        if any_soft:
+            z[saturated] = rho
+            tol_dual = 1e-9 * (1.0 + np.abs(z).max(initial=0.0))
+            saturate = np.flatnonzero(active & soft & (z > rho + tol_dual))
+            # a determined row is inactive, or saturated (soft); a violated hard one goes to the backend
+            relax = np.flatnonzero((saturated & (excess < -tol_primal)) | (determined & saturated & ~violated))
+            inactive = state == _INACTIVE
+        else:
+            tol_dual = 1e-9 * (1.0 + np.abs(z_active).max(initial=0.0))
+            saturate = relax = _NO_INDEX
+            inactive = ~active
         leave = np.flatnonzero(active & (z < -tol_dual))
-        saturate = np.flatnonzero(active & soft & (z > rho + tol_dual))
-        # a determined row is inactive, or saturated (soft); a violated hard one goes to the backend
-        relax = np.flatnonzero((saturated & (excess < -tol_primal)) | (determined & saturated & ~violated))
-        enter = np.flatnonzero(violated & (state == _INACTIVE) & ~(determined & ~soft))
+        entering = violated & inactive
+        enter = np.flatnonzero(entering & may_enter)
         enter = enter[np.argsort(-excess[enter] / (1.0 + qp.bound_scale[enter]))]  # most violated first
-        if np.any(violated & determined & ~soft):  # a hard bound x_0 already violates: the backend's case
+        if enter.size < np.count_nonzero(entering):  # a hard bound x_0 already violates: the backend's case
             return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)
         if not (leave.size or saturate.size or relax.size or enter.size):
             z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
-            slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft]
+            slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft] if any_soft else np.zeros(0)
             return ActiveSetSolution(True, it, state != _INACTIVE, d, x[kkt.pos_lam].reshape(qp.N + 1, qp.nx), z,
                                      slack, active)
         last = _Proposal(state, leave[np.argsort(z[leave])], saturate, relax, enter, determined)

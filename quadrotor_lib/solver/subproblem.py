@@ -8,7 +8,10 @@ goes to the backend with every bound row (the active set is not known, so screen
 leave out rows the step crosses and cost a second solve), and so do the later candidates of the
 same subproblem; and since an unsettled set tends to recur, the next 1, 2, 4, ... subproblems of
 the solve go straight to the backend, with every row too (reset by the next settled set), so that
-a problem on which the method does not work costs little more than the backend alone.
+a problem on which the method does not work costs little more than the backend alone. A set that
+does not settle on an *indefinite* QP (a Lagrangian Hessian) does not count: the method has no
+guarantee there, and the convex candidates that follow (convexified, Gauss-Newton) still try the
+active-set path (on the cart-pole swing-up this replaced two Clarabel solves by four KKT solves).
 
 **Bound screening** (backend QPs). Only the bound rows in the working set, or whose gap is below
 ``bound_screening`` times their scale, enter the QP. A solution of this relaxed QP that
@@ -40,9 +43,10 @@ stage blocks may be indefinite while the QP is convex where it matters:
    set*: :math:`H + \delta I` with the smallest :math:`\delta` of IPOPT's sequence
    (``inertia_delta_init`` or a third of the last one, times ``inertia_delta_growth``, up to
    ``inertia_delta_max``) that passes the same test, solved on the active-set path and tested again;
-3. then the inertia test of :mod:`~quadrotor_lib.solver.convexify` on the dynamics alone (a Riccati
-   sweep): if the reduced Hessian is positive definite the QP is sent in its convexified form (same
-   step); if not, the same correction without the active set;
+3. then the same inertia test on the dynamics alone (the band of step 1 without the fixed variables,
+   one banded Cholesky factorization per :math:`\delta`): where it passes, the Riccati sweep of
+   :mod:`~quadrotor_lib.solver.convexify` rewrites the QP in its convexified form (same step), tried
+   on the active-set path, then by the backend; if it fails, the same correction without the active set;
 4. then the Gauss-Newton Hessian :math:`H = \nabla^2 J` (convex by construction). After a
    fall-back the Lagrangian Hessian is skipped for 1, 2, 4, ... iterations, so a problem
    on which it keeps failing costs no more than Gauss-Newton.
@@ -362,8 +366,11 @@ def solve_subproblem(
             if guess.converged:  # rejected by a test on the Hessian: try the next one
                 cand = next(candidates, None)
                 continue
-            memory.active_set_failed()
-            try_active = False  # the later candidates of this subproblem go to the backend too
+            if cand.blocks is None:
+                memory.active_set_failed()
+                try_active = False  # the later candidates of this subproblem go to the backend too
+            # (on an indefinite QP the method has no guarantee: that it did not settle says nothing of the
+            # convex candidates that follow, which still try the active-set path)
             # the active set is not known: the backend QP gets every row (screening would likely leave
             # out rows the step crosses, and cost a second solve)
             in_qp = np.ones(qp.n_bounds, dtype=bool)
