@@ -26,9 +26,10 @@ that of the original QP; the dynamics multipliers map back by
 
 **Inertia correction.** When some :math:`M^{uu}_k` is not positive definite the
 reduced Hessian is indefinite, and :func:`~quadrotor_lib.solver.subproblem.solve_subproblem`
-applies IPOPT's rule: the recursion is run again on :math:`H + \delta I`, :math:`\delta`
-growing geometrically until it passes. Each trial costs one backward sweep of :math:`N`
-small dense operations (a failing sweep stops at the first failing stage), not a QP.
+applies IPOPT's rule: :math:`H + \delta I`, :math:`\delta` growing geometrically until the
+inertia test passes. Each trial is one banded Cholesky factorization (:class:`ActiveSetInertia`
+without fixed variables, the same question); the recursion runs once, at the :math:`\delta` that
+passed (a sweep is :math:`N` small dense operations in Python, about 20 times the factorization).
 
 **Inertia on an active set** (:class:`ActiveSetInertia`). The same question with the bound rows
 a QP solution holds active added to the dynamics (the second-order condition of that solution),
