@@ -121,11 +121,12 @@ class BandedKKT:
         return r, c, np.concatenate([Hc.data, Cc.data, Cc.data])
 
     def _band_index(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Flat index of entry (r, c) in the band, ``ab[kl + ku + r - c, c] = a[r, c]``."""
-        return (self.kl + self.ku + r - c) * self.n + c
+        """Flat index of entry (r, c) in the band, ``ab[kl + ku + r - c, c] = a[r, c]``, stored column by
+        column (Fortran order, LAPACK's)."""
+        return c * self.width + (self.kl + self.ku + r - c)
 
     def assemble(self, H: sp.csc_matrix, C: sp.csc_matrix) -> np.ndarray:
-        """Band of :math:`[H, C^T; C, 0]` in the layout of LAPACK ``gbtrf``."""
+        """Band of :math:`[H, C^T; C, 0]` in the layout of LAPACK ``gbtrf`` (Fortran order)."""
         band = np.zeros(self.width * self.n)
         patterns = (H.indices, H.indptr, C.indices, C.indptr)
         if all(np.array_equal(a, b) for a, b in zip(patterns, self._patterns, strict=True)):
@@ -133,7 +134,7 @@ class BandedKKT:
         else:
             r, c, v = self._coo(H, C)
             np.add.at(band, self._band_index(r, c), v)
-        return band.reshape(self.width, self.n)
+        return band.reshape(self.n, self.width).T
 
     def matvec_band(self, band: np.ndarray) -> np.ndarray:
         """The rows of ``band`` (:meth:`assemble`) that BLAS ``gbmv`` reads, in Fortran order (one copy)."""
@@ -155,7 +156,7 @@ class BandedKKT:
 
         Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular.
         """
-        ab = np.array(band, order="F")  # the layout LAPACK works in, so f2py does not copy again
+        ab = band.copy(order="F")  # the layout LAPACK works in, so f2py does not copy again
         ab[self.kl + self.ku, pos] += penalty
         lu, piv, info = dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
         if info != 0:
@@ -400,7 +401,9 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     both = np.bincount(var[start], minlength=qp.n_w) > 1  # both bounds of a variable: keep neither
     state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
-    any_soft, may_enter = bool(soft.any()), ~(determined & ~soft)  # a hard determined row never enters
+    any_soft, hard_determined = bool(soft.any()), determined & ~soft  # a hard determined row never enters
+    check_determined = bool(hard_determined.any())
+    sign_gaps = sign * gaps  # the value sigma_r g_r an active row fixes its variable at
     band = kkt.assemble(H, C)
     product = kkt.matvec_band(band)
     penalty, b_max = kkt.penalty(band), np.abs(b).max(initial=0.0)
@@ -417,7 +420,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         if any_soft and saturated.any():
             q_it = q.copy()
             np.add.at(q_it, var[saturated], sign[saturated] * rho)
-        values = sign[active] * gaps[active]
+        values = sign_gaps[active]
         try:
             x, new_factor = kkt.solve_stacked(band, factor, -q_it, b, fixed, values, offset, penalty)
             residual = _checked(kkt, product, x, q, q_it, b, b_max, fixed)
@@ -461,18 +464,19 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
             tol_dual = 1e-9 * (1.0 + np.abs(z_active).max(initial=0.0))
             saturate = relax = _NO_INDEX
             inactive = ~active
-        leave = np.flatnonzero(active & (z < -tol_dual))
-        entering = violated & inactive
-        enter = np.flatnonzero(entering & may_enter)
-        enter = enter[np.argsort(-excess[enter] / (1.0 + qp.bound_scale[enter]))]  # most violated first
-        if enter.size < np.count_nonzero(entering):  # a hard bound x_0 already violates: the backend's case
-            return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)
+        if check_determined and np.any(violated & hard_determined):  # a hard bound x_0 already violates:
+            return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)  # the backend's case
+        leave = np.flatnonzero(active)[z_active < -tol_dual]
+        enter = np.flatnonzero(violated & inactive)
+        if enter.size > 1:
+            enter = enter[np.argsort(-excess[enter] / (1.0 + qp.bound_scale[enter]))]  # most violated first
         if not (leave.size or saturate.size or relax.size or enter.size):
             z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
             slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft] if any_soft else np.zeros(0)
             return ActiveSetSolution(True, it, state != _INACTIVE, d, x[kkt.pos_lam].reshape(qp.N + 1, qp.nx), z,
                                      slack, active)
-        last = _Proposal(state, leave[np.argsort(z[leave])], saturate, relax, enter, determined)
+        last = _Proposal(state, leave[np.argsort(z[leave])] if leave.size > 1 else leave, saturate, relax, enter,
+                         determined)
         seen.add(state.tobytes())
         changes = leave.size + saturate.size + relax.size + enter.size
         if changes < fewest:
