@@ -258,7 +258,7 @@ class OptimalControlProblem:
         """Quadratic tracking cost (without the soft-bound penalty)."""
         dx = states - self.x_ref
         du = controls - self.u_ref
-        stage = np.einsum("ki,ij,kj->", dx[:-1], self.Q, dx[:-1]) + np.einsum("ki,ij,kj->", du, self.R, du)
+        stage = np.vdot(dx[:-1] @ self.Q, dx[:-1]) + np.vdot(du @ self.R, du)
         return float(stage + dx[-1] @ self.Q_terminal @ dx[-1])
 
     def state_bound_violation(self, states: np.ndarray) -> np.ndarray:

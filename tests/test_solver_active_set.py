@@ -261,3 +261,31 @@ def test_after_an_unsettled_set_the_backend_gets_every_row_once_per_iteration():
     n_bounds = OCPQP(problem).n_bounds
     assert all(h.qp_solves == 1 and h.qp_rows == n_bounds for h in skipped)
     assert all(h.qp_solves <= 1 for h in res.history)
+
+
+def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_the_active_set_path(monkeypatch):
+    """The active-set method has no guarantee on an indefinite QP: when it does not settle there, the
+    convex candidate after it (here Gauss-Newton) and the next subproblems still try it, and no QP goes
+    to the backend. Forced: the method fails on every indefinite QP, and the inertia test on the
+    dynamics alone fails (so neither the plain QP nor a convexified one may go to the backend)."""
+    from quadrotor_lib.solver.active_set import ActiveSetSolution
+    from quadrotor_lib.solver.convexify import ActiveSetInertia
+
+    real_solve, real_positive = subproblem.active_set_solve, ActiveSetInertia.positive
+    failed = []
+
+    def unsettled_when_indefinite(qp, kkt, H, *args):
+        if np.linalg.eigvalsh(H.toarray())[0] < -1e-9:
+            failed.append(True)
+            return ActiveSetSolution(False, 3, np.zeros(qp.n_bounds, dtype=bool))
+        return real_solve(qp, kkt, H, *args)
+
+    monkeypatch.setattr(subproblem, "active_set_solve", unsettled_when_indefinite)
+    monkeypatch.setattr(ActiveSetInertia, "positive", lambda self, delta=0.0: self.fixed.size > 0 and real_positive(
+        self, delta))
+    problem = cartpole(jacobians_only=True)
+    U0 = np.zeros((problem.horizon, problem.nu))
+    res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=6))
+    assert failed, "expected indefinite QPs in the first iterations"
+    assert any(h.hessian_fallback for h in res.history)
+    assert all(h.active_set and h.qp_solves == 0 for h in res.history)
