@@ -412,7 +412,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
                "the hand-written Hessian too; IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
                "iterations with H + delta I; *GN fallbacks*: iterations that used Gauss-Newton instead. Median "
                f"of {data['jacobian_reps']} interleaved rounds; *per-round x IPOPT*: the quartiles of the ratio "
-               "of the SQP's time to IPOPT's in the same round (how much the load of the shared machine moves it).",
+               "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]
         j_body = [[r["system"], r["label"], r["iterations"], bc.fmt(r.get("iterations_over_exact")),
                    r.get("qp_solves", ""), r.get("kkt_solves", ""), r.get("inertia_corrections", ""),
@@ -547,6 +547,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
                 macros[f"Jac{key}{word}RatioLow"] = bc.macro_value(r["ratio_round_q1"], 3) if r else na
                 macros[f"Jac{key}{word}RatioHigh"] = bc.macro_value(r["ratio_round_q3"], 3) if r else na
         auto, exact = by.get("auto"), by.get("exact")
+        macros[f"Jac{key}AutoTargetVerdict"] = target_verdict(auto) if auto else na
         macros[f"Jac{key}AutoKktPerIteration"] = (bc.macro_value(auto["kkt_solves"] / auto["iterations"], 2)
                                                   if auto and auto["iterations"] else na)
         macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
@@ -554,6 +555,21 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
     bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")
     return macros
+
+
+TIME_TARGET = 2.0  # issue 10: the Jacobians-only SQP within twice IPOPT's wall time
+
+
+def target_verdict(row: dict) -> str:
+    """Words for the report on how the rounds of ``row`` stand against :data:`TIME_TARGET` (quartiles and median)."""
+    q1, median, q3 = row["ratio_round_q1"], row["time_over_ipopt"], row["ratio_round_q3"]
+    if q3 <= TIME_TARGET:
+        return "met in at least three rounds of four"
+    if median <= TIME_TARGET:
+        return "met in the median but not in the upper quartile of the rounds"
+    if q1 <= TIME_TARGET:
+        return "missed in the median, met only in the lower quartile of the rounds"
+    return "missed in more than three rounds of four (even the lower quartile exceeds two)"
 
 
 def summary(data: dict, out: Path) -> str:

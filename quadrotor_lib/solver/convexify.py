@@ -28,8 +28,9 @@ that of the original QP; the dynamics multipliers map back by
 reduced Hessian is indefinite, and :func:`~quadrotor_lib.solver.subproblem.solve_subproblem`
 applies IPOPT's rule: :math:`H + \delta I`, :math:`\delta` growing geometrically until the
 inertia test passes. Each trial is one banded Cholesky factorization (:class:`ActiveSetInertia`
-without fixed variables, the same question); the recursion runs once, at the :math:`\delta` that
-passed (a sweep is :math:`N` small dense operations in Python, about 20 times the factorization).
+without fixed variables: the same question, asked slightly more strictly); the recursion runs only
+where it passes (a sweep is :math:`N` small dense operations in Python: 0.5 to 1 ms on the cart-pole
+with :math:`N = 80`, against about 0.03 ms for the factorization).
 
 **Inertia on an active set** (:class:`ActiveSetInertia`). The same question with the bound rows
 a QP solution holds active added to the dynamics (the second-order condition of that solution),
@@ -141,8 +142,9 @@ class ActiveSetInertia:
     :math:`\rho = \sigma = 10^6 (1 + \max_j |H_{jj}|)`, the scale with which
     :mod:`~quadrotor_lib.solver.active_set` fixes variables. The test never passes an indefinite
     reduced Hessian (a direction of negative curvature in that null space keeps its sign for any
-    :math:`\rho, \sigma`); it may refuse one whose smallest eigenvalue is below about
-    :math:`10^{-10}` of that scale, which the correction then treats as indefinite.
+    :math:`\rho, \sigma`); it may refuse a nearly singular one, which the correction then treats as
+    indefinite: in one-stage examples, a reduced curvature below :math:`10^{-9}` to :math:`10^{-7}` of
+    :math:`\max_j |H_{jj}|`, the more the stronger its coupling to the penalized directions.
 
     The fixed variables play the part of IPOPT's barrier term :math:`\Sigma = Z S^{-1}` on the
     bounds it sees active. Without them, an optimum whose Hessian is indefinite only along an

@@ -46,7 +46,13 @@ stage blocks may be indefinite while the QP is convex where it matters:
 3. then the same inertia test on the dynamics alone (the band of step 1 without the fixed variables,
    one banded Cholesky factorization per :math:`\delta`): where it passes, the Riccati sweep of
    :mod:`~quadrotor_lib.solver.convexify` rewrites the QP in its convexified form (same step), tried
-   on the active-set path, then by the backend; if it fails, the same correction without the active set;
+   on the active-set path, then by the backend; if it fails, the same correction without the active set.
+   The banded test is the stricter of the two (its finite penalty refuses a reduced curvature below
+   :math:`10^{-9}` to :math:`10^{-7}` of :math:`\max_j |H_{jj}|` in one-stage examples, the more the
+   stronger its coupling to the penalized directions, where the sweep accepts :math:`10^{-10}`), so
+   a nearly singular reduced Hessian gets :math:`\delta \ge` ``inertia_delta_init`` instead of none; the
+   sweep costs 0.5 to 1 ms in Python on the cart-pole (:math:`N = 80`) against about 0.03 ms for the
+   factorization. A corrected candidate's tests keep the penalty scale of the uncorrected one;
 4. then the Gauss-Newton Hessian :math:`H = \nabla^2 J` (convex by construction). After a
    fall-back the Lagrangian Hessian is skipped for 1, 2, 4, ... iterations, so a problem
    on which it keeps failing costs no more than Gauss-Newton.
@@ -209,7 +215,7 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
         memory.skip -= 1
     elif kind != "gauss-newton":
         blocks, terminal = _shifted(blocks_fn(kind), 2.0 * problem.Q_terminal, memory.damping)
-        indefinite = not _positive_definite(blocks)
+        indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
         plain = _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
                            terminal=terminal)
         yield plain
@@ -218,6 +224,7 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
 
             def trial(dl: float) -> Convexified | None:
                 # the banded Cholesky test first (one factorization); the Riccati sweep only where it passes
+                # (the test is slightly stricter than the sweep: see the module docstring)
                 return convexify(*_shifted(blocks, terminal, dl), A, B, b_dyn) if test.positive(dl) else None
 
             convex, delta = trial(0.0), 0.0
@@ -231,15 +238,6 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
                 yield _Candidate(kind, qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal),
                                  convex.gradient_shift, convex, delta)
     yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
-
-
-def _positive_definite(blocks: np.ndarray) -> bool:
-    """True when every stage block has a Cholesky factor (one batched call; cheaper than the eigenvalues)."""
-    try:
-        np.linalg.cholesky(blocks)
-    except np.linalg.LinAlgError:
-        return False
-    return True
 
 
 def _shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
