@@ -36,7 +36,7 @@ from solver_systems import (
 
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.ocp import OptimalControlProblem
-from quadrotor_lib.solver import InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
+from quadrotor_lib.solver import OCPQP, InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
 
 
 def dense_double_integrator_qp():
@@ -587,3 +587,24 @@ def test_wrong_callback_shapes_are_named():
     bad = double_integrator(dynamics=lambda X, U: X[:, :1])
     with pytest.raises(ValueError, match="problem.dynamics must"):
         solve_sqp(bad)
+
+
+def test_qp_matrices_do_not_share_the_structure_arrays():
+    """A backend may compact a matrix in place (qpsolvers' SIP wrapper calls ``eliminate_zeros``): the
+    Hessian and Jacobian ``OCPQP`` returns must not share index arrays with the structure it keeps."""
+    import scipy.sparse as sp
+
+
+    problem = double_integrator()
+    qp = OCPQP(problem)
+    N, nx, nu = problem.horizon, problem.nx, problem.nu
+    A, B = np.zeros((N, nx, nx)), np.zeros((N, nx, nu))  # explicit zeros in the Jacobian
+    C = qp.constraint_jacobian(A, B)
+    H = qp.hessian_matrix(problem, np.zeros((N, nx + nu, nx + nu)))
+    before = [qp.constraint_jacobian(np.ones((N, nx, nx)), np.ones((N, nx, nu))).nnz, qp.hessian_matrix(
+        problem, np.ones((N, nx + nu, nx + nu))).nnz]
+    for M in (C, H):
+        sp.csc_matrix(M, dtype=np.float64).eliminate_zeros()  # what the SIP wrapper does to its inputs
+    after = [qp.constraint_jacobian(np.ones((N, nx, nx)), np.ones((N, nx, nu))).nnz, qp.hessian_matrix(
+        problem, np.ones((N, nx + nu, nx + nu))).nnz]
+    assert after == before

@@ -208,7 +208,9 @@ class OCPQP:
         block (default :math:`2 Q_N`)."""
         terminal = 2.0 * problem.Q_terminal if terminal is None else terminal
         data = np.concatenate([blocks.ravel(), terminal.ravel()])
-        return sp.csc_matrix((data, self._h_indices, self._h_indptr), shape=(self.n_w, self.n_w))
+        # copies of the structure: scipy would share them, and a backend may compact a matrix in place
+        # (qpsolvers' SIP wrapper calls eliminate_zeros), which would corrupt the next QP's structure
+        return sp.csc_matrix((data, self._h_indices.copy(), self._h_indptr.copy()), shape=(self.n_w, self.n_w))
 
     def constraint_jacobian(self, A: np.ndarray, B: np.ndarray) -> sp.csc_matrix:
         """Jacobian of the equality constraints with respect to :math:`w`."""
@@ -220,7 +222,7 @@ class OCPQP:
         stage[:, : nx * (1 + nx)] = xcols.reshape(N, -1)
         stage[:, nx * (1 + nx) :] = -np.swapaxes(B, 1, 2).reshape(N, -1)
         data = np.concatenate([stage.ravel(), np.ones(nx)])
-        return sp.csc_matrix((data, self._c_indices, self._c_indptr), shape=(self.n_eq, self.n_w))
+        return sp.csc_matrix((data, self._c_indices.copy(), self._c_indptr.copy()), shape=(self.n_eq, self.n_w))
 
     def stage_vector(self, values: np.ndarray) -> np.ndarray:
         """A vector over :math:`w` from per-stage values (N, nx+nu); zero on :math:`x_N`."""
