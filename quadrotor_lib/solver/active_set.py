@@ -224,27 +224,27 @@ class BandedKKT:
         base[self.pos_lam] = rhs_lam
         target = np.zeros(self.n)
         target[pos] = values
+        tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)
         if factor is not None and factor.penalty == penalty:
-            added = pos[~factor.mask[pos]]
-            now = np.zeros(self.n, dtype=bool)
-            now[pos] = True
-            if now[factor.fixed].all() and added.size <= self.max_updates:
-                x = self._refine(factor, base, target, offset, added)
+            kept = factor.mask[pos]
+            added = pos[~kept]
+            # reusable when every factored variable is still fixed (the variables are distinct)
+            if np.count_nonzero(kept) == factor.fixed.size and added.size <= self.max_updates:
+                x = self._refine(factor, base, target, offset, added, tol)
                 if x is not None:
                     return x, factor
         factor = self.factor(band, np.sort(pos), penalty)
-        x = self._refine(factor, base, target, offset, pos[:0])
+        x = self._refine(factor, base, target, offset, pos[:0], tol)
         if x is None:
             raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
         return x, factor
 
     def _refine(self, factor: KKTFactor, base: np.ndarray, target: np.ndarray, offset: np.ndarray,
-                added: np.ndarray) -> np.ndarray | None:
+                added: np.ndarray, tol: float) -> np.ndarray | None:
         """Penalty solves on ``factor`` (plus the ``added`` positions fixed exactly) with corrected
-        targets until every fixed variable hits its value; None if that does not happen."""
+        targets until every fixed variable hits its value to ``tol``; None if that does not happen."""
         F, pen = factor.fixed, factor.penalty
         values = target[F]
-        tol = 1e-10 * (1.0 + np.abs(target).max(initial=0.0))
         if added.size:  # Schur complement on the added positions: x = y + Y mu, x[added] = target
             E = np.zeros((self.n, added.size))
             E[added, np.arange(added.size)] = 1.0
@@ -300,10 +300,10 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
 
 
 def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, q: np.ndarray, q_it: np.ndarray, b: np.ndarray,
-             b_max: float, fixed: np.ndarray) -> np.ndarray | None:
+             scale: float, fixed: np.ndarray) -> np.ndarray | None:
     r"""Residual test of a solve ``x`` (KKT order, :meth:`BandedKKT.solve_stacked`): the dynamics rows
     and the stationarity rows of the free variables (a numerically singular factorization passes
-    LAPACK's pivot test but not this one); ``b_max`` is :math:`\max |b|`.
+    LAPACK's pivot test but not this one); ``scale`` is :math:`1 + \max |q_{it}| + \max |b|`.
 
     ``band`` is the unfixed KKT matrix in the layout of BLAS ``gbmv`` (:meth:`BandedKKT.matvec_band`):
     one banded product gives :math:`H d + C^\top \lambda` and :math:`C d`.
@@ -317,7 +317,7 @@ def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, q: np.ndarray, q_i
     HdCl = Mx[kkt.pos_w]
     stationarity = HdCl + q_it
     stationarity[fixed] = 0.0
-    tol = 1e-9 * (1.0 + np.abs(q_it).max(initial=0.0) + b_max)
+    tol = 1e-9 * scale
     if np.abs(Mx[kkt.pos_lam] - b).max(initial=0.0) <= tol and (
         np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(x[kkt.pos_lam]).max(initial=0.0))
     ):
@@ -407,6 +407,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     band = kkt.assemble(H, C)
     product = kkt.matvec_band(band)
     penalty, b_max = kkt.penalty(band), np.abs(b).max(initial=0.0)
+    q_scale = 1.0 + np.abs(q).max(initial=0.0) + b_max  # the residual test's scale while no row is saturated
     factor, last, single = None, None, False
     fewest, stalled = np.inf, 0  # fewest changes an iteration asked for, iterations since
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
@@ -416,19 +417,20 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         active = state == _ACTIVE
         saturated = state == _SATURATED if any_soft else _NO_ROWS
         fixed = var[active]
-        q_it = q
+        q_it, scale = q, q_scale
         if any_soft and saturated.any():
             q_it = q.copy()
             np.add.at(q_it, var[saturated], sign[saturated] * rho)
+            scale = 1.0 + np.abs(q_it).max(initial=0.0) + b_max
         values = sign_gaps[active]
         try:
             x, new_factor = kkt.solve_stacked(band, factor, -q_it, b, fixed, values, offset, penalty)
-            residual = _checked(kkt, product, x, q, q_it, b, b_max, fixed)
+            residual = _checked(kkt, product, x, q, q_it, b, scale, fixed)
             if residual is None:
                 if new_factor is not factor:  # a fresh factorization that is numerically singular
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
                 x, new_factor = kkt.solve_stacked(band, None, -q_it, b, fixed, values, offset, penalty)
-                residual = _checked(kkt, product, x, q, q_it, b, b_max, fixed)
+                residual = _checked(kkt, product, x, q, q_it, b, scale, fixed)
                 if residual is None:
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
             factor = new_factor
