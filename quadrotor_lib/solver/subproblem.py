@@ -184,7 +184,6 @@ class HessianMemory:
         self.skip, self.backoff = self.backoff, 2 * self.backoff
 
 
-_NONE = np.zeros(0, dtype=int)  # no fixed variable
 _SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
 _DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
 _DAMPING_CAP = 1e4  # the damping stays below this multiple of damping_init
@@ -278,7 +277,7 @@ def _corrected(qp, problem, opts, cand, test: ActiveSetInertia, C, q, b, gaps, r
         return None, None
     blocks, terminal = _shifted(cand.blocks, cand.terminal, delta)
     corrected = _Candidate(cand.hessian, qp.hessian_matrix(problem, blocks, terminal), delta=delta, blocks=blocks,
-                           terminal=terminal, inertia=test.on(_NONE).shifted(delta))
+                           terminal=terminal, inertia=cand.inertia.shifted(delta))  # built for test
     second = active_set_solve(qp, banded_kkt(qp), corrected.P, C, q, b, gaps, rho, guess.rows,
                               opts.active_set_iterations)
     return second, corrected
