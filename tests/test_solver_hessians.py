@@ -147,6 +147,34 @@ def test_active_set_inertia_matches_the_dense_reduced_hessian():
     assert checked > 100
 
 
+def test_stage_block_indefiniteness_agrees_with_the_eigenvalues():
+    """The cheap verdicts of ``_indefinite`` (negative diagonal, Cholesky) give eigvalsh's answer on positive
+    definite, singular positive semidefinite, indefinite and off-diagonally indefinite stacks."""
+    from quadrotor_lib.solver.subproblem import _indefinite
+
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for trial in range(200):
+        N, ns = int(rng.integers(1, 8)), int(rng.integers(1, 6))
+        M = rng.normal(size=(N, ns, ns))
+        kind = trial % 4
+        if kind == 0:  # positive definite
+            blocks = M @ np.swapaxes(M, 1, 2) + 0.1 * np.eye(ns)
+        elif kind == 1:  # positive semidefinite, singular (a zero column and row)
+            blocks = M @ np.swapaxes(M, 1, 2)
+            blocks[:, :, 0] = blocks[:, 0, :] = 0.0
+        elif kind == 2:  # symmetric, usually indefinite
+            blocks = 0.5 * (M + np.swapaxes(M, 1, 2))
+        else:  # positive diagonal, indefinite through a large off-diagonal pair
+            blocks = np.broadcast_to(np.eye(ns), (N, ns, ns)).copy()
+            if ns > 1:
+                blocks[-1, 0, 1] = blocks[-1, 1, 0] = 3.0
+        expected = bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
+        assert _indefinite(blocks) == expected, (trial, kind)
+        kinds.add((kind, expected))
+    assert {(0, False), (2, True), (3, True)} <= kinds
+
+
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():
     """Negative curvature on a variable the active set holds at its bound does not count."""
     from quadrotor_lib.solver.convexify import ActiveSetInertia

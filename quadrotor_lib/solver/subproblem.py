@@ -214,7 +214,7 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
         memory.skip -= 1
     elif kind != "gauss-newton":
         blocks, terminal = _shifted(blocks_fn(kind), 2.0 * problem.Q_terminal, memory.damping)
-        indefinite = np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0
+        indefinite = _indefinite(blocks)
         plain = _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
                            terminal=terminal)
         yield plain
@@ -237,6 +237,19 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
                 yield _Candidate(kind, qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal),
                                  convex.gradient_shift, convex, delta)
     yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
+
+
+def _indefinite(blocks: np.ndarray) -> bool:
+    """True when a stage block has a negative eigenvalue (``eigvalsh``'s verdict), with the cheap verdicts
+    first: a clearly negative diagonal entry (a negative eigenvalue), or a Cholesky factor of every block."""
+    diagonal = np.diagonal(blocks, axis1=1, axis2=2)
+    if diagonal.min() < -1e-8 * np.abs(diagonal).max():  # min eig <= min diag, far beyond eigvalsh's rounding
+        return True
+    try:
+        np.linalg.cholesky(blocks)
+    except np.linalg.LinAlgError:
+        return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)  # singular, or indefinite off the diagonal
+    return False
 
 
 def _shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
