@@ -33,7 +33,8 @@ def _captured_qps(min_altitude, steps=60, seed=0):
 
     def spy(*args):
         out = real(*args)
-        calls.append((args, out.iterations))
+        qp, kkt, H, C, *rest = args  # the SQP passes the values of OCPQP's structure: keep the matrices
+        calls.append(((qp, kkt, qp.hessian_csc(H), qp.constraint_csc(C), *rest), out.iterations))
         return out
 
     subproblem.active_set_solve = spy
@@ -86,6 +87,19 @@ def test_active_set_solution_is_the_qp_solution(mpc_qps):
         assert excess[~qp.bound_soft].max(initial=-1.0) <= 1e-9 * scale  # feasible for every row
         hard = ~qp.bound_soft
         assert np.abs(z[hard] * excess[hard]).max(initial=0.0) <= 1e-7 * (1.0 + z.max(initial=0.0))
+
+
+def test_value_arrays_give_the_sparse_matrices_solution(mpc_qps):
+    """The SQP's call with the value arrays of OCPQP's structure solves the same QP as with its CSC matrices."""
+    for args in _pick(mpc_qps, count=3):
+        qp, kkt, H, C, *rest = args
+        sparse = active_set_solve(*args)
+        values = active_set_solve(qp, kkt, H.data, C.data, *rest)
+        assert sparse.converged and values.converged and sparse.iterations == values.iterations
+        for a, b in ((sparse.d, values.d), (sparse.lam, values.lam), (sparse.z, values.z)):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(TypeError, match="both"):
+        active_set_solve(qp, kkt, H.data, C, *rest)
 
 
 def test_start_set_does_not_change_the_solution(mpc_qps):
@@ -275,7 +289,7 @@ def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_th
     failed = []
 
     def unsettled_when_indefinite(qp, kkt, H, *args):
-        if np.linalg.eigvalsh(H.toarray())[0] < -1e-9:
+        if np.linalg.eigvalsh(qp.hessian_csc(H).toarray())[0] < -1e-9:
             failed.append(True)
             return ActiveSetSolution(False, 3, np.zeros(qp.n_bounds, dtype=bool))
         return real_solve(qp, kkt, H, *args)

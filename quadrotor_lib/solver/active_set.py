@@ -125,9 +125,19 @@ class BandedKKT:
         column (Fortran order, LAPACK's)."""
         return c * self.width + (self.kl + self.ku + r - c)
 
-    def assemble(self, H: sp.csc_matrix, C: sp.csc_matrix) -> np.ndarray:
-        """Band of :math:`[H, C^T; C, 0]` in the layout of LAPACK ``gbtrf`` (Fortran order)."""
+    def assemble(self, H: sp.csc_matrix | np.ndarray, C: sp.csc_matrix | np.ndarray) -> np.ndarray:
+        """Band of :math:`[H, C^T; C, 0]` in the layout of LAPACK ``gbtrf`` (Fortran order).
+
+        ``H`` and ``C`` are CSC matrices, or the 1-D value arrays of the structure
+        :class:`~quadrotor_lib.solver.qp.OCPQP` builds (:meth:`~quadrotor_lib.solver.qp.OCPQP.hessian_values`,
+        :meth:`~quadrotor_lib.solver.qp.OCPQP.constraint_values`), which skip building the sparse matrices.
+        """
         band = np.zeros(self.width * self.n)
+        if isinstance(H, np.ndarray) or isinstance(C, np.ndarray):
+            if not (isinstance(H, np.ndarray) and isinstance(C, np.ndarray)):
+                raise TypeError("H and C must both be sparse matrices or both be value arrays of OCPQP's structure")
+            band[self._flat] = np.concatenate([H, C, C])
+            return band.reshape(self.n, self.width).T
         patterns = (H.indices, H.indptr, C.indices, C.indptr)
         if all(np.array_equal(a, b) for a, b in zip(patterns, self._patterns, strict=True)):
             band[self._flat] = np.concatenate([H.data, C.data, C.data])  # the structure OCPQP builds
@@ -325,30 +335,38 @@ def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, q: np.ndarray, q_i
     return None
 
 
-def _csc(M) -> sp.csc_matrix:
-    """``M`` as a CSC matrix (itself when it is one already)."""
+def _csc(M) -> sp.csc_matrix | np.ndarray:
+    """``M`` as a CSC matrix (itself when it is one already, or when it is a 1-D array of the values of
+    OCPQP's structure)."""
+    if isinstance(M, np.ndarray) and M.ndim == 1:
+        return M
     return M if sp.issparse(M) and M.format == "csc" else sp.csc_matrix(M)
 
 
-def determined_rows(qp: OCPQP, C: sp.csc_matrix) -> np.ndarray:
+def determined_rows(qp: OCPQP, C: sp.csc_matrix | np.ndarray) -> np.ndarray:
     """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (zero row of :math:`B_0`).
 
     Parameters
     ----------
     qp : OCPQP
         Layout of the bound rows.
-    C : scipy.sparse.csc_matrix
-        Equality Jacobian of the QP (its :math:`u_0` columns hold :math:`-B_0`).
+    C : scipy.sparse.csc_matrix or ndarray
+        Equality Jacobian of the QP (its :math:`u_0` columns hold :math:`-B_0`), or its values in
+        OCPQP's structure (:meth:`~quadrotor_lib.solver.qp.OCPQP.constraint_values`).
 
     Returns
     -------
     ndarray of bool, shape (n_bounds,)
         Rows :math:`x_0` fixes: never active in the active-set method.
     """
+    if isinstance(C, np.ndarray):
+        indptr, indices, data = qp._c_indptr, qp._c_indices, C
+    else:
+        indptr, indices, data = C.indptr, C.indices, C.data
     reached = np.zeros(qp.nx, dtype=bool)
     for col in qp.u_idx[0]:  # columns of u_0 in C hold -B_0 (rows of x_1)
-        span = slice(C.indptr[col], C.indptr[col + 1])
-        rows = C.indices[span][C.data[span] != 0.0]
+        span = slice(indptr[col], indptr[col + 1])
+        rows = indices[span][data[span] != 0.0]
         reached[rows[(rows >= qp.nx) & (rows < 2 * qp.nx)] - qp.nx] = True
     rows, comps = _stage_one_rows(qp)
     out = np.zeros(qp.n_bounds, dtype=bool)
@@ -381,8 +399,9 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
         Layout of the bound rows.
     kkt : BandedKKT
         Banded KKT structure of ``qp``.
-    H, C : sparse matrix
-        QP Hessian (n_w, n_w) and equality Jacobian (n_eq, n_w).
+    H, C : sparse matrix or ndarray
+        QP Hessian (n_w, n_w) and equality Jacobian (n_eq, n_w), or both as their 1-D value arrays
+        in OCPQP's structure (:meth:`BandedKKT.assemble`).
     q, b : ndarray
         Gradient (n_w,) and equality right-hand side (n_eq,).
     gaps : ndarray, shape (n_bounds,)

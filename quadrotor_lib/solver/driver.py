@@ -160,10 +160,10 @@ def solve_sqp(
             A, B, differences = jacobians_with_differences(problem, X[:-1], U)
         else:
             (A, B), differences = problem.dynamics_jacobians(X[:-1], U), None
-        C = qp.constraint_jacobian(A, B)
+        C = qp.constraint_values(A, B)  # the sparse matrix is built only if a backend QP needs it
         grad = qp.gradient(problem, X, U)
         gaps = qp.bound_gaps(w)
-        dual = grad + C.T @ lam.ravel() + qp.bound_multipliers(z)
+        dual = grad + qp.constraint_transpose_product(A, B, lam) + qp.bound_multipliers(z)
         kkt = kkt_measures(defects, viol, dual, lam, z, gaps, qp.bound_soft, rho_soft, opts.multiplier_scale)
         acceptable = kkt.acceptable(opts)
         n_acceptable = n_acceptable + 1 if acceptable else 0

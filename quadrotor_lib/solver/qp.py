@@ -201,19 +201,28 @@ class OCPQP:
         return last
 
     # ----------------------------------------------------------------- pieces
+    def hessian_values(self, problem: OptimalControlProblem, blocks: np.ndarray,
+                       terminal: np.ndarray | None = None) -> np.ndarray:
+        """Values of the block-diagonal Hessian in the CSC structure of :meth:`hessian_matrix` (its ``data``),
+        from the stage blocks and the terminal block (default :math:`2 Q_N`)."""
+        terminal = 2.0 * problem.Q_terminal if terminal is None else terminal
+        return np.concatenate([blocks.ravel(), terminal.ravel()])
+
+    def hessian_csc(self, values: np.ndarray) -> sp.csc_matrix:
+        """The sparse Hessian (n_w, n_w) with the :meth:`hessian_values` ``values``."""
+        # copies of the structure: scipy would share them, and a backend may compact a matrix in place
+        # (qpsolvers' SIP wrapper calls eliminate_zeros), which would corrupt the next QP's structure
+        return sp.csc_matrix((values, self._h_indices.copy(), self._h_indptr.copy()), shape=(self.n_w, self.n_w))
+
     def hessian_matrix(
         self, problem: OptimalControlProblem, blocks: np.ndarray, terminal: np.ndarray | None = None
     ) -> sp.csc_matrix:
         """Sparse block-diagonal Hessian (n_w, n_w) from the stage blocks and the terminal
         block (default :math:`2 Q_N`)."""
-        terminal = 2.0 * problem.Q_terminal if terminal is None else terminal
-        data = np.concatenate([blocks.ravel(), terminal.ravel()])
-        # copies of the structure: scipy would share them, and a backend may compact a matrix in place
-        # (qpsolvers' SIP wrapper calls eliminate_zeros), which would corrupt the next QP's structure
-        return sp.csc_matrix((data, self._h_indices.copy(), self._h_indptr.copy()), shape=(self.n_w, self.n_w))
+        return self.hessian_csc(self.hessian_values(problem, blocks, terminal))
 
-    def constraint_jacobian(self, A: np.ndarray, B: np.ndarray) -> sp.csc_matrix:
-        """Jacobian of the equality constraints with respect to :math:`w`."""
+    def constraint_values(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Values of the equality Jacobian in the CSC structure of :meth:`constraint_jacobian` (its ``data``)."""
         N, nx = self.N, self.nx
         stage = np.empty((N, self._c_stage_nnz))
         xcols = np.empty((N, nx, 1 + nx))
@@ -221,8 +230,34 @@ class OCPQP:
         xcols[:, :, 1:] = -np.swapaxes(A, 1, 2)
         stage[:, : nx * (1 + nx)] = xcols.reshape(N, -1)
         stage[:, nx * (1 + nx) :] = -np.swapaxes(B, 1, 2).reshape(N, -1)
-        data = np.concatenate([stage.ravel(), np.ones(nx)])
-        return sp.csc_matrix((data, self._c_indices.copy(), self._c_indptr.copy()), shape=(self.n_eq, self.n_w))
+        return np.concatenate([stage.ravel(), np.ones(nx)])
+
+    def constraint_csc(self, values: np.ndarray) -> sp.csc_matrix:
+        """The sparse equality Jacobian (n_eq, n_w) with the :meth:`constraint_values` ``values``."""
+        return sp.csc_matrix((values, self._c_indices.copy(), self._c_indptr.copy()), shape=(self.n_eq, self.n_w))
+
+    def constraint_jacobian(self, A: np.ndarray, B: np.ndarray) -> sp.csc_matrix:
+        """Jacobian of the equality constraints with respect to :math:`w`."""
+        return self.constraint_csc(self.constraint_values(A, B))
+
+    def constraint_transpose_product(self, A: np.ndarray, B: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        r""":math:`C^\top \lambda` from the Jacobians, without the sparse matrix: on :math:`x_k`,
+        :math:`\lambda_k - A_k^\top \lambda_{k+1}` (:math:`\lambda_N` on :math:`x_N`), on :math:`u_k`,
+        :math:`-B_k^\top \lambda_{k+1}`; ``lam`` has shape (N+1, nx).
+
+        The sums run in the order of the sparse product ``constraint_jacobian(A, B).T @ lam.ravel()``
+        (row by row of :math:`\lambda_{k+1}`), so the result is the same to the last bit.
+        """
+        gx = 0.0 + lam  # the sparse product starts each sum at 0, then adds 1 * lambda_k
+        gu = np.zeros((self.N, self.nu))
+        nxt = lam[1:]
+        for j in range(self.nx):
+            gx[:-1] += -A[:, j, :] * nxt[:, j, None]
+            gu += -B[:, j, :] * nxt[:, j, None]
+        out = np.empty(self.n_w)
+        out[self.x_idx] = gx
+        out[self.u_idx] = gu
+        return out
 
     def stage_vector(self, values: np.ndarray) -> np.ndarray:
         """A vector over :math:`w` from per-stage values (N, nx+nu); zero on :math:`x_N`."""

@@ -192,13 +192,22 @@ _DAMPING_CAP = 1e4  # the damping stays below this multiple of damping_init
 @dataclass
 class _Candidate:
     hessian: str
-    P: object  # sparse Hessian of the QP sent to the backend
+    qp: OCPQP
+    values: np.ndarray  # the QP Hessian's values in OCPQP's structure (what the active-set path reads)
     q_shift: np.ndarray | None = None  # gradient correction of a convexified QP
     convex: Convexified | None = None
     delta: float = 0.0
     blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (for the inertia tests)
     terminal: np.ndarray | None = None
     inertia: ActiveSetInertia | None = None  # inertia test of blocks on the dynamics null space (inertia_test)
+    _P: object = None
+
+    @property
+    def P(self):
+        """The sparse QP Hessian (the backend's, and the curvature test's), built at the first use."""
+        if self._P is None:
+            self._P = self.qp.hessian_csc(self.values)
+        return self._P
 
     def inertia_test(self, A: np.ndarray, B: np.ndarray) -> ActiveSetInertia:
         """The :class:`ActiveSetInertia` of :attr:`blocks` without fixed variables, built at the first call."""
@@ -215,8 +224,8 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
     elif kind != "gauss-newton":
         blocks, terminal = _shifted(blocks_fn(kind), 2.0 * problem.Q_terminal, memory.damping)
         indefinite = _indefinite(blocks)
-        plain = _Candidate(kind, qp.hessian_matrix(problem, blocks, terminal), blocks=blocks if indefinite else None,
-                           terminal=terminal)
+        plain = _Candidate(kind, qp, qp.hessian_values(problem, blocks, terminal),
+                           blocks=blocks if indefinite else None, terminal=terminal)
         yield plain
         if indefinite:
             test = plain.inertia_test(A, B)
@@ -234,9 +243,9 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
             if convex is None:
                 memory.gave_up()
             else:
-                yield _Candidate(kind, qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal),
+                yield _Candidate(kind, qp, qp.hessian_values(problem, convex.blocks, terminal=convex.terminal),
                                  convex.gradient_shift, convex, delta)
-    yield _Candidate("gauss-newton", qp.hessian_matrix(problem, blocks_fn("gauss-newton")))
+    yield _Candidate("gauss-newton", qp, qp.hessian_values(problem, blocks_fn("gauss-newton")))
 
 
 def _indefinite(blocks: np.ndarray) -> bool:
@@ -289,9 +298,9 @@ def _corrected(qp, problem, opts, cand, test: ActiveSetInertia, C, q, b, gaps, r
     if not passed:
         return None, None
     blocks, terminal = _shifted(cand.blocks, cand.terminal, delta)
-    corrected = _Candidate(cand.hessian, qp.hessian_matrix(problem, blocks, terminal), delta=delta, blocks=blocks,
+    corrected = _Candidate(cand.hessian, qp, qp.hessian_values(problem, blocks, terminal), delta=delta, blocks=blocks,
                            terminal=terminal, inertia=cand.inertia.shifted(delta))  # built for test
-    second = active_set_solve(qp, banded_kkt(qp), corrected.P, C, q, b, gaps, rho, guess.rows,
+    second = active_set_solve(qp, banded_kkt(qp), corrected.values, C, q, b, gaps, rho, guess.rows,
                               opts.active_set_iterations)
     return second, corrected
 
@@ -315,11 +324,12 @@ def solve_subproblem(
     """Solve the SQP subproblem with bound screening and the Hessian safeguards (module docstring).
 
     ``blocks_fn(kind)`` returns the stage blocks of the Hessian of that kind; ``A``, ``B``
-    are the dynamics Jacobians and ``C`` the equality Jacobian; ``working_set`` (bool, one
-    per bound row) is where the active-set path starts and forces rows into a backend QP;
-    ``qp_kwargs`` go to the backend; ``memory`` is read and updated. ``backend_time`` of the
-    result is the whole QP-solve time (active-set iterations and backend calls); ``slack``
-    has one entry per soft row of the QP that was solved (all soft rows on the active-set path).
+    are the dynamics Jacobians and ``C`` the values of the equality Jacobian in OCPQP's structure
+    (:meth:`~quadrotor_lib.solver.qp.OCPQP.constraint_values`; the CSC matrix is built only for a
+    backend QP); ``working_set`` (bool, one per bound row) is where the active-set path starts and
+    forces rows into a backend QP; ``qp_kwargs`` go to the backend; ``memory`` is read and updated.
+    ``backend_time`` of the result is the whole QP-solve time (active-set iterations and backend
+    calls); ``slack`` has one entry per soft row of the QP that was solved (all soft rows on the active-set path).
     """
     t0 = time.perf_counter()
     backend_time = 0.0
@@ -338,13 +348,13 @@ def solve_subproblem(
     resolved = False
     candidates = _candidates(qp, problem, opts, blocks_fn, kind, A, B, -defects[1:], memory)
     cand = next(candidates)
-    rows = G = None
+    rows = G = C_sparse = None
     while cand is not None:
         q = grad if cand.q_shift is None else grad + qp.stage_vector(cand.q_shift)
         plain = cand.hessian != "gauss-newton" and cand.convex is None
         if try_active and not resolved:
             t_b = time.perf_counter()
-            guess = active_set_solve(qp, banded_kkt(qp), cand.P, C, q, b, gaps, rho, working_set,
+            guess = active_set_solve(qp, banded_kkt(qp), cand.values, C, q, b, gaps, rho, working_set,
                                      opts.active_set_iterations)
             kkt_solves += guess.iterations
             accepted = guess.converged
@@ -390,11 +400,13 @@ def solve_subproblem(
             # reduced Hessian on the dynamics null space is indefinite), its convexified form may be
             cand = next(candidates, None)
             continue
+        if C_sparse is None:  # the backend's (the active-set path reads the values)
+            C_sparse = qp.constraint_csc(C) if isinstance(C, np.ndarray) else C
         if rows is None:
             rows = np.flatnonzero(in_qp)
             G, h, q_s = qp.inequalities(rows, gaps, rho)
             n_s = q_s.size
-            C_pad = pad_columns(C, n_s)
+            C_pad = pad_columns(C_sparse, n_s)
         t_b = time.perf_counter()
         outcome = solve_qp(opts.qp_solver, qpsolvers.Problem(
             pad_columns(cand.P, n_s, square=True), np.concatenate([q, q_s]), G, h, C_pad, b), qp_kwargs)
@@ -409,7 +421,7 @@ def solve_subproblem(
             cand = next(candidates, None)
             continue
         d = sol.x[: qp.n_w]
-        eq_res = np.abs(C @ d - b).max(initial=0.0)
+        eq_res = np.abs(C_sparse @ d - b).max(initial=0.0)
         curvature = float(d @ (cand.P @ d))
         # the curvature test guards a plain Lagrangian Hessian only: a convexified one passed
         # the inertia test, Gauss-Newton is convex already
@@ -430,7 +442,7 @@ def solve_subproblem(
                 rows = np.flatnonzero(in_qp)
                 G, h, q_s = qp.inequalities(rows, gaps, rho)
                 n_s = q_s.size
-                C_pad = pad_columns(C, n_s)
+                C_pad = pad_columns(C_sparse, n_s)
                 resolved = True
                 continue
         z = np.zeros(qp.n_bounds)
