@@ -359,19 +359,32 @@ def determined_rows(qp: OCPQP, C: sp.csc_matrix | np.ndarray) -> np.ndarray:
     ndarray of bool, shape (n_bounds,)
         Rows :math:`x_0` fixes: never active in the active-set method.
     """
-    if isinstance(C, np.ndarray):
-        indptr, indices, data = qp._c_indptr, qp._c_indices, C
-    else:
-        indptr, indices, data = C.indptr, C.indices, C.data
     reached = np.zeros(qp.nx, dtype=bool)
-    for col in qp.u_idx[0]:  # columns of u_0 in C hold -B_0 (rows of x_1)
-        span = slice(indptr[col], indptr[col + 1])
-        rows = indices[span][data[span] != 0.0]
-        reached[rows[(rows >= qp.nx) & (rows < 2 * qp.nx)] - qp.nx] = True
+    if isinstance(C, np.ndarray):  # OCPQP's structure: the entries of -B_0 are at known positions
+        entries, components = _b0_entries(qp)
+        reached[components[C[entries] != 0.0]] = True
+    else:
+        for col in qp.u_idx[0]:  # columns of u_0 in C hold -B_0 (rows of x_1)
+            span = slice(C.indptr[col], C.indptr[col + 1])
+            rows = C.indices[span][C.data[span] != 0.0]
+            reached[rows[(rows >= qp.nx) & (rows < 2 * qp.nx)] - qp.nx] = True
     rows, comps = _stage_one_rows(qp)
     out = np.zeros(qp.n_bounds, dtype=bool)
     out[rows] = ~reached[comps]
     return out
+
+
+def _b0_entries(qp: OCPQP) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of the entries of :math:`-B_0` in the values of OCPQP's Jacobian, and their components of
+    :math:`x_1` (kept on ``qp``)."""
+    cached = getattr(qp, "_b0_entries", None)
+    if cached is None:
+        cols = qp.u_idx[0]
+        entries = np.concatenate([np.arange(qp._c_indptr[c], qp._c_indptr[c + 1]) for c in cols])
+        rows = qp._c_indices[entries]
+        keep = (rows >= qp.nx) & (rows < 2 * qp.nx)
+        cached = qp._b0_entries = (entries[keep], rows[keep] - qp.nx)
+    return cached
 
 
 def _stage_one_rows(qp: OCPQP) -> tuple[np.ndarray, np.ndarray]:
@@ -421,7 +434,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     state = np.where(start & ~both[var], _ACTIVE, _INACTIVE).astype(np.int8)
     tol_primal = 1e-9 * (1.0 + qp.bound_scale)
     any_soft, hard_determined = bool(soft.any()), determined & ~soft  # a hard determined row never enters
-    check_determined = bool(hard_determined.any())
+    hard_determined_rows = np.flatnonzero(hard_determined)
     sign_gaps = sign * gaps  # the value sigma_r g_r an active row fixes its variable at
     band = kkt.assemble(H, C)
     product = kkt.matvec_band(band)
@@ -485,7 +498,7 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
             tol_dual = 1e-9 * (1.0 + np.abs(z_active).max(initial=0.0))
             saturate = relax = _NO_INDEX
             inactive = ~active
-        if check_determined and np.any(violated & hard_determined):  # a hard bound x_0 already violates:
+        if hard_determined_rows.size and violated[hard_determined_rows].any():  # a hard bound x_0 already violates:
             return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)  # the backend's case
         leave = np.flatnonzero(active)[z_active < -tol_dual]
         enter = np.flatnonzero(violated & inactive)
@@ -534,11 +547,17 @@ def _next_state(p: _Proposal, single: bool, blocked: np.ndarray, limit: int | No
     negative multiplier leaves."""
     new = p.state.copy()
     enter = p.enter[~blocked[p.enter]][:limit]
+    # every proposed change is a real one (the four lists are disjoint and each changes its rows' state)
     if not single:
+        if not (p.leave.size or p.saturate.size or p.relax.size or enter.size):
+            return None
         new[p.leave] = _INACTIVE
-        new[p.saturate] = _SATURATED
-        new[p.relax] = np.where(p.determined[p.relax], _INACTIVE, _ACTIVE)
-        new[enter] = np.where(p.determined[enter], _SATURATED, _ACTIVE)
+        if p.saturate.size:
+            new[p.saturate] = _SATURATED
+        if p.relax.size:
+            new[p.relax] = np.where(p.determined[p.relax], _INACTIVE, _ACTIVE)
+        if enter.size:
+            new[enter] = np.where(p.determined[enter], _SATURATED, _ACTIVE)
     elif enter.size:
         new[enter[0]] = _SATURATED if p.determined[enter[0]] else _ACTIVE
     elif p.leave.size:
@@ -549,4 +568,4 @@ def _next_state(p: _Proposal, single: bool, blocked: np.ndarray, limit: int | No
         new[p.relax[0]] = _INACTIVE if p.determined[p.relax[0]] else _ACTIVE
     else:
         return None
-    return None if np.array_equal(new, p.state) else new
+    return new
