@@ -225,13 +225,22 @@ class BandedKKT:
                       penalty: float | None = None) -> tuple[np.ndarray, KKTFactor]:
         """:meth:`solve` returning the solution in KKT order (:math:`d` at ``pos_w``, :math:`\\lambda` at
         ``pos_lam``); ``penalty`` is :meth:`penalty` of ``band`` (computed when None)."""
-        pos = self.pos_w[fixed]
-        values = np.asarray(values, dtype=float)
         if penalty is None:
             penalty = self.penalty(band)
+        return self.solve_at(band, factor, self.stacked(rhs_w, rhs_lam), self.pos_w[fixed],
+                             np.asarray(values, dtype=float), offset, penalty)
+
+    def stacked(self, rhs_w: np.ndarray, rhs_lam: np.ndarray) -> np.ndarray:
+        """The right-hand side ``(rhs_w, rhs_lam)`` in KKT order."""
         base = np.empty(self.n)
         base[self.pos_w] = rhs_w
         base[self.pos_lam] = rhs_lam
+        return base
+
+    def solve_at(self, band: np.ndarray, factor: KKTFactor | None, base: np.ndarray, pos: np.ndarray,
+                 values: np.ndarray, offset: np.ndarray, penalty: float) -> tuple[np.ndarray, KKTFactor]:
+        """:meth:`solve_stacked` with the right-hand side in KKT order (:meth:`stacked`) and the fixed
+        variables given by their KKT positions ``pos`` (``pos_w[fixed]``)."""
         target = np.zeros(self.n)
         target[pos] = values
         tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)
@@ -309,29 +318,32 @@ def banded_kkt(qp: OCPQP) -> BandedKKT:
     return kkt
 
 
-def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, q: np.ndarray, q_it: np.ndarray, b: np.ndarray,
-             scale: float, fixed: np.ndarray) -> np.ndarray | None:
-    r"""Residual test of a solve ``x`` (KKT order, :meth:`BandedKKT.solve_stacked`): the dynamics rows
-    and the stationarity rows of the free variables (a numerically singular factorization passes
-    LAPACK's pivot test but not this one); ``scale`` is :math:`1 + \max |q_{it}| + \max |b|`.
+def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, base: np.ndarray, pos: np.ndarray, scale: float,
+             q_fixed: np.ndarray | None = None) -> np.ndarray | None:
+    r"""Residual test of a solve ``x`` (KKT order, :meth:`BandedKKT.solve_at`) of the system with the
+    right-hand side ``base`` (:math:`[-q_{it}; b]` in KKT order) and the variables at the KKT positions
+    ``pos`` fixed: the dynamics rows and the stationarity rows of the free variables (a numerically
+    singular factorization passes LAPACK's pivot test but not this one); ``scale`` is
+    :math:`1 + \max |q_{it}| + \max |b|`.
 
     ``band`` is the unfixed KKT matrix in the layout of BLAS ``gbmv`` (:meth:`BandedKKT.matvec_band`):
     one banded product gives :math:`H d + C^\top \lambda` and :math:`C d`.
 
-    Returns :math:`H d + q + C^\top \lambda` (without the saturated rows' prices), from which
-    the bound multipliers are read, or None when the test fails.
+    Returns :math:`H d + q + C^\top \lambda` at the fixed variables, from which their bound multipliers
+    are read (``q_fixed``, :math:`q` there, when :math:`q_{it}` has the saturated rows' prices), or None when
+    the test fails.
     """
     if not np.isfinite(x).all():
         return None
     Mx = kkt.matvec(band, x)
-    HdCl = Mx[kkt.pos_w]
-    stationarity = HdCl + q_it
-    stationarity[fixed] = 0.0
+    residual = Mx - base  # H d + C^T lambda + q_it at the variables, C d - b at the dynamics rows
+    at_fixed = residual[pos] if q_fixed is None else Mx[pos] + q_fixed
+    residual[pos] = 0.0
     tol = 1e-9 * scale
-    if np.abs(Mx[kkt.pos_lam] - b).max(initial=0.0) <= tol and (
-        np.abs(stationarity).max(initial=0.0) <= tol * (1.0 + np.abs(x[kkt.pos_lam]).max(initial=0.0))
+    if np.abs(residual[kkt.pos_lam]).max(initial=0.0) <= tol and (
+        np.abs(residual[kkt.pos_w]).max(initial=0.0) <= tol * (1.0 + np.abs(x[kkt.pos_lam]).max(initial=0.0))
     ):
-        return HdCl + q
+        return at_fixed
     return None
 
 
@@ -440,6 +452,8 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     product = kkt.matvec_band(band)
     penalty, b_max = kkt.penalty(band), np.abs(b).max(initial=0.0)
     q_scale = 1.0 + np.abs(q).max(initial=0.0) + b_max  # the residual test's scale while no row is saturated
+    base = kkt.stacked(-q, b)  # the right-hand side in KKT order while no row is saturated
+    row_pos = kkt.pos_w[var]  # KKT position of each row's variable
     factor, last, single = None, None, False
     fewest, stalled = np.inf, 0  # fewest changes an iteration asked for, iterations since
     offset = np.zeros(kkt.n)  # penalty-target corrections, carried from one solve to the next
@@ -448,25 +462,26 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
     for it in range(1, max_iterations + 1):
         active = state == _ACTIVE
         saturated = state == _SATURATED if any_soft else _NO_ROWS
-        fixed = var[active]
-        q_it, scale = q, q_scale
+        on = np.flatnonzero(active)
+        pos = row_pos[on]
+        base_it, scale, q_fixed = base, q_scale, None
         if any_soft and saturated.any():
             q_it = q.copy()
             np.add.at(q_it, var[saturated], sign[saturated] * rho)
             scale = 1.0 + np.abs(q_it).max(initial=0.0) + b_max
-        values = sign_gaps[active]
+            base_it, q_fixed = kkt.stacked(-q_it, b), q[var[on]]
+        values = sign_gaps[on]
         try:
-            x, new_factor = kkt.solve_stacked(band, factor, -q_it, b, fixed, values, offset, penalty)
-            residual = _checked(kkt, product, x, q, q_it, b, scale, fixed)
+            x, new_factor = kkt.solve_at(band, factor, base_it, pos, values, offset, penalty)
+            residual = _checked(kkt, product, x, base_it, pos, scale, q_fixed)
             if residual is None:
                 if new_factor is not factor:  # a fresh factorization that is numerically singular
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
-                x, new_factor = kkt.solve_stacked(band, None, -q_it, b, fixed, values, offset, penalty)
-                residual = _checked(kkt, product, x, q, q_it, b, scale, fixed)
+                x, new_factor = kkt.solve_at(band, None, base_it, pos, values, offset, penalty)
+                residual = _checked(kkt, product, x, base_it, pos, scale, q_fixed)
                 if residual is None:
                     raise np.linalg.LinAlgError("KKT solve inaccurate")
             factor = new_factor
-            d = x[kkt.pos_w]
         except np.linalg.LinAlgError:
             if last is None:  # the start set itself conflicts: start again from no active row
                 if not np.any(state != _INACTIVE):
@@ -483,9 +498,9 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
                 return ActiveSetSolution(False, it, last.state != _INACTIVE)
             continue
         z = np.zeros(qp.n_bounds)
-        z_active = -sign[active] * residual[fixed]
-        z[active] = z_active
-        excess = sign * d[var] - gaps  # > 0: the row is violated
+        z_active = -sign[on] * residual
+        z[on] = z_active
+        excess = sign * x[row_pos] - gaps  # > 0: the row is violated
         violated = excess > tol_primal
         if any_soft:
             z[saturated] = rho
@@ -500,15 +515,15 @@ def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, 
             inactive = ~active
         if hard_determined_rows.size and violated[hard_determined_rows].any():  # a hard bound x_0 already violates:
             return ActiveSetSolution(False, it, (state != _INACTIVE) | violated)  # the backend's case
-        leave = np.flatnonzero(active)[z_active < -tol_dual]
+        leave = on[z_active < -tol_dual]
         enter = np.flatnonzero(violated & inactive)
         if enter.size > 1:
             enter = enter[np.argsort(-excess[enter] / (1.0 + qp.bound_scale[enter]))]  # most violated first
         if not (leave.size or saturate.size or relax.size or enter.size):
             z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
             slack = np.where(saturated, np.maximum(excess, 0.0), 0.0)[soft] if any_soft else np.zeros(0)
-            return ActiveSetSolution(True, it, state != _INACTIVE, d, x[kkt.pos_lam].reshape(qp.N + 1, qp.nx), z,
-                                     slack, active)
+            lam = x[kkt.pos_lam].reshape(qp.N + 1, qp.nx)
+            return ActiveSetSolution(True, it, state != _INACTIVE, x[kkt.pos_w], lam, z, slack, active)
         last = _Proposal(state, leave[np.argsort(z[leave])] if leave.size > 1 else leave, saturate, relax, enter,
                          determined)
         seen.add(state.tobytes())
