@@ -251,9 +251,9 @@ class OCPQP:
         gx = 0.0 + lam  # the sparse product starts each sum at 0, then adds 1 * lambda_k
         gu = np.zeros((self.N, self.nu))
         nxt = lam[1:]
-        for j in range(self.nx):
-            gx[:-1] += -A[:, j, :] * nxt[:, j, None]
-            gu += -B[:, j, :] * nxt[:, j, None]
+        for j in range(self.nx):  # a - b c is a + (-b) c exactly
+            gx[:-1] -= A[:, j, :] * nxt[:, j, None]
+            gu -= B[:, j, :] * nxt[:, j, None]
         out = np.empty(self.n_w)
         out[self.x_idx] = gx
         out[self.u_idx] = gu
