@@ -173,6 +173,20 @@ def test_stage_block_indefiniteness_agrees_with_the_eigenvalues():
         assert _indefinite(blocks) == expected, (trial, kind)
         kinds.add((kind, expected))
     assert {(0, False), (2, True), (3, True)} <= kinds
+    # singular Gram blocks without an exact zero row: a plain Cholesky may succeed where eigvalsh sees a
+    # rounding error below zero (here -1.7e-16); the margin sends them to eigvalsh
+    v, w = np.array([-4.0, -1.0, 5.0]), np.array([-4.0, -1.0, -1.0])
+    gram = ((np.outer(v, v) + np.outer(w, w)) / 7.0)[None]
+    assert _indefinite(gram) == bool(np.linalg.eigvalsh(gram)[:, 0].min() < 0.0)
+    for trial in range(300):
+        n = int(rng.integers(2, 7))
+        G = rng.normal(size=(3, n, int(rng.integers(1, n))))
+        gram = G @ np.swapaxes(G, 1, 2)
+        assert _indefinite(gram) == bool(np.linalg.eigvalsh(gram)[:, 0].min() < 0.0), trial
+    nan = np.eye(2)[None].repeat(2, axis=0)
+    nan[0, 0, 1] = nan[0, 1, 0] = np.nan
+    nan[1, 0, 0] = -1.0
+    assert _indefinite(nan) == bool(np.linalg.eigvalsh(nan)[:, 0].min() < 0.0)
 
 
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():

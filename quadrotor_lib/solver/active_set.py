@@ -136,6 +136,9 @@ class BandedKKT:
         if isinstance(H, np.ndarray) or isinstance(C, np.ndarray):
             if not (isinstance(H, np.ndarray) and isinstance(C, np.ndarray)):
                 raise TypeError("H and C must both be sparse matrices or both be value arrays of OCPQP's structure")
+            if H.shape != (self._patterns[0].size,) or C.shape != (self._patterns[2].size,):
+                raise ValueError(f"value arrays of OCPQP's structure must have shapes ({self._patterns[0].size},) and "
+                                 f"({self._patterns[2].size},), got {H.shape} and {C.shape}")
             band[self._flat] = np.concatenate([H, C, C])
             return band.reshape(self.n, self.width).T
         patterns = (H.indices, H.indptr, C.indices, C.indptr)
@@ -348,8 +351,7 @@ def _checked(kkt: BandedKKT, band: np.ndarray, x: np.ndarray, base: np.ndarray, 
 
 
 def _csc(M) -> sp.csc_matrix | np.ndarray:
-    """``M`` as a CSC matrix (itself when it is one already, or when it is a 1-D array of the values of
-    OCPQP's structure)."""
+    """``M`` as a CSC matrix (itself when it is one already); a 1-D array (values of OCPQP's structure) as it is."""
     if isinstance(M, np.ndarray) and M.ndim == 1:
         return M
     return M if sp.issparse(M) and M.format == "csc" else sp.csc_matrix(M)
@@ -408,7 +410,7 @@ def _stage_one_rows(qp: OCPQP) -> tuple[np.ndarray, np.ndarray]:
     return cached
 
 
-def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix, C: sp.spmatrix, q: np.ndarray,
+def active_set_solve(qp: OCPQP, kkt: BandedKKT, H: sp.spmatrix | np.ndarray, C: sp.spmatrix | np.ndarray, q: np.ndarray,
                      b: np.ndarray, gaps: np.ndarray, rho: float, start: np.ndarray,
                      max_iterations: int) -> ActiveSetSolution:
     """Primal-dual active-set iterations on the QP (module docstring) from the rows ``start``.

@@ -210,9 +210,10 @@ class OCPQP:
 
     def hessian_csc(self, values: np.ndarray) -> sp.csc_matrix:
         """The sparse Hessian (n_w, n_w) with the :meth:`hessian_values` ``values``."""
-        # copies of the structure: scipy would share them, and a backend may compact a matrix in place
-        # (qpsolvers' SIP wrapper calls eliminate_zeros), which would corrupt the next QP's structure
-        return sp.csc_matrix((values, self._h_indices.copy(), self._h_indptr.copy()), shape=(self.n_w, self.n_w))
+        # copies: scipy would share the arrays, and a backend may compact a matrix in place (qpsolvers' SIP
+        # wrapper calls eliminate_zeros), which would corrupt the next QP's structure or the caller's values
+        return sp.csc_matrix((values.copy(), self._h_indices.copy(), self._h_indptr.copy()),
+                             shape=(self.n_w, self.n_w))
 
     def hessian_matrix(
         self, problem: OptimalControlProblem, blocks: np.ndarray, terminal: np.ndarray | None = None
@@ -234,7 +235,8 @@ class OCPQP:
 
     def constraint_csc(self, values: np.ndarray) -> sp.csc_matrix:
         """The sparse equality Jacobian (n_eq, n_w) with the :meth:`constraint_values` ``values``."""
-        return sp.csc_matrix((values, self._c_indices.copy(), self._c_indptr.copy()), shape=(self.n_eq, self.n_w))
+        return sp.csc_matrix((values.copy(), self._c_indices.copy(), self._c_indptr.copy()),  # copies: hessian_csc
+                             shape=(self.n_eq, self.n_w))
 
     def constraint_jacobian(self, A: np.ndarray, B: np.ndarray) -> sp.csc_matrix:
         """Jacobian of the equality constraints with respect to :math:`w`."""
@@ -246,7 +248,8 @@ class OCPQP:
         :math:`-B_k^\top \lambda_{k+1}`; ``lam`` has shape (N+1, nx).
 
         The sums run in the order of the sparse product ``constraint_jacobian(A, B).T @ lam.ravel()``
-        (row by row of :math:`\lambda_{k+1}`), so the result is the same to the last bit.
+        (row by row of :math:`\lambda_{k+1}`), so the result is the same to the last bit where SciPy's
+        loop is not contracted into fused multiply-adds (the x86-64 wheels).
         """
         gx = 0.0 + lam  # the sparse product starts each sum at 0, then adds 1 * lambda_k
         gu = np.zeros((self.N, self.nu))

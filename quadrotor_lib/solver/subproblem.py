@@ -200,7 +200,7 @@ class _Candidate:
     blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (for the inertia tests)
     terminal: np.ndarray | None = None
     inertia: ActiveSetInertia | None = None  # inertia test of blocks on the dynamics null space (inertia_test)
-    _P: object = None
+    _P: object = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def P(self):
@@ -249,15 +249,26 @@ def _candidates(qp: OCPQP, problem: OptimalControlProblem, opts: SQPOptions, blo
 
 
 def _indefinite(blocks: np.ndarray) -> bool:
-    """True when a stage block has a negative eigenvalue (``eigvalsh``'s verdict), with the cheap verdicts
-    first: a clearly negative diagonal entry (a negative eigenvalue), or a Cholesky factor of every block."""
+    r"""True when a stage block has a negative eigenvalue: ``eigvalsh``'s verdict, with two cheap verdicts
+    first that cannot contradict it.
+
+    A diagonal entry below :math:`-10^{-8}` of the largest one (the smallest eigenvalue is at most the
+    smallest diagonal entry, and eigvalsh's rounding is far smaller) says yes; a Cholesky factor of every
+    :math:`H_k - \tau_k I`, :math:`\tau_k = 10^{-10} n \max |H_k|` (every eigenvalue above a margin that
+    eigvalsh's rounding cannot cross), says no. A nearly singular block, which eigvalsh may see a rounding
+    error below zero, or a non-finite one falls through to eigvalsh.
+    """
+    if not np.isfinite(blocks).all():
+        return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
     diagonal = np.diagonal(blocks, axis1=1, axis2=2)
-    if diagonal.min() < -1e-8 * np.abs(diagonal).max():  # min eig <= min diag, far beyond eigvalsh's rounding
+    if diagonal.min() < -1e-8 * np.abs(diagonal).max():
         return True
+    n = blocks.shape[1]
+    margin = 1e-10 * n * np.abs(blocks).max(axis=(1, 2))
     try:
-        np.linalg.cholesky(blocks)
+        np.linalg.cholesky(blocks - margin[:, None, None] * np.eye(n))
     except np.linalg.LinAlgError:
-        return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)  # singular, or indefinite off the diagonal
+        return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)  # nearly singular, or indefinite off the diagonal
     return False
 
 
@@ -401,7 +412,7 @@ def solve_subproblem(
             cand = next(candidates, None)
             continue
         if C_sparse is None:  # the backend's (the active-set path reads the values)
-            C_sparse = qp.constraint_csc(C) if isinstance(C, np.ndarray) else C
+            C_sparse = qp.constraint_csc(C)
         if rows is None:
             rows = np.flatnonzero(in_qp)
             G, h, q_s = qp.inequalities(rows, gaps, rho)
