@@ -220,18 +220,9 @@ class BandedKKT:
         Raises :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values
         are inconsistent with the dynamics.
         """
-        x, factor = self.solve_stacked(band, factor, rhs_w, rhs_lam, fixed, values, offset)
+        x, factor = self.solve_at(band, factor, self.stacked(rhs_w, rhs_lam), self.pos_w[fixed],
+                                  np.asarray(values, dtype=float), offset, self.penalty(band))
         return x[self.pos_w], x[self.pos_lam], factor
-
-    def solve_stacked(self, band: np.ndarray, factor: KKTFactor | None, rhs_w: np.ndarray, rhs_lam: np.ndarray,
-                      fixed: np.ndarray, values: np.ndarray, offset: np.ndarray,
-                      penalty: float | None = None) -> tuple[np.ndarray, KKTFactor]:
-        """:meth:`solve` returning the solution in KKT order (:math:`d` at ``pos_w``, :math:`\\lambda` at
-        ``pos_lam``); ``penalty`` is :meth:`penalty` of ``band`` (computed when None)."""
-        if penalty is None:
-            penalty = self.penalty(band)
-        return self.solve_at(band, factor, self.stacked(rhs_w, rhs_lam), self.pos_w[fixed],
-                             np.asarray(values, dtype=float), offset, penalty)
 
     def stacked(self, rhs_w: np.ndarray, rhs_lam: np.ndarray) -> np.ndarray:
         """The right-hand side ``(rhs_w, rhs_lam)`` in KKT order."""
@@ -242,8 +233,9 @@ class BandedKKT:
 
     def solve_at(self, band: np.ndarray, factor: KKTFactor | None, base: np.ndarray, pos: np.ndarray,
                  values: np.ndarray, offset: np.ndarray, penalty: float) -> tuple[np.ndarray, KKTFactor]:
-        """:meth:`solve_stacked` with the right-hand side in KKT order (:meth:`stacked`) and the fixed
-        variables given by their KKT positions ``pos`` (``pos_w[fixed]``)."""
+        """:meth:`solve` with the right-hand side in KKT order (:meth:`stacked`), the fixed variables given by
+        their KKT positions ``pos`` (``pos_w[fixed]``) and the :meth:`penalty` of ``band``; returns the solution
+        in KKT order (:math:`d` at ``pos_w``, :math:`\\lambda` at ``pos_lam``) and the factorization used."""
         target = np.zeros(self.n)
         target[pos] = values
         tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)

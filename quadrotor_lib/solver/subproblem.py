@@ -258,18 +258,18 @@ def _indefinite(blocks: np.ndarray) -> bool:
     eigvalsh's rounding cannot cross), says no. A nearly singular block, which eigvalsh may see a rounding
     error below zero, or a non-finite one falls through to eigvalsh.
     """
-    if not np.isfinite(blocks).all():
-        return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
-    diagonal = np.diagonal(blocks, axis1=1, axis2=2)
-    if diagonal.min() < -1e-8 * np.abs(diagonal).max():
-        return True
-    n = blocks.shape[1]
-    margin = 1e-10 * n * np.abs(blocks).max(axis=(1, 2))
-    try:
-        np.linalg.cholesky(blocks - margin[:, None, None] * np.eye(n))
-    except np.linalg.LinAlgError:
-        return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)  # nearly singular, or indefinite off the diagonal
-    return False
+    if np.isfinite(blocks).all():
+        diagonal = np.diagonal(blocks, axis1=1, axis2=2)
+        if diagonal.min() < -1e-8 * np.abs(diagonal).max():
+            return True
+        n = blocks.shape[1]
+        margin = 1e-10 * n * np.abs(blocks).max(axis=(1, 2))
+        try:
+            np.linalg.cholesky(blocks - margin[:, None, None] * np.eye(n))
+            return False
+        except np.linalg.LinAlgError:
+            pass  # nearly singular, or indefinite off the diagonal
+    return bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
 
 
 def _shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
