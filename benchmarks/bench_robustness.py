@@ -42,6 +42,7 @@ from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import RunSpec, map_chunks, run_one, run_study, summarize
 from quadrotor_lib.solver.faults import random_qp_failures
 from quadrotor_lib.tightening import altitude_backoff
+from quadrotor_lib.viz import format_bound, format_fixed
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 HORIZONS = (10, 25, 50, 100)
@@ -354,14 +355,14 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         "StudyRuns": str(int(float(by["part2"]["runs"]))),
         "StudyCompletion": f"{by['part2']['completed_pct']:.1f}",
         "StudyWrappedCompletion": f"{by['part2 wrapped']['completed_pct']:.1f}",
-        "StudyWrappedMaxDu": f"{by['part2']['max_du_wrapped_N']:.1e}",
-        "StudyBonusWrappedMaxDu": f"{by['bonus']['max_du_wrapped_N']:.1e}",
+        "StudyWrappedMaxDu": format_bound(by["part2"]["max_du_wrapped_N"], 1e-6),
+        "StudyBonusWrappedMaxDu": format_bound(by["bonus"]["max_du_wrapped_N"], 1e-6),
         "StudyMarginRuns": str(int(float(by["bonus half back-off"]["runs"]))),
-        "StudyBonusMarginSeedsMinAltitude": f"{margin_seeds_low:.2e}",
+        "StudyBonusMarginSeedsMinAltitude": format_fixed(1e3 * margin_seeds_low, 1e-3),
         "StudyBonusRuns": str(int(float(by["bonus"]["runs"]))),
         "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
         "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
-        "StudyBonusMinAltitude": f"{by['bonus']['min_altitude_m']:.2e}",
+        "StudyBonusMinAltitude": format_fixed(1e3 * by["bonus"]["min_altitude_m"], 1e-3),
         "StudyBonusNominalMinAltitude": f"{by['bonus nominal bound (no back-off)']['min_altitude_m']:.3f}",
         "StudyBonusHalfBackoffMinAltitude": f"{by['bonus half back-off']['min_altitude_m']:.3f}",
         "StudyBonusMedianStepMs": f"{by['bonus']['median_solve_ms']:.2f}",

@@ -50,7 +50,7 @@ problem = ql.looping_problem(params, min_altitude=0.0)
 for name, r in (("unconstrained", free), ("p_y >= 0", bounded)):
     mm = ql.loop_metrics(r.states, problem.x_ref)
     print(f"{name:14s} status {r.status}, iterations {r.iterations}, cost {r.cost:.3f}, "
-          f"rotation {mm.rotation:.4f} rad, min altitude {mm.min_altitude:.4f} m")
+          f"rotation {mm.rotation:.4f} rad, min altitude {viz.format_fixed(mm.min_altitude, 1e-4)} m")
 active = np.flatnonzero(bounded.state_bound_multipliers[:, 2] < -1e-8)
 print("knots where p_y >= 0 is active:", active.size, "from t =", active.min() * params.dt, "s to",
       active.max() * params.dt, "s")
@@ -108,12 +108,14 @@ print("back-off b(m), m = 0..5 [m]:", np.round(mpc.backoff[:6], 4))
 print("tightened bound at step 0, knots 0..4 [m]:", np.round(mpc.altitude_bound(0)[:5], 4))
 steps = int(round(10.0 / params.dt))
 calm = ql.fly(np.zeros(6), mpc, steps, params=params)
-print(f"undisturbed: min altitude {calm.states[:, 2].min():.2e} m (>= -1e-6: {calm.states[:, 2].min() >= -1e-6})")
+calm_low = calm.states[:, 2].min()
+print(f"undisturbed: min altitude {viz.format_fixed(1e3 * calm_low, 1e-3)} mm (>= -1e-6 m: {calm_low >= -1e-6})")
 SEED = 0
 pushed = ql.fly(np.zeros(6), mpc, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
 t = pushed.t
 mb = ql.loop_metrics(pushed.states, mpc.reference_states[: steps + 1])
-print(f"with pushes (seed {SEED}): completed {mb.completed}, min altitude {mb.min_altitude:.2e} m, "
+print(f"with pushes (seed {SEED}): completed {mb.completed}, "
+      f"min altitude {viz.format_fixed(1e3 * mb.min_altitude, 1e-3)} mm, "
       f"max tracking error {mb.max_tracking_error:.3f} m, "
       f"thrusts in [{pushed.controls.min():.2f}, {pushed.controls.max():.2f}] N")
 
@@ -155,15 +157,16 @@ anim = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=pa
                          reference=mpc.reference_states[: steps + 1], reference_label="plan", fps_max=12.5,
                          title="Bonus: MPC with $p_y \\geq 0$ and pushes")
 viz.save_gif(anim, FIG / "bonus_mpc.gif")
-# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
+# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more;
+# its frames are unpacked from this GIF when the report is built
 small = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
                           reference=mpc.reference_states[: steps + 1],
                           reference_label="plan", fps_max=12.5, figsize=(3.8, 3.6))
-frames, anim_fps = viz.save_frames(small, FIG / "anim_bonus", max_frames=60, dpi=90)
+n_frames, anim_fps = viz.save_frames(small, FIG / "bonus_frames.gif", max_frames=60, dpi=90)
 plt.close("all")
 
 # %% [markdown]
-# ![Bonus: MPC with p_y >= 0 and pushes](../figures/bonus_mpc.gif)
+# ![Bonus: MPC with p_y >= 0 and pushes](figures/bonus_mpc.gif)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(pushed.states, pushed.controls, params=params, reference=mpc.reference_states[: steps + 1],
@@ -180,7 +183,8 @@ viz.show_figure(fig)
 # %%
 records = robustness_study(bounded, range(1, 9), processes=2, min_altitude=0.0)
 lowest = min(r.min_altitude for r in records)
-print("completed:", sum(r.completed for r in records), "of", len(records), f"| lowest altitude {lowest:.2e} m")
+print("completed:", sum(r.completed for r in records), "of", len(records),
+      f"| lowest altitude {viz.format_fixed(1e3 * lowest, 1e-3)} mm")
 
 # %%
 slack_penalty = inspect.signature(ql.MPCController).parameters["slack_penalty"].default
@@ -188,30 +192,30 @@ mf = ql.loop_metrics(free.states, problem.x_ref)
 mbd = ql.loop_metrics(bounded.states, problem.x_ref)
 _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusFreeMinAlt": f"{mf.min_altitude:.3f}",
-    "BonusPlanMinAlt": f"{max(mbd.min_altitude, 0.0):.1e}" if mbd.min_altitude > -1e-9 else f"{mbd.min_altitude:.1e}",
+    "BonusPlanMinAlt": viz.format_fixed(1e3 * mbd.min_altitude, 1e-3),
     "BonusPlanCost": f"{bounded.cost:.2f}",
     "BonusFreeCost": f"{free.cost:.2f}",
     "BonusPlanIterations": bounded.iterations,
     "BonusActiveKnots": active.size,
-    "BonusUndisturbedMinAlt": f"{calm.states[:, 2].min():.1e}",
-    "BonusPushMinAlt": f"{mb.min_altitude:.1e}",
-    "BonusNominalPushMinAlt": f"{flights['nominal bound (b = 0)'].states[:, 2].min():.3f}",
+    "BonusUndisturbedMinAlt": viz.format_fixed(1e3 * calm.states[:, 2].min(), 1e-3),
+    "BonusPushMinAlt": viz.format_fixed(1e3 * mb.min_altitude, 1e-3),
+    "BonusNominalPushMinAlt": viz.format_fixed(1e3 * flights["nominal bound (b = 0)"].states[:, 2].min(), 1e-3),
     "BonusBackoffCm": f"{100 * mpc.backoff[1]:.0f}",
     "BonusPushCompleted": "yes" if mb.completed else "no",
     "BonusActiveLoopKnots": int(in_loop.sum()),
     "BonusActiveHoverKnots": int((~in_loop).sum()),
     "BonusMaxMultiplier": f"{max_multiplier:.1f}",
     "BonusSlackPenalty": f"{slack_penalty:.0e}",
-    "BonusHalfPushMinAlt": f"{flights['half back-off'].states[:, 2].min():.3f}",
-    "BonusAnimFrames": len(frames),
-    "BonusAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
+    "BonusHalfPushMinAlt": viz.format_fixed(1e3 * flights["half back-off"].states[:, 2].min(), 1e-3),
+    "BonusAnimFrames": n_frames,
+    "BonusAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
     "BonusAnimFps": f"{anim_fps:.2f}",
     "BonusNotebookRuns": len(records),
     "BonusArHover": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
     "BonusAr": f"{mpc.recovery:.2f}",
     "BonusBackoffFirst": f"{mpc.backoff[1]:.2f}",
     "BonusBackoff": f"{mpc.backoff[-1]:.3f}",
-    "BonusNotebookLowest": f"{lowest:.1e}",
+    "BonusNotebookLowest": viz.format_fixed(1e3 * lowest, 1e-3),
 }, header="notebooks/bonus_positive_altitude.ipynb")
 
 # %% [markdown]

@@ -108,7 +108,7 @@ result = ql.solve_looping(params, horizon=250, design=design)
 print(result.status, "-", result.message)
 print("iterations:", result.iterations)
 print(f"cost: {result.cost:.6f}")
-print(f"primal infeasibility: {result.primal_infeasibility:.1e}  (tolerance 1e-8)")
+print(f"primal infeasibility: {viz.format_bound(result.primal_infeasibility, 1e-9)}  (tolerance 1e-8)")
 print("banded KKT solves:", sum(h.kkt_solves for h in result.history), "| Clarabel calls:",
       sum(h.qp_solves for h in result.history))
 print(f"stationarity below 1e-6: {result.stationarity <= 1e-6}")
@@ -153,15 +153,16 @@ anim = viz.animate_robot(result.states, result.controls, dt=params.dt, params=pa
                          reference=problem.x_ref,
                          reference_label="geometric reference", fps_max=12.5, title="Part 1: optimal looping")
 viz.save_gif(anim, FIG / "part1_looping.gif")
-# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
+# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more;
+# its frames are unpacked from this GIF when the report is built
 small = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
                           reference=problem.x_ref,
                           reference_label="geometric reference", fps_max=12.5, figsize=(3.8, 3.6))
-frames, anim_fps = viz.save_frames(small, FIG / "anim_part1", max_frames=50, dpi=90)
+n_frames, anim_fps = viz.save_frames(small, FIG / "part1_frames.gif", max_frames=50, dpi=90)
 plt.close("all")
 
 # %% [markdown]
-# ![Part 1: animation of the optimal looping](../figures/part1_looping.gif)
+# ![Part 1: animation of the optimal looping](figures/part1_looping.gif)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(result.states, result.controls, params=params, reference=problem.x_ref,
@@ -177,11 +178,11 @@ viz.show_figure(fig)
 m = ql.loop_metrics(result.states, problem.x_ref)
 residual = np.abs(problem.dynamics_defects(result.states, result.controls)).max()
 print(f"body rotation: {m.rotation:.4f} rad (2 pi = {2 * np.pi:.4f})")
-print(f"final position error: {m.final_position_error:.2e} m")
+print(f"final position error: {viz.format_bound(m.final_position_error, 1e-6)} m")
 print(f"min altitude: {m.min_altitude:.4f} m")
 print(f"max distance to the time-synchronised reference: {m.max_tracking_error:.4f} m")
 print(f"thrust range: [{result.controls.min():.3f}, {result.controls.max():.3f}] N")
-print(f"max Euler residual: {residual:.1e}")
+print(f"max Euler residual: {viz.format_bound(residual, 1e-9)}")
 print("loop completed:", m.completed)
 
 # %% [markdown]
@@ -216,7 +217,7 @@ for name, d in variants.items():
                  r.controls.min(), r.controls.max(), mv.min_altitude))
     summary.append(f"{name:24s} {r.status}, {r.iterations} it, rotation {mv.rotation:.4f} rad, "
                    f"max error {mv.max_tracking_error:.3f} m, max angle error {angle_err:.3f} rad, "
-                   f"final error {mv.final_position_error:.1e} m, "
+                   f"final error {viz.format_bound(mv.final_position_error, 1e-6)} m, "
                    f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
 print("\n".join(summary))  # one print: the output does not split with the solve times
 lines = [r"\begin{tabular}{lrrrrrrr}", r"\toprule",
@@ -225,7 +226,7 @@ lines = [r"\begin{tabular}{lrrrrrrr}", r"\toprule",
          r"$u_{\min}$ / $u_{\max}$ [\si{N}] & lowest $p_y$ [\si{m}] \\", r"\midrule"]
 for name, it, rot, err, aerr, fin, umin, umax, low in rows:
     lines.append(f"{name} & {it} & \\num{{{rot:.4f}}} & \\num{{{err:.3f}}} & \\num{{{aerr:.3f}}} & "
-                 f"\\num{{{fin:.1e}}} & "
+                 f"\\num{{{viz.format_bound(fin, 1e-6)}}} & "
                  f"\\num{{{umin:.2f}}} / \\num{{{umax:.2f}}} & \\num{{{low:.3f}}} \\\\")
 lines += [r"\bottomrule", r"\end{tabular}", ""]
 (FIG / "part1_ablation.tex").write_text("\n".join(lines))
@@ -275,17 +276,17 @@ _ = viz.write_macros(FIG / "part1_macros.tex", {
     "PartOneIterations": result.iterations,
     "PartOneCost": f"{result.cost:.2f}",
     "PartOneRotation": f"{m.rotation:.4f}",
-    "PartOneFinalError": f"{m.final_position_error:.1e}",
+    "PartOneFinalError": viz.format_bound(m.final_position_error, 1e-6),
     "PartOneMinAltitude": f"{m.min_altitude:.3f}",
     "PartOneMaxTrackErr": f"{m.max_tracking_error:.3f}",
     "PartOneUmin": f"{result.controls.min():.2f}",
     "PartOneUmax": f"{result.controls.max():.2f}",
-    "PartOneResidual": f"{residual:.0e}",
-    "PartOnePrimal": f"{result.primal_infeasibility:.0e}",
-    "PartOneClosure": f"{m.closure_error:.1e}",
+    "PartOneResidual": viz.format_bound(residual, 1e-9, ".0e"),
+    "PartOnePrimal": viz.format_bound(result.primal_infeasibility, 1e-9, ".0e"),
+    "PartOneClosure": viz.format_bound(m.closure_error, 1e-6),
     "PartOneHorizon": problem.horizon,
-    "PartOneAnimFrames": len(frames),
-    "PartOneAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
+    "PartOneAnimFrames": n_frames,
+    "PartOneAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
     "PartOneAnimFps": f"{anim_fps:.2f}",
     "AggDuration": f"{fast.duration:.1f}",
     "AggIterations": agg.iterations,

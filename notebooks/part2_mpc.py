@@ -123,15 +123,16 @@ anim = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=pa
                          reference=mpc.reference_states[: steps + 1],
                          reference_label="plan", fps_max=12.5, title="Part 2: MPC with pushes")
 viz.save_gif(anim, FIG / "part2_mpc.gif")
-# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more
+# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more;
+# its frames are unpacked from this GIF when the report is built
 small = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
                           reference=mpc.reference_states[: steps + 1],
                           reference_label="plan", fps_max=12.5, figsize=(3.8, 3.6))
-frames, anim_fps = viz.save_frames(small, FIG / "anim_part2", max_frames=60, dpi=90)
+n_frames, anim_fps = viz.save_frames(small, FIG / "part2_frames.gif", max_frames=60, dpi=90)
 plt.close("all")
 
 # %% [markdown]
-# ![Part 2: MPC with pushes](../figures/part2_mpc.gif)
+# ![Part 2: MPC with pushes](figures/part2_mpc.gif)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(flight.states, flight.controls, params=params, reference=mpc.reference_states[: steps + 1],
@@ -151,7 +152,8 @@ viz.show_figure(fig)
 calm = ql.fly(np.zeros(6), ql.MPCController(plan, params), steps, params=params)
 calm_dev = np.abs(calm.states - plan.states).max()
 calm_du = np.abs(calm.controls - plan.controls).max()
-print(f"undisturbed MPC vs plan: max state deviation {calm_dev:.1e}, max thrust deviation {calm_du:.1e} N")
+print(f"undisturbed MPC vs plan: max state deviation {viz.format_bound(calm_dev, 1e-6)}, "
+      f"max thrust deviation {viz.format_bound(calm_du, 1e-6)} N")
 open_loop = ql.fly(np.zeros(6), lambda zz, k: plan.controls[min(k, len(plan.controls) - 1)], steps,
                    pushes=pushes, seed=SEED, params=params)
 mo = ql.loop_metrics(open_loop.states, mpc.reference_states[: steps + 1])
@@ -254,7 +256,8 @@ wrapped = ql.fly(np.zeros(6), ql.WrappedAngle(mpc), steps, pushes=ql.PushModel.c
                  params=params)
 mw = ql.loop_metrics(wrapped.states, mpc.reference_states[: steps + 1])
 print(f"wrapped measurement: loop completed {mw.completed}, rotation {mw.rotation:.3f} rad")
-print(f"largest thrust difference to the raw-angle run: {np.abs(wrapped.controls - flight.controls).max():.1e} N")
+wrapped_du = np.abs(wrapped.controls - flight.controls).max()
+print(f"largest thrust difference to the raw-angle run: {viz.format_bound(wrapped_du, 1e-9)} N")
 # the same wrapped measurement fed to a controller that does not lift it: it turns extra circles
 unlifted = ql.fly(np.zeros(6), ql.WrappedAngle(ql.MPCController(plan, params, lift_angle=False)), steps,
                   pushes=ql.PushModel.course(params), seed=SEED, params=params)
@@ -327,8 +330,8 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoFailures": mpc.stats.failures,
     "PartTwoNotebookRuns": summary["runs"],
     "PartTwoNotebookRate": f"{100 * summary['completion_rate']:.0f}",
-    "PartTwoCalmDev": f"{calm_dev:.1e}",
-    "PartTwoCalmDu": f"{calm_du:.1e}",
+    "PartTwoCalmDev": viz.format_bound(calm_dev, 1e-6),
+    "PartTwoCalmDu": viz.format_bound(calm_du, 1e-6),
     "PartTwoOpenCompleted": "yes" if mo.completed else "no",
     "PartTwoOpenFinalErr": f"{mo.final_position_error:.2f}",
     "PartTwoOpenMaxErr": f"{mo.max_tracking_error:.2f}",
@@ -341,9 +344,9 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoRtiJumps": jumps(flight.controls),
     "PartTwoSqpJumps": jumps(converged.controls),
     "PartTwoRtiSqpMaxDu": f"{np.abs(flight.controls - converged.controls).max():.2f}",
-    "PartTwoWrappedMaxDu": f"{np.abs(wrapped.controls - flight.controls).max():.0e}",
-    "PartTwoAnimFrames": len(frames),
-    "PartTwoAnimLast": f"{len(frames) - 1:03d}",  # last frame, as the file names spell it
+    "PartTwoWrappedMaxDu": viz.format_bound(wrapped_du, 1e-9, ".0e"),
+    "PartTwoAnimFrames": n_frames,
+    "PartTwoAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
     "PartTwoAnimFps": f"{anim_fps:.2f}",
     "PartTwoMinUsed": f"{flight.controls.min():.2f}",
     "MpcHorizon": mpc.horizon,

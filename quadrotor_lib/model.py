@@ -27,6 +27,12 @@ from .checks import check_real
 __all__ = [
     "NX",
     "NU",
+    "PX",
+    "VX",
+    "PY",
+    "VY",
+    "THETA",
+    "OMEGA",
     "STATE_NAMES",
     "STATE_UNITS",
     "CONTROL_NAMES",
@@ -41,6 +47,8 @@ __all__ = [
 
 NX = 6
 NU = 2
+#: Named indices of the state :math:`[p_x, v_x, p_y, v_y, \theta, \omega]`.
+PX, VX, PY, VY, THETA, OMEGA = range(NX)
 STATE_NAMES = ("p_x", "v_x", "p_y", "v_y", "theta", "omega")
 STATE_UNITS = ("m", "m/s", "m", "m/s", "rad", "rad/s")
 CONTROL_NAMES = ("u_1", "u_2")

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import NU, NX, QuadrotorParams, check_params, dynamics_hessian, dynamics_jacobians, next_state
+from .model import NU, NX, PY, THETA, QuadrotorParams, check_params, dynamics_hessian, dynamics_jacobians, next_state
 from .ocp import OptimalControlProblem
 
 __all__ = ["quadrotor_ocp", "flat_trajectory", "altitude_bounds", "ALTITUDE", "THETA"]
 
-ALTITUDE = 2  # index of p_y in the state
-THETA = 4  # index of the body angle theta in the state
+ALTITUDE = PY  # index of p_y in the state
 
 
 def altitude_bounds(horizon: int, min_altitude: float | np.ndarray) -> np.ndarray:

@@ -96,8 +96,12 @@ def test_log_problems_flags_wide_overfull_boxes_and_undefined_references():
     assert not any("3.2pt" in p for p in problems)
 
 
-def test_report_inputs_include_the_animation_frames():
-    assert "figures/anim_*/*.png" in report.INPUT_GLOBS
+def test_report_inputs_include_the_animations_and_no_frame_is_committed():
+    assert "figures/*_frames.gif" in report.INPUT_GLOBS
+    for name in report.ANIMATIONS:
+        assert (report.ROOT / "figures" / f"{name}_frames.gif").exists()
+        assert f"{{anim/{name}/frame-}}" in (report.REPORT / "report.tex").read_text()
+    assert not list(report.ROOT.glob("figures/anim_*/*.png")), "frames are unpacked at build time, not committed"
 
 
 # ---------------------------------------------------------------- figures the report embeds
@@ -118,19 +122,25 @@ def test_push_arrows_on_the_velocity_panels():
         viz.plot_states_controls(t, x, u, pushes=np.zeros((5, 2)))
 
 
-def test_save_frames_writes_at_most_max_frames_reproducibly(tmp_path):
+def test_save_frames_and_unpack_frames_are_reproducible(tmp_path):
     x = np.zeros((26, 6))
     x[:, 0] = np.linspace(0.0, 1.0, 26)
     anim = viz.animate_robot(x, np.full((25, 2), 2.45), dt=0.04, fps_max=25.0, hover_speedup=1,
                              figsize=(3.0, 2.5))
-    (tmp_path / "frame-999.png").write_bytes(b"stale")
-    paths, fps = viz.save_frames(anim, tmp_path, max_frames=5, dpi=40)
+    gif = tmp_path / "anim_frames.gif"
+    n, fps = viz.save_frames(anim, gif, max_frames=5, dpi=40)
+    assert n == 5 and fps == pytest.approx(5 / (26 * 0.04))
+    first = gif.read_bytes()
+    assert viz.save_frames(anim, gif, max_frames=5, dpi=40)[0] == 5 and gif.read_bytes() == first
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "frame-999.png").write_bytes(b"stale")
+    paths = viz.unpack_frames(gif, out)
     assert [p.name for p in paths] == [f"frame-{k:03d}.png" for k in range(5)]
-    assert sorted(tmp_path.glob("frame-*.png")) == paths  # the stale frame is gone
-    first = [p.read_bytes() for p in paths]
-    again, _ = viz.save_frames(anim, tmp_path, max_frames=5, dpi=40)
-    assert [p.read_bytes() for p in again] == first
-    assert fps == pytest.approx(5 / (26 * 0.04))
+    assert sorted(out.glob("frame-*.png")) == paths  # the stale frame is gone
+    pngs = [p.read_bytes() for p in paths]
+    assert [p.read_bytes() for p in viz.unpack_frames(gif, out)] == pngs
+    assert len(set(pngs)) == 5  # the body moves: every frame differs
     plt.close("all")
     with pytest.raises(ValueError, match="max_frames"):
-        viz.save_frames(anim, tmp_path, max_frames=0)
+        viz.save_frames(anim, gif, max_frames=0)

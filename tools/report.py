@@ -1,6 +1,7 @@
 """Build the LaTeX report and check that the committed PDF is up to date.
 
-``python tools/report.py build``  compiles report/report.tex with latexmk (pdfLaTeX) in a
+``python tools/report.py build``  unpacks the animations' frames from the committed GIFs
+(report/anim/, not committed), compiles report/report.tex with latexmk (pdfLaTeX) in a
 build folder, copies the PDF to report/report.pdf and records the SHA-256 of every input
 (report sources, figures, generated tables and macros) in report/report.inputs.sha256.
 
@@ -34,8 +35,11 @@ INPUT_GLOBS = [
     "figures/*.tex",
     "benchmarks/results/*.tex",
     "benchmarks/results/*.pdf",
-    "figures/anim_*/*.png",
+    "figures/*_frames.gif",
 ]
+#: The report's animations: each ``figures/<name>_frames.gif`` (written by a notebook) is unpacked
+#: into ``report/anim/<name>/frame-NNN.png`` before each compilation, so no frame is committed.
+ANIMATIONS = ("part1", "part2", "bonus")
 #: Fixed time stamp of every build (2026-12-14 00:00 UTC: the date on the title page), unless the caller sets one.
 SOURCE_DATE_EPOCH = "1797206400"
 BAD_LOG = [
@@ -73,7 +77,16 @@ def require_latexmk() -> None:
         )
 
 
+def unpack_animations(folder: Path) -> None:
+    """The PNG frames of every animation, from the committed GIFs, under ``folder/anim``."""
+    from quadrotor_lib.viz import unpack_frames
+
+    for name in ANIMATIONS:
+        unpack_frames(ROOT / "figures" / f"{name}_frames.gif", folder / "anim" / name)
+
+
 def compile_in(folder: Path) -> tuple[int, str]:
+    unpack_animations(folder)
     cmd = ["latexmk", "-pdf", "-bibtex", "-interaction=nonstopmode", "-halt-on-error", "-outdir=build", "report.tex"]
     env = {**os.environ, "FORCE_SOURCE_DATE": "1"}
     env.setdefault("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
@@ -116,7 +129,7 @@ def check() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for sub in ("report", "figures", "benchmarks/results"):
-            shutil.copytree(ROOT / sub, tmp / sub, ignore=shutil.ignore_patterns("build", "report.pdf"))
+            shutil.copytree(ROOT / sub, tmp / sub, ignore=shutil.ignore_patterns("build", "anim", "report.pdf"))
         code, log = compile_in(tmp / "report")
         problems = log_problems(log)
         if code != 0 or problems:

@@ -4,12 +4,14 @@ r"""Animating a quadrotor trajectory: a player for Jupyter, GIF and MP4 files.
 real time (subsampled to at most ``fps_max`` frames per second) except in hover phases,
 which play faster and are marked (:mod:`~quadrotor_lib.viz.frames`).
 :func:`show_animation` turns it into inline JavaScript HTML for Jupyter (no ffmpeg
-needed), :func:`save_gif` and :func:`save_mp4` write files, :func:`save_frames` a few PNG
-frames for LaTeX's ``animate`` package.
+needed), :func:`save_gif` and :func:`save_mp4` write files, :func:`save_frames` the report's
+subsampled copy as one GIF, which :func:`unpack_frames` turns into the PNG frames LaTeX's
+``animate`` package reads, at build time.
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +20,7 @@ import matplotlib.animation as manimation
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
+from PIL import Image, ImageSequence
 
 from ..model import NU, NX, QuadrotorParams, check_params
 from .arrays import check_time_major, positions
@@ -25,7 +28,7 @@ from .body import THRUST_ARROW_ARMS, draw_quadrotor, scene_limits
 from .frames import animation_frames, hover_mask
 from .style import COLORS, SCENE_REFERENCE_STYLE, freeze_layout, state_label, style_context
 
-__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4", "save_frames"]
+__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4", "save_frames", "unpack_frames"]
 
 
 def animate_robot(
@@ -263,51 +266,65 @@ def save_mp4(
 
 
 def save_frames(
-    anim: manimation.FuncAnimation, directory: str | Path, max_frames: int = 60, dpi: float = 60,
-    prefix: str = "frame-",
-) -> tuple[list[Path], float]:
-    """Save at most ``max_frames`` evenly spaced frames of ``anim`` as PNG files, for ``\\animategraphics``.
+    anim: manimation.FuncAnimation, path: str | Path, max_frames: int = 60, dpi: float = 60,
+) -> tuple[int, float]:
+    """Save at most ``max_frames`` evenly spaced frames of ``anim`` as one GIF, the report's copy.
 
-    The files are ``directory/<prefix>000.png``, ``001``, ... (older ``<prefix>*.png`` files
-    there are removed first), byte-reproducible (no software stamp). The frame rate that
-    keeps the animation's own playback speed is returned with them, for
-    ``\\animategraphics[...]{fps}{directory/<prefix>}{0}{n-1}``.
+    The report's ``\\animategraphics`` needs the frames as separate images; they are not
+    committed but unpacked from this file at build time (:func:`unpack_frames`), so the
+    repository holds one file per animation instead of a folder of PNGs. The file is
+    byte-reproducible. Returned with it: the number of frames and the frame rate that keeps
+    the animation's own playback speed, for
+    ``\\animategraphics[...]{fps}{directory/frame-}{000}{n-1}``.
 
     Parameters
     ----------
     anim : FuncAnimation
         An animation from :func:`animate_robot`.
-    directory : str or Path
-        Output folder, created if missing.
+    path : str or Path
+        Output GIF; its directory is created if missing.
     max_frames : int
         Largest number of frames written.
     dpi : float
-        Resolution of the PNG files.
-    prefix : str
-        File-name prefix.
+        Resolution of the frames.
 
     Returns
     -------
-    paths : list of Path
+    frames : int
     fps : float
         Frames per second of the subsampled sequence at the original playback speed.
     """
     if max_frames < 1:
         raise ValueError(f"max_frames must be at least 1, got {max_frames!r}")
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob(f"{prefix}*.png"):
-        old.unlink()
     frames = list(anim.new_frame_seq())
     pick = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round().astype(int))
     fig = anim._fig
     anim._draw_was_started = True  # rendered here: no "deleted without rendering" warning
-    paths = []
-    for n, idx in enumerate(pick):
+    images = []
+    for idx in pick:
         anim._func(frames[idx], *anim._args)
-        path = out / f"{prefix}{n:03d}.png"
-        fig.savefig(path, format="png", dpi=dpi, metadata={"Software": None})
-        paths.append(path)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None})
+        images.append(Image.open(buffer).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=0))
     duration = len(frames) * float(getattr(anim, "_interval", 40.0)) / 1e3
     fps = len(pick) / duration if duration > 0 else 10.0
-    return paths, fps
+    out = _writer_target(path)
+    images[0].save(out, save_all=True, append_images=images[1:], duration=round(1e3 / fps), loop=0)
+    return len(pick), fps
+
+
+def unpack_frames(path: str | Path, directory: str | Path, prefix: str = "frame-") -> list[Path]:
+    """Write the frames of the GIF at ``path`` as ``directory/<prefix>000.png``, ``001``, ...
+
+    Older ``<prefix>*.png`` files there are removed first; the PNGs are byte-reproducible.
+    """
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    for old in out.glob(f"{prefix}*.png"):
+        old.unlink()
+    paths = []
+    with Image.open(path) as gif:
+        for n, frame in enumerate(ImageSequence.Iterator(gif)):
+            paths.append(out / f"{prefix}{n:03d}.png")
+            frame.convert("RGB").save(paths[-1], format="png")
+    return paths

@@ -9,7 +9,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from .style import COLORS, LINESTYLES, LOG_FLOOR, freeze_layout, style_context
+from ..checks import check_real
+from .style import COLORS, LINESTYLES, freeze_layout, style_context
 
 __all__ = ["plot_convergence"]
 
@@ -58,6 +59,7 @@ def plot_convergence(
     title: str | None = None,
     *,
     figsize: tuple[float, float] = (6.3, 5.6),
+    floor: float = 1e-9,
 ) -> Figure:
     """Convergence of an SQP solve: KKT measures, cost and step length per iteration.
 
@@ -74,13 +76,17 @@ def plot_convergence(
         Figure title; default names the status and the number of iterations.
     figsize : tuple of float
         Figure size in inches.
+    floor : float
+        Residuals below ``floor`` are drawn on it (a dotted line): under the solver's
+        tolerance only rounding is left, whose last bits differ between CPUs, so the figure
+        shows the bound instead of the noise.
 
     Returns
     -------
     Figure
         Three panels sharing the iteration axis: semilogy of the KKT residual (a wide
         pale band) with its two components on top of it, primal infeasibility and
-        stationarity (values clipped to 1e-16), so the component that sets the residual
+        stationarity (values below ``floor`` drawn at ``floor``), so the component that sets the residual
         stays visible inside the band; the cost; and the accepted step length.
     """
     d = _series(result)
@@ -90,12 +96,15 @@ def plot_convergence(
         fig, (ax_kkt, ax_cost, ax_step) = plt.subplots(
             3, 1, figsize=figsize, sharex=True, layout="constrained", height_ratios=(3.0, 2.0, 1.2)
         )
-        ax_kkt.semilogy(it, np.clip(d["kkt"], LOG_FLOOR, None), color="0.75", linewidth=6.0, alpha=0.8,
+        floor = check_real(floor, "floor", minimum=0.0, strict=True)
+        ax_kkt.axhline(floor, color="0.5", linestyle=":", linewidth=1.0, zorder=1,
+                       label=f"floor {floor:.0e} (smaller values drawn on it)")
+        ax_kkt.semilogy(it, np.clip(d["kkt"], floor, None), color="0.75", linewidth=6.0, alpha=0.8,
                         solid_capstyle="round", label="KKT residual", zorder=2)
         components = (("primal infeasibility", d["primal"], "o"), ("stationarity", d["stationarity"], "s"))
         for k, (name, values, marker) in enumerate(components):
             ax_kkt.semilogy(
-                it, np.clip(values, LOG_FLOOR, None), color=COLORS[k], linestyle=LINESTYLES[k], marker=marker,
+                it, np.clip(values, floor, None), color=COLORS[k], linestyle=LINESTYLES[k], marker=marker,
                 markersize=3.5, label=name, zorder=3,
             )
         ax_kkt.set_ylabel("residual (inf-norm)")

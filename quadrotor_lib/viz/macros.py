@@ -5,15 +5,23 @@ Each generator (a notebook, a benchmark script) writes one file of
 them all. Two files defining the same name would stop LaTeX with "Command already
 defined", so :func:`write_macros` refuses a name that another macro file already holds
 (:class:`MacroClashError`), naming the file. :func:`read_macros` parses a file back.
+
+Printed numbers must not depend on the last bits of floating-point arithmetic, which differ
+between CPUs (another SIMD kernel, another summation order): a residual, an error or a
+deviation under the solver's tolerance is printed as a bound by :func:`format_bound`, a signed
+quantity that is zero up to rounding (a lowest altitude) at a fixed resolution by
+:func:`format_fixed`. ``tests/test_outputs.py`` fails on any committed output or macro that
+still prints a rounding-level number.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-__all__ = ["MACRO_GLOB", "MacroClashError", "write_macros", "read_macros"]
+__all__ = ["MACRO_GLOB", "MacroClashError", "write_macros", "read_macros", "format_bound", "format_fixed"]
 
 #: File names of the generated macro files, searched by the clash check.
 MACRO_GLOB = "*_macros.tex"
@@ -23,6 +31,34 @@ _LINE = re.compile(r"^\\newcommand\{\\([A-Za-z]+)\}\{(.*)\}$")
 
 class MacroClashError(ValueError):
     """A macro name is already defined by another generated macro file."""
+
+
+def format_bound(value: float, floor: float, fmt: str = ".1e") -> str:
+    """A non-negative measure (error, residual, deviation) as text that rounding cannot change.
+
+    Returns ``value`` formatted with ``fmt`` when it is at least ``floor``, else ``"< floor"``
+    (e.g. ``"< 1e-09"``; siunitx's ``\\num`` and ``\\qty`` typeset the comparator). Choose
+    ``floor`` below the tolerance the value is judged by and far above rounding noise.
+    """
+    value, floor = float(value), float(floor)
+    if not (math.isfinite(floor) and floor > 0):
+        raise ValueError(f"floor must be a positive finite number, got {floor!r}")
+    if math.isnan(value):
+        raise ValueError("value must be a number, got NaN")
+    return f"{value:{fmt}}" if abs(value) >= floor else f"< {floor:.0e}"
+
+
+def format_fixed(value: float, resolution: float) -> str:
+    """``value`` rounded to ``resolution`` (a power of ten) in fixed point, never as ``-0``.
+
+    For signed quantities that are zero up to rounding, e.g. a lowest altitude of -8.6e-13 m
+    printed in mm at ``resolution=1e-3`` is ``"0.000"``.
+    """
+    resolution = float(resolution)
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise ValueError(f"resolution must be a positive finite number, got {resolution!r}")
+    digits = max(0, -math.floor(math.log10(resolution) + 1e-9))
+    return f"{round(float(value), digits) + 0.0:.{digits}f}"
 
 
 def read_macros(path: str | Path) -> dict[str, str]:
