@@ -166,7 +166,7 @@ n_frames, anim_fps = viz.save_frames(small, FIG / "bonus_frames.gif", max_frames
 plt.close("all")
 
 # %% [markdown]
-# ![Bonus: MPC with p_y >= 0 and pushes](figures/bonus_mpc.gif)
+# ![Bonus: MPC with p_y >= 0 and pushes](../figures/bonus_mpc.gif)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(pushed.states, pushed.controls, params=params, reference=mpc.reference_states[: steps + 1],

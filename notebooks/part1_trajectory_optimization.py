@@ -162,7 +162,7 @@ n_frames, anim_fps = viz.save_frames(small, FIG / "part1_frames.gif", max_frames
 plt.close("all")
 
 # %% [markdown]
-# ![Part 1: animation of the optimal looping](figures/part1_looping.gif)
+# ![Part 1: animation of the optimal looping](../figures/part1_looping.gif)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(result.states, result.controls, params=params, reference=problem.x_ref,

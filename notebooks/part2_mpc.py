@@ -132,7 +132,7 @@ n_frames, anim_fps = viz.save_frames(small, FIG / "part2_frames.gif", max_frames
 plt.close("all")
 
 # %% [markdown]
-# ![Part 2: MPC with pushes](figures/part2_mpc.gif)
+# ![Part 2: MPC with pushes](../figures/part2_mpc.gif)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.filmstrip(flight.states, flight.controls, params=params, reference=mpc.reference_states[: steps + 1],
