@@ -18,7 +18,10 @@ Run from the repository root::
    after it and the least any controller could lose (``robustness_excursions.*``): which part
    of the deepest points is physics and which is the controller.
 4. A QP backend that fails on a random 10 % of its calls (seeded per run), Part 2 and Bonus,
-   seeds 0..99.
+   seeds 0..199 (``--fault-seeds``).
+5. The Bonus altitude guarantee: seeds 0..4999 (``--guarantee-seeds``; the first ones are the
+   main study's runs), and every corner of the push box at every push instant of the flight,
+   one at a time on top of the random pushes of seeds 0..2 (``--corner-seeds``).
 
 Everything runs on a local process pool (2 workers) through ``concurrent.futures``; pass a
 Dask client's executor to :func:`quadrotor_lib.robustness.run_study` for a cluster.
@@ -27,6 +30,7 @@ Dask client's executor to :func:`quadrotor_lib.robustness.run_study` for a clust
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -113,7 +117,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 2)")
     ap.add_argument("--bonus-seeds", type=int, default=None, help="seeds of the Bonus main study (default: --seeds)")
     ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 150, quick 1)")
-    ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 100, quick 1)")
+    ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 200, quick 1)")
+    ap.add_argument("--guarantee-seeds", type=int, default=None,
+                    help="seeds of the Bonus altitude study (default 5000, quick 3)")
+    ap.add_argument("--corner-seeds", type=int, default=None,
+                    help="background seeds of the corner-push runs (default 3, quick 1)")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--replot", action="store_true",
                     help="only rewrite tables, figures and macros from the CSV files of --output-dir")
@@ -122,7 +130,9 @@ def main(argv=None) -> dict:
     n_main = args.seeds or (2 if args.quick else 1000)
     n_bonus = args.bonus_seeds or n_main
     n_sweep = args.sweep_seeds or (1 if args.quick else 150)
-    n_fault = args.fault_seeds or (1 if args.quick else 100)
+    n_fault = args.fault_seeds or (1 if args.quick else 200)
+    n_guarantee = max(args.guarantee_seeds or (3 if args.quick else 5000), n_bonus)
+    n_corner = args.corner_seeds or (1 if args.quick else 3)
     out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
     if args.replot:
         replot(out)
@@ -147,6 +157,17 @@ def main(argv=None) -> dict:
             rows.append(_row(f"{key} wrapped", wrapped, {"max_du_wrapped_N": du}))
             per_run += [{"study": key, **asdict(r)} for r in raw] + [{"study": f"{key} wrapped", **asdict(r)}
                                                                       for r in wrapped]
+        print(f"bonus altitude guarantee: {n_guarantee} seeds, corner pushes on {n_corner} ...", flush=True)
+        more = run_study(arrays["bonus"], [RunSpec(s) for s in range(n_bonus, n_guarantee)], executor=pool,
+                         **kwargs["bonus"]) if n_guarantee > n_bonus else []
+        rows.append(_row("bonus guarantee", main_records["bonus"] + more))
+        per_run += [{"study": "bonus guarantee", **asdict(r)} for r in more]
+        pushes_per_run = len(PushModel.course().push_steps(250))
+        corners = [RunSpec(s, forced_push=(n, c)) for s in range(n_corner) for n in range(pushes_per_run)
+                   for c in itertools.product((-1.0, 1.0), repeat=3)]
+        recs = run_study(arrays["bonus"], corners, executor=pool, **kwargs["bonus"])
+        rows.append(_row("bonus corner pushes", recs))
+        per_run += [{"study": "bonus corner pushes", **asdict(r)} for r in recs]
         print(f"bonus margins, {n_sweep} seeds ...", flush=True)
         margin_specs = [RunSpec(s) for s in range(n_sweep)]
         half = PushModel.course().scaled(0.5)
@@ -372,6 +393,18 @@ def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_s
         "StudyBonusRecoveryRunsPct": f"{by['bonus']['runs_with_recovery_pct']:.1f}",
         "StudyFaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
         "StudyBonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
+        "StudyBonusFaultRuns": str(int(float(by["bonus with 10% QP failures"]["runs"]))),
+        "StudyBonusFaultMinAltitude": format_fixed(1e3 * by["bonus with 10% QP failures"]["min_altitude_m"], 1e-3),
+        "StudyBonusFaultUmin": f"{by['bonus with 10% QP failures']['u_min']:.2f}",
+        "StudyBonusFaultUmax": f"{by['bonus with 10% QP failures']['u_max']:.2f}",
+        "StudyGuaranteeRuns": str(int(float(by["bonus guarantee"]["runs"]))),
+        "StudyGuaranteeCompletion": f"{by['bonus guarantee']['completed_pct']:.1f}",
+        "StudyGuaranteeMinAltitude": format_fixed(1e3 * by["bonus guarantee"]["min_altitude_m"], 1e-3),
+        "StudyCornerRuns": str(int(float(by["bonus corner pushes"]["runs"]))),
+        "StudyCornerCompletion": f"{by['bonus corner pushes']['completed_pct']:.1f}",
+        "StudyCornerMinAltitude": format_fixed(1e3 * by["bonus corner pushes"]["min_altitude_m"], 1e-3),
+        "StudyBonusRms": f"{by['bonus']['mean_rms_tracking_m']:.4f}",
+        "StudyBonusMaxTracking": f"{by['bonus']['max_tracking_m']:.3f}",
         "StudySweepRuns": str(int(float(scale_rows[max(scale_rows)]["runs"]))),
         "StudyHardestScale": f"{hardest['push_scale']:g}",
         "StudyHardestCompletion": f"{scale_rows[hardest['push_scale']]['completed_pct']:.1f}",

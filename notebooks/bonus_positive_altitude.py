@@ -86,24 +86,29 @@ viz.show_figure(fig)
 # by up to $\Delta t\,\bar w$ before any thrust can answer. So every predicted knot that a push can reach gets
 # the bound $p_{y,k} \ge y_{\min} + b_k$ with the back-off
 # $$
-# b(m) = \Delta t \sum_{l=0}^{m-1} \max\bigl(0,\ \bar w - l\,\Delta t\, a_r\bigr),
+# b(m) = \Delta t \sum_{l=0}^{m-1} \max\Bigl(0,\ \bar w - \Delta t \sum_{i<l} a_r(i)\Bigr),
 # $$
-# $m$ steps after the first knot a push can hit: the velocity error left after $l$ steps of the largest
-# corrective acceleration $a_r$, integrated. The headroom $a_r$ is read off the plan where the bound can bite:
-# keeping the plan's torque, the stronger rotor can rise to $u_{\max}$ and the other by as much, so
-# $a_{r,k} = 2(u_{\max} - \max_j u^\star_{j,k})\cos\theta^\star_k/m$, minimized over the plan knots near the
-# ground. In hover $a_r = 2u_{\max}/m - g = 30.2$ m/s² cancels a 1 m/s push in one step ($b = \Delta t\,\bar w$
-# = 4 cm); where the plan leaves the loop near the ground, decelerating with one rotor near its limit, the
-# headroom is smaller and the ramp $b(m)$ longer (printed below). It is the smallest margin of this form that
-# works: $b(1)$ is the displacement that no thrust can prevent, $b(m)$ what the fastest recovery the plan
-# leaves room for cannot undo; below we fly the nominal bound ($\bar w = 0$) and half the back-off to show it.
+# $m$ steps after the first knot a push can hit: the velocity error left after $l$ corrective steps,
+# integrated. The corrective acceleration $a_r(l)$ is read off the plan where the bound can bite (the knots
+# near the ground), for the worst push the model allows: the push also adds up to 1 rad/s to $\omega$, so
+# part of the thrust (a differential $D$) must stop the rotation first, and until it has, the body may be
+# tilted by up to $\varepsilon$ from the plan's attitude, which costs vertical thrust
+# ($\cos(|\theta^\star| + \varepsilon)$ instead of $\cos\theta^\star$). `quadrotor_lib.tightening` derives
+# $a_r(l)$, picks $D$ and checks that the recovery ends before the next push; a test flies that recovery
+# from every knot near the ground under every corner of the push box and finds it within $b(m)$. In hover a
+# 1 m/s push costs $b = \Delta t\,\bar w = 4$ cm; where the plan leaves the loop near the ground, tilted and
+# with one rotor near its limit, the ramp is longer (printed below). Below we also fly the nominal bound
+# ($\bar w = 0$), which dips below the ground, and the back-off derived for half the pushes.
 # The plan itself stays the hard $p_y \ge 0$ optimum; the MPC flies a few centimetres above it where it
 # touches the ground.
 
 # %%
 mpc = ql.MPCController(bounded, params, min_altitude=0.0)   # pushes default to the course's PushModel
 print("push model:", mpc.pushes)
-print(f"headroom a_r = {mpc.recovery:.2f} m/s^2 (hover: {2 * params.u_max / params.mass - params.gravity:.1f})")
+h = mpc.headroom
+print(f"headroom a_r(0) = {h.acceleration[0]:.2f} m/s^2, lowest {h.acceleration.min():.2f} m/s^2 "
+      f"(hover: {2 * params.u_max / params.mass - params.gravity:.1f}); differential D = {h.differential:.2f} N, "
+      f"attitude error up to {h.attitude_error:.2f} rad, recovered in {h.recovery_steps} steps")
 print("back-off b(m), m = 0..5 [m]:", np.round(mpc.backoff[:6], 4))
 print("tightened bound at step 0, knots 0..4 [m]:", np.round(mpc.altitude_bound(0)[:5], 4))
 steps = int(round(10.0 / params.dt))
@@ -213,6 +218,8 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusNotebookRuns": len(records),
     "BonusArHover": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
     "BonusAr": f"{mpc.recovery:.2f}",
+    "BonusDifferential": f"{mpc.headroom.differential:.2f}",
+    "BonusAttitudeError": f"{mpc.headroom.attitude_error:.2f}",
     "BonusBackoffFirst": f"{mpc.backoff[1]:.2f}",
     "BonusBackoff": f"{mpc.backoff[-1]:.3f}",
     "BonusNotebookLowest": viz.format_fixed(1e3 * lowest, 1e-3),
@@ -225,6 +232,7 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
 # iterations as without it, the cost rises slightly, and the path that used to dip below the ground at
 # the bottom of the loop now rides on $p_y = 0$ there. In closed loop the bound must be tightened: a push
 # on $v_y$ moves the next-but-one position by up to $\Delta t\,\bar w = 4$ cm before any thrust can act, so
-# the nominal soft bound dips below the ground, and so does half the back-off. With the back-off derived
-# from the push bound the MPC flies a few centimetres above the plan near the ground and keeps
-# $p_y \ge 0$ at every step, with and without pushes, while still completing the loop.
+# the nominal soft bound dips below the ground. With the back-off derived from the push bound (on $v_y$ and
+# on $\omega$, whose push costs vertical thrust while the rotation is stopped) the MPC flies a few centimetres
+# above the plan near the ground and keeps $p_y \ge 0$ at every step, with and without pushes, while still
+# completing the loop; when a QP fails, its fallback flies the recovery the back-off assumes.

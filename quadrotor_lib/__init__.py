@@ -14,7 +14,7 @@ from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
 from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
 from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
-from .tightening import altitude_backoff, recovery_acceleration
+from .tightening import RecoveryHeadroom, altitude_backoff, recovery_headroom
 
 __all__ = [
     "QuadrotorParams",
@@ -44,7 +44,8 @@ __all__ = [
     "MPCWeights",
     "RecoveryMode",
     "altitude_backoff",
-    "recovery_acceleration",
+    "recovery_headroom",
+    "RecoveryHeadroom",
     "PushModel",
     "simulate",
     "fly",

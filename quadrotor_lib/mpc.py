@@ -23,8 +23,9 @@ measurement gives the same thrusts, and the controller always turns the short wa
 reference attitude (never a full extra circle, e.g. at hover past the plan's end).
 
 **Robust altitude bound** (``min_altitude``): :math:`p_{y,k} \ge y_{\min} + b_k` on the
-predicted knots, the back-off :math:`b_k` derived from the push bound, :math:`\Delta t` and the
-thrust headroom of the plan (:mod:`~quadrotor_lib.tightening`, which gives the derivation).
+predicted knots, the back-off :math:`b_k` derived from the push bound (on :math:`v_y` and
+:math:`\omega`), :math:`\Delta t` and the thrust and attitude headroom of the plan near the
+ground (:mod:`~quadrotor_lib.tightening` gives the derivation and what it guarantees).
 The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers of the hard
 problem), so the QP is feasible after any push. A push bound of zero gives the nominal soft
 bound.
@@ -62,14 +63,18 @@ Re-check it for another vehicle, or pass ``recovery_mode=None``.
   forward (e.g. the first step of a new run) cold-starts from the reference.
 - **Latency split**: ``stats.preparation_time`` (linearization, QP assembly) and
   ``stats.feedback_time`` (QP solves) per step, as acados reports an RTI step.
-- **Fallback**: if the QP fails, the controller applies the next control of the shifted
-  previous plan (or hover when none) and counts the failure. The returned control is
-  always finite and inside the thrust bounds.
+- **Fallback**: if the QP fails, the controller counts the failure and applies the next
+  control of the shifted previous plan (hover before any solve); with the robust altitude
+  bound, it applies instead the recovery the back-off assumes around the shifted prediction
+  (:func:`~quadrotor_lib.tightening.recovery_thrust`: the thrust headroom spent against the
+  deviation a push caused), so a failed QP right after a push keeps the altitude guarantee.
+  The returned control is always finite and inside the thrust bounds.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -80,7 +85,7 @@ from .disturbance import PushModel
 from .model import NU, NX, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
 from .quadrotor import ALTITUDE, THETA, altitude_bounds, quadrotor_ocp
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
-from .tightening import altitude_backoff, recovery_acceleration
+from .tightening import RecoveryHeadroom, altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
 
 __all__ = ["MPCController", "MPCStats", "MPCWeights", "RecoveryMode", "plan_arrays"]
 
@@ -327,10 +332,15 @@ class MPCController:
         self.reference_states = np.vstack([plan_x, np.repeat(hover_x[None], pad, axis=0)])
         self.reference_controls = np.vstack([plan_u, np.full((pad, NU), hover_thrust(p))])
         self.plan_length = len(plan_u)
+        self.headroom: RecoveryHeadroom | None = None  # the recovery the back-off assumes (tightening)
         self.recovery = 2.0 * p.u_max / p.mass - p.gravity  # hover headroom; the plan's near the ground:
-        if min_altitude is not None and not self.pushes.is_zero:
-            self.recovery = recovery_acceleration(plan_x, plan_u, min_altitude, self.pushes, p, horizon)
         self.backoff = altitude_backoff(self.pushes, p, horizon, self.recovery)
+        if min_altitude is not None and not self.pushes.is_zero:
+            self.headroom = recovery_headroom(plan_x, plan_u, min_altitude, self.pushes, p, horizon)
+            self.recovery, self.backoff = float(self.headroom.acceleration[0]), self.headroom.backoff
+            if self.pushes.period is not None and self.headroom.recovery_steps > self.pushes.period:
+                warnings.warn(f"the recovery from a push takes {self.headroom.recovery_steps} steps, more than the "
+                              f"push period ({self.pushes.period}): the altitude bound is not guaranteed", stacklevel=2)
         self.recovery_mode = recovery_mode
         bound = None if min_altitude is None else self.altitude_bound(0)
         penalty = slack_penalty if min_altitude is not None else None
@@ -373,6 +383,7 @@ class MPCController:
         self._working_set: np.ndarray | None = None
         self._drift: np.ndarray | None = None
         self._shifted: np.ndarray | None = None
+        self._predicted: np.ndarray | None = None
         self._last_i: int | None = None
         self.recovering = False
         self.stats = MPCStats()
@@ -427,12 +438,29 @@ class MPCController:
         lam = np.vstack([self._lam[shift:], np.repeat(self._lam[-1:], shift, axis=0)])
         # the predicted angles follow the branch the measurement was lifted to
         X[: self.horizon + 1 - shift, THETA] += self.lift_angle(X[0, THETA], z[THETA]) - X[0, THETA]
+        self._predicted = X[0].copy()  # where the last solve expected to be now (the fallback's reference)
         X[0] = z
         ws = None if self._working_set is None else self.qp.shift_working_set(self._working_set, shift)
         self._shifted = ws
         if ws is not None and self._drift is not None:
             ws = ws | self._drift
         return X, U, lam, ws
+
+    def _fallback(self, z: np.ndarray, i: int, U: np.ndarray) -> np.ndarray:
+        """The control when the QP failed: the shifted previous plan (hover before any solve); with the
+        robust altitude bound, near the ground the recovery the back-off assumes around the shifted
+        prediction, and the collective raised where the worst push would take the altitude below the bound."""
+        p = self.params
+        if self._U is None:
+            u = np.full(NU, hover_thrust(p))
+        elif self.headroom is not None and self._predicted[ALTITUDE] < self.min_altitude + 2 * self.backoff[-1]:
+            u = recovery_thrust(z, self._predicted, U[0], self.headroom, p)
+        else:
+            u = U[0]
+        if self.min_altitude is not None:
+            push = self.pushes.bound_array[1] if self.pushes.is_push_step(i) else 0.0
+            u = altitude_guard(z, u, self.min_altitude, push, p)
+        return u
 
     # ------------------------------------------------------------------ control law
     def __call__(self, z: np.ndarray, i: int) -> np.ndarray:
@@ -471,8 +499,7 @@ class MPCController:
             self._drift = None if self._shifted is None else result.working_set & ~self._shifted
             u = result.controls[0]
         else:
-            # fallback: the shifted previous plan (already in U), or hover
-            u = U[0] if self._U is not None else np.full(NU, hover_thrust(p))
+            u = self._fallback(z, i, U)
             self._X, self._U = X, U
             self._lam = lam if lam is not None else np.zeros((self.horizon + 1, NX))
             self._working_set = working_set

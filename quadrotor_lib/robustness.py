@@ -48,6 +48,10 @@ class RunSpec:
         Flight time in s.
     disturbance : bool
         Push at all.
+    forced_push : (int, (float, float, float)) or None
+        ``(n, c)``: the ``n``-th push of the run (0 = the first) is ``c`` times the push bound
+        instead of a random draw (e.g. a corner of the push box, ``c`` in {-1, 1}³); the other
+        pushes are those of ``seed``.
     """
 
     seed: int
@@ -56,6 +60,21 @@ class RunSpec:
     wrapped: bool = False
     duration: float = 10.0
     disturbance: bool = True
+    forced_push: tuple[int, tuple[float, float, float]] | None = None
+
+
+class _ForcedPushRng:
+    """Draws as ``numpy.random.default_rng(seed)`` does, except that draw ``index`` is ``scale * high``."""
+
+    def __init__(self, seed: int, index: int, scale: Sequence[float]) -> None:
+        self.rng, self.index, self.scale, self.draws = np.random.default_rng(seed), int(index), np.asarray(scale), 0
+
+    def uniform(self, low, high):
+        w = self.rng.uniform(low, high)
+        if self.draws == self.index:
+            w = self.scale * np.asarray(high, dtype=float)
+        self.draws += 1
+        return w
 
 
 @dataclass(frozen=True)
@@ -114,7 +133,8 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     steps = int(round(spec.duration / p.dt))
     pushes = PushModel.course(p, spec.push_scale) if spec.disturbance else None
     law = WrappedAngle(controller) if spec.wrapped else controller
-    flight = fly(np.zeros(NX), law, steps, pushes=pushes, seed=spec.seed, params=p)
+    rng = _ForcedPushRng(spec.seed, *spec.forced_push) if spec.forced_push is not None else None
+    flight = fly(np.zeros(NX), law, steps, pushes=pushes, seed=spec.seed, rng=rng, params=p)
     z, u = flight.states, flight.controls
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()

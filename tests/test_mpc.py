@@ -14,13 +14,13 @@ import qpsolvers
 from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.metrics import loop_metrics
-from quadrotor_lib.model import QuadrotorParams, hover_thrust
+from quadrotor_lib.model import QuadrotorParams, hover_thrust, next_state
 from quadrotor_lib.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
 from quadrotor_lib.robustness import RunSpec, run_one
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
 from quadrotor_lib.solver import SQPOptions, driver
 from quadrotor_lib.solver.faults import random_qp_failures
-from quadrotor_lib.tightening import altitude_backoff, recovery_acceleration
+from quadrotor_lib.tightening import altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0
@@ -483,16 +483,43 @@ def test_altitude_bound_follows_the_push_schedule(plan0):
 
 def test_recovery_headroom_is_read_off_the_plan_near_the_ground(plan0):
     hover = 2 * 10 / 0.5 - 9.81
-    # a plan that only hovers: the full hover headroom, one step cancels a course push
+    # a plan that only hovers, pushed on v_y alone: the full hover headroom, one step cancels the push
     steady = (np.zeros((31, 6)), np.full((30, 2), HOVER))
-    assert recovery_acceleration(*steady, 0.0, PushModel.course()) == pytest.approx(hover)
-    # the Bonus plan leaves the loop near the ground with one rotor near its limit: less headroom,
-    # a longer ramp, and the headroom is the plan's own 2 (u_max - max u) cos(theta) / m at some knot
+    calm = recovery_headroom(*steady, 0.0, PushModel(bound=(1.0, 1.0, 0.0)))
+    assert calm.acceleration[0] == pytest.approx(hover) and calm.attitude_error == 0.0
+    np.testing.assert_allclose(calm.backoff, altitude_backoff(PushModel.course(), recovery=hover))
+    # a pushed rotation costs headroom: the attitude may be off by epsilon while it is stopped
+    turned = recovery_headroom(*steady, 0.0, PushModel.course())
+    assert 0 < turned.acceleration[0] < hover and turned.attitude_error > 0
+    assert turned.backoff[-1] >= calm.backoff[-1]
+    # the Bonus plan leaves the loop near the ground, tilted, with one rotor near its limit: a longer ramp
     ctrl = MPCController(plan0, min_altitude=0.0)
-    assert 0 < ctrl.recovery < hover
-    headroom = 2 * (10 - plan0.controls.max(axis=1)) * np.cos(plan0.states[:-1, 4]) / 0.5
-    assert np.min(np.abs(headroom - ctrl.recovery)) < 1e-9
-    assert ctrl.backoff[-1] > 0.04
+    assert ctrl.headroom is not None and ctrl.backoff is ctrl.headroom.backoff
+    assert ctrl.backoff[1] == pytest.approx(0.04) and np.all(np.diff(ctrl.backoff) >= 0)
+    assert ctrl.backoff[-1] > turned.backoff[-1]
+    assert ctrl.headroom.recovery_steps <= 25  # back on the prediction before the next push
+    with pytest.raises(ValueError, match="no thrust near the ground"):
+        recovery_headroom(np.zeros((31, 6)), np.full((30, 2), 10.0), 0.0, PushModel.course())
+
+
+def test_the_recovery_keeps_every_corner_push_within_the_backoff(plan0):
+    """The derivation on the model: from every plan knot near the ground, each corner of the push box
+    on (v_y, omega), flown by the recovery the back-off assumes, never falls more than b(m) below the plan."""
+    ctrl = MPCController(plan0, min_altitude=0.0)
+    h, X, U = ctrl.headroom, ctrl.reference_states, ctrl.reference_controls
+    near = np.flatnonzero(X[:STEPS, 2] < 2 * h.backoff[-1])
+    assert near.size > 100
+    worst = np.inf
+    for k in near:
+        for w_vy, w_omega in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]:
+            z = X[k] + np.array([0.0, 0.0, 0.0, w_vy, 0.0, w_omega])  # the push hits knot k's velocities
+            for m in range(1, h.recovery_steps + 1):
+                u = recovery_thrust(z, X[k + m - 1], U[k + m - 1], h)
+                assert np.all((u >= U_MIN) & (u <= U_MAX))
+                z = next_state(z, u)
+                if X[k + m, 2] < 2 * h.backoff[-1]:
+                    worst = min(worst, z[2] - (X[k + m, 2] - h.backoff[min(m, len(h.backoff) - 1)]))
+    assert worst >= -1e-9
 
 
 def test_robust_bonus_flies_a_little_higher_than_the_plan_near_the_ground(plan0):
@@ -528,6 +555,35 @@ def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, see
     assert_controls_ok(u)
     assert np.all(np.isfinite(z))
     assert loop_metrics(z, ctrl.reference_states[: STEPS + 1]).completed
+
+
+def test_bonus_keeps_the_ground_when_qps_fail_right_after_a_push(plan0):
+    # seed 31 of the fault study: the first QP fails and the push after step 0 comes down at 0.87 m/s;
+    # the shifted-plan fallback (hover) dipped 35 mm below the ground there
+    ctrl = MPCController(plan0, min_altitude=0.0)
+    with random_qp_failures(0.1, seed=10_031):
+        _, z, u = run(ctrl, disturbance=True, seed=31)
+    assert ctrl.stats.failed[0]
+    assert z[:, 2].min() >= -1e-6
+    assert_controls_ok(u)
+    # every QP fails: the fallback alone (shifted plan, recovery near the ground, altitude guard)
+    always = MPCController(plan0, min_altitude=0.0)
+    with random_qp_failures(1.0, seed=0):
+        _, z, u = run(always, steps=30, disturbance=True, seed=31)
+    assert all(always.stats.failed) and z[:, 2].min() >= -1e-6
+    assert_controls_ok(u)
+
+
+def test_altitude_guard_lifts_just_enough_for_the_worst_push():
+    z = np.zeros(6)
+    hover = np.full(2, HOVER)
+    guarded = altitude_guard(z, hover, 0.0, 1.0)
+    z2 = next_state(next_state(z, guarded) + np.array([0, 0, 0, -1.0, 0, 0]), hover)
+    assert z2[2] == pytest.approx(0.0, abs=1e-12)  # the worst push leaves it exactly on the bound
+    assert guarded[0] - guarded[1] == pytest.approx(0.0)  # the differential is kept
+    np.testing.assert_array_equal(altitude_guard(z + [0, 0, 1.0, 0, 0, 0], hover, 0.0, 1.0), hover)  # high: no change
+    upside_down = z + [0, 0, 0, 0, np.pi, 0]
+    np.testing.assert_array_equal(altitude_guard(upside_down, hover, 0.0, 1.0), hover)  # thrust cannot lift
 
 
 def test_controller_follows_its_own_params():

@@ -95,3 +95,16 @@ def test_dask_cluster_returns_exactly_the_local_records(plan):
         with Client(cluster) as client:
             distributed = run_study(plan, specs, executor=client.get_executor(), chunk_size=1)
     assert _strip_times(distributed) == _strip_times(local)
+
+
+def test_a_forced_push_replaces_one_draw_and_keeps_the_others(plan):
+    from quadrotor_lib.mpc import MPCController
+    from quadrotor_lib.robustness import run_one
+
+    ctrl = MPCController(plan)
+    _, free = run_one(ctrl, RunSpec(3, duration=2.0))
+    _, forced = run_one(ctrl, RunSpec(3, duration=2.0, forced_push=(1, (1.0, -1.0, 1.0))))
+    steps = free.push_steps
+    np.testing.assert_array_equal(forced.pushes[steps[1]], [1.0, -1.0, 1.0])
+    np.testing.assert_array_equal(forced.pushes[steps[0]], free.pushes[steps[0]])
+    np.testing.assert_array_equal(forced.pushes[steps[2:]], free.pushes[steps[2:]])
