@@ -11,8 +11,8 @@ Run from the repository root::
    the robust bound). Every seed is flown twice in the same task, with the raw angle and with
    :math:`\\theta` wrapped to :math:`[-\\pi, \\pi)` before it reaches the controller; the largest
    thrust difference between the two is recorded.
-2. The robust bound against the nominal one (zero push bound) and against half the
-   back-off, Bonus, on the first ``--sweep-seeds`` seeds: the smallest margin that works.
+2. The robust bound against the nominal one (zero push bound) and against the back-off
+   derived for half the push bound, Bonus, on the first ``--sweep-seeds`` seeds.
 3. Push scale 1.0, 1.5, 2.0, 2.5 and MPC horizon N = 10, 25, 50, 100 (Part 2), on seeds
    0..``--sweep-seeds``-1; for every run, the push before its lowest point, the altitude lost
    after it and the least any controller could lose (``robustness_excursions.*``): which part
