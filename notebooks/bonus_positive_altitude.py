@@ -130,13 +130,13 @@ print(f"with pushes (seed {SEED}): completed {mb.completed}, "
 # %% tags=["nbval-ignore-output"]
 nominal = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel(bound=(0.0, 0.0, 0.0)))
 half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel.course(params).scaled(0.5))
-runs = {"robust back-off": mpc, "half back-off": half, "nominal bound (b = 0)": nominal}
+runs = {"robust back-off": mpc, "back-off for half the pushes": half, "nominal bound (b = 0)": nominal}
 flights = {k: ql.fly(np.zeros(6), c, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
            for k, c in runs.items()}
 fig, ax = plt.subplots(figsize=(7.0, 2.8), constrained_layout=True)
 ax.plot(t, bounded.states[:, 2], "k--", label="plan (hard $p_y \\geq 0$)")
 for k, f in flights.items():
-    ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {1e3 * f.states[:, 2].min():.1f} mm")
+    ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {viz.format_fixed(1e3 * f.states[:, 2].min(), 0.1)} mm")
 ax.axhline(0.0, color="0.5", linewidth=0.8)
 ax.set(xlabel="time $t$ [s]", ylabel="altitude $p_y$ [m]", ylim=(-0.05, 0.15))
 ax.legend(fontsize=8, loc="upper right")
@@ -211,7 +211,7 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusActiveHoverKnots": int((~in_loop).sum()),
     "BonusMaxMultiplier": f"{max_multiplier:.1f}",
     "BonusSlackPenalty": f"{slack_penalty:.0e}",
-    "BonusHalfPushMinAlt": viz.format_fixed(1e3 * flights["half back-off"].states[:, 2].min(), 1e-3),
+    "BonusHalfPushMinAlt": viz.format_fixed(1e3 * flights["back-off for half the pushes"].states[:, 2].min(), 1e-3),
     "BonusAnimFrames": n_frames,
     "BonusAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
     "BonusAnimFps": f"{anim_fps:.2f}",

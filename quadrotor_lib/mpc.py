@@ -67,7 +67,10 @@ Re-check it for another vehicle, or pass ``recovery_mode=None``.
   control of the shifted previous plan (hover before any solve); with the robust altitude
   bound, it applies instead the recovery the back-off assumes around the shifted prediction
   (:func:`~quadrotor_lib.tightening.recovery_thrust`: the thrust headroom spent against the
-  deviation a push caused), so a failed QP right after a push keeps the altitude guarantee.
+  deviation a push caused) where that prediction is near the ground, and raises the collective
+  wherever the worst push would take :math:`p_y` two steps ahead below the bound
+  (:func:`~quadrotor_lib.tightening.altitude_guard`), so a failed QP right after a push keeps
+  the altitude.
   The returned control is always finite and inside the thrust bounds.
 """
 
@@ -430,7 +433,7 @@ class MPCController:
         if self._X is None or self._last_i is None or i <= self._last_i:
             X, U = x_ref.copy(), u_ref.copy()
             X[0] = z
-            self._shifted = self._drift = None
+            self._shifted = self._drift = self._predicted = None
             return X, U, None, None
         shift = min(i - self._last_i, self.horizon)
         X = np.vstack([self._X[shift:], x_ref[-shift:]])
@@ -453,7 +456,8 @@ class MPCController:
         p = self.params
         if self._U is None:
             u = np.full(NU, hover_thrust(p))
-        elif self.headroom is not None and self._predicted[ALTITUDE] < self.min_altitude + 2 * self.backoff[-1]:
+        elif self.headroom is not None and self._predicted is not None \
+                and self._predicted[ALTITUDE] < self.min_altitude + 2 * self.backoff[-1]:
             u = recovery_thrust(z, self._predicted, U[0], self.headroom, p)
         else:
             u = U[0]

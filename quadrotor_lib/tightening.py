@@ -131,6 +131,8 @@ def _recovery(theta, thrust, params: QuadrotorParams, bound: np.ndarray, differe
     p = params
     hover = 2.0 * p.u_max / p.mass - p.gravity
     alpha = p.arm * differential / p.inertia
+    if bound[2] > 0 and alpha <= 0:
+        return None  # no torque left: the pushed rotation is never stopped
     turning = int(np.ceil(bound[2] / (p.dt * alpha))) if bound[2] > 0 else 0
     attitude = error_ramp(bound[2], alpha, p.dt, steps)  # epsilon(l), constant once the rate is cancelled
     accel = np.full(steps, hover)  # a_r(l): the differential is spent until the rate is cancelled
