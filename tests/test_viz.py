@@ -107,18 +107,24 @@ def test_convergence_shows_residual_and_both_components(tmp_path):
     ax_kkt, ax_cost, ax_step = fig.axes
     assert ax_kkt.get_yscale() == "log"
     labels = [t.get_text() for t in ax_kkt.get_legend().get_texts()]
-    assert labels == ["KKT residual", "primal infeasibility", "stationarity"]
-    kkt, primal, stat = (line.get_ydata() for line in ax_kkt.get_lines())
+    assert labels == ["floor 1e-09 (smaller values drawn on it)", "KKT residual", "primal infeasibility",
+                      "stationarity"]
+    floor, kkt, primal, stat = (line.get_ydata() for line in ax_kkt.get_lines())
+    np.testing.assert_array_equal(floor, [1e-9, 1e-9])
     # one more point than the history: the final iterate of a converged solve
     assert len(kkt) == len(result.history) + 1
     np.testing.assert_allclose(kkt, np.maximum(primal, stat))
+    # below the floor only rounding is left: drawn on the floor, not at its CPU-dependent value
+    assert result.primal_infeasibility < 1e-9 and primal[-1] == 1e-9 and min(kkt.min(), stat.min()) >= 1e-9
     # the residual is a wide band under the components, so neither hides the other
-    band, *components = ax_kkt.get_lines()
+    band, *components = ax_kkt.get_lines()[1:]
     assert band.get_linewidth() > 2 * max(c.get_linewidth() for c in components)
     assert band.get_zorder() < min(c.get_zorder() for c in components)
     assert (ax_cost.get_ylabel(), ax_step.get_xlabel()) == ("cost", "SQP iteration")
     assert "converged" in fig._suptitle.get_text()
     viz.save_figure(fig, "conv", tmp_path)
+    with pytest.raises(ValueError, match="floor"):
+        viz.plot_convergence(result, floor=0.0)
 
 
 @pytest.mark.parametrize("kind", ["series", "hist"])
