@@ -336,14 +336,15 @@ class MPCController:
         self.reference_controls = np.vstack([plan_u, np.full((pad, NU), hover_thrust(p))])
         self.plan_length = len(plan_u)
         self.headroom: RecoveryHeadroom | None = None  # the recovery the back-off assumes (tightening)
-        self.recovery = 2.0 * p.u_max / p.mass - p.gravity  # hover headroom; the plan's near the ground:
-        self.backoff = altitude_backoff(self.pushes, p, horizon, self.recovery)
-        if min_altitude is not None and not self.pushes.is_zero:
+        if min_altitude is not None and not self.pushes.is_zero:  # the plan's headroom near the ground
             self.headroom = recovery_headroom(plan_x, plan_u, min_altitude, self.pushes, p, horizon)
             self.recovery, self.backoff = float(self.headroom.acceleration[0]), self.headroom.backoff
             if self.pushes.period is not None and self.headroom.recovery_steps > self.pushes.period:
                 warnings.warn(f"the recovery from a push takes {self.headroom.recovery_steps} steps, more than the "
                               f"push period ({self.pushes.period}): the altitude bound is not guaranteed", stacklevel=2)
+        else:  # hover headroom
+            self.recovery = 2.0 * p.u_max / p.mass - p.gravity
+            self.backoff = altitude_backoff(self.pushes, p, horizon, self.recovery)
         self.recovery_mode = recovery_mode
         bound = None if min_altitude is None else self.altitude_bound(0)
         penalty = slack_penalty if min_altitude is not None else None
@@ -457,7 +458,7 @@ class MPCController:
         if self._U is None:
             u = np.full(NU, hover_thrust(p))
         elif self.headroom is not None and self._predicted is not None \
-                and self._predicted[ALTITUDE] < self.min_altitude + 2 * self.backoff[-1]:
+                and self.headroom.near_ground(self._predicted[ALTITUDE], self.min_altitude):
             u = recovery_thrust(z, self._predicted, U[0], self.headroom, p)
         else:
             u = U[0]

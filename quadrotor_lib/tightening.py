@@ -30,7 +30,7 @@ this recovery, on top of :math:`\bar u`, with :math:`\delta u_{1,2} = (c \pm d)/
 
     b(m) = \Delta t \sum_{l=0}^{m-1} \max\Bigl(0,\; \bar w_{v_y} - \Delta t \sum_{i<l} a_r(i)\Bigr).
 
-:math:`D` is the value of a grid in :math:`[0, \min_{k \in \mathcal K}(u_{\max} - \max_j \bar u_{j,k}
+:math:`D` is the value of a grid in :math:`(0, \min_{k \in \mathcal K}(u_{\max} - \max_j \bar u_{j,k}
 + \min_j \bar u_{j,k} - u_{\min})]` (both rotors stay in bounds) with the smallest :math:`b(N)` among
 those whose recovery (rate stopped; velocity cancelled and :math:`b(N)` climbed back at
 :math:`\min_l a_r(l)`) ends within the push period. Knot :math:`k` of a prediction gets
@@ -115,6 +115,10 @@ class RecoveryHeadroom:
     attitude_error: float
     recovery_steps: int
 
+    def near_ground(self, altitude: np.ndarray, min_altitude: float) -> np.ndarray:
+        """Where the back-off is derived and the recovery flown: altitudes below :math:`y_{\\min} + 2\\,b(N)`."""
+        return np.asarray(altitude) < min_altitude + 2.0 * self.backoff[-1]
+
 
 def _vertical_headroom(theta, thrust, params: QuadrotorParams, differential: float, attitude_error: float):
     """:math:`a_{r,k}` at the plan's knots (module docstring), lowest over both torque directions."""
@@ -174,7 +178,7 @@ def recovery_headroom(
                              "the altitude")
         in_time = [r for r in trials if pushes.period is None or r.recovery_steps <= pushes.period]
         best = min(in_time or trials, key=lambda r: r.backoff[-1])
-        grown = altitude < min_altitude + 2.0 * best.backoff[-1]
+        grown = best.near_ground(altitude, min_altitude)
         if np.array_equal(grown, near):
             break
         near = grown
