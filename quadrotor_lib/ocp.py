@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import check_positive_int
+from .cost import TrackingCost
 
 __all__ = ["OptimalControlProblem", "DynamicsFn", "JacobianFn", "HessianFn"]
 
@@ -254,12 +255,14 @@ class OptimalControlProblem:
             raise ValueError("states and controls must be finite (no NaN or inf)")
         return X, U
 
+    @property
+    def cost(self) -> TrackingCost:
+        """The tracking cost :math:`J` (value, gradient, Hessian blocks) with the current weights and references."""
+        return TrackingCost(self.Q, self.R, self.Q_terminal, self.x_ref, self.u_ref)
+
     def tracking_cost(self, states: np.ndarray, controls: np.ndarray) -> float:
         """Quadratic tracking cost (without the soft-bound penalty)."""
-        dx = states - self.x_ref
-        du = controls - self.u_ref
-        stage = np.vdot(dx[:-1] @ self.Q, dx[:-1]) + np.vdot(du @ self.R, du)
-        return float(stage + dx[-1] @ self.Q_terminal @ dx[-1])
+        return self.cost.value(states, controls)
 
     def state_bound_violation(self, states: np.ndarray) -> np.ndarray:
         """Elementwise violation :math:`\\max(0, \\underline x - x, x - \\overline x)`, shape (N+1, nx)."""

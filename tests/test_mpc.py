@@ -18,8 +18,9 @@ from quadrotor_lib.model import QuadrotorParams, hover_thrust, next_state
 from quadrotor_lib.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
 from quadrotor_lib.robustness import RunSpec, run_one
 from quadrotor_lib.simulator import WrappedAngle, fly, simulate
-from quadrotor_lib.solver import SQPOptions, driver
-from quadrotor_lib.solver.faults import random_qp_failures
+from quadrotor_lib.solver import SQPOptions
+from quadrotor_lib.solver.active_set import ActiveSetSolver
+from quadrotor_lib.solver.faults import random_qp_failures, with_faults
 from quadrotor_lib.tightening import altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
 
 STEPS = 250
@@ -549,7 +550,7 @@ def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, see
     ctrl = MPCController(plan0, min_altitude=0.0) if bonus else MPCController(plan)
     with random_qp_failures(0.1, seed=100 + seed) as flaky:
         _, z, u = run(ctrl, disturbance=True, seed=seed)
-    assert driver.solve_subproblem is not flaky  # restored
+    assert with_faults(ActiveSetSolver()).__class__ is ActiveSetSolver  # the block is over: no wrapper
     assert flaky.injected > 10
     assert ctrl.stats.failures > 0
     assert_controls_ok(u)

@@ -7,41 +7,43 @@ Clarabel on the same QP with every bound row and tight tolerances.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import qpsolvers
 from solver_systems import cartpole, double_integrator
 
-import quadrotor_lib.solver.subproblem as subproblem
+import quadrotor_lib.solver.active_set as active_set
 from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.simulator import fly
 from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
-from quadrotor_lib.solver.active_set import active_set_solve, banded_kkt
-from quadrotor_lib.solver.qp import pad_columns
+from quadrotor_lib.solver.active_set import ActiveSetSolver, active_set_solve
+from quadrotor_lib.solver.banded_kkt import banded_kkt
+from quadrotor_lib.solver.interface import QPData, QPSolution
+from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.solver.status import QPStatus
 
 TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
 
 
 def _captured_qps(min_altitude, steps=60, seed=0):
-    """(arguments of active_set_solve, iterations it took) at every step of a disturbed run."""
+    """(QP data, KKT solves it took) of every active-set solve of a disturbed run."""
     plan = solve_looping(min_altitude=min_altitude)
     ctrl = MPCController(plan, min_altitude=min_altitude)
     calls = []
-    real = subproblem.active_set_solve
+    real = ActiveSetSolver.solve
 
-    def spy(*args):
-        out = real(*args)
-        qp, kkt, H, C, *rest = args  # the SQP passes the values of OCPQP's structure: keep the matrices
-        calls.append(((qp, kkt, qp.hessian_csc(H), qp.constraint_csc(C), *rest), out.iterations))
+    def spy(self, data):
+        out = real(self, data)
+        calls.append((data, out.kkt_solves))
         return out
 
-    subproblem.active_set_solve = spy
-    try:
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(ActiveSetSolver, "solve", spy)
         fly(np.zeros(6), ctrl, steps, pushes=PushModel.course(), seed=seed)
-    finally:
-        subproblem.active_set_solve = real
     return calls
 
 
@@ -50,16 +52,11 @@ def mpc_qps(request):
     return _captured_qps(request.param)
 
 
-def _clarabel_full_qp(qp, H, C, q, b, gaps, rho):
+def _clarabel_full_qp(data):
     """The QP with every bound row, by Clarabel with tight tolerances: (d, y, z, slack sum)."""
-    rows = np.arange(qp.n_bounds)
-    G, h, q_s = qp.inequalities(rows, gaps, rho)
-    n_s = q_s.size
-    problem = qpsolvers.Problem(pad_columns(H, n_s, square=True), np.concatenate([q, q_s]), G, h,
-                                pad_columns(C, n_s), b)
-    sol = qpsolvers.solve_problem(problem, solver="clarabel", **TIGHT)
-    assert sol.found
-    return sol.x[: qp.n_w], sol.y, sol.z[: qp.n_bounds], sol.x[qp.n_w :].sum()
+    sol = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(replace(data, curvature_threshold=None))
+    assert sol.solved
+    return sol.step, sol.lam, sol.z, sol.slack.sum()
 
 
 def _pick(calls, count=8):
@@ -69,61 +66,51 @@ def _pick(calls, count=8):
 
 
 def test_active_set_solution_is_the_qp_solution(mpc_qps):
-    for args in _pick(mpc_qps):
-        qp, kkt, H, C, q, b, gaps, rho, start, _ = args
-        sol = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, start, 50)
-        assert sol.converged
-        d, _, _, slack = _clarabel_full_qp(qp, H, C, q, b, gaps, rho)
+    for data in _pick(mpc_qps):
+        qp, H, C, q, rho, gaps = data.qp, data.hessian_csc, data.jacobian_csc, data.gradient, data.soft_price, data.gaps
+        sol = active_set_solve(data, 50)
+        assert sol.solved
+        d, _, _, slack = _clarabel_full_qp(data)
         scale = 1.0 + np.abs(d).max()
-        np.testing.assert_allclose(sol.d, d, rtol=0, atol=1e-6 * scale)  # the primal solution is unique
+        np.testing.assert_allclose(sol.step, d, rtol=0, atol=1e-6 * scale)  # the primal solution is unique
         assert sol.slack.sum() == pytest.approx(slack, abs=1e-8)
         # the multipliers need not be Clarabel's (on a degenerate QP they are not unique), but
         # they must make the point a KKT point: stationarity, signs, complementarity
         lam, z = sol.lam.ravel(), sol.z
-        stationarity = H @ sol.d + q + C.T @ lam + qp.bound_multipliers(z)
+        stationarity = H @ sol.step + q + C.T @ lam + qp.bound_multipliers(z)
         assert np.abs(stationarity).max() <= 1e-8 * (1.0 + np.abs(q).max() + np.abs(lam).max())
         assert z.min() >= 0.0 and z[qp.bound_soft].max(initial=0.0) <= rho
-        excess = qp.bound_sign * sol.d[qp.bound_var] - gaps
+        excess = qp.bound_sign * sol.step[qp.bound_var] - gaps
         assert excess[~qp.bound_soft].max(initial=-1.0) <= 1e-9 * scale  # feasible for every row
         hard = ~qp.bound_soft
         assert np.abs(z[hard] * excess[hard]).max(initial=0.0) <= 1e-7 * (1.0 + z.max(initial=0.0))
 
 
-def test_value_arrays_give_the_sparse_matrices_solution(mpc_qps):
-    """The SQP's call with the value arrays of OCPQP's structure solves the same QP as with its CSC matrices."""
-    for args in _pick(mpc_qps, count=3):
-        qp, kkt, H, C, *rest = args
-        sparse = active_set_solve(*args)
-        values = active_set_solve(qp, kkt, H.data, C.data, *rest)
-        assert sparse.converged and values.converged and sparse.iterations == values.iterations
-        for a, b in ((sparse.d, values.d), (sparse.lam, values.lam), (sparse.z, values.z)):
-            np.testing.assert_array_equal(a, b)
-    with pytest.raises(TypeError, match="both"):
-        active_set_solve(qp, kkt, H.data, C, *rest)
-
-
 def test_start_set_does_not_change_the_solution(mpc_qps):
-    qp, kkt, H, C, q, b, gaps, rho, start, _ = _pick(mpc_qps)[0]
-    cold = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, np.zeros_like(start), 60)
-    warm = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, start, 60)
-    everything = active_set_solve(qp, kkt, H, C, q, b, gaps, rho, np.ones_like(start), 60)
+    data = _pick(mpc_qps)[0]
+    start = data.working_set
+    cold = active_set_solve(replace(data, working_set=np.zeros_like(start)), 60)
+    warm = active_set_solve(data, 60)
+    everything = active_set_solve(replace(data, working_set=np.ones_like(start)), 60)
     for other in (cold, everything):
-        assert other.converged
-        np.testing.assert_allclose(other.d, warm.d, rtol=0, atol=1e-8 * (1.0 + np.abs(warm.d).max()))
+        assert other.solved
+        np.testing.assert_allclose(other.step, warm.step, rtol=0, atol=1e-8 * (1.0 + np.abs(warm.step).max()))
 
 
 def test_reused_factorization_matches_a_fresh_one(mpc_qps):
-    qp, kkt, H, C, q, b, gaps, rho, _, _ = mpc_qps[-1][0]
-    band = kkt.assemble(H, C)
+    data = mpc_qps[-1][0]
+    qp, q, b = data.qp, data.gradient, data.rhs
+    kkt = banded_kkt(qp)
+    band = kkt.assemble(data.hessian, data.jacobian)
     rng = np.random.default_rng(1)
     controls = qp.u_idx.ravel()
     first = rng.choice(controls, 8, replace=False)
-    _, _, factor = kkt.solve(band, None, -q, b, first, np.zeros(8), np.zeros(kkt.n))
+    _, _, factor = kkt.solve(band, None, -q, b, first, np.zeros(8), offset=np.zeros(kkt.n))
     for _ in range(5):
         more = np.concatenate([first, rng.choice(np.setdiff1d(controls, first), 3, replace=False)])
         values = rng.normal(size=more.size)
-        d1, lam1, reused = kkt.solve(band, factor, -q, b, more, values, np.zeros(kkt.n))
-        d2, lam2, fresh = kkt.solve(band, None, -q, b, more, values, np.zeros(kkt.n))
+        d1, lam1, reused = kkt.solve(band, factor, -q, b, more, values, offset=np.zeros(kkt.n))
+        d2, lam2, fresh = kkt.solve(band, None, -q, b, more, values, offset=np.zeros(kkt.n))
         assert reused is factor and fresh is not factor
         np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-9 * (1.0 + np.abs(d2).max()))
         np.testing.assert_allclose(lam1, lam2, rtol=0, atol=1e-7 * (1.0 + np.abs(lam2).max()))
@@ -140,22 +127,21 @@ def test_degenerate_fixed_set():
     B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
     C = qp.constraint_jacobian(A, B)
     H = qp.hessian_matrix(problem, np.tile(np.eye(nx + 1), (N, 1, 1)))
-    band = kkt.assemble(H, C)
+    band = kkt.assemble(H.data, C.data)
     b = np.zeros(qp.n_eq)
     b[:nx] = [0.3, -0.2]  # d_x0
     # position at x_1 is x0 position + 0.1 * x0 velocity = 0.28, whatever u_0
     fixed = np.array([qp.x_idx[1, 0], qp.u_idx[0, 0]])
-    d, _, _ = kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.28, 0.5]), np.zeros(kkt.n))
+    d, _, _ = kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.28, 0.5]), offset=np.zeros(kkt.n))
     np.testing.assert_allclose(d[fixed], [0.28, 0.5], atol=1e-12)
     np.testing.assert_allclose(C @ d, b, atol=1e-10)
     with pytest.raises(np.linalg.LinAlgError):
-        kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), np.zeros(kkt.n))
+        kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), offset=np.zeros(kkt.n))
 
 
 def test_backend_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch):
     """With one active-set iteration the hard QPs do not settle; the backend then solves them."""
-    qp, kkt, H, C, q, b, gaps, rho, start, _ = _pick(mpc_qps)[0]
-    assert not active_set_solve(qp, kkt, H, C, q, b, gaps, rho, start, 1).converged
+    assert not active_set_solve(_pick(mpc_qps)[0], 1).solved
     calls = []
     real = qpsolvers.solve_problem
 
@@ -255,8 +241,8 @@ def test_unbounded_qp_is_not_reported_solved():
     block = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 3.0], [0.0, 3.0, 9.0]])  # rank-1 control block
     H = qp.hessian_matrix(problem, block[None], terminal=np.eye(1))
     q = np.array([0.0, 3.0, -1.0, 0.0])  # control part orthogonal to the range of that block
-    sol = active_set_solve(qp, banded_kkt(qp), H, C, q, np.zeros(qp.n_eq), np.zeros(0), 0.0, np.zeros(0, bool), 25)
-    assert not sol.converged
+    data = QPData(qp, H.data, C.data, q, np.zeros(qp.n_eq), np.zeros(0), 0.0, np.zeros(0, bool))
+    assert not active_set_solve(data, 25).solved
 
 
 def test_after_an_unsettled_set_the_backend_gets_every_row_once_per_iteration():
@@ -282,19 +268,19 @@ def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_th
     convex candidate after it (here Gauss-Newton) and the next subproblems still try it, and no QP goes
     to the backend. Forced: the method fails on every indefinite QP, and the inertia test on the
     dynamics alone fails (so neither the plain QP nor a convexified one may go to the backend)."""
-    from quadrotor_lib.solver.active_set import ActiveSetSolution
     from quadrotor_lib.solver.convexify import ActiveSetInertia
 
-    real_solve, real_positive = subproblem.active_set_solve, ActiveSetInertia.positive
+    real_solve, real_positive = active_set.active_set_solve, ActiveSetInertia.positive
     failed = []
 
-    def unsettled_when_indefinite(qp, kkt, H, *args):
-        if np.linalg.eigvalsh(qp.hessian_csc(H).toarray())[0] < -1e-9:
+    def unsettled_when_indefinite(data, max_iterations):
+        if np.linalg.eigvalsh(data.hessian_csc.toarray())[0] < -1e-9:
             failed.append(True)
-            return ActiveSetSolution(False, 3, np.zeros(qp.n_bounds, dtype=bool))
-        return real_solve(qp, kkt, H, *args)
+            return QPSolution(QPStatus.NOT_SETTLED, "forced", active=np.zeros(data.qp.n_bounds, dtype=bool),
+                              method="active-set", kkt_solves=3)
+        return real_solve(data, max_iterations)
 
-    monkeypatch.setattr(subproblem, "active_set_solve", unsettled_when_indefinite)
+    monkeypatch.setattr(active_set, "active_set_solve", unsettled_when_indefinite)
     monkeypatch.setattr(ActiveSetInertia, "positive", lambda self, delta=0.0: self.fixed.size > 0 and real_positive(
         self, delta))
     problem = cartpole(jacobians_only=True)

@@ -147,48 +147,6 @@ def test_active_set_inertia_matches_the_dense_reduced_hessian():
     assert checked > 100
 
 
-def test_stage_block_indefiniteness_agrees_with_the_eigenvalues():
-    """The cheap verdicts of ``_indefinite`` (negative diagonal, Cholesky) give eigvalsh's answer on positive
-    definite, singular positive semidefinite, indefinite and off-diagonally indefinite stacks."""
-    from quadrotor_lib.solver.subproblem import _indefinite
-
-    rng = np.random.default_rng(11)
-    kinds = set()
-    for trial in range(200):
-        N, ns = int(rng.integers(1, 8)), int(rng.integers(1, 6))
-        M = rng.normal(size=(N, ns, ns))
-        kind = trial % 4
-        if kind == 0:  # positive definite
-            blocks = M @ np.swapaxes(M, 1, 2) + 0.1 * np.eye(ns)
-        elif kind == 1:  # positive semidefinite, singular (a zero column and row)
-            blocks = M @ np.swapaxes(M, 1, 2)
-            blocks[:, :, 0] = blocks[:, 0, :] = 0.0
-        elif kind == 2:  # symmetric, usually indefinite
-            blocks = 0.5 * (M + np.swapaxes(M, 1, 2))
-        else:  # positive diagonal, indefinite through a large off-diagonal pair
-            blocks = np.broadcast_to(np.eye(ns), (N, ns, ns)).copy()
-            if ns > 1:
-                blocks[-1, 0, 1] = blocks[-1, 1, 0] = 3.0
-        expected = bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
-        assert _indefinite(blocks) == expected, (trial, kind)
-        kinds.add((kind, expected))
-    assert {(0, False), (2, True), (3, True)} <= kinds
-    # singular Gram blocks without an exact zero row: a plain Cholesky may succeed where eigvalsh sees a
-    # rounding error below zero (here -1.7e-16); the margin sends them to eigvalsh
-    v, w = np.array([-4.0, -1.0, 5.0]), np.array([-4.0, -1.0, -1.0])
-    gram = ((np.outer(v, v) + np.outer(w, w)) / 7.0)[None]
-    assert _indefinite(gram) == bool(np.linalg.eigvalsh(gram)[:, 0].min() < 0.0)
-    for trial in range(300):
-        n = int(rng.integers(2, 7))
-        G = rng.normal(size=(3, n, int(rng.integers(1, n))))
-        gram = G @ np.swapaxes(G, 1, 2)
-        assert _indefinite(gram) == bool(np.linalg.eigvalsh(gram)[:, 0].min() < 0.0), trial
-    nan = np.eye(2)[None].repeat(2, axis=0)
-    nan[0, 0, 1] = nan[0, 1, 0] = np.nan
-    nan[1, 0, 0] = -1.0
-    assert _indefinite(nan) == bool(np.linalg.eigvalsh(nan)[:, 0].min() < 0.0)
-
-
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():
     """Negative curvature on a variable the active set holds at its bound does not count."""
     from quadrotor_lib.solver.convexify import ActiveSetInertia
@@ -227,12 +185,12 @@ def test_convexified_qp_gives_the_same_step():
     U = rng.normal(size=(problem.horizon, 1))
     lam = rng.normal(size=(problem.horizon + 1, 4))
     A, B = problem.dynamics_jacobians(X[:-1], U)
-    blocks = lagrangian_blocks("exact", problem, X, U, lam, A, B)
+    blocks = lagrangian_blocks("exact", problem, X, U, lam, A=A, B=B)
     defects = problem.dynamics_defects(X, U)
     convex = convexify(blocks + 5.0 * np.eye(5), 2 * problem.Q_terminal + 5.0 * np.eye(4), A, B, -defects[1:])
     assert convex is not None
     assert np.linalg.eigvalsh(convex.blocks)[:, 0].min() > -1e-9
-    C, grad, b = qp.constraint_jacobian(A, B), qp.gradient(problem, X, U), -defects.ravel()
+    C, grad, b = qp.constraint_jacobian(A, B), qp.pack(*problem.cost.gradient(X, U)), -defects.ravel()
     shifted = blocks + 5.0 * np.eye(5)
     P0 = qp.hessian_matrix(problem, shifted, terminal=2 * problem.Q_terminal + 5.0 * np.eye(4))
     P1 = qp.hessian_matrix(problem, convex.blocks, terminal=convex.terminal)
@@ -246,10 +204,9 @@ def test_convexified_qp_gives_the_same_step():
 
 def test_scaled_stationarity_follows_the_multipliers():
     dual = np.full(10, 1e-4)
-    small = kkt_measures(np.zeros(4), np.zeros(0), dual, np.ones(4), np.zeros(0), np.zeros(0), np.zeros(0, bool), 0.0,
-                         100.0)
-    large = kkt_measures(np.zeros(4), np.zeros(0), dual, np.full(4, 1e4), np.zeros(0), np.zeros(0), np.zeros(0, bool),
-                         0.0, 100.0)
+    none = dict(gaps=np.zeros(0), soft=np.zeros(0, bool), rho_soft=0.0, s_max=100.0)
+    small = kkt_measures(np.zeros(4), np.zeros(0), dual, np.ones(4), np.zeros(0), **none)
+    large = kkt_measures(np.zeros(4), np.zeros(0), dual, np.full(4, 1e4), np.zeros(0), **none)
     assert small.dual_scale == 1.0 and large.dual_scale == pytest.approx(100.0)
     options = SQPOptions(tol_stationarity=1e-5)
     assert not small.converged(options) and large.converged(options)

@@ -23,11 +23,11 @@ takes a merit-line-search step. Modules, one job each:
 =================  =====================================================================
 """
 
-from .backend import BACKEND_DEFAULT_OPTIONS
 from .driver import solve_sqp
 from .errors import InvalidInputError, InvalidOptionError, SQPError
 from .options import SQPOptions
 from .qp import OCPQP
+from .qpsolvers_backend import BACKEND_DEFAULT_OPTIONS
 from .results import SQPIteration, SQPResult
 from .status import SQPStatus
 

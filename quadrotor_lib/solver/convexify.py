@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dpbtrf
 
-from .active_set import FIX_PENALTY
+from .banded_kkt import FIX_PENALTY
 
 __all__ = ["ActiveSetInertia", "Convexified", "convexify"]
 

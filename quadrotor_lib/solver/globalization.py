@@ -43,7 +43,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Filter", "backtrack"]
+from .linearization import Point
+
+__all__ = ["Filter", "LineSearch", "backtrack"]
 
 _GAMMA_THETA, _GAMMA_F = 1e-5, 1e-5
 _S_THETA, _S_F, _DELTA = 1.1, 2.3, 1.0
@@ -89,11 +91,55 @@ class Filter:
             self.pairs.append(pair)
 
 
-def backtrack(evaluate: Callable, w: np.ndarray, d: np.ndarray, tests: list[Callable], enabled: bool,
-              backtracking: float, min_step_length: float) -> tuple[float, int, tuple]:
+class LineSearch:
+    """The globalization of one SQP solve: the filter and the merit penalty, kept from one iteration to the next.
+
+    :meth:`search` backtracks along a step from a :class:`~quadrotor_lib.solver.linearization.Point` with
+    the filter's test, then the merit function's (``globalization="filter"``), or the merit function's
+    alone; ``evaluate(w)`` gives the trial point at ``w``.
+    """
+
+    def __init__(self, opts, point: Point) -> None:
+        self.opts, self.penalty, self.filter = opts, 0.0, Filter.start(point.theta)
+
+    def raise_penalty(self, multipliers_max: float) -> None:
+        r""":math:`\mu \ge` ``penalty_margin`` times the largest multiplier, relaxed halfway when larger."""
+        need = self.opts.penalty_margin * multipliers_max
+        self.penalty = need if self.penalty < need else max(need, 0.5 * (self.penalty + need))
+
+    def search(self, point: Point, d: np.ndarray, slope_f: float, relaxation: float,
+               evaluate: Callable[[np.ndarray], Point]) -> tuple[float, Point, float]:
+        """``(alpha, trial point, merit at the start)``: the step length taken along ``d`` (below
+        ``min_step_length``: none acceptable), with the objective's directional derivative ``slope_f`` and
+        the share ``relaxation`` of the defects the step removes."""
+        opts, theta, obj = self.opts, point.theta, point.cost
+        phi0 = point.merit(self.penalty)
+        slope = slope_f - self.penalty * relaxation * theta  # a relaxed step removes the share tau of the defects
+        phi_tol = 1e-12 * max(1.0, abs(phi0))
+
+        def merit_test(alpha: float, trial: Point) -> bool:
+            phi_new = trial.merit(self.penalty)
+            return np.isfinite(phi_new) and phi_new <= phi0 + opts.armijo * alpha * min(slope, 0.0) + phi_tol
+
+        def filter_test(alpha: float, trial: Point) -> bool:
+            return self.filter.acceptable(theta, obj, slope_f, alpha, trial.theta, trial.cost)
+
+        tests = [filter_test, merit_test] if opts.globalization == "filter" else [merit_test]
+        alpha, used, trial = backtrack(evaluate, point.w, d, tests, enabled=opts.line_search,
+                                       backtracking=opts.backtracking, min_step_length=opts.min_step_length)
+        if alpha >= opts.min_step_length and opts.line_search:
+            if tests[used] is filter_test:
+                self.filter.taken(theta, obj, slope_f, alpha)
+            else:
+                self.filter = Filter.start(theta)  # the merit step may not be acceptable to the old filter
+        return alpha, trial, phi0
+
+
+def backtrack(evaluate: Callable, w: np.ndarray, d: np.ndarray, tests: list[Callable], *, enabled: bool,
+              backtracking: float, min_step_length: float) -> tuple[float, int, Point]:
     """Backtracking from :math:`\\alpha = 1` with each of ``tests`` in turn.
 
-    ``evaluate(w)`` returns the trial tuple the tests read, ``test(alpha, trial)`` says whether it is
+    ``evaluate(w)`` returns the trial point the tests read, ``test(alpha, trial)`` says whether it is
     accepted. Returns the step length, the index of the test that accepted it (the last one when
     none did: the length is then below ``min_step_length``) and the trial at that length. With
     ``enabled`` False the full step is taken.

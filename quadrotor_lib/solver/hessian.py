@@ -63,11 +63,7 @@ def resolve_hessian(requested: str, problem: OptimalControlProblem) -> str:
 
 def cost_blocks(problem: OptimalControlProblem) -> np.ndarray:
     """Gauss-Newton stage blocks (N, nx+nu, nx+nu): :math:`\\mathrm{blkdiag}(2Q, 2R)` at every stage."""
-    nx, nu = problem.nx, problem.nu
-    block = np.zeros((nx + nu, nx + nu))
-    block[:nx, :nx] = 2.0 * problem.Q
-    block[nx:, nx:] = 2.0 * problem.R
-    return np.broadcast_to(block, (problem.horizon, nx + nu, nx + nu))
+    return problem.cost.stage_blocks()
 
 
 def _multiplier_gradient(A: np.ndarray, B: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -102,7 +98,7 @@ def jacobians_with_differences(problem: OptimalControlProblem, X: np.ndarray, U:
 
 
 def finite_difference_dynamics_hessian(
-    problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray, A: np.ndarray, B: np.ndarray,
+    problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray, A: np.ndarray, B: np.ndarray, *,
     differences: tuple | None = None,
 ) -> np.ndarray:
     r"""Forward-difference :math:`\nabla^2 (\lambda_{k+1}^\top F)(x_k, u_k)`, shape (N, nx+nu, nx+nu).
@@ -126,7 +122,7 @@ def finite_difference_dynamics_hessian(
 
 
 def lagrangian_blocks(
-    kind: str, problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray,
+    kind: str, problem: OptimalControlProblem, X: np.ndarray, U: np.ndarray, lam: np.ndarray, *,
     A: np.ndarray, B: np.ndarray, differences: tuple | None = None,
 ) -> np.ndarray:
     """Stage blocks (N, nx+nu, nx+nu) of the QP Hessian of the given ``kind``.
@@ -148,5 +144,6 @@ def lagrangian_blocks(
     if kind == "exact":
         return blocks - problem.dynamics_hessian(X[:-1], U, lam[1:])
     if kind == "finite-difference":
-        return blocks - finite_difference_dynamics_hessian(problem, X[:-1], U, lam[1:], A, B, differences)
+        return blocks - finite_difference_dynamics_hessian(problem, X[:-1], U, lam[1:], A, B,
+                                                             differences=differences)
     return blocks.copy()

@@ -75,6 +75,7 @@ def kkt_measures(
     dual_residual: np.ndarray,
     lam: np.ndarray,
     z: np.ndarray,
+    *,
     gaps: np.ndarray,
     soft: np.ndarray,
     rho_soft: float,

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import qpsolvers
 
-from .backend import check_qp_options
 from .errors import InvalidOptionError
+from .qpsolvers_backend import check_qp_options
 
 __all__ = ["SQPOptions", "HESSIANS"]
 

@@ -28,12 +28,14 @@ bounds (states from :math:`k = 1`; :math:`x_0` is fixed) -- each group stage-maj
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 
 from ..ocp import OptimalControlProblem
 
-__all__ = ["OCPQP", "pad_columns"]
+__all__ = ["OCPQP"]
 
 
 class OCPQP:
@@ -67,77 +69,48 @@ class OCPQP:
         self.N, self.nx, self.nu = N, nx, nu
         ns = nx + nu
         self.n_w = N * ns + nx
+        self.n_eq = (N + 1) * nx
         idx = np.arange(self.n_w)
         self.x_idx = np.concatenate([idx[: N * ns].reshape(N, ns)[:, :nx], idx[N * ns :][None]], axis=0)
         self.u_idx = idx[: N * ns].reshape(N, ns)[:, nx:]
         self.soft = problem.state_bound_penalty is not None
-        self.checked_callbacks: tuple | None = None  # set by solve_sqp once it checked a problem's callbacks
+        self.callbacks_checked = False  # set by solve_sqp once it checked the shapes the callbacks return
+        self._h_indices, self._h_indptr = _hessian_structure(N, nx, nu)
+        self._c_indices, self._c_indptr, self._c_stage_nnz = _constraint_structure(N, nx, nu)
+        self._bound_rows(problem)
 
-        # Hessian: block diagonal, dense blocks (N blocks of ns, one terminal of nx).
-        blk = np.arange(ns)
-        h_indices = [np.tile(k * ns + blk, ns) for k in range(N)] + [np.tile(N * ns + np.arange(nx), nx)]
-        self._h_indices = np.concatenate(h_indices).astype(np.int32)
-        self._h_indptr = np.concatenate(
-            [np.arange(N * ns) * ns, N * ns * ns + np.arange(nx + 1) * nx]
-        ).astype(np.int32)
-
-        # Equality Jacobian: columns of x_k (k<N) hold [1 at row k*nx+i, -A_k[:, i]],
-        # columns of u_k hold -B_k[:, j], columns of x_N hold a single 1.
-        rows_x = np.concatenate(
-            [np.arange(nx)[:, None], nx + np.tile(np.arange(nx), (nx, 1))], axis=1
-        )  # (nx, 1+nx): row offsets for column i of x_k
-        rows_u = nx + np.tile(np.arange(nx), (nu, 1))  # (nu, nx)
-        per_stage_rows = np.concatenate([rows_x.ravel(), rows_u.ravel()])
-        self._c_stage_nnz = per_stage_rows.size
-        c_indices = (np.arange(N)[:, None] * nx + per_stage_rows[None, :]).ravel()
-        c_indices = np.concatenate([c_indices, N * nx + np.arange(nx)])
-        col_nnz = np.concatenate([np.full(nx, 1 + nx), np.full(nu, nx)])
-        col_nnz = np.concatenate([np.tile(col_nnz, N), np.ones(nx, dtype=int)])
-        self._c_indices = c_indices.astype(np.int32)
-        self._c_indptr = np.concatenate([[0], np.cumsum(col_nnz)]).astype(np.int32)
-        self.n_eq = (N + 1) * nx
-
-        # Bounds: one row per finite bound, sign * w[var] <= sign * value (upper: +1).
-        ul, uh = problem.control_bounds()
-        xl, xh = problem.state_bounds()
-        var, sign, value, scale, soft, stage, key = [], [], [], [], [], [], []
-        n_comp = max(nx, nu)
+    def _bound_rows(self, problem: OptimalControlProblem) -> None:
+        """One row per finite bound, ``sign * w[var] <= sign * value`` (upper: +1), in the documented layout."""
+        var, sign, stage, key, soft = [], [], [], [], []
+        n_comp = max(self.nx, self.nu)
         # state bounds at k = 0 are left out: x_0 is fixed to the (checked) initial state
-        groups = ((self.u_idx, ul, uh, False, 0), (self.x_idx[1:], xl[1:], xh[1:], self.soft, 1))
-        for idx, lo, hi, is_soft, first_stage in groups:
+        for group, (idx, first_stage, is_soft) in enumerate(((self.u_idx, 0, False), (self.x_idx[1:], 1, self.soft))):
+            lo, hi = _bound_arrays(problem)[group]
             stages = np.broadcast_to(first_stage + np.arange(idx.shape[0])[:, None], idx.shape).ravel()
             comps = np.broadcast_to(np.arange(idx.shape[1]), idx.shape).ravel()
-            idx, lo, hi = idx.ravel(), np.asarray(lo).ravel(), np.asarray(hi).ravel()
-            width = _bound_width(lo, hi)
-            for bound, sgn in ((hi, 1.0), (lo, -1.0)):
+            for side, bound in enumerate((hi, lo)):
                 keep = np.isfinite(bound)
                 stage.append(stages[keep])
-                key.append(len(key) * n_comp + comps[keep])
-                var.append(idx[keep])
-                sign.append(np.full(keep.sum(), sgn))
-                value.append(bound[keep])
-                scale.append(width[keep])
+                key.append((2 * group + side) * n_comp + comps[keep])
+                var.append(idx.ravel()[keep])
+                sign.append(np.full(keep.sum(), 1.0 - 2.0 * side))
                 soft.append(np.full(keep.sum(), is_soft))
         self.bound_var = np.concatenate(var).astype(int)
         self.bound_sign = np.concatenate(sign)
-        self.bound_value = np.concatenate(value)
-        self.bound_scale = np.concatenate(scale)
         self.bound_soft = np.concatenate(soft).astype(bool)
         self.bound_stage = np.concatenate(stage).astype(int)
         self.bound_key = np.concatenate(key).astype(int)
         self.n_bounds = self.bound_var.size
+        self.update_bounds(problem)
         # row of (key, stage), -1 where that bound is infinite: for shift_working_set
-        self._row_of = np.full((4 * n_comp, N + 1), -1)
+        self._row_of = np.full((4 * n_comp, self.N + 1), -1)
         self._row_of[self.bound_key, self.bound_stage] = np.arange(self.n_bounds)
 
     # ----------------------------------------------------------------- packing
     def update_bounds(self, problem: OptimalControlProblem) -> None:
         """Take new bound *values* from ``problem`` (same finite pattern: see ``OptimalControlProblem.update``)."""
-        ul, uh = problem.control_bounds()
-        xl, xh = problem.state_bounds()
         values, scales = [], []
-        for lo, hi in ((ul, uh), (xl[1:], xh[1:])):
-            lo, hi = np.asarray(lo).ravel(), np.asarray(hi).ravel()
+        for lo, hi in _bound_arrays(problem):
             width = _bound_width(lo, hi)
             for bound in (hi, lo):
                 keep = np.isfinite(bound)
@@ -205,7 +178,7 @@ class OCPQP:
                        terminal: np.ndarray | None = None) -> np.ndarray:
         """Values of the block-diagonal Hessian in the CSC structure of :meth:`hessian_matrix` (its ``data``),
         from the stage blocks and the terminal block (default :math:`2 Q_N`)."""
-        terminal = 2.0 * problem.Q_terminal if terminal is None else terminal
+        terminal = problem.cost.terminal_block() if terminal is None else terminal
         return np.concatenate([blocks.ravel(), terminal.ravel()])
 
     def hessian_csc(self, values: np.ndarray) -> sp.csc_matrix:
@@ -245,37 +218,16 @@ class OCPQP:
     def constraint_transpose_product(self, A: np.ndarray, B: np.ndarray, lam: np.ndarray) -> np.ndarray:
         r""":math:`C^\top \lambda` from the Jacobians, without the sparse matrix: on :math:`x_k`,
         :math:`\lambda_k - A_k^\top \lambda_{k+1}` (:math:`\lambda_N` on :math:`x_N`), on :math:`u_k`,
-        :math:`-B_k^\top \lambda_{k+1}`; ``lam`` has shape (N+1, nx).
-
-        The sums run in the order of the sparse product ``constraint_jacobian(A, B).T @ lam.ravel()``
-        (row by row of :math:`\lambda_{k+1}`), so the result is the same to the last bit where SciPy's
-        loop is not contracted into fused multiply-adds (the x86-64 wheels).
-        """
-        gx = 0.0 + lam  # the sparse product starts each sum at 0, then adds 1 * lambda_k
-        gu = np.zeros((self.N, self.nu))
-        nxt = lam[1:]
-        for j in range(self.nx):  # a - b c is a + (-b) c exactly
-            gx[:-1] -= A[:, j, :] * nxt[:, j, None]
-            gu -= B[:, j, :] * nxt[:, j, None]
-        out = np.empty(self.n_w)
-        out[self.x_idx] = gx
-        out[self.u_idx] = gu
-        return out
+        :math:`-B_k^\top \lambda_{k+1}`; ``lam`` has shape (N+1, nx)."""
+        gx = lam.copy()
+        gx[:-1] -= np.einsum("kij,ki->kj", A, lam[1:])
+        return self.pack(gx, -np.einsum("kij,ki->kj", B, lam[1:]))
 
     def stage_vector(self, values: np.ndarray) -> np.ndarray:
         """A vector over :math:`w` from per-stage values (N, nx+nu); zero on :math:`x_N`."""
         out = np.zeros(self.n_w)
         out[: self.N * (self.nx + self.nu)] = values.ravel()
         return out
-
-    def gradient(self, problem: OptimalControlProblem, X, U) -> np.ndarray:
-        """Gradient of the tracking cost with respect to :math:`w`."""
-        g = np.empty(self.n_w)
-        gx = 2.0 * (X - problem.x_ref) @ problem.Q
-        gx[-1] = 2.0 * (X[-1] - problem.x_ref[-1]) @ problem.Q_terminal
-        g[self.x_idx] = gx
-        g[self.u_idx] = 2.0 * (U - problem.u_ref) @ problem.R
-        return g
 
     def bound_gaps(self, w: np.ndarray) -> np.ndarray:
         """Gap of every bound row at ``w`` (>= 0 when satisfied), shape (n_bounds,)."""
@@ -291,36 +243,58 @@ class OCPQP:
         np.add.at(out, self.bound_var, self.bound_sign * z)
         return out
 
-    def inequalities(self, rows: np.ndarray, gaps: np.ndarray, rho: float):
-        """Inequality block ``G [d; s] <= h`` for the bound rows ``rows`` (an index array).
+    @functools.cached_property
+    def hessian_nnz(self) -> int:
+        """Number of stored entries of the Hessian (the size of :meth:`hessian_values`)."""
+        return self._h_indices.size
 
-        Soft rows get one slack each, :math:`s \\ge 0`, priced ``rho`` in the objective.
-        Returns ``(G, h, q_slack)``; ``G`` is None when ``rows`` is empty.
-        """
-        n_r = rows.size
-        if n_r == 0:
-            return None, None, np.empty(0)
-        soft_rows = np.flatnonzero(self.bound_soft[rows])
-        n_s = soft_rows.size
-        r = [np.arange(n_r), soft_rows, n_r + np.arange(n_s)]
-        c = [self.bound_var[rows], self.n_w + np.arange(n_s), self.n_w + np.arange(n_s)]
-        v = [self.bound_sign[rows], -np.ones(n_s), -np.ones(n_s)]
-        G = sp.csc_matrix(
-            (np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(n_r + n_s, self.n_w + n_s)
-        )
-        h = np.concatenate([gaps[rows], np.zeros(n_s)])
-        return G, h, np.full(n_s, rho)
+    @functools.cached_property
+    def b0_entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions of the entries of :math:`-B_0` in the values of the equality Jacobian, and their components
+        of :math:`x_1`."""
+        entries = np.concatenate([np.arange(self._c_indptr[c], self._c_indptr[c + 1]) for c in self.u_idx[0]])
+        rows = self._c_indices[entries]
+        keep = (rows >= self.nx) & (rows < 2 * self.nx)
+        return entries[keep], rows[keep] - self.nx
+
+    @functools.cached_property
+    def stage_one_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bound rows on :math:`x_1` and their state components."""
+        rows = np.flatnonzero((self.bound_stage == 1) & np.isin(self.bound_var, self.x_idx[1]))
+        return rows, self.bound_var[rows] - self.x_idx[1][0]
+
+
+def _bound_arrays(problem: OptimalControlProblem) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """``((u_lo, u_hi), (x_lo, x_hi))`` flattened stage-major, states from :math:`k = 1`."""
+    ul, uh = problem.control_bounds()
+    xl, xh = problem.state_bounds()
+    return tuple((np.asarray(lo).ravel(), np.asarray(hi).ravel()) for lo, hi in ((ul, uh), (xl[1:], xh[1:])))
+
+
+def _hessian_structure(N: int, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSC indices and pointers of the block-diagonal Hessian: N dense blocks of nx+nu, one terminal of nx."""
+    ns = nx + nu
+    blk = np.arange(ns)
+    indices = [np.tile(k * ns + blk, ns) for k in range(N)] + [np.tile(N * ns + np.arange(nx), nx)]
+    indptr = np.concatenate([np.arange(N * ns) * ns, N * ns * ns + np.arange(nx + 1) * nx])
+    return np.concatenate(indices).astype(np.int32), indptr.astype(np.int32)
+
+
+def _constraint_structure(N: int, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """CSC indices, pointers and per-stage entry count of the equality Jacobian: the columns of :math:`x_k`
+    (:math:`k < N`) hold a 1 at row :math:`k n_x + i` and :math:`-A_k[:, i]`, those of :math:`u_k` hold
+    :math:`-B_k[:, j]`, those of :math:`x_N` a single 1."""
+    rows_x = np.concatenate([np.arange(nx)[:, None], nx + np.tile(np.arange(nx), (nx, 1))], axis=1)
+    rows_u = nx + np.tile(np.arange(nx), (nu, 1))
+    per_stage_rows = np.concatenate([rows_x.ravel(), rows_u.ravel()])
+    indices = (np.arange(N)[:, None] * nx + per_stage_rows[None, :]).ravel()
+    indices = np.concatenate([indices, N * nx + np.arange(nx)])
+    col_nnz = np.concatenate([np.full(nx, 1 + nx), np.full(nu, nx)])
+    col_nnz = np.concatenate([np.tile(col_nnz, N), np.ones(nx, dtype=int)])
+    indptr = np.concatenate([[0], np.cumsum(col_nnz)])
+    return indices.astype(np.int32), indptr.astype(np.int32), per_stage_rows.size
 
 
 def _bound_width(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Scale of each bound row: the width of a two-sided bound, else 1 + |bound|."""
     return np.where(np.isfinite(hi - lo), hi - lo, 1.0 + np.abs(np.where(np.isfinite(lo), lo, hi)))
-
-
-def pad_columns(M: sp.csc_matrix, n_extra: int, square: bool = False) -> sp.csc_matrix:
-    """Append ``n_extra`` empty columns (and rows, if ``square``) to a CSC matrix."""
-    if n_extra == 0:
-        return M
-    indptr = np.concatenate([M.indptr, np.full(n_extra, M.indptr[-1], dtype=M.indptr.dtype)])
-    shape = (M.shape[0] + (n_extra if square else 0), M.shape[1] + n_extra)
-    return sp.csc_matrix((M.data, M.indices, indptr), shape=shape)

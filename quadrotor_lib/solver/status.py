@@ -1,10 +1,10 @@
-"""Termination status of the SQP solver."""
+"""Statuses: :class:`SQPStatus` (why the SQP stopped) and :class:`QPStatus` (what became of one QP)."""
 
 from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["SQPStatus"]
+__all__ = ["QPStatus", "SQPStatus"]
 
 
 class SQPStatus(StrEnum):
@@ -53,3 +53,19 @@ class SQPStatus(StrEnum):
         the unchanged warm start), which a controller should not apply as a new plan.
         """
         return self not in (SQPStatus.QP_INFEASIBLE, SQPStatus.QP_FAILED, SQPStatus.NONFINITE)
+
+
+class QPStatus(StrEnum):
+    """What a :class:`~quadrotor_lib.solver.interface.QPSolver` made of one QP.
+
+    ``SOLVED``: a solution that passed the solver's checks; ``NOT_SETTLED``: an iterative method
+    (the active set) stopped before it found the solution; ``REJECTED``: a solution that failed a
+    check the QP data asks for (equality residual, curvature); ``INFEASIBLE``: the QP has no feasible
+    point; ``FAILED``: any other failure (a backend error, an iteration or time limit, an injected fault).
+    """
+
+    SOLVED = "solved"
+    NOT_SETTLED = "not_settled"
+    REJECTED = "rejected"
+    INFEASIBLE = "infeasible"
+    FAILED = "failed"
