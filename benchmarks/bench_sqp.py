@@ -210,15 +210,20 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
 
 
 # systems without a hand-written Hessian: (name, builder, CasADi system, builder overrides)
-JACOBIAN_SYSTEMS = (
-    ("pendulum swing-up", systems.pendulum, "pendulum", {}),
-    ("cart-pole swing-up", systems.cartpole, "cart-pole", {}),
+JACOBIAN_SYSTEMS = (  # (name, builder, CasADi system, builder overrides, hand-written Hessian)
+    ("pendulum swing-up", systems.pendulum, "pendulum", {}, True),
+    ("cart-pole swing-up", systems.cartpole, "cart-pole", {}, True),
     ("cart-pole recovery", systems.cartpole, "cart-pole",
-     {"x0": np.array([0.6, np.pi - 0.6, 0.0, 0.0]), "horizon": 40}),
+     {"x0": np.array([0.6, np.pi - 0.6, 0.0, 0.0]), "horizon": 40}, True),
+    # chosen before any tuning (issue 21): a shorter swing-up, an acrobot, and state bounds active on many knots
+    ("cart-pole swing-up N=60", systems.cartpole, "cart-pole", {"horizon": 60}, True),
+    ("acrobot swing-up", systems.acrobot, "acrobot", {}, False),
+    ("unicycle lane change", systems.unicycle, "unicycle", {}, False),
 )
 JACOBIAN_REP_FACTOR = 3  # the Jacobians-only problems are short and their ratio to IPOPT is the target: more rounds
 JACOBIAN_MACRO_KEYS = {"pendulum swing-up": "Pendulum", "cart-pole swing-up": "Cartpole",
-                       "cart-pole recovery": "Recovery"}
+                       "cart-pole recovery": "Recovery", "cart-pole swing-up N=60": "CartpoleShort",
+                       "acrobot swing-up": "Acrobot", "unicycle lane change": "Unicycle"}
 # (variant, Hessian, globalization, name in the report's table, word in its macros): the library
 # default (auto, filter), then the alternatives
 JACOBIAN_VARIANTS = (
@@ -232,18 +237,20 @@ JACOBIAN_VARIANTS = (
 def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
     """Rows of the Jacobians-only comparison (see the module docstring)."""
     rows = []
-    for name, build, casadi_name, overrides in JACOBIAN_SYSTEMS:
-        if quick and name == "cart-pole swing-up":
+    for name, build, casadi_name, overrides, has_hessian in JACOBIAN_SYSTEMS:
+        if quick and name not in ("pendulum swing-up", "cart-pole recovery"):
             continue
-        problems = {v: build(jacobians_only=h != "exact", **overrides) for v, h, *_ in JACOBIAN_VARIANTS}
-        problem = problems["exact"]
+        variants = [v for v in JACOBIAN_VARIANTS if has_hessian or v[1] != "exact"]
+        problems = {v: build(jacobians_only=h != "exact", **overrides) if has_hessian else build(**overrides)
+                    for v, h, *_ in variants}
+        problem = problems["exact" if has_hessian else "auto"]
         U0 = np.zeros((problem.horizon, problem.nu))
         guess = (problem.rollout(U0), U0)
         nlp = IpoptOCP(problem, systems.casadi_dynamics(casadi_name), tol=1e-8)
         ipopt = Case("IPOPT", lambda nlp=nlp, p=problem, g=guess: nlp.solve(p.x0, p.x_ref, p.u_ref, *g), reps)
         cases = {v: Case(f"SQP {v}", lambda p=problems[v], h=h, gl=gl, g=guess: solve_sqp(
             p, *g, options=SQPOptions(hessian=h, globalization=gl, max_iterations=500)), reps)
-            for v, h, gl, *_ in JACOBIAN_VARIANTS}
+            for v, h, gl, *_ in variants}
         progress(f"{name}: IPOPT and SQP ({'; '.join(cases)}), {reps} interleaved rounds")
         run_interleaved([ipopt, *cases.values()], progress)
         ires, it_ms = median_run(ipopt.times, ipopt.results)
@@ -253,7 +260,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
                     converged=ires.success, time_over_ipopt=1.0)
         rows.append(irow)
         exact_iterations = None
-        for (v, h, gl, *_), case in zip(JACOBIAN_VARIANTS, cases.values(), strict=True):
+        for (v, h, gl, *_), case in zip(variants, cases.values(), strict=True):
             res, t_ms = median_run(case.times, case.results)
             label = f"SQP {h} (active set, Clarabel{', merit line search' if gl == 'merit' else ''})"
             row = base_row("sqp", label, problem.horizon, case.times, problem, res.states, res.controls, ires.controls)
@@ -275,7 +282,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
                 exact_iterations = res.iterations
             rows.append(row)
         for r in rows[-len(cases):]:
-            r["iterations_over_exact"] = r["iterations"] / max(exact_iterations, 1)
+            r["iterations_over_exact"] = r["iterations"] / max(exact_iterations, 1) if exact_iterations else None
     return rows
 
 
@@ -406,10 +413,13 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
                               "status", "cost"], h_rows), ""]
     if jac_rows:
         md += ["## Systems without a hand-written Hessian", "",
-               "Pendulum (N=80) and cart-pole (N=80 swing-up, N=40 recovery from 0.6 rad, 0.6 m) of "
-               "`benchmarks/systems.py`, from the rollout of zero controls. *auto* and *Gauss-Newton* get the "
+               "Pendulum (N=80), cart-pole (N=80 and N=60 swing-ups, N=40 recovery from 0.6 rad, 0.6 m), "
+               "acrobot swing-up (N=80) and unicycle lane change under a speed limit and the lane's edge (N=60, "
+               "state bounds active on many knots) of `benchmarks/systems.py`, from the rollout of zero controls; "
+               "the last three were added before any tuning. *auto* and *Gauss-Newton* get the "
                "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
-               "the hand-written Hessian too; IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
+               "the hand-written Hessian too (where the system has one); *ms / it.*: time per iteration; "
+               "IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
                "iterations with H + delta I; *GN fallbacks*: iterations that used Gauss-Newton instead. Median "
                f"of {data['jacobian_reps']} interleaved rounds; *per-round x IPOPT*: the quartiles of the ratio "
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
@@ -417,11 +427,12 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
         j_body = [[r["system"], r["label"], r["iterations"], bc.fmt(r.get("iterations_over_exact")),
                    r.get("qp_solves", ""), r.get("kkt_solves", ""), r.get("inertia_corrections", ""),
                    r.get("hessian_fallbacks", ""),
-                   bc.fmt(r["time_ms"]), bc.fmt(r["time_over_ipopt"]),
+                   bc.fmt(r["time_ms"]), bc.fmt(r["time_ms"] / max(r["iterations"], 1)), bc.fmt(r["time_over_ipopt"]),
                    (f"{bc.fmt(r['ratio_round_q1'])}-{bc.fmt(r['ratio_round_q3'])}" if "ratio_round_q1" in r else ""),
                    status_text(r), bc.fmt(r["cost"], 7), bc.fmt(r["max_du_ipopt"], 2)] for r in jac_rows]
         md += [bc.markdown_table(["system", "solver", "iterations", "x exact it.", "backend QPs", "KKT solves",
-                                  "inertia corr.", "GN fallbacks", "time [ms]", "x IPOPT", "per-round x IPOPT",
+                                  "inertia corr.", "GN fallbacks", "time [ms]", "ms / it.", "x IPOPT",
+                                  "per-round x IPOPT",
                                   "status", "cost", "max abs(u - u_IPOPT)"], j_body), ""]
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
@@ -462,16 +473,17 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
 
         def jac_tex_row(r):
             name = "IPOPT (MUMPS)" if r["solver"] == "ipopt" else tex_names[r["variant"]]
-            return [name, str(r["iterations"]), bc.tex_num(r["time_ms"]), bc.tex_num(r["time_over_ipopt"]),
+            return [name, str(r["iterations"]), bc.tex_num(r["time_ms"]),
+                    bc.tex_num(r["time_ms"] / max(r["iterations"], 1)), bc.tex_num(r["time_over_ipopt"]),
                     str(r.get("hessian_fallbacks", "--")) if r["solver"] != "ipopt" else "--",
                     bc.tex_num(r["cost"], 7) + ("" if r["converged"] else " (not converged)")]
 
         systems_seen = list(dict.fromkeys(r["system"] for r in jac_rows))
-        groups_j = [[[f"\\multicolumn{{6}}{{l}}{{\\textit{{{bc.tex_escape(sys_name)}}}}}"]]
+        groups_j = [[[f"\\multicolumn{{7}}{{l}}{{\\textit{{{bc.tex_escape(sys_name)}}}}}"]]
                     + [jac_tex_row(r) for r in jac_rows if r["system"] == sys_name] for sys_name in systems_seen]
         jac_tex = bc.tex_tabular(
-            "lrrrrr", [["Solver", "Iter.", "Time", "Time", "GN", "Cost"],
-                       ["", "", "[ms]", "/\\,IPOPT", "iter.", ""]],
+            "lrrrrrr", [["Solver", "Iter.", "Time", "Per it.", "Time", "GN", "Cost"],
+                        ["", "", "[ms]", "[ms]", "/\\,IPOPT", "iter.", ""]],
             groups_j, tabcolsep="4pt",
             comment=(f"Generated by benchmarks/bench_sqp.py. Median of {data['jacobian_reps']} interleaved runs; "
                      "Jacobians-only systems."),
@@ -557,7 +569,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     return macros
 
 
-TIME_TARGET = 2.0  # issue 10: the Jacobians-only SQP within twice IPOPT's wall time
+TIME_TARGET = 1.5  # issue 21: every Jacobians-only system within 1.5 times IPOPT's wall time
 
 
 def target_verdict(row: dict) -> str:
@@ -569,7 +581,7 @@ def target_verdict(row: dict) -> str:
         return "met in the median but not in the upper quartile of the rounds"
     if q1 <= TIME_TARGET:
         return "missed in the median, met only in the lower quartile of the rounds"
-    return "missed in more than three rounds of four (even the lower quartile exceeds two)"
+    return f"missed in more than three rounds of four (even the lower quartile exceeds {TIME_TARGET:g})"
 
 
 def summary(data: dict, out: Path) -> str:

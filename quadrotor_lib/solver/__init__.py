@@ -1,35 +1,42 @@
 r"""A sparse, globalized SQP solver for :class:`~quadrotor_lib.ocp.OptimalControlProblem`.
 
-Each iteration solves one structured QP (:class:`OCPQP`) -- by primal-dual active-set
-iterations on its banded KKT system, or, when the active set does not settle, through
-:func:`qpsolvers.solve_problem` (Clarabel by default, any qpsolvers backend by name) -- and
-takes a merit-line-search step. Modules, one job each:
+:func:`solve_sqp` linearizes the problem once per iterate, solves one structured QP through a
+:class:`~quadrotor_lib.solver.interface.QPSolver` (by default the active-set method on the banded KKT
+system, then Clarabel through qpsolvers when the active set does not settle; any qpsolvers backend by
+name) with the Hessian safeguards of a Lagrangian Hessian, and takes a filter line-search step.
+Modules, one job each, in the order of the iteration:
 
-=================  =====================================================================
-``options``        :class:`SQPOptions`, checked at construction
-``status``         :class:`SQPStatus`, the termination status (a ``str`` enum)
-``results``        :class:`SQPIteration`, :class:`SQPResult` (final KKT measures, timing)
-``errors``         :class:`SQPError`, :class:`InvalidOptionError`, :class:`InvalidInputError`
-``qp``             :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
-``hessian``        exact, finite-difference and Gauss-Newton Hessian blocks
-``convexify``      Riccati inertia test and sparsity-preserving convexification
-``kkt``            KKT measures and the scaled (IPOPT-style) convergence test
-``active_set``     primal-dual active-set QP solve on the banded KKT system (LAPACK)
-``backend``        qpsolvers glue: option checks, backend defaults, the guarded call
-``subproblem``     one QP: active set, bound screening, curvature test, inertia correction
-``faults``         fault injection: a seeded fraction of the QP solves fails
-``inputs``         checks of the guesses and of the shapes the user's callbacks return
-``driver``         :func:`solve_sqp`: the iteration, line search, termination
-=================  =====================================================================
+======================  =================================================================
+``options``             :class:`SQPOptions`, checked at construction
+``inputs``              checks of the guesses and of the shapes the user's callbacks return
+``linearization``       :class:`Point` and :class:`Linearization`: the iterate evaluated once
+``kkt``                 KKT measures and the scaled (IPOPT-style) convergence test
+``hessian``             exact, finite-difference and Gauss-Newton Hessian blocks
+``convexify``           Riccati convexification and the banded inertia tests
+``subproblem``          one QP per candidate Hessian: inertia correction, damping, Gauss-Newton fall-back
+``qp``                  :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
+``interface``           :class:`QPData`, :class:`QPSolution`, :class:`QPSolver`: the QP-solver interface
+``banded_kkt``          the banded KKT algebra: assembly, LU, solves with fixed variables
+``active_set``          :class:`ActiveSetSolver`: the primal-dual active-set method
+``qpsolvers_backend``   :class:`QpsolversSolver`: any qpsolvers backend, bound screening, option checks
+``cascade``             :class:`QPCascade` (a first method, then a fallback), the options' choice
+``faults``              fault injection: a wrapping solver failing a seeded fraction of the QPs
+``globalization``       the filter and L1-merit line search
+``driver``              :func:`solve_sqp`: the loop and its termination
+``results``             :class:`SQPIteration`, :class:`SQPResult`
+``status``              :class:`SQPStatus`, :class:`QPStatus` (``str`` enums)
+``errors``              :class:`SQPError`, :class:`InvalidOptionError`, :class:`InvalidInputError`
+======================  =================================================================
 """
 
 from .driver import solve_sqp
 from .errors import InvalidInputError, InvalidOptionError, SQPError
+from .interface import QPData, QPSolution, QPSolver
 from .options import SQPOptions
 from .qp import OCPQP
 from .qpsolvers_backend import BACKEND_DEFAULT_OPTIONS
 from .results import SQPIteration, SQPResult
-from .status import SQPStatus
+from .status import QPStatus, SQPStatus
 
 __all__ = [
     "solve_sqp",
@@ -38,6 +45,10 @@ __all__ = [
     "SQPIteration",
     "SQPResult",
     "OCPQP",
+    "QPData",
+    "QPSolution",
+    "QPSolver",
+    "QPStatus",
     "SQPError",
     "InvalidOptionError",
     "InvalidInputError",

@@ -24,18 +24,10 @@ condition that the reduced Hessian is positive definite on the dynamics null spa
 that of the original QP; the dynamics multipliers map back by
 :math:`\lambda_k = \tilde\lambda_k - P_k d_{x_k}` (bound multipliers are unchanged).
 
-**Inertia correction.** When some :math:`M^{uu}_k` is not positive definite the
-reduced Hessian is indefinite, and :func:`~quadrotor_lib.solver.subproblem.solve_subproblem`
-applies IPOPT's rule: :math:`H + \delta I`, :math:`\delta` growing geometrically until the
-inertia test passes. Each trial is one banded Cholesky factorization (:class:`ActiveSetInertia`
-without fixed variables: the same question, asked slightly more strictly); the recursion runs only
-where it passes (a sweep is :math:`N` small dense operations in Python: 0.5 to 1 ms on the cart-pole
-with :math:`N = 80`, against about 0.03 ms for the factorization).
-
-**Inertia on an active set** (:class:`ActiveSetInertia`). The same question with the bound rows
-a QP solution holds active added to the dynamics (the second-order condition of that solution),
-answered by one banded Cholesky factorization instead of the sweep; the active-set path of
-:mod:`~quadrotor_lib.solver.subproblem` uses it to accept a plain step or to size its correction.
+**Inertia tests** (:class:`ActiveSetInertia`): one banded Cholesky factorization answers the same
+question (slightly more strictly) before the recursion runs, and, with the bound rows a QP solution
+holds active added to the dynamics, the second-order condition of that solution;
+:mod:`~quadrotor_lib.solver.subproblem` uses them for IPOPT's inertia correction :math:`H + \delta I`.
 """
 
 from __future__ import annotations
@@ -140,7 +132,7 @@ class ActiveSetInertia:
     :math:`M` is banded (half-bandwidth :math:`2 n_x + n_u - 1`) and one banded Cholesky
     factorization (LAPACK ``pbtrf``, :math:`O(N (2n_x+n_u)^2 (n_x+n_u))`) decides, with
     :math:`\rho = \sigma = 10^6 (1 + \max_j |H_{jj}|)`, the scale with which
-    :mod:`~quadrotor_lib.solver.active_set` fixes variables. The test never passes an indefinite
+    :mod:`~quadrotor_lib.solver.banded_kkt` fixes variables. The test never passes an indefinite
     reduced Hessian (a direction of negative curvature in that null space keeps its sign for any
     :math:`\rho, \sigma`); it may refuse a nearly singular one, which the correction then treats as
     indefinite: in one-stage examples, a reduced curvature below :math:`10^{-9}` to :math:`10^{-7}` of

@@ -31,9 +31,7 @@ IPOPT's feasibility restoration phase is not implemented: when the step length f
 :math:`\phi_\mu(w) = J(w) + \mu\,\theta(w)` with the Armijo test
 :math:`\phi_\mu(w + \alpha d) \le \phi_\mu(w) + \eta\,\alpha\,D\phi_\mu(w; d)`; the penalty is
 set from the QP multipliers, :math:`\mu \ge \text{margin}\cdot\|(\lambda, z)\|_\infty` (soft rows
-excluded), raised at once when too small and relaxed halfway towards that value when larger, so one
-early spike cannot freeze the line search later. With large multipliers (a heavy terminal weight)
-:math:`\mu` is large and steps that trade a little defect for a large decrease of :math:`J` are cut.
+excluded), raised at once when too small and relaxed halfway towards that value when larger.
 """
 
 from __future__ import annotations

@@ -27,14 +27,7 @@ then symmetrized. All :math:`N (n_x + n_u)` perturbed points go to the user's
 Jacobians are the ones the QP needs anyway). The step :math:`10^{-5}` rather than
 :math:`\sqrt{\epsilon}`: the truncation error (about :math:`10^{-5}` relative) does not
 affect the convergence rate, while Jacobians that are themselves finite differences
-(errors near :math:`10^{-10}`) would make a :math:`\sqrt{\epsilon}` step return noise
-(measured on the cart-pole: 145 iterations to the acceptable level with
-:math:`\sqrt{\epsilon}`, 111 to convergence with :math:`10^{-5}`).
-A damped block-BFGS update per stage was considered but not implemented (so not
-measured): finite differences give the Lagrangian Hessian itself from the first
-iteration, which BFGS has to learn over several iterations -- iterations a real-time MPC
-doing one or two per step never has -- and it reproduces the exact-Hessian iterates
-(same iteration counts in the tests and the benchmark).
+(errors near :math:`10^{-10}`) would make a :math:`\sqrt{\epsilon}` step return noise.
 """
 
 from __future__ import annotations

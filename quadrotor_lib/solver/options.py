@@ -58,10 +58,13 @@ class SQPOptions:
         ``"auto"``: exact when ``dynamics_hessian`` is given, else finite differences;
         ``"gauss-newton"``: the cost Hessian only.
     qp_solver : str
-        qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...).
+        qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...). The QP solver of
+        the SQP is the active-set method, then this backend for the QPs whose set does not settle
+        (:func:`~quadrotor_lib.solver.cascade.qp_solver_for`), or this backend alone when
+        ``active_set_iterations`` is 0.
     qp_options : dict
         Extra keyword arguments for the backend; names and types are checked against
-        the backend's settings (see :func:`~quadrotor_lib.solver.backend.check_qp_options`).
+        the backend's settings (:func:`~quadrotor_lib.solver.qpsolvers_backend.check_qp_options`).
     adaptive_qp_tolerance : bool
         For Clarabel: loose QP tolerances far from the solution, tight near it.
     line_search : bool
@@ -72,14 +75,10 @@ class SQPOptions:
         Merit penalty is kept at least ``penalty_margin`` times the largest multiplier.
     bound_screening : float or None
         Bound rows whose gap exceeds this fraction of their scale are left out of the QP
-        (unless in the working set); ``None`` keeps every row. For a real-time MPC 0.01
-        is better: on the looping MPC (N=50, pushes, same run) it gave median/p99 step
-        times of 2.18/4.85 ms against 2.58/7.15 ms with 0.05, with the same tracking
-        (0, active rows only, doubled the tracking error). The default stays 0.05: with
-        0.01, OSQP lost a pendulum solve (its QP failed at iteration 22). A backend step that
-        crosses left-out rows is solved again with every row (see
-        :mod:`~quadrotor_lib.solver.subproblem`). Screening applies to the backend QP only:
-        the active-set path checks every row.
+        (unless in the working set); ``None`` keeps every row. A step that crosses left-out rows
+        is solved again with every row (:mod:`~quadrotor_lib.solver.qpsolvers_backend`). It applies
+        to the backend alone (``active_set_iterations=0``): the active-set method checks every row,
+        and after it the backend gets every row.
     active_set_iterations : int
         Primal-dual active-set iterations (one banded KKT solve each, see
         :mod:`~quadrotor_lib.solver.active_set`) tried on each QP, from the working set,
@@ -87,12 +86,11 @@ class SQPOptions:
         exactly without a backend call. ``0`` sends every QP to the backend.
     final_kkt_measures : bool
         Evaluate the KKT measures at the returned iterate when the solve stops at
-        ``max_iterations`` (Jacobians, gradient, multiplier residuals: about a fifth of a
-        real-time iteration here). ``False`` skips that evaluation, as acados' RTI does by
-        default: the result's stationarity, complementarity and KKT residual are then NaN, its
-        primal infeasibility is that of the returned iterate, and its status stays
-        ``MAX_ITERATIONS`` even where that iterate would have passed the convergence test. The MPC's ``mode="rti"``
-        sets it to ``False``; the control does not depend on it.
+        ``max_iterations`` (Jacobians, gradient, multiplier residuals). ``False`` skips that
+        evaluation, as acados' RTI does by default: the result's stationarity, complementarity and
+        KKT residual are then NaN, its primal infeasibility is that of the returned iterate, and its
+        status stays ``MAX_ITERATIONS``. The MPC's ``mode="rti"`` sets it to ``False``; the control
+        does not depend on it.
     curvature_threshold : float
         A step of a Lagrangian Hessian whose blocks are positive semidefinite needs
         :math:`d^\top H d \ge` this times :math:`\|d\|^2`, and so does a backend step of indefinite
@@ -104,10 +102,8 @@ class SQPOptions:
         :math:`H + \delta I` with :math:`\delta` starting at ``inertia_delta_init`` (or a third of
         the last successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
         inertia test passes (IPOPT's :math:`\bar\delta_w^0 = 10^{-4}`, :math:`\kappa_w^+ = 8`);
-        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian. The cap is small
-        on purpose: a :math:`\delta` of 0.1-1 passes the test but damps the steps so much that the
-        pendulum and cart-pole swing-ups with every QP sent to Clarabel took 130 iterations
-        (measured with the filter) where the cap of 1e-2 and Gauss-Newton need 34 and 148.
+        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian (a large
+        :math:`\delta` passes the test but damps the steps).
     damping_init : float
         First Levenberg-Marquardt damping of a Lagrangian Hessian after a short step (see
         :mod:`~quadrotor_lib.solver.subproblem`); 0 turns the damping off.
