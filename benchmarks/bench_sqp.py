@@ -565,6 +565,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
         macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
                                             if auto and exact else na)
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
+    macros["JacTimeTarget"] = f"{TIME_TARGET:g}"
     bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")
     return macros
 

@@ -10,6 +10,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
+import systems as benchmark_systems  # noqa: E402
 from systems import (  # noqa: E402
     PD_N,
     PD_UMAX,
@@ -26,6 +27,7 @@ from systems import (  # noqa: E402
 from quadrotor_lib.ocp import OptimalControlProblem  # noqa: E402
 
 __all__ = [
+    "benchmark_systems",
     "DI_A", "DI_B", "DI_Q", "DI_R", "DI_DT", "DI_N", "DI_QN", "DI_UMAX", "PD_N", "PD_UMAX",
     "di_dynamics", "di_jacobians", "di_x_ref", "di_zero_hessian", "double_integrator",
     "pendulum", "pendulum_dynamics", "pendulum_jacobians", "pendulum_hessian",

@@ -1,0 +1,160 @@
+"""The QP-solver interface (quadrotor_lib.solver.interface) and its methods: one contract, checkable by hand."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from solver_systems import benchmark_systems as systems
+from solver_systems import double_integrator
+
+from quadrotor_lib.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
+from quadrotor_lib.solver.active_set import ActiveSetSolver
+from quadrotor_lib.solver.cascade import QPCascade, qp_solver_for
+from quadrotor_lib.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
+from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
+
+TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
+
+
+def _qp(u_max: float = 1.0, start: bool = False) -> QPData:
+    """The first QP of the double integrator (convex, Gauss-Newton) with control bounds of ``u_max``."""
+    problem = double_integrator(u_min=[-u_max], u_max=[u_max])
+    qp = OCPQP(problem)
+    N, nu = qp.N, qp.nu
+    X = np.tile([1.0, 0.0], (N + 1, 1))
+    U = np.zeros((N, nu))
+    A, B = problem.dynamics_jacobians(X[:-1], U)
+    H = qp.hessian_values(problem, problem.cost.stage_blocks())
+    q = qp.pack(*problem.cost.gradient(X, U))
+    b = -problem.dynamics_defects(X, U).ravel()
+    gaps = qp.bound_gaps(qp.pack(X, U))
+    working = np.ones(qp.n_bounds, dtype=bool) if start else np.zeros(qp.n_bounds, dtype=bool)
+    return QPData(qp, H, qp.constraint_values(A, B), q, b, gaps, 0.0, working)
+
+
+@pytest.mark.parametrize("u_max", [0.05, 1.0, 100.0], ids=["saturated", "some", "none"])
+def test_every_method_gives_the_same_kkt_point(u_max):
+    data = _qp(u_max)
+    active = ActiveSetSolver().solve(data)
+    backend = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
+    assert active.solved and backend.solved
+    assert active.method == "active-set" and backend.method == "clarabel"
+    np.testing.assert_allclose(active.step, backend.step, atol=1e-7)
+    np.testing.assert_allclose(active.lam, backend.lam, atol=1e-6)
+    # a KKT point: stationarity with the signed bound multipliers, dynamics met
+    qp = data.qp
+    for sol in (active, backend):
+        residual = data.hessian_csc @ sol.step + data.gradient + data.jacobian_csc.T @ sol.lam.ravel()
+        np.testing.assert_allclose(residual + qp.bound_multipliers(sol.z), 0.0, atol=1e-6)
+        np.testing.assert_allclose(data.jacobian_csc @ sol.step, data.rhs, atol=1e-8)
+    assert (active.rows > 0) == (u_max < 100.0)  # the rows at their bound: none when the bounds are far
+
+
+def test_the_curvature_test_rejects_without_a_fallback():
+    data = replace(_qp(), curvature_threshold=1e12)  # no step has that much curvature
+    cascade = QPCascade(ActiveSetSolver(), QpsolversSolver())
+    cascade.begin()
+    sol = cascade.solve(data)
+    assert sol.status is QPStatus.REJECTED and "curvature" in sol.reason and sol.solves == 0
+    backend = QpsolversSolver().solve(data)
+    assert backend.status is QPStatus.REJECTED and backend.solves == 1
+
+
+class _Unsettled(QPSolver):
+    name = "never"
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def solve(self, data: QPData) -> QPSolution:
+        self.calls += 1
+        return QPSolution(QPStatus.NOT_SETTLED, "never settles", active=data.working_set, kkt_solves=3)
+
+
+def test_the_cascade_backs_off_after_each_unsettled_set():
+    first = _Unsettled()
+    cascade = QPCascade(first, QpsolversSolver())
+    tried = []
+    for _ in range(12):
+        cascade.begin()
+        before = first.calls
+        sol = cascade.solve(_qp())
+        tried.append(first.calls > before)
+        assert sol.solved and sol.method == "clarabel" and sol.kkt_solves == (3 if tried[-1] else 0)
+    # tried, then skipped for 1, 2, 4 subproblems
+    assert tried == [True, False, True, False, False, True, False, False, False, False, True, False]
+
+
+def test_faults_wrap_any_solver_and_draw_once_per_solve():
+    counter = FaultCounter(0.5, seed=4)
+    faulty = RandomQPFailures(ActiveSetSolver(), counter)
+    outcomes = [faulty.solve(_qp()).status for _ in range(40)]
+    assert counter.calls == 40 and counter.injected == outcomes.count(QPStatus.FAILED)
+    assert 10 < counter.injected < 30
+    again = FaultCounter(0.5, seed=4)
+    assert [RandomQPFailures(ActiveSetSolver(), again).solve(_qp()).status for _ in range(40)] == outcomes
+    assert faulty.local_solver() is not None and faulty.global_solver().inner.__class__ is ActiveSetSolver
+    with pytest.raises(ValueError, match="rate"):
+        FaultCounter(1.5)
+
+
+def test_random_qp_failures_reach_every_solve_inside_the_block_only():
+    problem = double_integrator()
+    assert with_faults(ActiveSetSolver()).__class__ is ActiveSetSolver
+    with random_qp_failures(1.0, seed=0) as faults:
+        assert solve_sqp(problem).status == "qp_failed"
+        assert faults.calls >= 1 and faults.injected == faults.calls
+    assert solve_sqp(problem).converged
+
+
+def test_the_options_choose_the_solver_by_name():
+    default = qp_solver_for(SQPOptions())
+    assert isinstance(default, QPCascade) and default.fallback.name == "clarabel"
+    assert default.fallback.screening is None  # after the active set, the backend gets every row
+    alone = qp_solver_for(SQPOptions(active_set_iterations=0, qp_solver="piqp", bound_screening=0.1))
+    assert isinstance(alone, QpsolversSolver) and alone.name == "piqp" and alone.screening == 0.1
+
+
+def test_screening_solves_again_with_every_row_when_a_step_crosses_a_left_out_row():
+    data = _qp(0.05)
+    screened = QpsolversSolver(screening=1e-12)  # no row is near its bound at the start: all left out
+    screened.begin()
+    sol = screened.solve(data)
+    full = QpsolversSolver().solve(data)
+    assert sol.solved and sol.crossed.any() and sol.solves == 2 and sol.rows == data.qp.n_bounds
+    np.testing.assert_allclose(sol.step, full.step, atol=1e-6)
+
+
+@pytest.mark.parametrize("build", [systems.acrobot, systems.unicycle], ids=["acrobot", "unicycle"])
+def test_complex_step_jacobians_match_central_differences(build):
+    problem = build()
+    rng = np.random.default_rng(0)
+    X, U = rng.normal(size=(6, problem.nx)), rng.normal(size=(6, problem.nu))
+    A, B = problem.dynamics_jacobians(X, U)
+    h = 1e-6
+    for j in range(problem.nx):
+        e = h * np.eye(problem.nx)[j]
+        np.testing.assert_allclose(A[:, :, j], (problem.dynamics(X + e, U) - problem.dynamics(X - e, U)) / (2 * h),
+                                   atol=1e-7)
+    for j in range(problem.nu):
+        e = h * np.eye(problem.nu)[j]
+        np.testing.assert_allclose(B[:, :, j], (problem.dynamics(X, U + e) - problem.dynamics(X, U - e)) / (2 * h),
+                                   atol=1e-7)
+
+
+@pytest.mark.parametrize("build", [systems.acrobot, systems.unicycle], ids=["acrobot", "unicycle"])
+def test_systems_nobody_tuned_on_reach_ipopts_optimum(build):
+    pytest.importorskip("casadi")
+    from reference_solvers import IpoptOCP
+
+    problem = build()
+    U0 = np.zeros((problem.horizon, problem.nu))
+    X0 = problem.rollout(U0)
+    ours = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500))
+    ref = IpoptOCP(problem, systems.casadi_dynamics(problem.name), tol=1e-8).solve(
+        problem.x0, problem.x_ref, problem.u_ref, X0, U0)
+    assert ours.converged and ref.success
+    assert ours.cost == pytest.approx(ref.cost, rel=1e-7)
+    np.testing.assert_allclose(ours.controls, ref.controls, atol=1e-3 * np.abs(problem.u_max).max())
