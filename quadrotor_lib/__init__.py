@@ -1,7 +1,7 @@
 """Planar quadrotor looping: model, generic OCP, sparse SQP, MPC, simulator and plots.
 
 Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``solver``
-→ ``quadrotor`` / ``looping`` (problem builders, the Part-1 design) → ``mpc`` (controller)
+→ ``quadrotor`` / ``looping`` (problem builders, the Part-1 design) → ``receding_horizon`` / ``mpc`` (controller)
 → ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``viz`` (figures, animations, report macros).
 """
 
@@ -9,9 +9,10 @@ from .disturbance import PushModel
 from .looping import LoopingDesign, looping_problem, looping_reference, solve_looping
 from .metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
 from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
-from .mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
+from .mpc import MPCController, MPCSettings, MPCStats, MPCWeights, RecoveryMode
 from .ocp import OptimalControlProblem
 from .quadrotor import flat_trajectory, quadrotor_ocp
+from .receding_horizon import RecedingHorizon
 from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
 from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
 from .tightening import RecoveryHeadroom, altitude_backoff, recovery_headroom
@@ -40,6 +41,8 @@ __all__ = [
     "LoopMetrics",
     "loop_metrics",
     "MPCController",
+    "MPCSettings",
+    "RecedingHorizon",
     "MPCStats",
     "MPCWeights",
     "RecoveryMode",

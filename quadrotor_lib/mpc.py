@@ -48,184 +48,33 @@ hard-push runs improves too but the median flight returns more slowly. It is a g
 without a stability proof of its own, and its gain is statistical: single runs can go either way.
 Re-check it for another vehicle, or pass ``recovery_mode=None``.
 
-- **Warm start**: the previous primal solution and costates are shifted by one step
-  (the last knot repeats the reference), and so is the QP working set (the bound rows
-  active or crossed in the previous solve): it is where the active-set solve of the QP
-  (:mod:`~quadrotor_lib.solver.active_set`) starts. The rows the previous solve needed
-  beyond its shifted set are proposed again at the same stages: an active set anchored to
-  the end of the horizon (the terminal cost's) stays where it is instead of moving one
-  stage towards the start. On the robust Bonus this cut the mean number of KKT solves
-  per step from 3.2 to 2.0 and 1.9 (seeds 0 and 1).
-- **Real-time iteration** (``mode="rti"``): one SQP iteration (one QP, full step) per
-  control step, the standard RTI scheme (Diehl, Bock and Schlöder 2005); ``mode="sqp"``
-  iterates to convergence (with the filter line search, at most 20 iterations) within a
-  time budget of ``SQP_TIME_BUDGET`` per step. A call whose time index does not move
-  forward (e.g. the first step of a new run) cold-starts from the reference.
-- **Latency split**: ``stats.preparation_time`` (linearization, QP assembly) and
-  ``stats.feedback_time`` (QP solves) per step, as acados reports an RTI step.
-- **Fallback**: if the QP fails, the controller counts the failure and applies the next
-  control of the shifted previous plan (hover before any solve); with the robust altitude
-  bound, it applies instead the recovery the back-off assumes around the shifted prediction
-  (:func:`~quadrotor_lib.tightening.recovery_thrust`: the thrust headroom spent against the
-  deviation a push caused) where that prediction is near the ground, and raises the collective
-  wherever the worst push would take :math:`p_y` two steps ahead below the bound
-  (:func:`~quadrotor_lib.tightening.altitude_guard`), so a failed QP right after a push keeps
-  the altitude.
-  The returned control is always finite and inside the thrust bounds.
+The receding-horizon loop (warm start, fallback, statistics) is
+:class:`~quadrotor_lib.receding_horizon.RecedingHorizon`'s; this module adds what is the quadrotor's:
+the reference (the plan, then a hover), the angle lift, the tightened altitude bound, the recovery
+mode, and the fallback the back-off assumes: near the ground the recovery around the shifted
+prediction (:func:`~quadrotor_lib.tightening.recovery_thrust`), and the collective raised wherever
+the worst push would take :math:`p_y` two steps ahead below the bound
+(:func:`~quadrotor_lib.tightening.altitude_guard`).
 """
 
 from __future__ import annotations
 
-import time
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import fields, replace
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
-from .checks import check_positive_int, check_real, check_vector
 from .disturbance import PushModel
-from .model import NU, NX, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
-from .quadrotor import ALTITUDE, THETA, altitude_bounds, quadrotor_ocp
-from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
+from .model import NU, NX, OMEGA, PX, THETA, VX, VY, QuadrotorParams, check_params, hover_thrust
+from .mpc_settings import SQP_TIME_BUDGET, MPCSettings, MPCWeights, RecoveryMode
+from .quadrotor import ALTITUDE, altitude_bounds, quadrotor_ocp
+from .receding_horizon import MPCStats, RecedingHorizon
+from .solver import OCPQP, SQPResult
 from .tightening import RecoveryHeadroom, altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
 
-__all__ = ["MPCController", "MPCStats", "MPCWeights", "RecoveryMode", "plan_arrays"]
+__all__ = ["SQP_TIME_BUDGET", "MPCController", "MPCSettings", "MPCStats", "MPCWeights", "RecoveryMode", "plan_arrays"]
 
-# s, per control step in mode="sqp". A step can overrun it by the QP in flight and the bookkeeping:
-# with 12 ms the disturbed run's p99 was 15-19 ms on the 2-core benchmark machine, with 8 ms about
-# 10 ms (max 13 ms), for the same tracking error (benchmarks/bench_mpc.py).
-SQP_TIME_BUDGET = 0.008
-
-
-@dataclass(frozen=True)
-class MPCWeights:
-    """Diagonal weights of the MPC tracking cost (state order ``[px, vx, py, vy, theta, omega]``).
-
-    Attributes
-    ----------
-    q, r : tuples of floats
-        Diagonals of the stage weights :math:`Q` and :math:`R`.
-    terminal : {"lqr"} or float
-        :math:`Q_N`: ``"lqr"`` (default) is the cost-to-go :math:`P` of the discrete-time LQR
-        of the hover, the solution of the Riccati equation
-        :math:`P = Q + A^\top P A - A^\top P B (R + B^\top P B)^{-1} B^\top P A` at the
-        linearization :math:`(A, B)` of the Euler model at hover; a number :math:`s` gives
-        :math:`Q_N = s\\,Q`.
-    """
-
-    q: tuple[float, ...] = (200.0, 10.0, 200.0, 10.0, 20.0, 1.0)
-    r: tuple[float, float] = (0.1, 0.1)
-    terminal: str | float = "lqr"
-
-    def __post_init__(self) -> None:
-        check_vector(self.q, "MPCWeights.q", NX, minimum=0.0)
-        r = check_vector(self.r, "MPCWeights.r", NU, minimum=0.0)
-        if not np.all(r > 0):
-            raise ValueError(f"MPCWeights.r must be positive (strictly convex QPs), got {self.r}")
-        if self.terminal != "lqr":
-            check_real(self.terminal, "MPCWeights.terminal (a scale, or 'lqr')", minimum=0.0)
-
-    @property
-    def Q(self) -> np.ndarray:
-        return np.diag(np.asarray(self.q, dtype=float))
-
-    @property
-    def R(self) -> np.ndarray:
-        return np.diag(np.asarray(self.r, dtype=float))
-
-    def terminal_weight(self, params: QuadrotorParams | None = None) -> np.ndarray:
-        """:math:`Q_N` for the model ``params`` (see ``terminal``)."""
-        if self.terminal != "lqr":
-            return float(self.terminal) * self.Q
-        p = check_params(params)
-        A, B = dynamics_jacobians(np.zeros(NX), np.full(NU, hover_thrust(p)), p)
-        P = solve_discrete_are(A, B, self.Q, self.R)
-        return 0.5 * (P + P.T)
-
-
-@dataclass(frozen=True)
-class RecoveryMode:
-    r"""When the :class:`MPCController` tracks attitude first (module docstring, "Recovery mode";
-    ``MPCController(recovery_mode=...)``).
-
-    Attributes
-    ----------
-    enter : float
-        Position error (m) above which the recovery weights are used.
-    leave : float
-        Position error (m) below which the tracking weights are used again (at most ``enter``).
-    attitude_scale : float
-        Factor on the weights of :math:`\theta` and :math:`\omega` (stage and LQR terminal) while
-        recovering.
-    """
-
-    enter: float = 0.5
-    leave: float = 0.25
-    attitude_scale: float = 5.0
-
-    def __post_init__(self) -> None:
-        check_real(self.enter, "RecoveryMode.enter", minimum=0.0, strict=True)
-        check_real(self.leave, "RecoveryMode.leave", minimum=0.0)
-        if self.leave > self.enter:
-            raise ValueError(f"RecoveryMode.leave ({self.leave}) must be at most RecoveryMode.enter ({self.enter})")
-        check_real(self.attitude_scale, "RecoveryMode.attitude_scale", minimum=0.0, strict=True)
-
-    def weights(self, tracking: MPCWeights) -> MPCWeights:
-        """The recovery weights: ``tracking`` with the attitude weights scaled."""
-        q = tuple(w * (self.attitude_scale if k >= THETA else 1.0) for k, w in enumerate(tracking.q))
-        return replace(tracking, q=q)
-
-
-@dataclass
-class MPCStats:
-    """Per-step statistics of an :class:`MPCController` (one entry per call).
-
-    ``qp_rows`` is the number of bound rows of the step's last QP: those at their bound in the
-    active-set solution, or those sent to the backend (0: an equality-only QP);
-    ``backend_solves`` the QPs of the step that went to the backend (0 when the active-set
-    path of :mod:`~quadrotor_lib.solver.active_set` solved them all), ``kkt_solves`` the
-    banded KKT solves of that path, ``recovering`` whether the step used the recovery weights.
-    """
-
-    solve_time: list[float] = field(default_factory=list)
-    preparation_time: list[float] = field(default_factory=list)
-    feedback_time: list[float] = field(default_factory=list)
-    sqp_iterations: list[int] = field(default_factory=list)
-    qp_status: list[str] = field(default_factory=list)
-    failed: list[bool] = field(default_factory=list)
-    cost: list[float] = field(default_factory=list)
-    max_slack: list[float] = field(default_factory=list)
-    qp_rows: list[int] = field(default_factory=list)
-    backend_solves: list[int] = field(default_factory=list)
-    kkt_solves: list[int] = field(default_factory=list)
-    recovering: list[bool] = field(default_factory=list)
-
-    @property
-    def failures(self) -> int:
-        """Number of steps where the QP failed and the fallback was applied."""
-        return int(sum(self.failed))
-
-    def summary(self) -> dict[str, float]:
-        """Median, 99th percentile and maximum step time (s), the same for its preparation
-        (linearization, QP assembly) and feedback (QP solves) parts, mean iterations, failures, steps in
-        recovery mode."""
-        t = np.asarray(self.solve_time) if self.solve_time else np.zeros(1)
-        prep = np.asarray(self.preparation_time) if self.preparation_time else np.zeros(1)
-        feed = np.asarray(self.feedback_time) if self.feedback_time else np.zeros(1)
-        return {
-            "steps": len(self.solve_time),
-            "median_solve_time": float(np.median(t)),
-            "p99_solve_time": float(np.percentile(t, 99)),
-            "max_solve_time": float(t.max()),
-            "median_preparation_time": float(np.median(prep)),
-            "p99_preparation_time": float(np.percentile(prep, 99)),
-            "median_feedback_time": float(np.median(feed)),
-            "p99_feedback_time": float(np.percentile(feed, 99)),
-            "mean_sqp_iterations": float(np.mean(self.sqp_iterations)) if self.sqp_iterations else 0.0,
-            "failures": self.failures,
-            "recovery_steps": int(sum(self.recovering)),
-        }
+_OPTIONS = frozenset(f.name for f in fields(MPCSettings))
 
 
 def plan_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
@@ -244,154 +93,102 @@ def plan_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
 
 
 class MPCController:
-    """Receding-horizon controller callable as ``controller(z, i) -> u`` by :func:`simulate`.
+    """The quadrotor's receding-horizon policy, callable as ``controller(z, i) -> u`` by :func:`simulate`.
 
     Parameters
     ----------
     plan : SQPResult or (states (T+1, 6), controls (T, 2))
-        The trajectory to track, e.g. ``solve_looping()`` (Part 1) or
-        ``solve_looping(min_altitude=0.0)`` (Bonus).
+        The trajectory to track, e.g. ``solve_looping()`` (Part 1) or ``solve_looping(min_altitude=0.0)``.
     params : QuadrotorParams, optional
         Model parameters (course values by default).
-    horizon : int
-        Prediction horizon :math:`N` (steps).
-    mode : {"rti", "sqp"}
-        One SQP iteration per step, or SQP to convergence.
-    min_altitude : float, optional
-        Lower bound :math:`y_{\\min}` on :math:`p_y`, soft and tightened against ``pushes``.
-    pushes : PushModel, optional
-        The disturbance the altitude bound is made robust to. Default: the course's
-        (:meth:`PushModel.course`); ``PushModel(bound=(0, 0, 0))`` gives the nominal bound.
-    constraint_horizon : int or None
-        The altitude bound is imposed on knots :math:`1..N_c` only (``None``: all
-        :math:`N`, the default). Fewer knots mean fewer QP rows but less room to plan the
-        recovery from a push that also turns the body, which can then dip below the bound.
-    weights : MPCWeights, optional
-        Tracking weights.
-    recovery_mode : RecoveryMode or None
-        Attitude-first weights while the position error is large (default :class:`RecoveryMode`);
-        ``None``: the tracking weights at every step.
-    slack_penalty : float
-        L1 weight :math:`\\rho` of the soft altitude constraint. The default 1e5 outbids the
-        tracking cost of a rotation error at the loop exit (with 1e4 a push there still cost
-        9 mm of altitude).
-    qp_solver : str, optional
-        qpsolvers backend for the QPs whose active set does not settle (overrides
-        ``sqp_options.qp_solver``; default Clarabel).
-    sqp_options : SQPOptions, optional
-        SQP settings. Default: Gauss-Newton Hessian (the residuals of a feasible plan are
-        small, and every QP is convex with no re-solve); in ``"sqp"`` mode at most 20
-        iterations and a time budget of ``SQP_TIME_BUDGET`` (8 ms) per step, after which the
-        last accepted iterate is applied (status ``time_limit``; the flight then depends on
-        the machine's speed); ``"rti"`` mode forces one iteration, full steps, no budget and no
-        KKT evaluation at the returned iterate (``final_kkt_measures=False``).
-    lift_angle : bool
-        Lift the measured angle to the reference branch (default). ``False`` takes it as
-        measured, for comparison only: a wrapped or shifted measurement then makes the
-        controller turn full circles.
+    settings : MPCSettings, optional
+        The controller's settings; keyword ``options`` (any :class:`MPCSettings` field, e.g.
+        ``horizon=30, min_altitude=0.0``) replace single fields of it.
     """
 
-    def __init__(
-        self,
-        plan: SQPResult | tuple[np.ndarray, np.ndarray],
-        params: QuadrotorParams | None = None,
-        horizon: int = 50,
-        mode: str = "rti",
-        min_altitude: float | None = None,
-        pushes: PushModel | None = None,
-        constraint_horizon: int | None = None,
-        weights: MPCWeights | None = None,
-        recovery_mode: RecoveryMode | None = RecoveryMode(),
-        slack_penalty: float = 1e5,
-        qp_solver: str | None = None,
-        sqp_options: SQPOptions | None = None,
-        lift_angle: bool = True,
-    ) -> None:
+    def __init__(self, plan: SQPResult | tuple[np.ndarray, np.ndarray], params: QuadrotorParams | None = None,
+                 settings: MPCSettings | None = None, **options) -> None:
+        if settings is not None and not isinstance(settings, MPCSettings):
+            raise TypeError(f"settings must be an MPCSettings, got {type(settings).__name__}")
+        unknown = sorted(set(options) - _OPTIONS)
+        if unknown:
+            raise TypeError(f"unknown MPCController option(s) {unknown}; the options are {sorted(_OPTIONS)}")
+        s = replace(settings or MPCSettings(), **options)
         p = check_params(params)
-        horizon = check_positive_int(horizon, "horizon")
-        if mode not in ("rti", "sqp"):
-            raise ValueError(f"mode must be 'rti' or 'sqp', got {mode!r}")
-        if min_altitude is not None:
-            min_altitude = check_real(min_altitude, "min_altitude")
-        slack_penalty = check_real(slack_penalty, "slack_penalty", minimum=0.0, strict=True)
-        if pushes is not None and not isinstance(pushes, PushModel):
-            raise TypeError(f"pushes must be a PushModel or None, got {type(pushes).__name__}")
-        if weights is not None and not isinstance(weights, MPCWeights):
-            raise TypeError(f"weights must be an MPCWeights, got {type(weights).__name__}")
-        if recovery_mode is not None and not isinstance(recovery_mode, RecoveryMode):
-            raise TypeError(f"recovery_mode must be a RecoveryMode or None, got {type(recovery_mode).__name__}")
-        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
-            raise TypeError(f"sqp_options must be an SQPOptions, got {type(sqp_options).__name__}")
-        self.params, self.horizon, self.mode, self.min_altitude = p, horizon, mode, min_altitude
-        self.lift = bool(lift_angle)
-        n_c = horizon if constraint_horizon is None else check_positive_int(constraint_horizon, "constraint_horizon")
-        self.constraint_horizon = min(n_c, horizon)
-        self.pushes = pushes if pushes is not None else PushModel.course(p)
-        self.weights = weights or MPCWeights()
+        self.settings, self.params = s, p
+        self.horizon, self.mode, self.min_altitude, self.lift = s.horizon, s.mode, s.min_altitude, s.lift_angle
+        self.constraint_horizon = min(s.horizon if s.constraint_horizon is None else s.constraint_horizon, s.horizon)
+        self.pushes = s.pushes if s.pushes is not None else PushModel.course(p)
+        self.weights, self.recovery_mode = s.weights, s.recovery_mode
         plan_x, plan_u = plan_arrays(plan)
         hover_x = plan_x[-1].copy()
-        hover_x[[1, 3, 5]] = 0.0
-        pad = horizon + 1
+        hover_x[[VX, VY, OMEGA]] = 0.0
+        pad = s.horizon + 1
         self.reference_states = np.vstack([plan_x, np.repeat(hover_x[None], pad, axis=0)])
         self.reference_controls = np.vstack([plan_u, np.full((pad, NU), hover_thrust(p))])
         self.plan_length = len(plan_u)
-        self.headroom: RecoveryHeadroom | None = None  # the recovery the back-off assumes (tightening)
-        if min_altitude is not None and not self.pushes.is_zero:  # the plan's headroom near the ground
-            self.headroom = recovery_headroom(plan_x, plan_u, min_altitude, self.pushes, p, horizon)
+        self._tighten(plan_x, plan_u)
+        self.sqp_options = s.solver_options()
+        self.core = RecedingHorizon(self._problems(plan_x), self.sqp_options, default_control=np.full(
+            NU, hover_thrust(p)), align=self._align, fallback=self._fallback)
+        self.recovering = False
+
+    def _tighten(self, plan_x: np.ndarray, plan_u: np.ndarray) -> None:
+        """The back-off of the altitude bound and the recovery it assumes (:mod:`~quadrotor_lib.tightening`)."""
+        p, s = self.params, self.settings
+        self.headroom: RecoveryHeadroom | None = None
+        if s.min_altitude is not None and not self.pushes.is_zero:  # the plan's headroom near the ground
+            self.headroom = recovery_headroom(plan_x, plan_u, s.min_altitude, self.pushes, p, s.horizon)
             self.recovery, self.backoff = float(self.headroom.acceleration[0]), self.headroom.backoff
             if self.pushes.period is not None and self.headroom.recovery_steps > self.pushes.period:
                 warnings.warn(f"the recovery from a push takes {self.headroom.recovery_steps} steps, more than the "
-                              f"push period ({self.pushes.period}): the altitude bound is not guaranteed", stacklevel=2)
+                              f"push period ({self.pushes.period}): the altitude bound is not guaranteed", stacklevel=3)
         else:  # hover headroom
             self.recovery = 2.0 * p.u_max / p.mass - p.gravity
-            self.backoff = altitude_backoff(self.pushes, p, horizon, self.recovery)
-        self.recovery_mode = recovery_mode
-        bound = None if min_altitude is None else self.altitude_bound(0)
-        penalty = slack_penalty if min_altitude is not None else None
+            self.backoff = altitude_backoff(self.pushes, p, s.horizon, self.recovery)
+
+    def _problems(self, plan_x: np.ndarray) -> dict:
+        """One OCP per weight set (same layout, so the warm start carries over)."""
+        p, s, N = self.params, self.settings, self.settings.horizon
+        bound = None if s.min_altitude is None else self.altitude_bound(0)
+        penalty = s.slack_penalty if s.min_altitude is not None else None
 
         def problem(w: MPCWeights, name: str):
-            return quadrotor_ocp(
-                p, horizon, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: horizon + 1],
-                self.reference_controls[:horizon], min_altitude=bound, state_bound_penalty=penalty, name=name,
-            )
+            return quadrotor_ocp(p, N, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: N + 1],
+                                 self.reference_controls[:N], min_altitude=bound, state_bound_penalty=penalty,
+                                 name=name)
 
-        # one problem and QP structure per weight set (same layout: the warm start carries over)
-        self._problems = {False: problem(self.weights, "mpc")}
-        if recovery_mode is not None:
-            self._problems[True] = problem(recovery_mode.weights(self.weights), "mpc (recovery)")
-        self._qps = {k: OCPQP(v) for k, v in self._problems.items()}
-        base = sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
-        if qp_solver is not None:
-            base = replace(base, qp_solver=qp_solver)
-        # RTI: one QP and no time budget, so a run does not depend on the machine's load
-        rti = replace(base, max_iterations=1, line_search=False, max_time=None, final_kkt_measures=False)
-        self.sqp_options = rti if mode == "rti" else base
-        self.reset()
+        problems = {"tracking": problem(s.weights, "mpc")}
+        if s.recovery_mode is not None:
+            problems["recovery"] = problem(s.recovery_mode.weights(s.weights), "mpc (recovery)")
+        return problems
+
+    @property
+    def mode_name(self) -> str:
+        return "recovery" if self.recovering else "tracking"
 
     @property
     def problem(self):
         """The OCP solved at the last step (the tracking one before the first step)."""
-        return self._problems[self.recovering]
+        return self.core.problems[self.mode_name]
 
     @property
     def qp(self) -> OCPQP:
         """The QP structure of :attr:`problem`."""
-        return self._qps[self.recovering]
+        return self.core.qps[self.mode_name]
 
-    # ------------------------------------------------------------------ state
+    @property
+    def stats(self) -> MPCStats:
+        return self.core.stats
+
+    @property
+    def last_result(self) -> SQPResult | None:
+        return self.core.last_result
+
     def reset(self) -> None:
         """Forget the warm start and the statistics."""
-        self._X: np.ndarray | None = None
-        self._U: np.ndarray | None = None
-        self._lam: np.ndarray | None = None
-        self._working_set: np.ndarray | None = None
-        self._drift: np.ndarray | None = None
-        self._shifted: np.ndarray | None = None
-        self._predicted: np.ndarray | None = None
-        self._last_i: int | None = None
+        self.core.reset()
         self.recovering = False
-        self.stats = MPCStats()
-        self.last_result: SQPResult | None = None
 
     def reference_window(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Reference states (N+1, 6) and controls (N, 2) seen at step ``i``."""
@@ -425,41 +222,20 @@ class MPCController:
         """The angle :math:`\\theta + 2\\pi n` nearest ``reference``."""
         return theta + 2 * np.pi * np.round((reference - theta) / (2 * np.pi))
 
-    def _warm_start(self, z: np.ndarray, i: int, x_ref: np.ndarray, u_ref: np.ndarray):
-        """States, controls, costates and QP working set of the previous solve, shifted to step ``i``.
+    def _align(self, rows: np.ndarray, z: np.ndarray) -> None:
+        """Move the shifted predicted angles to the branch the measurement was lifted to."""
+        rows[:, THETA] += self.lift_angle(rows[0, THETA], z[THETA]) - rows[0, THETA]
 
-        Cold start (reference, no costates, no working set) on the first call, and when time
-        does not move forward (a new run).
-        """
-        if self._X is None or self._last_i is None or i <= self._last_i:
-            X, U = x_ref.copy(), u_ref.copy()
-            X[0] = z
-            self._shifted = self._drift = self._predicted = None
-            return X, U, None, None
-        shift = min(i - self._last_i, self.horizon)
-        X = np.vstack([self._X[shift:], x_ref[-shift:]])
-        U = np.vstack([self._U[shift:], u_ref[-shift:]])
-        lam = np.vstack([self._lam[shift:], np.repeat(self._lam[-1:], shift, axis=0)])
-        # the predicted angles follow the branch the measurement was lifted to
-        X[: self.horizon + 1 - shift, THETA] += self.lift_angle(X[0, THETA], z[THETA]) - X[0, THETA]
-        self._predicted = X[0].copy()  # where the last solve expected to be now (the fallback's reference)
-        X[0] = z
-        ws = None if self._working_set is None else self.qp.shift_working_set(self._working_set, shift)
-        self._shifted = ws
-        if ws is not None and self._drift is not None:
-            ws = ws | self._drift
-        return X, U, lam, ws
-
-    def _fallback(self, z: np.ndarray, i: int, U: np.ndarray) -> np.ndarray:
+    def _fallback(self, z: np.ndarray, i: int, U: np.ndarray | None, predicted: np.ndarray | None) -> np.ndarray:
         """The control when the QP failed: the shifted previous plan (hover before any solve); with the
         robust altitude bound, near the ground the recovery the back-off assumes around the shifted
         prediction, and the collective raised where the worst push would take the altitude below the bound."""
         p = self.params
-        if self._U is None:
+        if U is None:
             u = np.full(NU, hover_thrust(p))
-        elif self.headroom is not None and self._predicted is not None \
-                and self.headroom.near_ground(self._predicted[ALTITUDE], self.min_altitude):
-            u = recovery_thrust(z, self._predicted, U[0], self.headroom, p)
+        elif self.headroom is not None and predicted is not None \
+                and self.headroom.near_ground(predicted[ALTITUDE], self.min_altitude):
+            u = recovery_thrust(z, predicted, U[0], self.headroom, p)
         else:
             u = U[0]
         if self.min_altitude is not None:
@@ -467,7 +243,6 @@ class MPCController:
             u = altitude_guard(z, u, self.min_altitude, push, p)
         return u
 
-    # ------------------------------------------------------------------ control law
     def __call__(self, z: np.ndarray, i: int) -> np.ndarray:
         """Control for measured state ``z`` at time index ``i`` (always finite, within bounds)."""
         z = np.array(z, dtype=float)
@@ -478,51 +253,12 @@ class MPCController:
         if isinstance(i, bool) or not isinstance(i, int | np.integer) or i < 0:
             raise ValueError(f"i must be a non-negative integer time index, got {i!r}")
         i = int(i)
-        t0 = time.perf_counter()
-        p = self.params
         x_ref, u_ref = self.reference_window(i)
         if self.lift:
             z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
         if self.recovery_mode is not None:
-            error = float(np.hypot(z[0] - x_ref[0, 0], z[ALTITUDE] - x_ref[0, ALTITUDE]))
+            error = float(np.hypot(z[PX] - x_ref[0, PX], z[ALTITUDE] - x_ref[0, ALTITUDE]))
             limit = self.recovery_mode.leave if self.recovering else self.recovery_mode.enter
             self.recovering = error > limit
-        prob = self.problem  # the tracking or the recovery OCP
-        X, U, lam, working_set = self._warm_start(z, i, x_ref, u_ref)
-        if self.min_altitude is None:
-            prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)
-        else:
-            x_min = altitude_bounds(self.horizon, self.altitude_bound(i))
-            prob.update(x0=z, x_ref=x_ref, u_ref=u_ref, x_min=x_min)
-            self.qp.update_bounds(prob)
-        result = solve_sqp(prob, X, U, self.sqp_options, costate_guess=lam, qp=self.qp, working_set=working_set)
-        finite = np.all(np.isfinite(result.controls)) and np.all(np.isfinite(result.states))
-        ok = bool(result.status.usable and finite)
-        if ok:
-            self._X, self._U, self._lam = result.states, result.controls, result.costates
-            self._working_set = result.working_set
-            self._drift = None if self._shifted is None else result.working_set & ~self._shifted
-            u = result.controls[0]
-        else:
-            u = self._fallback(z, i, U)
-            self._X, self._U = X, U
-            self._lam = lam if lam is not None else np.zeros((self.horizon + 1, NX))
-            self._working_set = working_set
-        self._last_i = i
-        u = np.clip(np.nan_to_num(u, nan=hover_thrust(p)), p.u_min, p.u_max)
-        self.last_result = result
-        st = self.stats
-        st.solve_time.append(time.perf_counter() - t0)
-        st.preparation_time.append(result.preparation_time)
-        st.feedback_time.append(result.feedback_time)
-        st.sqp_iterations.append(result.iterations)
-        st.qp_status.append(result.history[-1].qp_status if result.history else str(result.status))
-        st.qp_rows.append(result.history[-1].qp_rows if result.history else 0)
-        st.backend_solves.append(sum(h.qp_solves for h in result.history))
-        st.kkt_solves.append(sum(h.kkt_solves for h in result.history))
-        st.failed.append(not ok)
-        st.recovering.append(self.recovering)
-        st.cost.append(result.cost)
-        soft = ok and self.min_altitude is not None
-        st.max_slack.append(float(prob.state_bound_violation(result.states)[:, ALTITUDE].max()) if soft else 0.0)
-        return u
+        x_min = None if self.min_altitude is None else altitude_bounds(self.horizon, self.altitude_bound(i))
+        return self.core.step(z, i, x_ref, u_ref, mode=self.mode_name, x_min=x_min)
