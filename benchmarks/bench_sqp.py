@@ -16,7 +16,7 @@ as a size comparison; our SQP and IPOPT are run at the same sizes so the ratios 
 equal problems. Constraint violations and costs are recomputed from each solver's
 returned trajectory with our model (``problem.dynamics_defects``, bound violations).
 
-A second part runs systems *without* a hand-written Hessian (``benchmarks/systems.py``):
+A second part runs systems *without* a hand-written Hessian (``quadrotor_lib/examples.py``):
 the pendulum swing-up, the cart-pole swing-up and a cart-pole recovery from a tilted
 state, each with ``hessian="auto"`` (finite differences of the Jacobians),
 ``"gauss-newton"`` and ``"exact"`` (the hand-written Hessian) against IPOPT from the same
@@ -32,9 +32,9 @@ from pathlib import Path
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
-import systems
 from reference_solvers import IpoptOCP, solve_slsqp
 
+from quadrotor_lib import examples as systems
 from quadrotor_lib.looping import looping_initial_guess, looping_problem
 from quadrotor_lib.model import QuadrotorParams
 from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
@@ -415,7 +415,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
         md += ["## Systems without a hand-written Hessian", "",
                "Pendulum (N=80), cart-pole (N=80 and N=60 swing-ups, N=40 recovery from 0.6 rad, 0.6 m), "
                "acrobot swing-up (N=80) and unicycle lane change under a speed limit and the lane's edge (N=60, "
-               "state bounds active on many knots) of `benchmarks/systems.py`, from the rollout of zero controls; "
+               "state bounds active on many knots) of `quadrotor_lib/examples.py`, from the rollout of zero controls; "
                "the last three were added before any tuning. *auto* and *Gauss-Newton* get the "
                "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
                "the hand-written Hessian too (where the system has one); *ms / it.*: time per iteration; "

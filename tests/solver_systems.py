@@ -1,17 +1,12 @@
 """Test systems of the solver tests: the double integrator (here) and, re-exported, the
-pendulum and cart-pole of ``benchmarks/systems.py`` (shared with ``bench_sqp.py``)."""
+example systems of :mod:`quadrotor_lib.examples` (shared with ``bench_sqp.py``)."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-import systems as benchmark_systems  # noqa: E402
-from systems import (  # noqa: E402
+from quadrotor_lib import examples as benchmark_systems
+from quadrotor_lib.examples import (
     PD_N,
     PD_UMAX,
     cartpole,
@@ -23,8 +18,7 @@ from systems import (  # noqa: E402
     pendulum_hessian,
     pendulum_jacobians,
 )
-
-from quadrotor_lib.ocp import OptimalControlProblem  # noqa: E402
+from quadrotor_lib.ocp import OptimalControlProblem
 
 __all__ = [
     "benchmark_systems",

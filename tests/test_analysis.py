@@ -12,9 +12,9 @@ P = ql.QuadrotorParams()
 
 
 @pytest.fixture(scope="module")
-def controller_at_step():
+def controller_at_step(plan):
     """An RTI controller flown undisturbed for 40 steps (mid-loop, thrusts inside the bounds)."""
-    mpc = ql.MPCController(ql.solve_looping(P), P)
+    mpc = ql.MPCController(plan, P)
     z = np.zeros(6)
     for i in range(40):
         z = ql.next_state(z, mpc(z, i), P)

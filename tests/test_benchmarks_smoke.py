@@ -4,13 +4,9 @@ It checks that the benchmark still runs and that its reference solvers agree wit
 makes no timing assertion (speed is measured by ``make benchmark``, not by the tests).
 """
 
-import sys
-from pathlib import Path
-
 import pytest
 
 pytest.importorskip("casadi")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 def test_bench_sqp_quick(tmp_path):

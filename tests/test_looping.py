@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +13,6 @@ from quadrotor_lib.metrics import loop_metrics
 from quadrotor_lib.model import QuadrotorParams
 from quadrotor_lib.simulator import wrap_angle
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 HAS_CASADI = importlib.util.find_spec("casadi") is not None
 
 # course values, written out here on purpose (not read from the library)
@@ -40,13 +37,13 @@ def course_euler(X, U):
 
 
 @pytest.fixture(scope="module")
-def loop():
-    return solve_looping()
+def loop(plan):
+    return plan
 
 
 @pytest.fixture(scope="module")
-def bonus_loop():
-    return solve_looping(min_altitude=0.0)
+def bonus_loop(bonus_plan):
+    return bonus_plan
 
 
 def assert_is_a_loop(result):
@@ -191,11 +188,8 @@ def test_altitude_constrained_loop_problem_has_the_bound():
 @pytest.mark.skipif(not HAS_CASADI, reason="casadi not installed")
 @pytest.mark.parametrize("min_altitude", [None, 0.0])
 def test_same_optimum_as_ipopt(min_altitude, loop, bonus_loop):
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
-        from reference_solvers import solve_ipopt
-    finally:
-        sys.path.remove(str(BENCHMARKS))
+    from reference_solvers import solve_ipopt  # benchmarks/ is on the tests' path (pyproject.toml)
+
     params = QuadrotorParams()
     problem = looping_problem(params, HORIZON, min_altitude=min_altitude)
     x_guess, u_guess = looping_initial_guess(problem, params)

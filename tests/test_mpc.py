@@ -31,20 +31,6 @@ HOVER = hover_thrust()
 BACKEND_ONLY = SQPOptions(hessian="gauss-newton", max_iterations=20, active_set_iterations=0)
 
 
-@pytest.fixture(scope="module")
-def plan():
-    result = solve_looping()
-    assert result.converged, result
-    return result
-
-
-@pytest.fixture(scope="module")
-def plan0():
-    result = solve_looping(min_altitude=0.0)
-    assert result.converged, result
-    return result
-
-
 def run(ctrl: MPCController, steps: int = STEPS, disturbance: bool = False, seed: int | None = None, law=None):
     """Reset ``ctrl`` and fly it from the origin; returns t, z (T+1, 6), u (T, 2)."""
     ctrl.reset()
@@ -140,8 +126,8 @@ def test_sqp_mode_short_disturbed_run(plan):
 # --------------------------------------------------------------------------- bonus: altitude
 
 
-def test_min_altitude_undisturbed(plan0):
-    ctrl = MPCController(min_altitude=0.0, plan=plan0)
+def test_min_altitude_undisturbed(bonus_plan):
+    ctrl = MPCController(min_altitude=0.0, plan=bonus_plan)
     _, z, u = run(ctrl)
     assert z[:, 2].min() >= -1e-6, z[:, 2].min()
     m = loop_metrics(z, ctrl.reference_states[: STEPS + 1])
@@ -151,9 +137,9 @@ def test_min_altitude_undisturbed(plan0):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 1001])
-def test_robust_min_altitude_disturbed(plan0, seed):
+def test_robust_min_altitude_disturbed(bonus_plan, seed):
     # the tightened bound keeps p_y >= 0 at every step under the course pushes
-    ctrl = MPCController(plan0, min_altitude=0.0)
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
     _, z, u = run(ctrl, disturbance=True, seed=seed)
     assert z[:, 2].min() >= -1e-6, z[:, 2].min()
     m = loop_metrics(z, ctrl.reference_states[: STEPS + 1])
@@ -460,8 +446,8 @@ def test_backoff_for_larger_pushes_includes_the_recovery():
     np.testing.assert_array_equal(altitude_backoff(PushModel(bound=(0, 0, 0))), 0.0)
 
 
-def test_altitude_bound_follows_the_push_schedule(plan0):
-    ctrl = MPCController(plan0, min_altitude=0.0)
+def test_altitude_bound_follows_the_push_schedule(bonus_plan):
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
     b = ctrl.backoff
     assert b[1] == pytest.approx(0.04) and np.all(np.diff(b) >= 0)  # dt * w, then the recovery ramp
     # at step 0 the push after step 0 hits knot 1: knots 2.. are tightened, b(k - 1)
@@ -473,16 +459,16 @@ def test_altitude_bound_follows_the_push_schedule(plan0):
     np.testing.assert_allclose(b5[:22], 0.0)
     np.testing.assert_allclose(b5[22:], b[1:30])
     # nominal: a zero push bound gives the plain bound everywhere
-    nominal = MPCController(plan0, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
+    nominal = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
     np.testing.assert_allclose(nominal.altitude_bound(0), 0.0)
     # unknown schedule: every knot that a push can reach
-    anytime = MPCController(plan0, min_altitude=0.0, pushes=PushModel(period=None))
+    anytime = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel(period=None))
     np.testing.assert_allclose(anytime.altitude_bound(7)[2:], anytime.backoff[1:50])
-    short = MPCController(plan0, min_altitude=0.0, constraint_horizon=10)
+    short = MPCController(bonus_plan, min_altitude=0.0, constraint_horizon=10)
     assert np.all(np.isneginf(short.altitude_bound(0)[11:]))
 
 
-def test_recovery_headroom_is_read_off_the_plan_near_the_ground(plan0):
+def test_recovery_headroom_is_read_off_the_plan_near_the_ground(bonus_plan):
     hover = 2 * 10 / 0.5 - 9.81
     # a plan that only hovers, pushed on v_y alone: the full hover headroom, one step cancels the push
     steady = (np.zeros((31, 6)), np.full((30, 2), HOVER))
@@ -494,7 +480,7 @@ def test_recovery_headroom_is_read_off_the_plan_near_the_ground(plan0):
     assert 0 < turned.acceleration[0] < hover and turned.attitude_error > 0
     assert turned.backoff[-1] >= calm.backoff[-1]
     # the Bonus plan leaves the loop near the ground, tilted, with one rotor near its limit: a longer ramp
-    ctrl = MPCController(plan0, min_altitude=0.0)
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
     assert ctrl.headroom is not None and ctrl.backoff is ctrl.headroom.backoff
     assert ctrl.backoff[1] == pytest.approx(0.04) and np.all(np.diff(ctrl.backoff) >= 0)
     assert ctrl.backoff[-1] > turned.backoff[-1]
@@ -503,10 +489,10 @@ def test_recovery_headroom_is_read_off_the_plan_near_the_ground(plan0):
         recovery_headroom(np.zeros((31, 6)), np.full((30, 2), 10.0), 0.0, PushModel.course())
 
 
-def test_the_recovery_keeps_every_corner_push_within_the_backoff(plan0):
+def test_the_recovery_keeps_every_corner_push_within_the_backoff(bonus_plan):
     """The derivation on the model: from every plan knot near the ground, each corner of the push box
     on (v_y, omega), flown by the recovery the back-off assumes, never falls more than b(m) below the plan."""
-    ctrl = MPCController(plan0, min_altitude=0.0)
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
     h, X, U = ctrl.headroom, ctrl.reference_states, ctrl.reference_controls
     near = np.flatnonzero(X[:STEPS, 2] < 2 * h.backoff[-1])
     assert near.size > 100
@@ -523,20 +509,20 @@ def test_the_recovery_keeps_every_corner_push_within_the_backoff(plan0):
     assert worst >= -1e-9
 
 
-def test_robust_bonus_flies_a_little_higher_than_the_plan_near_the_ground(plan0):
-    ctrl = MPCController(plan0, min_altitude=0.0)
+def test_robust_bonus_flies_a_little_higher_than_the_plan_near_the_ground(bonus_plan):
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
     _, z, u = run(ctrl)
     # the plan stays within 1 cm of the ground before the loop; the MPC climbs to the back-off
     # (a few cm) at once, since the first push comes after step 0
-    assert plan0.states[:25, 2].max() < 0.01
-    assert 0.02 < (z[2:25, 2] - plan0.states[2:25, 2]).mean() < 0.1
+    assert bonus_plan.states[:25, 2].max() < 0.01
+    assert 0.02 < (z[2:25, 2] - bonus_plan.states[2:25, 2]).mean() < 0.1
     assert z[:, 2].min() >= -1e-6
-    assert loop_metrics(z, plan0.states).completed
+    assert loop_metrics(z, bonus_plan.states).completed
 
 
-def test_nominal_bound_dips_below_the_ground_under_pushes(plan0):
+def test_nominal_bound_dips_below_the_ground_under_pushes(bonus_plan):
     # without the back-off a push on v_y moves p_y before any thrust can act
-    ctrl = MPCController(plan0, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
+    ctrl = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel(bound=(0, 0, 0)))
     lows = [run(ctrl, disturbance=True, seed=s)[1][:, 2].min() for s in range(3)]
     assert min(lows) < -1e-3
 
@@ -546,8 +532,8 @@ def test_nominal_bound_dips_below_the_ground_under_pushes(plan0):
 
 @pytest.mark.parametrize("seed", [0, 5])
 @pytest.mark.parametrize("bonus", [False, True])
-def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, seed, bonus):
-    ctrl = MPCController(plan0, min_altitude=0.0) if bonus else MPCController(plan)
+def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, bonus_plan, seed, bonus):
+    ctrl = MPCController(bonus_plan, min_altitude=0.0) if bonus else MPCController(plan)
     with random_qp_failures(0.1, seed=100 + seed) as flaky:
         _, z, u = run(ctrl, disturbance=True, seed=seed)
     assert with_faults(ActiveSetSolver()).__class__ is ActiveSetSolver  # the block is over: no wrapper
@@ -558,17 +544,17 @@ def test_ten_percent_random_qp_failures_still_complete_the_loop(plan, plan0, see
     assert loop_metrics(z, ctrl.reference_states[: STEPS + 1]).completed
 
 
-def test_bonus_keeps_the_ground_when_qps_fail_right_after_a_push(plan0):
+def test_bonus_keeps_the_ground_when_qps_fail_right_after_a_push(bonus_plan):
     # seed 31 of the fault study: the first QP fails and the push after step 0 comes down at 0.87 m/s;
     # the shifted-plan fallback (hover) dipped 35 mm below the ground there
-    ctrl = MPCController(plan0, min_altitude=0.0)
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
     with random_qp_failures(0.1, seed=10_031):
         _, z, u = run(ctrl, disturbance=True, seed=31)
     assert ctrl.stats.failed[0]
     assert z[:, 2].min() >= -1e-6
     assert_controls_ok(u)
     # every QP fails: the fallback alone (shifted plan, recovery near the ground, altitude guard)
-    always = MPCController(plan0, min_altitude=0.0)
+    always = MPCController(bonus_plan, min_altitude=0.0)
     with random_qp_failures(1.0, seed=0):
         _, z, u = run(always, steps=30, disturbance=True, seed=31)
     assert all(always.stats.failed) and z[:, 2].min() >= -1e-6

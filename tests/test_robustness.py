@@ -8,16 +8,10 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.robustness import RunRecord, RunSpec, robustness_study, run_study, summarize, sweep
 
 HAS_DASK = importlib.util.find_spec("distributed") is not None
 U_MIN, U_MAX = 0.0, 10.0
-
-
-@pytest.fixture(scope="module")
-def plan():
-    return solve_looping()
 
 
 def short(seeds, **kw):

@@ -16,7 +16,6 @@ from solver_systems import cartpole, double_integrator
 
 import quadrotor_lib.solver.active_set as active_set
 from quadrotor_lib.disturbance import PushModel
-from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.simulator import fly
 from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
@@ -29,9 +28,8 @@ from quadrotor_lib.solver.status import QPStatus
 TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
 
 
-def _captured_qps(min_altitude, steps=60, seed=0):
+def _captured_qps(plan, min_altitude, steps=60, seed=0):
     """(QP data, KKT solves it took) of every active-set solve of a disturbed run."""
-    plan = solve_looping(min_altitude=min_altitude)
     ctrl = MPCController(plan, min_altitude=min_altitude)
     calls = []
     real = ActiveSetSolver.solve
@@ -49,7 +47,8 @@ def _captured_qps(min_altitude, steps=60, seed=0):
 
 @pytest.fixture(scope="module", params=[None, 0.0], ids=["part2", "bonus"])
 def mpc_qps(request):
-    return _captured_qps(request.param)
+    plan = request.getfixturevalue("plan" if request.param is None else "bonus_plan")
+    return _captured_qps(plan, request.param)
 
 
 def _clarabel_full_qp(data):
@@ -162,8 +161,8 @@ def test_backend_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch):
 
 
 @pytest.mark.parametrize("min_altitude", [None, 0.0], ids=["part2", "bonus"])
-def test_closed_loop_same_as_with_every_qp_in_clarabel(min_altitude):
-    plan = solve_looping(min_altitude=min_altitude)
+def test_closed_loop_same_as_with_every_qp_in_clarabel(min_altitude, request):
+    plan = request.getfixturevalue("plan" if min_altitude is None else "bonus_plan")
     runs = []
     for iterations in (SQPOptions().active_set_iterations, 0):
         ctrl = MPCController(plan, min_altitude=min_altitude,

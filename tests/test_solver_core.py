@@ -1,6 +1,6 @@
 """Tests of the generic SQP solver on small problems (not the quadrotor).
 
-The systems live in ``solver_systems.py`` (double integrator) and ``benchmarks/systems.py``
+The systems live in ``solver_systems.py`` (double integrator) and ``quadrotor_lib/examples.py``
 (pendulum, cart-pole):
 
 * a linear double integrator (a convex QP once written as an OCP), and

@@ -1,7 +1,7 @@
 """Hessian choices of the SQP on systems without a hand-written Hessian.
 
 The cart-pole (4 states, 1 control, force and track bounds) and the pendulum of
-``benchmarks/systems.py`` come with hand-written Jacobians *and* Hessians, so each can be
+``quadrotor_lib/examples.py`` come with hand-written Jacobians *and* Hessians, so each can be
 solved with ``hessian="exact"`` and, dropping the Hessian, with the default
 ``hessian="auto"`` (finite differences of the Jacobians): both must reach the same
 optimum in comparable numbers of iterations. No timing is asserted (see the benchmark).

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import quadrotor_lib as ql
 from quadrotor_lib import viz
 
 matplotlib.use("Agg")  # switching to a non-interactive backend works after pyplot is imported
@@ -100,8 +99,8 @@ def test_path_refuses_other_widths():
         viz.plot_path({"bad": np.zeros((10, 3))})
 
 
-def test_convergence_shows_residual_and_both_components(tmp_path):
-    result = ql.solve_looping()
+def test_convergence_shows_residual_and_both_components(tmp_path, plan):
+    result = plan
     fig = viz.plot_convergence(result)
     assert len(fig.axes) == 3
     ax_kkt, ax_cost, ax_step = fig.axes

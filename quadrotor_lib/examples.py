@@ -1,8 +1,10 @@
-r"""Two small nonlinear test systems for the generic SQP (not the quadrotor), with derivatives.
+r"""Example systems for the generic solver and the receding-horizon core (not the quadrotor).
 
-Used by the solver tests and by ``bench_sqp.py`` (Jacobians-only rows); each comes with
-NumPy dynamics, Jacobians and a hand-written Hessian of :math:`\lambda^\top F`, and a
-CasADi copy of the dynamics for IPOPT.
+Used by the tests and by ``benchmarks/bench_sqp.py``; each builder returns an
+:class:`~quadrotor_lib.ocp.OptimalControlProblem` with NumPy dynamics and Jacobians, and
+:func:`casadi_dynamics` a CasADi copy of the dynamics for IPOPT. The pendulum and the cart-pole
+also have a hand-written Hessian of :math:`\lambda^\top F`; the acrobot (elbow torque, swing-up)
+and the unicycle (lane change under a speed limit and the lane's edge) have complex-step Jacobians only.
 
 * **Damped pendulum swing-up** (:math:`n_x = 2, n_u = 1`): :math:`\theta_{k+1} = \theta_k
   + h\omega_k`, :math:`\omega_{k+1} = \omega_k + h(-g\sin\theta_k - c\,\omega_k + u_k)`,
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadrotor_lib.ocp import OptimalControlProblem
+from .ocp import OptimalControlProblem
 
 __all__ = [
     "pendulum",
