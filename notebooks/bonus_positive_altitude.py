@@ -23,7 +23,6 @@
 
 # %% tags=["nbval-ignore-output"]
 # %matplotlib inline
-import inspect
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -192,7 +191,7 @@ print("completed:", sum(r.completed for r in records), "of", len(records),
       f"| lowest altitude {viz.format_fixed(1e3 * lowest, 1e-3)} mm")
 
 # %%
-slack_penalty = inspect.signature(ql.MPCController).parameters["slack_penalty"].default
+slack_penalty = ql.MPCSettings().slack_penalty
 mf = ql.loop_metrics(free.states, problem.x_ref)
 mbd = ql.loop_metrics(bounded.states, problem.x_ref)
 _ = viz.write_macros(FIG / "bonus_macros.tex", {

@@ -44,7 +44,8 @@ def test_draw_quadrotor_artists_and_geometry():
     np.testing.assert_allclose(body.get_xdata(), [1.0, 1.0], atol=1e-12)
     np.testing.assert_allclose(sorted(body.get_ydata()), [2.0 - p.arm, 2.0 + p.arm])
     assert sum(isinstance(a, Ellipse) for a in artists) == 2
-    assert sum(isinstance(a, FancyArrowPatch) for a in artists) == 1  # zero thrust draws no arrow
+    arrows = [a for a in artists if isinstance(a, FancyArrowPatch)]
+    assert [a.get_visible() for a in arrows] == [True, False]  # zero thrust draws no arrow
     with pytest.raises(ValueError, match="control"):
         viz.draw_quadrotor(ax, np.zeros(6), [1.0, 2.0, 3.0])
 
@@ -141,3 +142,26 @@ def test_filmstrip_window_leaves_out_the_hover():
     assert len(ax.get_legend().get_texts()) == 1  # the path only: no thrust without u
     with pytest.raises(ValueError, match="window"):
         viz.filmstrip(x, window="all")
+
+
+def test_fast_frames_are_the_pixels_of_a_full_redraw():
+    """render_frames draws only what a frame changes on a cached background: the same pixels as savefig."""
+    import io
+
+    from PIL import Image
+
+    p = QuadrotorParams()
+    t = np.linspace(0.0, 2.0, 51)
+    x = np.zeros((51, 6))
+    x[:, 0], x[:, 2], x[:, 4] = np.cos(t), np.sin(t), 2.0 * t
+    u = np.column_stack([4.0 + np.sin(5 * t[:-1]), np.clip(3.0 * np.cos(3 * t[:-1]), 0.0, None)])  # some zero
+    anim = viz.animate_robot(x, u, params=p, reference=x, title="check")
+    frames = list(anim.new_frame_seq())
+    fast = list(viz.render_frames(anim, frames, dpi=72))
+    for k, image in zip(frames, fast, strict=True):
+        anim._func(k)
+        buffer = io.BytesIO()
+        anim._fig.savefig(buffer, format="rgba", dpi=72)
+        full = Image.frombuffer("RGBA", image.size, buffer.getbuffer(), "raw", "RGBA", 0, 1)
+        assert np.array_equal(np.asarray(image), np.asarray(full)), k
+    plt.close("all")

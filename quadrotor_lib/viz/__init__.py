@@ -12,7 +12,8 @@ One module per job, all sharing the figure style of :mod:`.style`:
 :mod:`.save`              :func:`save_figure`: byte-reproducible PDF/PNG files
 :mod:`.body`              :func:`draw_quadrotor`: the body, propellers and thrust arrows
 :mod:`.frames`            which states an animation shows (hover phases played faster)
-:mod:`.animation`         :func:`animate_robot`, :func:`save_gif`, :func:`save_mp4`, :func:`save_frames`, ...
+:mod:`.animation`         :func:`animate_robot`: a player of a trajectory, one glyph moved frame to frame
+:mod:`.movie`             :func:`save_gif`, :func:`save_mp4`, :func:`save_frames`, :func:`show_animation`, ...
 :mod:`.filmstrip`         :func:`filmstrip`: body snapshots coloured by time, for print
 :mod:`.display`           :func:`show_figure`: compact palette PNGs of figures in Jupyter
 :mod:`.macros`            :func:`write_macros`, :func:`format_bound`, ...: the report's macros
@@ -21,14 +22,15 @@ One module per job, all sharing the figure style of :mod:`.style`:
 Arrays are time-major throughout: states ``(T+1, 6)``, controls ``(T, 2)``.
 """
 
-from .animation import animate_robot, save_frames, save_gif, save_mp4, show_animation, unpack_frames
+from .animation import animate_robot
 from .arrays import check_time_major, positions
-from .body import draw_quadrotor
+from .body import QuadrotorGlyph, draw_quadrotor
 from .convergence import plot_convergence
 from .display import figure_png, show_figure
 from .filmstrip import filmstrip
 from .frames import animation_frames, hover_mask
 from .macros import MacroClashError, format_bound, format_fixed, read_macros, write_macros
+from .movie import render_frames, save_frames, save_gif, save_mp4, show_animation, unpack_frames
 from .path import plot_path
 from .save import save_figure
 from .solve_times import plot_solve_times
@@ -52,6 +54,8 @@ __all__ = [
     "plot_solve_times",
     "save_figure",
     "draw_quadrotor",
+    "QuadrotorGlyph",
+    "render_frames",
     "hover_mask",
     "animation_frames",
     "animate_robot",

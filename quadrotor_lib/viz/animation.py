@@ -1,34 +1,26 @@
-r"""Animating a quadrotor trajectory: a player for Jupyter, GIF and MP4 files.
+r"""Animating a quadrotor trajectory: :func:`animate_robot`.
 
-:func:`animate_robot` returns a :class:`~matplotlib.animation.FuncAnimation` playing in
-real time (subsampled to at most ``fps_max`` frames per second) except in hover phases,
-which play faster and are marked (:mod:`~quadrotor_lib.viz.frames`).
-:func:`show_animation` turns it into inline JavaScript HTML for Jupyter (no ffmpeg
-needed), :func:`save_gif` and :func:`save_mp4` write files, :func:`save_frames` the report's
-subsampled copy as one GIF, which :func:`unpack_frames` turns into the PNG frames LaTeX's
-``animate`` package reads, at build time.
+It returns a :class:`~matplotlib.animation.FuncAnimation` playing in real time (subsampled to
+at most ``fps_max`` frames per second) except in hover phases, which play faster and are marked
+(:mod:`~quadrotor_lib.viz.frames`); each frame moves the same artists (the trail, the time label
+and a :class:`~quadrotor_lib.viz.body.QuadrotorGlyph`). :mod:`~quadrotor_lib.viz.movie` plays and
+saves it.
 """
 
 from __future__ import annotations
 
-import io
-from pathlib import Path
-from typing import Any
-
-import matplotlib as mpl
 import matplotlib.animation as manimation
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
-from PIL import Image, ImageSequence
 
 from ..model import NU, NX, QuadrotorParams, check_params
 from .arrays import check_time_major, positions
-from .body import THRUST_ARROW_ARMS, draw_quadrotor, scene_limits
+from .body import THRUST_ARROW_ARMS, QuadrotorGlyph, scene_limits
 from .frames import animation_frames, hover_mask
 from .style import COLORS, SCENE_REFERENCE_STYLE, freeze_layout, state_label, style_context
 
-__all__ = ["animate_robot", "show_animation", "save_gif", "save_mp4", "save_frames", "unpack_frames"]
+__all__ = ["animate_robot"]
 
 
 def animate_robot(
@@ -147,184 +139,19 @@ def animate_robot(
                                   "alpha": 0.9})
         # lay the figure out once on the first frame, then freeze it: running the
         # constrained layout on every frame would double the rendering time
-        glyph: list[Artist] = draw_quadrotor(ax, X[0], None if U is None or len(U) == 0 else U[0], p,
-                                             body_scale=body_scale)
+        glyph = QuadrotorGlyph(ax, p, body_scale=body_scale)
+        glyph.update(X[0], None if U is None or len(U) == 0 else U[0])
         freeze_layout(fig)
 
     def update(k: int) -> list[Artist]:
-        for artist in glyph:
-            artist.remove()
-        glyph.clear()
         if show_trail:
             trail.set_data(pos[: k + 1, 0], pos[: k + 1, 1])
         control = None if U is None or len(U) == 0 else U[min(k, len(U) - 1)]
-        glyph.extend(draw_quadrotor(ax, X[k], control, p, body_scale=body_scale))
         label = f"$t$ = {t0 + k * step_dt:5.2f} s"
         time_text.set_text(label + f"\nhover, {int(hover_speedup)}× speed" if fast_at.get(k) else label)
-        return [trail, time_text, *glyph]
+        return [trail, time_text, *glyph.update(X[k], control)]
 
     return manimation.FuncAnimation(
         fig, update, frames=frames.tolist(), interval=1e3 * stride * step_dt, blit=False, repeat=True,
         cache_frame_data=False,
     )
-
-
-def show_animation(anim: manimation.Animation, default_mode: str = "loop", embed_limit_mb: float = 50.0) -> Any:
-    """Render ``anim`` as inline JavaScript HTML for Jupyter and close its figure.
-
-    Needs no ffmpeg: frames are embedded as PNG images, so the output is large (about
-    10 kB per frame at 100 dpi); a notebook meant for review shows a saved GIF instead.
-    The figure is closed afterwards so the notebook does not also show a static copy.
-
-    Parameters
-    ----------
-    anim : Animation
-        Animation to render.
-    default_mode : {"loop", "once", "reflect"}
-        Playback mode of the HTML player.
-    embed_limit_mb : float
-        Largest size of the embedded frames in MB (matplotlib's default is 20 MB).
-
-    Returns
-    -------
-    IPython.display.HTML
-    """
-    from IPython.display import HTML
-
-    try:
-        with mpl.rc_context({"animation.embed_limit": float(embed_limit_mb)}):
-            html = anim.to_jshtml(default_mode=default_mode)
-    finally:
-        plt.close(anim._fig)
-    return HTML(html)
-
-
-def _fps(anim: manimation.Animation, fps: float | None) -> float:
-    if fps is not None:
-        return float(fps)
-    interval = float(getattr(anim, "_interval", 40.0))
-    return 1e3 / interval if interval > 0 else 25.0
-
-
-def _writer_target(path: str | Path) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return out
-
-
-def save_gif(anim: manimation.Animation, path: str | Path, fps: float | None = None, dpi: float | None = None) -> Path:
-    """Save ``anim`` as an animated GIF with :class:`~matplotlib.animation.PillowWriter`.
-
-    The output is deterministic: the same animation gives a byte-identical file.
-
-    Parameters
-    ----------
-    anim : Animation
-        Animation to save.
-    path : str or Path
-        Output file; its directory is created if missing.
-    fps : float, optional
-        Frame rate; default the animation's own (real time for :func:`animate_robot`).
-        GIF frame durations are whole milliseconds (most viewers round to 10 ms).
-    dpi : float, optional
-        Resolution; default the figure's.
-
-    Returns
-    -------
-    Path
-    """
-    out = _writer_target(path)
-    anim.save(out, writer=manimation.PillowWriter(fps=_fps(anim, fps)), dpi=dpi)
-    return out
-
-
-def save_mp4(
-    anim: manimation.Animation, path: str | Path, fps: float | None = None, dpi: float | None = None,
-    bitrate: int | None = None,
-) -> bool:
-    """Save ``anim`` as an H.264 MP4 if ffmpeg is available.
-
-    Parameters
-    ----------
-    anim, path, fps, dpi
-        As in :func:`save_gif`.
-    bitrate : int, optional
-        Bitrate in kbit/s; default ffmpeg's choice.
-
-    Returns
-    -------
-    bool
-        True if the file was written, False (without raising) when
-        ``matplotlib.animation.writers.is_available("ffmpeg")`` is false.
-    """
-    if not manimation.writers.is_available("ffmpeg"):
-        return False
-    writer = manimation.FFMpegWriter(fps=_fps(anim, fps), codec="h264", bitrate=bitrate,
-                                     extra_args=["-pix_fmt", "yuv420p"])
-    anim.save(_writer_target(path), writer=writer, dpi=dpi)
-    return True
-
-
-def save_frames(
-    anim: manimation.FuncAnimation, path: str | Path, max_frames: int = 60, dpi: float = 60,
-) -> tuple[int, float]:
-    """Save at most ``max_frames`` evenly spaced frames of ``anim`` as one GIF, the report's copy.
-
-    The report's ``\\animategraphics`` needs the frames as separate images; they are not
-    committed but unpacked from this file at build time (:func:`unpack_frames`), so the
-    repository holds one file per animation instead of a folder of PNGs. The file is
-    byte-reproducible. Returned with it: the number of frames and the frame rate that keeps
-    the animation's own playback speed, for
-    ``\\animategraphics[...]{fps}{directory/frame-}{000}{n-1}``.
-
-    Parameters
-    ----------
-    anim : FuncAnimation
-        An animation from :func:`animate_robot`.
-    path : str or Path
-        Output GIF; its directory is created if missing.
-    max_frames : int
-        Largest number of frames written.
-    dpi : float
-        Resolution of the frames.
-
-    Returns
-    -------
-    frames : int
-    fps : float
-        Frames per second of the subsampled sequence at the original playback speed.
-    """
-    if max_frames < 1:
-        raise ValueError(f"max_frames must be at least 1, got {max_frames!r}")
-    frames = list(anim.new_frame_seq())
-    pick = np.unique(np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).round().astype(int))
-    fig = anim._fig
-    anim._draw_was_started = True  # rendered here: no "deleted without rendering" warning
-    images = []
-    for idx in pick:
-        anim._func(frames[idx], *anim._args)
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None})
-        images.append(Image.open(buffer).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=0))
-    duration = len(frames) * float(getattr(anim, "_interval", 40.0)) / 1e3
-    fps = len(pick) / duration if duration > 0 else 10.0
-    out = _writer_target(path)
-    images[0].save(out, save_all=True, append_images=images[1:], duration=round(1e3 / fps), loop=0)
-    return len(pick), fps
-
-
-def unpack_frames(path: str | Path, directory: str | Path, prefix: str = "frame-") -> list[Path]:
-    """Write the frames of the GIF at ``path`` as ``directory/<prefix>000.png``, ``001``, ...
-
-    Older ``<prefix>*.png`` files there are removed first; the PNGs are byte-reproducible.
-    """
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob(f"{prefix}*.png"):
-        old.unlink()
-    paths = []
-    with Image.open(path) as gif:
-        for n, frame in enumerate(ImageSequence.Iterator(gif)):
-            paths.append(out / f"{prefix}{n:03d}.png")
-            frame.convert("RGB").save(paths[-1], format="png")
-    return paths

@@ -23,7 +23,7 @@ from matplotlib.patches import Ellipse, FancyArrowPatch
 from ..model import NU, NX, QuadrotorParams, check_params
 from .style import BODY_COLOR, THRUST_COLOR
 
-__all__ = ["THRUST_ARROW_ARMS", "draw_quadrotor", "scene_limits"]
+__all__ = ["THRUST_ARROW_ARMS", "QuadrotorGlyph", "draw_quadrotor", "scene_limits"]
 
 #: Length of a full-thrust (``u = u_max``) arrow in multiples of the arm length.
 THRUST_ARROW_ARMS = 4.0
@@ -90,58 +90,80 @@ def draw_quadrotor(
     Returns
     -------
     list of Artist
-        The artists added to ``ax`` (body line, two masts, two propeller ellipses and up
-        to two arrows), e.g. to remove them again in an animation.
+        The artists added to ``ax``: body line, two masts, two propeller ellipses and two
+        thrust arrows (an arrow is invisible where its thrust is not positive);
+        :class:`QuadrotorGlyph` moves them to another state.
 
     Raises
     ------
     ValueError
         If ``state`` has neither 6 nor 3 entries or ``control`` not 2.
     """
-    p = check_params(params)
-    px, py, theta = _pose(state)
-    half = p.arm * scale * body_scale
-    arm = np.array([math.cos(theta), math.sin(theta)])
-    up = np.array([-math.sin(theta), math.cos(theta)])
-    center = np.array([px, py])
-    artists: list[Artist] = []
-    body = Line2D(
-        [px - half * arm[0], px + half * arm[0]], [py - half * arm[1], py + half * arm[1]], color=color, alpha=alpha,
-        linewidth=linewidth, solid_capstyle="round", zorder=zorder,
-    )
-    ax.add_line(body)
-    artists.append(body)
-    mast = 0.22 * half
-    hubs = []
-    for sign in (1.0, -1.0):  # rotor 1 at +r along the arm, rotor 2 at -r
-        tip = center + sign * half * arm
-        hub = tip + mast * up
-        hubs.append(hub)
-        stem = Line2D([tip[0], hub[0]], [tip[1], hub[1]], color=color, alpha=alpha, linewidth=0.5 * linewidth,
-                      solid_capstyle="butt", zorder=zorder)
-        ax.add_line(stem)
-        prop = Ellipse(tuple(hub), width=0.9 * half, height=0.16 * half, angle=math.degrees(theta), facecolor=color,
-                       edgecolor=color, alpha=0.55 * alpha, linewidth=0.6, zorder=zorder + 0.1)
-        ax.add_patch(prop)
-        artists += [stem, prop]
-    if control is not None:
-        u = np.asarray(control, dtype=float).ravel()
-        if u.size != NU:
-            raise ValueError(f"control must have {NU} entries, got shape {np.shape(control)}")
-        full = THRUST_ARROW_ARMS * p.arm * scale if thrust_length is None else float(thrust_length)
-        u_max = p.u_max if p.u_max > 0 else 1.0
-        for hub, ui in zip(hubs, u, strict=True):
-            length = full * ui / u_max
-            if not np.isfinite(length) or length <= 1e-9:
-                continue
-            start = hub + 0.5 * mast * up
-            arrow = FancyArrowPatch(
-                tuple(start), tuple(start + length * up), arrowstyle="-|>", mutation_scale=9.0, shrinkA=0.0,
-                shrinkB=0.0, linewidth=1.3, color=thrust_color, alpha=alpha, zorder=zorder + 0.2,
-            )
+    glyph = QuadrotorGlyph(ax, params, scale, color, alpha, body_scale=body_scale, thrust_color=thrust_color,
+                           thrust_length=thrust_length, linewidth=linewidth, zorder=zorder)
+    glyph.update(state, control)
+    return glyph.artists
+
+
+class QuadrotorGlyph:
+    """The artists of :func:`draw_quadrotor` (same parameters), created once and moved by :meth:`update`."""
+
+    def __init__(self, ax: Axes, params: QuadrotorParams | None = None, scale: float = 1.0, color: Any = BODY_COLOR,
+                 alpha: float = 1.0, *, body_scale: float = 1.0, thrust_color: Any = THRUST_COLOR,
+                 thrust_length: float | None = None, linewidth: float = 3.0, zorder: float = 4.0) -> None:
+        p = check_params(params)
+        self.half = p.arm * scale * body_scale
+        self.mast = 0.22 * self.half
+        self.full = THRUST_ARROW_ARMS * p.arm * scale if thrust_length is None else float(thrust_length)
+        self.u_max = p.u_max if p.u_max > 0 else 1.0
+        self.body = Line2D([], [], color=color, alpha=alpha, linewidth=linewidth, solid_capstyle="round",
+                           zorder=zorder)
+        ax.add_line(self.body)
+        self.stems, self.props, self.arrows = [], [], []
+        for _ in range(2):  # rotor 1 at +r along the arm, rotor 2 at -r
+            stem = Line2D([], [], color=color, alpha=alpha, linewidth=0.5 * linewidth, solid_capstyle="butt",
+                          zorder=zorder)
+            ax.add_line(stem)
+            prop = Ellipse((0.0, 0.0), width=0.9 * self.half, height=0.16 * self.half, facecolor=color,
+                           edgecolor=color, alpha=0.55 * alpha, linewidth=0.6, zorder=zorder + 0.1)
+            ax.add_patch(prop)
+            self.stems.append(stem)
+            self.props.append(prop)
+        for _ in range(2):
+            arrow = FancyArrowPatch((0.0, 0.0), (0.0, 0.0), arrowstyle="-|>", mutation_scale=9.0, shrinkA=0.0,
+                                    shrinkB=0.0, linewidth=1.3, color=thrust_color, alpha=alpha, zorder=zorder + 0.2)
             ax.add_patch(arrow)
-            artists.append(arrow)
-    return artists
+            self.arrows.append(arrow)
+        self.artists: list[Artist] = [self.body, self.stems[0], self.props[0], self.stems[1], self.props[1],
+                                      *self.arrows]
+
+    def update(self, state: np.ndarray, control: np.ndarray | None = None) -> list[Artist]:
+        """Move the glyph to ``state`` with the thrusts ``control`` (no arrows without it); returns its artists."""
+        px, py, theta = _pose(state)
+        half, mast = self.half, self.mast
+        arm = np.array([math.cos(theta), math.sin(theta)])
+        up = np.array([-math.sin(theta), math.cos(theta)])
+        center = np.array([px, py])
+        self.body.set_data([px - half * arm[0], px + half * arm[0]], [py - half * arm[1], py + half * arm[1]])
+        hubs = []
+        for sign, stem, prop in zip((1.0, -1.0), self.stems, self.props, strict=True):
+            tip = center + sign * half * arm
+            hub = tip + mast * up
+            hubs.append(hub)
+            stem.set_data([tip[0], hub[0]], [tip[1], hub[1]])
+            prop.set_center(tuple(hub))
+            prop.set_angle(math.degrees(theta))
+        u = None if control is None else np.asarray(control, dtype=float).ravel()
+        if u is not None and u.size != NU:
+            raise ValueError(f"control must have {NU} entries, got shape {np.shape(control)}")
+        for k, (hub, arrow) in enumerate(zip(hubs, self.arrows, strict=True)):
+            length = np.nan if u is None else self.full * u[k] / self.u_max
+            shown = bool(np.isfinite(length) and length > 1e-9)
+            arrow.set_visible(shown)
+            if shown:
+                start = hub + 0.5 * mast * up
+                arrow.set_positions(tuple(start), tuple(start + length * up))
+        return self.artists
 
 
 def scene_limits(points: Sequence[np.ndarray], pad: float) -> tuple[np.ndarray, np.ndarray]:
