@@ -27,11 +27,13 @@ tex:
 	bash tools/ensure_tex.sh
 
 # Sync each notebook with its jupytext pair notebooks/*.py (the newer side wins), then execute
-# it in place: regenerates figures/ (and the macros the report quotes).
+# it in place: regenerates figures/ (and the macros the report quotes). The notebooks are
+# independent (each writes its own figures), so they run NOTEBOOK_JOBS at a time.
+NOTEBOOK_JOBS ?= 2
 notebooks: setup
 	$(VENV)/bin/jupytext --sync $(NOTEBOOKS)
-	$(VENV)/bin/jupyter nbconvert --to notebook --execute --inplace \
-	  --ExecutePreprocessor.timeout=900 --ExecutePreprocessor.record_timing=False $(NOTEBOOKS)
+	printf '%s\n' $(NOTEBOOKS) | xargs -P $(NOTEBOOK_JOBS) -I{} $(VENV)/bin/jupyter nbconvert --to notebook \
+	  --execute --inplace --ExecutePreprocessor.timeout=900 --ExecutePreprocessor.record_timing=False {}
 	$(VENV)/bin/jupytext --sync $(NOTEBOOKS)  # sources unchanged; keeps each .py newer than its .ipynb
 
 report: tex

@@ -384,7 +384,7 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
 
 # %% tags=["nbval-ignore-output"]
 scales = (1.0, 1.5, 2.0, 2.5)
-harder = sweep(plan, range(8), push_scales=scales, processes=2)
+harder = sweep(plan, range(8), push_scale=scales, processes=2)
 rate = [np.mean([r.completed for r in harder if r.push_scale == s]) for s in scales]
 settled = [np.mean([r.settled for r in harder if r.push_scale == s]) for s in scales]
 deepest = [min(r.deepest_below_start for r in harder if r.push_scale == s) for s in scales]

@@ -211,7 +211,7 @@ AC_DT, AC_N, AC_GRAV, AC_TMAX = 0.05, 80, 9.81, 10.0
 AC_M, AC_L, AC_LC, AC_I = 1.0, 1.0, 0.5, 1.0 / 3.0  # both links alike (Tedrake, Underactuated, ch. 3)
 
 
-def _acrobot_rates(q1, q2, d1, d2, tau, sin, cos):
+def _acrobot_rates(q1, q2, d1, d2, tau, *, sin, cos):
     """Accelerations of the acrobot (elbow torque ``tau``, ``q1 = 0`` hanging down)."""
     m, l1, lc, i_ = AC_M, AC_L, AC_LC, AC_I
     c2, s2 = cos(q2), sin(q2)
@@ -228,7 +228,7 @@ def _acrobot_rates(q1, q2, d1, d2, tau, sin, cos):
 
 def acrobot_dynamics(X: np.ndarray, U: np.ndarray) -> np.ndarray:
     r"""Euler step of the acrobot, state :math:`(q_1, q_2, \dot q_1, \dot q_2)`, rows of ``X`` and ``U``."""
-    a1, a2 = _acrobot_rates(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], np.sin, np.cos)
+    a1, a2 = _acrobot_rates(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], sin=np.sin, cos=np.cos)
     return X + AC_DT * np.stack([X[:, 2], X[:, 3], a1, a2], axis=1)
 
 
@@ -292,7 +292,7 @@ def casadi_dynamics(name: str):
         return ca.Function("F", [x, u], [x + CP_DT * ca.vertcat(x[2], x[3], a, b)])
     if name == "acrobot":
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u", 1)
-        a1, a2 = _acrobot_rates(x[0], x[1], x[2], x[3], u[0], ca.sin, ca.cos)
+        a1, a2 = _acrobot_rates(x[0], x[1], x[2], x[3], u[0], sin=ca.sin, cos=ca.cos)
         return ca.Function("F", [x, u], [x + AC_DT * ca.vertcat(x[2], x[3], a1, a2)])
     if name == "unicycle":
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u", 2)

@@ -143,7 +143,8 @@ def looping_problem(
             )
     x_ref, u_ref = looping_reference(p, horizon, d)
     return quadrotor_ocp(
-        p, horizon, np.zeros(NX), d.Q, d.R, d.Q_terminal, x_ref, u_ref, min_altitude=min_altitude,
+        p, horizon, np.zeros(NX), Q=d.Q, R=d.R, Q_terminal=d.Q_terminal, x_ref=x_ref, u_ref=u_ref,
+        min_altitude=min_altitude,
         name="looping" if min_altitude is None else f"looping (p_y >= {min_altitude:g})",
     )
 

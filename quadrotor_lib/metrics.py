@@ -25,7 +25,8 @@ import numpy as np
 
 from .model import NX
 
-__all__ = ["CLOSURE_TOL", "ROTATION_TOL", "LoopMetrics", "loop_metrics", "unwrap_angle"]
+__all__ = ["CLOSURE_TOL", "ROTATION_TOL", "LoopMetrics", "PushExcursion", "loop_metrics", "push_excursion",
+           "unwrap_angle"]
 
 CLOSURE_TOL = 0.3  # m: the path must come back this close to its start
 ROTATION_TOL = 0.3  # rad: the body must turn through at least 2 pi minus this
@@ -132,3 +133,49 @@ def loop_metrics(
         completed=bool(closes),
         settled=bool(dist[-1] <= closure_tol and attitude_error <= rotation_tol),
     )
+
+
+@dataclass(frozen=True)
+class PushExcursion:
+    r"""The deepest point of a disturbed flight and the last push before it (lengths in m, times in s).
+
+    ``deepest_below_start`` is the lowest altitude minus the start's, at ``deepest_time``;
+    ``push_time``, ``push_vy`` and ``push_attitude`` describe the last push before it (its time, its
+    :math:`\Delta v_y`, and the body angle right after it, in :math:`[0, 2\pi)`, :math:`\pi` upside
+    down); ``drop`` is the altitude lost from right after that push to the lowest point, and
+    ``least_drop`` the least any controller could lose from that state: upright at full thrust from
+    the first step on, :math:`\Delta t \sum_l \max(0, -v_y^+ - l\,\Delta t\,(2u_{\max}/m - g))`
+    (:func:`~quadrotor_lib.tightening.altitude_backoff` with the push bound :math:`-v_y^+`), the
+    physically unavoidable part. The push figures are NaN when no push came before the lowest point.
+    """
+
+    deepest_below_start: float
+    deepest_time: float
+    push_time: float
+    push_vy: float
+    push_attitude: float
+    drop: float
+    least_drop: float
+
+
+def push_excursion(flight, params) -> PushExcursion:
+    """The :class:`PushExcursion` of a :class:`~quadrotor_lib.simulator.Flight` of the vehicle ``params``."""
+    from .disturbance import PushModel
+    from .tightening import altitude_backoff
+
+    z, steps = flight.states, len(flight.states) - 1
+    deepest = int(np.argmin(z[:, 2]))
+    before = flight.push_steps[flight.push_steps + 1 <= deepest]
+    push_t = push_vy = push_theta = drop = least_drop = float("nan")
+    if before.size:
+        k = int(before[-1])
+        push_t, push_vy = float(flight.t[k + 1]), float(flight.pushes[k, 1])
+        push_theta = float(np.mod(z[k + 1, 4], 2 * np.pi))
+        drop = float(z[k + 1, 2] - z[deepest, 2])
+        falling = PushModel(bound=(0.0, max(0.0, -float(z[k + 1, 3])), 0.0))
+        try:
+            least_drop = float(altitude_backoff(falling, params, steps)[-1])
+        except ValueError:  # the thrust cannot lift this vehicle at all: it falls forever
+            least_drop = float("inf")
+    return PushExcursion(float(z[deepest, 2] - z[0, 2]), float(flight.t[deepest]), push_t, push_vy, push_theta, drop,
+                         least_drop)

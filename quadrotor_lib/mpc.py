@@ -154,9 +154,9 @@ class MPCController:
         penalty = s.slack_penalty if s.min_altitude is not None else None
 
         def problem(w: MPCWeights, name: str):
-            return quadrotor_ocp(p, N, plan_x[0], w.Q, w.R, w.terminal_weight(p), self.reference_states[: N + 1],
-                                 self.reference_controls[:N], min_altitude=bound, state_bound_penalty=penalty,
-                                 name=name)
+            return quadrotor_ocp(p, N, plan_x[0], Q=w.Q, R=w.R, Q_terminal=w.terminal_weight(p),
+                                 x_ref=self.reference_states[: N + 1], u_ref=self.reference_controls[:N],
+                                 min_altitude=bound, state_bound_penalty=penalty, name=name)
 
         problems = {"tracking": problem(s.weights, "mpc")}
         if s.recovery_mode is not None:

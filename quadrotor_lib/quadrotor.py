@@ -76,6 +76,7 @@ def quadrotor_ocp(
     params: QuadrotorParams,
     horizon: int,
     x0: np.ndarray,
+    *,
     Q: np.ndarray,
     R: np.ndarray,
     Q_terminal: np.ndarray,

@@ -11,21 +11,20 @@ which the tasks complete: results are collected in submission order.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Iterable, Sequence
+from concurrent.futures import Executor
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from .checks import check_positive_int, check_real
 from .disturbance import PushModel
-from .metrics import CLOSURE_TOL, loop_metrics
+from .metrics import CLOSURE_TOL, loop_metrics, push_excursion
 from .model import NX
-from .mpc import MPCController, plan_arrays
+from .mpc import MPCController
+from .parallel import map_chunks
 from .simulator import Flight, WrappedAngle, fly
 from .solver import SQPResult
-from .tightening import altitude_backoff
 
 __all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "map_chunks", "robustness_study", "sweep", "summarize"]
 
@@ -81,17 +80,10 @@ class _ForcedPushRng:
 class RunRecord:
     """Figures of one closed-loop run (lengths in m, angles in rad, times in s).
 
-    ``completed`` and ``settled`` are those of :func:`~quadrotor_lib.metrics.loop_metrics`.
-    ``deepest_time`` is the time of the lowest point; ``deepest_push_time``,
-    ``deepest_push_vy`` and ``deepest_push_attitude`` describe the last push before it (its
-    time, its :math:`\\Delta v_y`, and the body angle right after it, in :math:`[0, 2\\pi)`,
-    :math:`\\pi` being upside down). ``drop_after_push`` is the altitude lost from right
-    after that push to the lowest point, and ``least_drop_after_push`` the least any
-    controller could lose from that state: the vehicle upright at full thrust from the first
-    step on, :math:`\\Delta t \\sum_l \\max(0, -v_y^+ - l\\,\\Delta t\\,(2u_{\\max}/m - g))`
-    (:func:`~quadrotor_lib.tightening.altitude_backoff` with the push bound :math:`-v_y^+`),
-    the physically unavoidable part. All NaN when no push came before the lowest point.
-    ``recovery_steps`` counts the control steps flown in the controller's recovery mode.
+    ``completed``, ``settled`` and the errors are those of :func:`~quadrotor_lib.metrics.loop_metrics`;
+    the ``deepest_*`` and ``*drop_after_push`` figures those of :func:`~quadrotor_lib.metrics.push_excursion`;
+    the solve times, ``qp_failures`` and ``recovery_steps`` (control steps flown in the recovery mode)
+    those of :meth:`MPCStats.summary() <quadrotor_lib.receding_horizon.MPCStats.summary>`.
     """
 
     seed: int
@@ -138,19 +130,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     z, u = flight.states, flight.controls
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
-    deepest = int(np.argmin(z[:, 2]))
-    before = flight.push_steps[flight.push_steps + 1 <= deepest]
-    push_t = push_vy = push_theta = drop = least_drop = float("nan")
-    if before.size:
-        k = int(before[-1])
-        push_t, push_vy = float(flight.t[k + 1]), float(flight.pushes[k, 1])
-        push_theta = float(np.mod(z[k + 1, 4], 2 * np.pi))
-        drop = float(z[k + 1, 2] - z[deepest, 2])
-        falling = PushModel(bound=(0.0, max(0.0, -float(z[k + 1, 3])), 0.0))
-        try:
-            least_drop = float(altitude_backoff(falling, p, steps)[-1])
-        except ValueError:  # the thrust cannot lift this vehicle at all: it falls forever
-            least_drop = float("inf")
+    e = push_excursion(flight, p)
     record = RunRecord(
         seed=int(spec.seed),
         push_scale=float(spec.push_scale),
@@ -162,13 +142,13 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
         final_attitude_error=m.final_attitude_error,
         closure_error=m.closure_error,
         final_position_error=m.final_position_error,
-        deepest_below_start=float(z[deepest, 2] - z[0, 2]),
-        deepest_time=float(flight.t[deepest]),
-        deepest_push_time=push_t,
-        deepest_push_vy=push_vy,
-        deepest_push_attitude=push_theta,
-        drop_after_push=drop,
-        least_drop_after_push=least_drop,
+        deepest_below_start=e.deepest_below_start,
+        deepest_time=e.deepest_time,
+        deepest_push_time=e.push_time,
+        deepest_push_vy=e.push_vy,
+        deepest_push_attitude=e.push_attitude,
+        drop_after_push=e.drop,
+        least_drop_after_push=e.least_drop,
         max_tracking_error=m.max_tracking_error,
         rms_tracking_error=m.rms_tracking_error,
         min_altitude=m.min_altitude,
@@ -233,57 +213,21 @@ def run_study(
                       chunk_size=chunk_size, progress=progress)
 
 
-def map_chunks(
-    task: Callable,
-    plan: SQPResult | tuple[np.ndarray, np.ndarray],
-    controller_kwargs: dict,
-    items: Sequence,
-    *,
-    executor: Executor | None = None,
-    processes: int | None = None,
-    chunk_size: int = 10,
-    progress: bool = False,
-) -> list:
-    """``task(plan_arrays, controller_kwargs, chunk)`` over consecutive chunks of ``items``, results in order.
-
-    The engine of :func:`run_study`, public for studies with a task of their own (a
-    module-level function returning one result per item, so that it pickles): on
-    ``executor``, or a local process pool of ``processes`` workers, or inline for one.
-    """
-    chunk_size = check_positive_int(chunk_size, "chunk_size")
-    plans = plan_arrays(plan)
-    items = list(items)
-    chunks = [tuple(items[k : k + chunk_size]) for k in range(0, len(items), chunk_size)]
-    if executor is None and (processes or os.cpu_count() or 1) <= 1:
-        results = [task(plans, controller_kwargs, c) for c in _progress(chunks, progress, len(chunks))]
-        return [r for chunk in results for r in chunk]
-    own = executor is None
-    pool = ProcessPoolExecutor(max_workers=min(len(chunks), processes or os.cpu_count() or 1)) if own else executor
-    try:
-        futures = [pool.submit(task, plans, controller_kwargs, c) for c in chunks]
-        for _ in _progress(as_completed(futures), progress, len(futures)):
-            pass
-        return [r for f in futures for r in f.result()]
-    finally:
-        if own:
-            pool.shutdown()
+def _values(value, name: str, check) -> list:
+    """``value`` as a list of checked values: a scalar gives one, a sequence its entries."""
+    values = list(value) if isinstance(value, Sequence | range) and not isinstance(value, str) else [value]
+    if not values:
+        raise ValueError(f"{name} must not be empty")
+    return [check(v, name) for v in values]
 
 
-def _progress(iterable: Iterable, show: bool, total: int) -> Iterable:
-    if not show:
-        return iterable
-    from tqdm.auto import tqdm
-
-    return tqdm(iterable, total=total, desc="closed-loop runs")
-
-
-def robustness_study(
+def sweep(
     plan: SQPResult | tuple[np.ndarray, np.ndarray],
     seeds: Iterable[int] = range(100),
     *,
-    push_scale: float = 1.0,
-    horizon: int = 50,
-    wrapped: bool = False,
+    push_scale: float | Sequence[float] = 1.0,
+    horizon: int | Sequence[int] = 50,
+    wrapped: bool | Sequence[bool] = False,
     duration: float = 10.0,
     disturbance: bool = True,
     executor: Executor | None = None,
@@ -291,35 +235,19 @@ def robustness_study(
     progress: bool = False,
     **controller_kwargs,
 ) -> list[RunRecord]:
-    """The disturbed looping flown once per seed (default seeds 0..99); see :func:`run_study`."""
+    """The disturbed looping flown once per seed (default seeds 0..99) for every combination of push scale,
+    horizon and wrapped angle (each a scalar or a sequence), in that order; see :func:`run_study`. Group
+    the records with :func:`summarize`. ``robustness_study`` is the same function."""
     seeds = [int(s) for s in seeds]
-    check_real(push_scale, "push_scale", minimum=0.0)
-    base = RunSpec(0, float(push_scale), check_positive_int(horizon, "horizon"), bool(wrapped), float(duration),
-                   bool(disturbance))
-    specs = [replace(base, seed=s) for s in seeds]
+    scales = _values(push_scale, "push_scale", lambda v, n: float(check_real(v, n, minimum=0.0)))
+    horizons = _values(horizon, "horizon", check_positive_int)
+    wraps = _values(wrapped, "wrapped", lambda v, n: bool(v))
+    specs = [RunSpec(s, a, n, w, float(duration), bool(disturbance))
+             for a in scales for n in horizons for w in wraps for s in seeds]
     return run_study(plan, specs, executor=executor, processes=processes, progress=progress, **controller_kwargs)
 
 
-def sweep(
-    plan: SQPResult | tuple[np.ndarray, np.ndarray],
-    seeds: Iterable[int] = range(100),
-    *,
-    push_scales: Sequence[float] = (1.0,),
-    horizons: Sequence[int] = (50,),
-    executor: Executor | None = None,
-    processes: int | None = None,
-    progress: bool = False,
-    **controller_kwargs,
-) -> list[RunRecord]:
-    """Every combination of push scale, horizon and seed; group the records with :func:`summarize`."""
-    seeds = [int(s) for s in seeds]
-    specs = [
-        RunSpec(s, check_real(a, "push_scales", minimum=0.0), check_positive_int(n, "horizons"))
-        for a in push_scales
-        for n in horizons
-        for s in seeds
-    ]
-    return run_study(plan, specs, executor=executor, processes=processes, progress=progress, **controller_kwargs)
+robustness_study = sweep
 
 
 def summarize(records: Sequence[RunRecord]) -> dict[str, float]:

@@ -13,8 +13,8 @@ N = 5
 
 def problem(soft=True):
     p = QuadrotorParams()
-    return quadrotor_ocp(p, N, np.zeros(6), np.eye(6), np.eye(2), np.eye(6), np.zeros((N + 1, 6)), np.zeros((N, 2)),
-                         min_altitude=0.0, state_bound_penalty=1e3 if soft else None)
+    return quadrotor_ocp(p, N, np.zeros(6), Q=np.eye(6), R=np.eye(2), Q_terminal=np.eye(6), x_ref=np.zeros((N + 1, 6)),
+                         u_ref=np.zeros((N, 2)), min_altitude=0.0, state_bound_penalty=1e3 if soft else None)
 
 
 def test_update_changes_data_and_returns_the_problem():

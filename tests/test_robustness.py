@@ -54,7 +54,7 @@ def test_records_do_not_depend_on_executor_or_chunking(plan):
 
 
 def test_sweep_covers_every_combination(plan):
-    records = sweep(plan, [0], push_scales=(0.5, 2.0), horizons=(10, 25), processes=1)
+    records = sweep(plan, [0], push_scale=(0.5, 2.0), horizon=(10, 25), processes=1)
     assert [(r.push_scale, r.horizon) for r in records] == [(0.5, 10), (0.5, 25), (2.0, 10), (2.0, 25)]
 
 

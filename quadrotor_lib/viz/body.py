@@ -43,10 +43,10 @@ def draw_quadrotor(
     state: np.ndarray,
     control: np.ndarray | None = None,
     params: QuadrotorParams | None = None,
+    *,
     scale: float = 1.0,
     color: Any = BODY_COLOR,
     alpha: float = 1.0,
-    *,
     body_scale: float = 1.0,
     thrust_color: Any = THRUST_COLOR,
     thrust_length: float | None = None,
@@ -99,8 +99,8 @@ def draw_quadrotor(
     ValueError
         If ``state`` has neither 6 nor 3 entries or ``control`` not 2.
     """
-    glyph = QuadrotorGlyph(ax, params, scale, color, alpha, body_scale=body_scale, thrust_color=thrust_color,
-                           thrust_length=thrust_length, linewidth=linewidth, zorder=zorder)
+    glyph = QuadrotorGlyph(ax, params, scale=scale, color=color, alpha=alpha, body_scale=body_scale,
+                           thrust_color=thrust_color, thrust_length=thrust_length, linewidth=linewidth, zorder=zorder)
     glyph.update(state, control)
     return glyph.artists
 
@@ -108,8 +108,8 @@ def draw_quadrotor(
 class QuadrotorGlyph:
     """The artists of :func:`draw_quadrotor` (same parameters), created once and moved by :meth:`update`."""
 
-    def __init__(self, ax: Axes, params: QuadrotorParams | None = None, scale: float = 1.0, color: Any = BODY_COLOR,
-                 alpha: float = 1.0, *, body_scale: float = 1.0, thrust_color: Any = THRUST_COLOR,
+    def __init__(self, ax: Axes, params: QuadrotorParams | None = None, *, scale: float = 1.0,
+                 color: Any = BODY_COLOR, alpha: float = 1.0, body_scale: float = 1.0, thrust_color: Any = THRUST_COLOR,
                  thrust_length: float | None = None, linewidth: float = 3.0, zorder: float = 4.0) -> None:
         p = check_params(params)
         self.half = p.arm * scale * body_scale

@@ -92,12 +92,12 @@ def _arrow_handler_map() -> dict[type, Any]:
 def filmstrip(
     x: np.ndarray,
     u: np.ndarray | None = None,
+    *,
     params: QuadrotorParams | None = None,
     reference: np.ndarray | None = None,
     n_snapshots: int = 12,
     ax: Axes | None = None,
     title: str | None = None,
-    *,
     dt: float | None = None,
     spacing: str = "arclength",
     window: tuple[float, float] | str | None = "auto",
