@@ -24,19 +24,41 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from .ocp import OptimalControlProblem
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
 
-__all__ = ["MPCStats", "RecedingHorizon"]
+__all__ = ["MPCStats", "RecedingHorizon", "StepRecord"]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One control step of a receding-horizon controller (see :class:`MPCStats`)."""
+
+    solve_time: float
+    preparation_time: float
+    feedback_time: float
+    sqp_iterations: int
+    qp_status: str
+    failed: bool
+    cost: float
+    max_slack: float
+    qp_rows: int
+    backend_solves: int
+    kkt_solves: int
+    mode: str
+
+
+_STEP_FIELDS = frozenset(f.name for f in fields(StepRecord))
 
 
 @dataclass
 class MPCStats:
-    """Per-step statistics of a receding-horizon controller (one entry per call).
+    """Per-step statistics of a receding-horizon controller: one :class:`StepRecord` per call, and each of its
+    fields as a list over the steps (``stats.solve_time``, ``stats.kkt_solves``, ...).
 
     ``qp_rows`` is the number of bound rows of the step's last QP (those at their bound in the
     active-set solution, or those sent to the backend); ``backend_solves`` the QPs of the step that
@@ -45,34 +67,22 @@ class MPCStats:
     soft state bounds by the solution.
     """
 
-    solve_time: list[float] = field(default_factory=list)
-    preparation_time: list[float] = field(default_factory=list)
-    feedback_time: list[float] = field(default_factory=list)
-    sqp_iterations: list[int] = field(default_factory=list)
-    qp_status: list[str] = field(default_factory=list)
-    failed: list[bool] = field(default_factory=list)
-    cost: list[float] = field(default_factory=list)
-    max_slack: list[float] = field(default_factory=list)
-    qp_rows: list[int] = field(default_factory=list)
-    backend_solves: list[int] = field(default_factory=list)
-    kkt_solves: list[int] = field(default_factory=list)
-    mode: list[str] = field(default_factory=list)
+    steps: list[StepRecord] = field(default_factory=list)
+
+    def __getattr__(self, name: str) -> list:
+        if name in _STEP_FIELDS:
+            return [getattr(step, name) for step in self.steps]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def record(self, result: SQPResult, solve_time: float, *, failed: bool, mode: str, max_slack: float) -> None:
         """Append one step: its SQP ``result`` and what the controller made of it."""
         last = result.history[-1] if result.history else None
-        self.solve_time.append(solve_time)
-        self.preparation_time.append(result.preparation_time)
-        self.feedback_time.append(result.feedback_time)
-        self.sqp_iterations.append(result.iterations)
-        self.qp_status.append(last.qp_status if last is not None else str(result.status))
-        self.qp_rows.append(last.qp_rows if last is not None else 0)
-        self.backend_solves.append(sum(h.qp_solves for h in result.history))
-        self.kkt_solves.append(sum(h.kkt_solves for h in result.history))
-        self.failed.append(failed)
-        self.mode.append(mode)
-        self.cost.append(result.cost)
-        self.max_slack.append(max_slack)
+        self.steps.append(StepRecord(
+            solve_time=solve_time, preparation_time=result.preparation_time, feedback_time=result.feedback_time,
+            sqp_iterations=result.iterations, qp_status=last.qp_status if last is not None else str(result.status),
+            failed=failed, cost=result.cost, max_slack=max_slack, qp_rows=last.qp_rows if last is not None else 0,
+            backend_solves=sum(h.qp_solves for h in result.history),
+            kkt_solves=sum(h.kkt_solves for h in result.history), mode=mode))
 
     @property
     def recovering(self) -> list[bool]:
