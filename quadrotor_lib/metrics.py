@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import NX
+from .model import NX, PX, PY, THETA, VY
 
 __all__ = ["CLOSURE_TOL", "ROTATION_TOL", "LoopMetrics", "PushExcursion", "loop_metrics", "push_excursion",
            "unwrap_angle"]
@@ -35,7 +35,7 @@ ROTATION_TOL = 0.3  # rad: the body must turn through at least 2 pi minus this
 def unwrap_angle(states: np.ndarray) -> np.ndarray:
     """Copy of ``states`` (T+1, 6) with the body angle unwrapped, starting on the branch of ``states[0]``."""
     X = np.array(states, dtype=float)
-    X[:, 4] = np.unwrap(X[:, 4])
+    X[:, THETA] = np.unwrap(X[:, THETA])
     return X
 
 
@@ -107,16 +107,16 @@ def loop_metrics(
     compared over the common length.
     """
     X = unwrap_angle(_time_major("states", states))
-    turned = X[:, 4] - X[0, 4]
+    turned = X[:, THETA] - X[0, THETA]
     rotation = float(turned[-1])
-    dist = np.hypot(X[:, 0] - X[0, 0], X[:, 2] - X[0, 2])
+    dist = np.hypot(X[:, PX] - X[0, PX], X[:, PY] - X[0, PY])
     after = np.flatnonzero(turned >= 2 * np.pi - rotation_tol)
     closure = float(dist[after[0] :].min()) if after.size else float("inf")
     max_err = rms_err = float("nan")
     if reference is not None:
         ref = _time_major("reference", reference)
         n = min(len(ref), len(X))
-        err = np.hypot(X[:n, 0] - ref[:n, 0], X[:n, 2] - ref[:n, 2])
+        err = np.hypot(X[:n, PX] - ref[:n, PX], X[:n, PY] - ref[:n, PY])
         max_err, rms_err = float(err.max()), float(np.sqrt(np.mean(err**2)))
     closes = closure <= closure_tol
     attitude_error = abs(rotation - 2 * np.pi)
@@ -127,7 +127,7 @@ def loop_metrics(
         closure_error=closure,
         final_position_error=float(dist[-1]),
         closes=closes,
-        min_altitude=float(X[:, 2].min()),
+        min_altitude=float(X[:, PY].min()),
         max_tracking_error=max_err,
         rms_tracking_error=rms_err,
         completed=bool(closes),
@@ -164,18 +164,18 @@ def push_excursion(flight, params) -> PushExcursion:
     from .tightening import altitude_backoff
 
     z, steps = flight.states, len(flight.states) - 1
-    deepest = int(np.argmin(z[:, 2]))
+    deepest = int(np.argmin(z[:, PY]))
     before = flight.push_steps[flight.push_steps + 1 <= deepest]
     push_t = push_vy = push_theta = drop = least_drop = float("nan")
     if before.size:
         k = int(before[-1])
         push_t, push_vy = float(flight.t[k + 1]), float(flight.pushes[k, 1])
-        push_theta = float(np.mod(z[k + 1, 4], 2 * np.pi))
-        drop = float(z[k + 1, 2] - z[deepest, 2])
-        falling = PushModel(bound=(0.0, max(0.0, -float(z[k + 1, 3])), 0.0))
+        push_theta = float(np.mod(z[k + 1, THETA], 2 * np.pi))
+        drop = float(z[k + 1, PY] - z[deepest, PY])
+        falling = PushModel(bound=(0.0, max(0.0, -float(z[k + 1, VY])), 0.0))
         try:
             least_drop = float(altitude_backoff(falling, params, steps)[-1])
         except ValueError:  # the thrust cannot lift this vehicle at all: it falls forever
             least_drop = float("inf")
-    return PushExcursion(float(z[deepest, 2] - z[0, 2]), float(flight.t[deepest]), push_t, push_vy, push_theta, drop,
+    return PushExcursion(float(z[deepest, PY] - z[0, PY]), float(flight.t[deepest]), push_t, push_vy, push_theta, drop,
                          least_drop)

@@ -158,3 +158,12 @@ def test_systems_nobody_tuned_on_reach_ipopts_optimum(build):
     assert ours.converged and ref.success
     assert ours.cost == pytest.approx(ref.cost, rel=1e-7)
     np.testing.assert_allclose(ours.controls, ref.controls, atol=1e-3 * np.abs(problem.u_max).max())
+
+
+def test_the_result_says_whether_its_iterate_is_in_the_history():
+    problem = double_integrator()
+    solved = solve_sqp(problem)
+    assert solved.converged and solved.final_iterate_is_new  # the last step was taken
+    with random_qp_failures(1.0, seed=1):
+        failed = solve_sqp(problem)
+    assert failed.status == "qp_failed" and not failed.final_iterate_is_new  # the iterate the QP was built on

@@ -275,4 +275,5 @@ def _result(run: _Run, point: Point, multipliers, kkt: KKTMeasures | None, statu
         solve_time=run.elapsed(), qp_solver=run.opts.qp_solver, working_set=active | run.crossed,
         dual_scale=kkt.dual_scale if kkt is not None else 1.0,
         complementarity_scale=kkt.complementarity_scale if kkt is not None else 1.0,
+        final_iterate_is_new=not run.history or run.history[-1].step_length >= run.opts.min_step_length,
     )

@@ -136,6 +136,10 @@ class SQPResult:
         Bound rows of :class:`~quadrotor_lib.solver.OCPQP` (row layout documented there)
         that were in the last QP or are active or violated at the returned point; pass it
         (shifted with :meth:`OCPQP.shift_working_set`) as ``working_set=`` to the next solve.
+    final_iterate_is_new : bool
+        True when the returned iterate is not the one of the last :attr:`history` entry (its step
+        was taken, or no iteration ran): the final measures above are then those of a point the
+        history does not hold.
     """
 
     states: np.ndarray
@@ -157,6 +161,7 @@ class SQPResult:
     working_set: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     dual_scale: float = 1.0
     complementarity_scale: float = 1.0
+    final_iterate_is_new: bool = True
 
     @property
     def converged(self) -> bool:

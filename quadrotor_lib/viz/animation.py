@@ -14,11 +14,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
 
-from ..model import NU, NX, QuadrotorParams, check_params
+from ..model import NU, NX, PX, PY, QuadrotorParams, check_params
 from .arrays import check_time_major, positions
 from .body import THRUST_ARROW_ARMS, QuadrotorGlyph, scene_limits
 from .frames import animation_frames, hover_mask
-from .style import COLORS, SCENE_REFERENCE_STYLE, freeze_layout, state_label, style_context
+from .style import COLORS, SCENE_REFERENCE_STYLE, freeze_layout, plane_axes, style_context
 
 __all__ = ["animate_robot"]
 
@@ -111,7 +111,7 @@ def animate_robot(
     frames, fast, stride = animation_frames(len(X), step_dt, fps_max, hover, hover_speedup)
     fast_at = dict(zip(frames.tolist(), fast.tolist(), strict=True))
 
-    pos = X[:, [0, 2]]
+    pos = X[:, [PX, PY]]
     u_peak = float(np.nanmax(U, initial=0.0)) / p.u_max if U is not None and U.size and p.u_max > 0 else 0.0
     reach = p.arm * body_scale * 1.3 + THRUST_ARROW_ARMS * p.arm * min(max(u_peak, 0.0), 1.0)
     lo, hi = scene_limits([pos] + ([R] if R is not None else []), reach)
@@ -125,11 +125,7 @@ def animate_robot(
             ax.plot(R[:, 0], R[:, 1], **SCENE_REFERENCE_STYLE, label=reference_label, zorder=2)
         (trail,) = ax.plot([], [], color=COLORS[0], linewidth=1.6, label="flown path" if show_trail else None,
                            zorder=3)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(state_label(0))
-        ax.set_ylabel(state_label(2))
+        plane_axes(ax, lo, hi)
         if title:
             ax.set_title(title)
         if R is not None or show_trail:

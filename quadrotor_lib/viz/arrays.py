@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model import NX
+from ..model import NX, PX, PY
 
 __all__ = ["check_time_major", "positions"]
 
@@ -67,7 +67,7 @@ def positions(a: Any, name: str = "array") -> np.ndarray:
     """
     arr = np.asarray(a, dtype=float)
     if arr.ndim == 2 and arr.shape[1] == NX:
-        return arr[:, [0, 2]]
+        return arr[:, [PX, PY]]
     if arr.ndim == 2 and arr.shape[1] == 2:
         return arr
     hint = f"; transpose it ({name}.T) if it is state-major" if arr.ndim == 2 and arr.shape[0] in (NX, 2) else ""

@@ -20,7 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, FancyArrowPatch
 
-from ..model import NU, NX, QuadrotorParams, check_params
+from ..model import NU, NX, PX, PY, THETA, QuadrotorParams, check_params
 from .style import BODY_COLOR, THRUST_COLOR
 
 __all__ = ["THRUST_ARROW_ARMS", "QuadrotorGlyph", "draw_quadrotor", "scene_limits"]
@@ -32,7 +32,7 @@ THRUST_ARROW_ARMS = 4.0
 def _pose(state: Any) -> tuple[float, float, float]:
     s = np.asarray(state, dtype=float).ravel()
     if s.size == NX:
-        return float(s[0]), float(s[2]), float(s[4])
+        return float(s[PX]), float(s[PY]), float(s[THETA])
     if s.size == 3:
         return float(s[0]), float(s[1]), float(s[2])
     raise ValueError(f"state must be [px, vx, py, vy, theta, omega] or [px, py, theta], got shape {np.shape(state)}")

@@ -14,10 +14,6 @@ from .style import COLORS, LINESTYLES, freeze_layout, style_context
 
 __all__ = ["plot_convergence"]
 
-#: Statuses whose final iterate is new (measured after the last history entry).
-_FINAL_MEASURED = ("converged", "max_iterations")
-
-
 def _status_name(status: Any) -> str | None:
     """The name of a status given as a string or as an :class:`~enum.Enum` member."""
     if status is None:
@@ -28,11 +24,11 @@ def _status_name(status: Any) -> str | None:
 def _series(result: Any) -> dict[str, np.ndarray]:
     """Per-iteration arrays of the history, with the final iterate appended when it is new.
 
-    After a converged solve or one stopped at the iteration limit, the final KKT measures
-    were taken at an iterate the history does not hold yet, so they are appended as one
-    more iteration (the final KKT residual is the larger of primal infeasibility and
-    stationarity, as in the solver's convergence test); after a failed line search or QP
-    the final iterate is the last one in the history.
+    When the returned iterate is not in the history (:attr:`SQPResult.final_iterate_is_new
+    <quadrotor_lib.solver.SQPResult.final_iterate_is_new>`: the last step was taken), its KKT
+    measures are appended as one more iteration (the final KKT residual is the larger of primal
+    infeasibility and stationarity, as in the solver's convergence test); after a failed line
+    search or QP the final iterate is the last one in the history.
     """
     history = list(result.history or [])
     data = {
@@ -43,8 +39,7 @@ def _series(result: Any) -> dict[str, np.ndarray]:
         "kkt": np.array([h.kkt_residual for h in history], dtype=float),
         "step": np.array([h.step_length for h in history], dtype=float),
     }
-    status = _status_name(result.status)
-    if not history or status is None or status in _FINAL_MEASURED:
+    if result.final_iterate_is_new:
         primal, stat = float(result.primal_infeasibility), float(result.stationarity)
         it = data["iteration"]
         final = {"iteration": it[-1] + 1 if len(it) else 0, "cost": float(result.cost), "primal": primal,

@@ -14,10 +14,10 @@ from matplotlib.figure import Figure
 from matplotlib.legend_handler import HandlerPatch
 from matplotlib.patches import FancyArrowPatch
 
-from ..model import NU, NX, QuadrotorParams, check_params
+from ..model import NU, NX, PX, PY, QuadrotorParams, check_params
 from .arrays import check_time_major, positions
 from .body import draw_quadrotor, scene_limits
-from .style import SCENE_REFERENCE_STYLE, THRUST_COLOR, TIME_CMAP, freeze_layout, state_label, style_context
+from .style import SCENE_REFERENCE_STYLE, THRUST_COLOR, TIME_CMAP, freeze_layout, plane_axes, style_context
 
 __all__ = ["filmstrip", "snapshot_indices"]
 
@@ -171,7 +171,7 @@ def filmstrip(
     U = None if u is None or not show_thrust else check_time_major(u, NU, "u")
     R = None if reference is None else positions(reference, "reference")
     step_dt = p.dt if dt is None else float(dt)
-    pos = X[:, [0, 2]]
+    pos = X[:, [PX, PY]]
     first, last = _window(pos, window, step_dt)
     idx = snapshot_indices(pos, first, last, int(n_snapshots), spacing)
     t_lo, t_hi = first * step_dt, last * step_dt
@@ -197,11 +197,7 @@ def filmstrip(
             control = None if U is None or len(U) == 0 else U[min(k, len(U) - 1)]
             draw_quadrotor(ax, X[k], control, p, color=TIME_CMAP(norm(k * step_dt)), body_scale=body_scale,
                            linewidth=2.5, thrust_length=thrust_length, zorder=4 + rank / len(idx))
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(state_label(0))
-        ax.set_ylabel(state_label(2))
+        plane_axes(ax, lo, hi)
         handles, labels = ax.get_legend_handles_labels()
         if U is not None:
             handles.append(FancyArrowPatch((0, 0), (1, 0), arrowstyle="-|>", mutation_scale=9, color=THRUST_COLOR))

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ..model import NX
+from ..model import NX, PX, PY, THETA
 
 __all__ = ["hover_mask", "animation_frames"]
 
@@ -56,7 +56,7 @@ def hover_mask(
     """
     track = np.asarray(track, dtype=float)
     n = len(track)
-    pose = track[:, [0, 2, 4]] if track.shape[1] == NX else track[:, :2]
+    pose = track[:, [PX, PY, THETA]] if track.shape[1] == NX else track[:, :2]
     if n < 2:
         return np.zeros(n, dtype=bool)
     rate = np.abs(np.diff(pose, axis=0)) / dt

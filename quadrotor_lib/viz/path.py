@@ -9,7 +9,16 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .arrays import positions
-from .style import COLORS, LINESTYLES, OKABE_ITO, REFERENCE_STYLE, freeze_layout, new_axes, state_label, style_context
+from .style import (
+    COLORS,
+    LINESTYLES,
+    OKABE_ITO,
+    REFERENCE_STYLE,
+    freeze_layout,
+    new_axes,
+    plane_axes,
+    style_context,
+)
 
 __all__ = ["plot_path"]
 
@@ -79,11 +88,7 @@ def plot_path(
             ax.axhspan(lo[1] - 1e3 * (hi[1] - lo[1]), min_altitude, color=OKABE_ITO["vermillion"], alpha=0.12,
                        linewidth=0, zorder=1, label=f"$p_y < {min_altitude:g}$ m (forbidden)")
             ax.axhline(min_altitude, color=OKABE_ITO["vermillion"], linewidth=1.0, zorder=1)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(state_label(0))
-        ax.set_ylabel(state_label(2))
+        plane_axes(ax, lo, hi)
         ax.legend(loc="best")
         if title:
             ax.set_title(title)

@@ -24,9 +24,10 @@ from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from ..model import CONTROL_NAMES, NU, STATE_NAMES, STATE_UNITS
+from ..model import CONTROL_NAMES, NU, PX, PY, STATE_NAMES, STATE_UNITS
 
 __all__ = [
+    "plane_axes",
     "OKABE_ITO",
     "COLORS",
     "LINESTYLES",
@@ -254,3 +255,14 @@ def new_axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axe
         return ax.get_figure(root=True), ax
     fig, ax = plt.subplots(figsize=figsize, layout="constrained")
     return fig, ax
+
+
+def plane_axes(ax: Axes, lo: np.ndarray, hi: np.ndarray) -> Axes:
+    """Set up ``ax`` as the vertical plane: limits ``lo`` to ``hi`` (m), equal aspect, the position labels."""
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(state_label(PX))
+    ax.set_ylabel(state_label(PY))
+    return ax
+
