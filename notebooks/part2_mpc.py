@@ -176,24 +176,22 @@ viz.show_figure(fig)
 # Where no thrust bound is active that QP is linear-quadratic, so to first order
 # $u_i = \bar u_0 + k_0 + K_0 (\hat x - \bar x_0)$, with $K_0$ from the backward Riccati recursion on the
 # linearization (`quadrotor_lib.analysis.riccati_gains`; `tests/test_analysis.py` checks it against finite
-# differences of the controller's output). We record $K_0$ at every step of the disturbed run, in the
+# differences of the controller's output), with the weights of the problem the controller solved at that step
+# (the tracking or the recovery weights). We record $K_0$ at every step of the disturbed run, in the
 # collective ($u_1+u_2$) and differential ($u_1-u_2$) thrust.
 
 # %%
 gain_mpc = ql.MPCController(plan, params)
-w = gain_mpc.weights
 gains = []
 
 
 def recording(zz, k):
-    if gain_mpc.last_result is not None:
-        zz = zz.copy()
-        zz[4] = gain_mpc.lift_angle(zz[4], gain_mpc.reference_window(k)[0][0, 4])
-        X, U = rti_linearization(gain_mpc, zz, k)
-        gains.append(riccati_gains(X, U, w.Q, w.R, w.terminal_weight(params), params)[0])
-    else:
-        gains.append(np.full((2, 6), np.nan))
-    return gain_mpc(zz, k)
+    point = rti_linearization(gain_mpc, zz, k) if gain_mpc.last_result is not None else None
+    u = gain_mpc(zz, k)
+    solved = gain_mpc.problem  # the problem of this step: tracking or recovery weights
+    gains.append(np.full((2, 6), np.nan) if point is None else
+                 riccati_gains(*point, solved.Q, solved.R, solved.Q_terminal, params)[0])
+    return u
 
 
 gained = ql.fly(np.zeros(6), recording, steps, pushes=pushes, seed=SEED, params=params)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import NU, NX, QuadrotorParams, check_params, dynamics_jacobians
+from .model import NU, NX, THETA, QuadrotorParams, check_params, dynamics_jacobians
 
 __all__ = ["riccati_gains", "rti_linearization", "active_bounds"]
 
@@ -84,14 +84,15 @@ def rti_linearization(controller, z: np.ndarray, i: int) -> tuple[np.ndarray, np
 
     After the call at step ``i - 1``, the call at step ``i`` shifts the previous prediction
     (``controller.last_result``) by one step, appends the reference at the end and puts the
-    measured state ``z`` first: this returns that warm start :math:`(\bar x, \bar u)`.
+    measured state ``z`` first, its angle lifted to the reference branch as the controller lifts it:
+    this returns that warm start :math:`(\bar x, \bar u)`.
 
     Parameters
     ----------
     controller : MPCController
         A controller that was last called at step ``i - 1``.
     z : ndarray, shape (6,)
-        Measured state at step ``i`` (the angle already on the reference branch).
+        Measured state at step ``i`` (raw, wrapped or on the reference branch: it is lifted here).
     i : int
         Time index of the next call.
 
@@ -111,6 +112,8 @@ def rti_linearization(controller, z: np.ndarray, i: int) -> tuple[np.ndarray, np
     X = np.vstack([last.states[1:], x_ref[-1:]])
     U = np.vstack([last.controls[1:], u_ref[-1:]])
     X[0] = np.asarray(z, dtype=float)
+    if controller.lift:
+        X[0, THETA] = controller.lift_angle(X[0, THETA], x_ref[0, THETA])
     return X, U
 
 

@@ -70,3 +70,14 @@ def test_active_bounds_signs():
     np.testing.assert_array_equal(active_bounds(u, z, P), [[1, 0], [-1, 1], [0, 0]])
     with pytest.raises(ValueError, match="same shape"):
         active_bounds(u, z[:2], P)
+
+
+def test_rti_linearization_lifts_the_measured_angle_as_the_controller_does(controller_at_step):
+    mpc, z, i = controller_at_step
+    X, U = rti_linearization(mpc, z, i)
+    for turns in (-1, 2):
+        shifted = z.copy()
+        shifted[4] += 2 * np.pi * turns
+        X2, U2 = rti_linearization(mpc, shifted, i)
+        np.testing.assert_allclose(X2, X, atol=1e-12)
+        np.testing.assert_array_equal(U2, U)
