@@ -220,16 +220,13 @@ for name, d in variants.items():
                    f"final error {viz.format_bound(mv.final_position_error, 1e-6)} m, "
                    f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
 print("\n".join(summary))  # one print: the output does not split with the solve times
-lines = [r"\begin{tabular}{lrrrrrrr}", r"\toprule",
-         r"variant & iter. & rotation [\si{rad}] & $\max\|p - \bar p\|$ [\si{m}] & "
-         r"$\max|\theta - \bar\theta|$ [\si{rad}] & $\|p_N - p_0\|$ [\si{m}] & "
-         r"$u_{\min}$ / $u_{\max}$ [\si{N}] & lowest $p_y$ [\si{m}] \\", r"\midrule"]
-for name, it, rot, err, aerr, fin, umin, umax, low in rows:
-    lines.append(f"{name} & {it} & \\num{{{rot:.4f}}} & \\num{{{err:.3f}}} & \\num{{{aerr:.3f}}} & "
-                 f"\\num{{{viz.format_bound(fin, 1e-6)}}} & "
-                 f"\\num{{{umin:.2f}}} / \\num{{{umax:.2f}}} & \\num{{{low:.3f}}} \\\\")
-lines += [r"\bottomrule", r"\end{tabular}", ""]
-(FIG / "part1_ablation.tex").write_text("\n".join(lines))
+header = ["variant", "iter.", r"rotation [\si{rad}]", r"$\max\|p - \bar p\|$ [\si{m}]",
+          r"$\max|\theta - \bar\theta|$ [\si{rad}]", r"$\|p_N - p_0\|$ [\si{m}]",
+          r"$u_{\min}$ / $u_{\max}$ [\si{N}]", r"lowest $p_y$ [\si{m}]"]
+cells = [[name, str(it), f"\\num{{{rot:.4f}}}", f"\\num{{{err:.3f}}}", f"\\num{{{aerr:.3f}}}",
+          f"\\num{{{viz.format_bound(fin, 1e-6)}}}", f"\\num{{{umin:.2f}}} / \\num{{{umax:.2f}}}",
+          f"\\num{{{low:.3f}}}"] for name, it, rot, err, aerr, fin, umin, umax, low in rows]
+(FIG / "part1_ablation.tex").write_text(viz.tex_tabular("lrrrrrrr", header, [cells]))
 
 # %% [markdown]
 # ## An aggressive looping: the thrust bounds become active

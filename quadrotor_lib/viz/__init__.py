@@ -13,6 +13,7 @@ One module per job, all sharing the figure style of :mod:`.style`:
 :mod:`.body`              :func:`draw_quadrotor`: the body, propellers and thrust arrows
 :mod:`.frames`            which states an animation shows (hover phases played faster)
 :mod:`.animation`         :func:`animate_robot`: a player of a trajectory, one glyph moved frame to frame
+:mod:`.tables`            number formats, Markdown, CSV and booktabs tables (notebooks and benchmarks)
 :mod:`.movie`             :func:`save_gif`, :func:`save_mp4`, :func:`save_frames`, :func:`show_animation`, ...
 :mod:`.filmstrip`         :func:`filmstrip`: body snapshots coloured by time, for print
 :mod:`.display`           :func:`show_figure`: compact palette PNGs of figures in Jupyter
@@ -36,6 +37,7 @@ from .save import save_figure
 from .solve_times import plot_solve_times
 from .states import plot_states_controls
 from .style import COLORS, OKABE_ITO, STYLE, apply_style, control_label, freeze_layout, state_label, style_context
+from .tables import fmt, macro_value, markdown_table, tex_escape, tex_num, tex_tabular, write_csv
 
 __all__ = [
     "OKABE_ITO",
@@ -56,6 +58,13 @@ __all__ = [
     "draw_quadrotor",
     "QuadrotorGlyph",
     "render_frames",
+    "fmt",
+    "macro_value",
+    "markdown_table",
+    "tex_escape",
+    "tex_num",
+    "tex_tabular",
+    "write_csv",
     "hover_mask",
     "animation_frames",
     "animate_robot",
