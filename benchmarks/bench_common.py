@@ -102,6 +102,18 @@ def machine_markdown(info: Mapping[str, str]) -> str:
 # (the number formats and table writers live in the library, one source with the notebooks)
 
 
+# the number formats and table writers live in the library, one source with the notebooks
+from quadrotor_lib.viz.tables import (  # noqa: E402, F401  (re-exported: bc.fmt, bc.tex_tabular, ...)
+    fmt,
+    macro_value,
+    markdown_table,
+    tex_escape,
+    tex_num,
+    tex_tabular,
+    write_csv,
+)
+
+
 def write_macros(path: Path, macros: Mapping[str, str], source: str) -> None:
     """Write the macros with the library's writer, refusing a name that another generated
     macro file of the report (figures/*_macros.tex, results/*_macros.tex) defines; a file of

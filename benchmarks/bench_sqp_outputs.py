@@ -1,0 +1,281 @@
+"""The outputs of ``bench_sqp.py``: ``sqp_benchmark.{csv,md,tex}``, ``sqp_breakdown.tex``, ``sqp_jacobian.tex``
+and ``sqp_macros.tex`` in the results folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bench_common as bc
+from bench_sqp_cases import (
+    BACKENDS,
+    CSV_FIELDS,
+    HORIZONS,
+    JACOBIAN_MACRO_KEYS,
+    JACOBIAN_VARIANTS,
+    TIME_TARGET,
+    backend_label,
+    breakdown,
+    find,
+    main_table_rows,
+    status_text,
+    target_verdict,
+)
+
+__all__ = ["write_outputs"]
+
+
+def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, str]:
+    """Write every output of a run to ``out``; returns the report's macros."""
+    rows, jac_rows = data["rows"], data.get("jacobian_rows", [])
+    bc.write_csv(out / "sqp_benchmark.csv", [{"system": "looping", **r} for r in rows] + jac_rows, CSV_FIELDS)
+    write_markdown(out, data, info, wall)
+    write_tex(out, data)
+    return write_macros(out, data)
+
+
+def _context(data: dict):
+    rows, reps = data["rows"], data["reps"]
+    return rows, reps, data.get("jacobian_rows", []), main_table_rows(rows)
+
+
+def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
+    """``sqp_benchmark.md``."""
+    rows, reps, jac_rows, groups = _context(data)
+    md = ["# Part 1: SQP benchmark on the looping problem", ""]
+    md += [
+        f"Median wall time of {reps} runs (after one untimed warm-up run; the runs of all SQP variants and IPOPT "
+        "at one N interleaved round-robin, so load bursts from other work hit all alike) for SQP and IPOPT, "
+        "one run for SLSQP, "
+        "all from `looping_initial_guess`. IPOPT: CasADi SX NLP with MUMPS, built once per horizon; the build "
+        "time is **excluded** from its time (column *build*). SLSQP is run at N=50 and N=100 only: the same "
+        "problem at a shorter horizon (N=50 is 2 s, the loop starts at 1 s and lasts 2.5 s, so it does not fit; "
+        "N=100 ends before the exit hover): a size comparison, not the looping itself. Cost, violation "
+        "(largest Euler defect or bound violation, recomputed with our model) and max |u - u_IPOPT| "
+        "(IPOPT at the same N) are those of the returned trajectory.",
+        "",
+        "## Solvers",
+        "",
+    ]
+    header = ["solver", "N", "time [ms]", "min-max [ms]", "x IPOPT", "iterations", "status", "cost",
+              "max defect", "max bound viol.", "max abs(u - u_IPOPT) [N]", "build [ms]"]
+    body = []
+    for g in groups:
+        for r in g:
+            body.append([r["label"], r["horizon"], bc.fmt(r["time_ms"]),
+                         f"{bc.fmt(r['time_min_ms'])}-{bc.fmt(r['time_max_ms'])}", bc.fmt(r["time_over_ipopt"]),
+                         r["iterations"], status_text(r), bc.fmt(r["cost"], 7), bc.fmt(r["max_defect"], 2),
+                         bc.fmt(r["max_bound_violation"], 2),
+                         bc.fmt(r["max_du_ipopt"], 2), bc.fmt(r.get("build_ms"))])
+    md += [bc.markdown_table(header, body), ""]
+    md += ["IPOPT's bound violation of about 1e-7 is its default `bound_relax_factor` (1e-8, relative): it "
+           "relaxes the thrust bounds slightly; our SQP and SLSQP keep them exactly.", ""]
+    fails = [r for r in rows if r.get("default_tolerance_check")]
+    if fails:
+        md += ["Backends at their **default** tolerances (one run each, N=250):", ""]
+        md += [bc.markdown_table(["solver", "time [ms]", "iterations", "status", "message"],
+                                 [[r["label"], bc.fmt(r["time_ms"]), r["iterations"], status_text(r),
+                                   r.get("message", "")] for r in fails]), ""]
+    md += ["Options of the backends above: "
+           + "; ".join(f"{q}: `{o or 'defaults'}`" for q, o in BACKENDS) + ".", ""]
+
+    m250, m100, m50 = (data["main"][N][0] for N in (250, 100, 50))
+    ip250, ip100, ip50 = (data["ipopt"][N] for N in (250, 100, 50))
+    sl100, sl50 = find(rows, "slsqp", 100), find(rows, "slsqp", 50)
+    md += ["## Ratios (same run, same N)", ""]
+    ratio_rows = [["SQP / IPOPT", N, bc.fmt(data["main"][N][0]["time_ms"] / data["ipopt"][N]["time_ms"])]
+                  for N in HORIZONS]
+    for N, sl in ((100, sl100), (50, sl50)):
+        if sl is not None:
+            ratio_rows.append(["SLSQP / SQP", N, bc.fmt(sl["time_ms"] / data["main"][N][0]["time_ms"])])
+            ratio_rows.append(["SLSQP / IPOPT", N, bc.fmt(sl["time_ms"] / data["ipopt"][N]["time_ms"])])
+    md += [bc.markdown_table(["ratio of wall times", "N", "value"], ratio_rows), ""]
+
+    md += ["## Where the time goes in our SQP (N=250, the median run)", "",
+           "From `SQPResult.time_breakdown()`: *qp* is the QP solves (active-set iterations and qpsolvers calls, "
+           "incl. re-solves), *assembly* the "
+           "Jacobians, gradient and KKT measures, *line search* the merit evaluations, *other* the rest "
+           "(set-up, Hessian blocks, packing). Total is the solver's own `solve_time`.", ""]
+    bt_rows = []
+    for r in rows:
+        if r["horizon"] == 250 and r["solver"] == "sqp" and not r.get("default_tolerance_check"):
+            b = breakdown(r)
+            bt_rows.append([r["label"], r["iterations"], r["qp_solves"], bc.fmt(b["total"])]
+                           + [f"{bc.fmt(b[k])} ({b[k + '_share']:.0f} %)"
+                              for k in ("qp", "assembly", "line_search", "other")])
+    md += [bc.markdown_table(["solver", "iterations", "backend QPs", "total [ms]", "QP [ms]", "assembly [ms]",
+                              "line search [ms]", "other [ms]"], bt_rows), ""]
+
+    md += ["## Hessian: exact vs Gauss-Newton (active set, Clarabel)", "",
+           "*Backend QPs*: QPs sent to Clarabel; *KKT solves*: banded solves of the active-set path.", ""]
+    h_rows = []
+    for N in HORIZONS:
+        for hess in ("exact", "gauss-newton"):
+            r = find(rows, "sqp", N, "clarabel", hess)
+            h_rows.append([N, hess, r["iterations"], r["qp_solves"], r["kkt_solves"], r["hessian_fallbacks"],
+                           bc.fmt(r["time_ms"]), status_text(r), bc.fmt(r["cost"], 7)])
+    md += [bc.markdown_table(["N", "Hessian", "iterations", "backend QPs", "KKT solves", "GN fallbacks", "time [ms]",
+                              "status", "cost"], h_rows), ""]
+    if jac_rows:
+        md += ["## Systems without a hand-written Hessian", "",
+               "Pendulum (N=80), cart-pole (N=80 and N=60 swing-ups, N=40 recovery from 0.6 rad, 0.6 m), "
+               "acrobot swing-up (N=80) and unicycle lane change under a speed limit and the lane's edge (N=60, "
+               "state bounds active on many knots) of `quadrotor_lib/examples.py`, from the rollout of zero controls; "
+               "the last three were added before any tuning. *auto* and *Gauss-Newton* get the "
+               "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
+               "the hand-written Hessian too (where the system has one); *ms / it.*: time per iteration; "
+               "IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
+               "iterations with H + delta I; *GN fallbacks*: iterations that used Gauss-Newton instead. Median "
+               f"of {data['jacobian_reps']} interleaved rounds; *per-round x IPOPT*: the quartiles of the ratio "
+               "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
+               ""]
+        j_body = [[r["system"], r["label"], r["iterations"], bc.fmt(r.get("iterations_over_exact")),
+                   r.get("qp_solves", ""), r.get("kkt_solves", ""), r.get("inertia_corrections", ""),
+                   r.get("hessian_fallbacks", ""),
+                   bc.fmt(r["time_ms"]), bc.fmt(r["time_ms"] / max(r["iterations"], 1)), bc.fmt(r["time_over_ipopt"]),
+                   (f"{bc.fmt(r['ratio_round_q1'])}-{bc.fmt(r['ratio_round_q3'])}" if "ratio_round_q1" in r else ""),
+                   status_text(r), bc.fmt(r["cost"], 7), bc.fmt(r["max_du_ipopt"], 2)] for r in jac_rows]
+        md += [bc.markdown_table(["system", "solver", "iterations", "x exact it.", "backend QPs", "KKT solves",
+                                  "inertia corr.", "GN fallbacks", "time [ms]", "ms / it.", "x IPOPT",
+                                  "per-round x IPOPT",
+                                  "status", "cost", "max abs(u - u_IPOPT)"], j_body), ""]
+    md += ["## Machine", "", bc.machine_markdown(info), "",
+           f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
+           "absolute timings are noisy; the ratios are measured in one run.", ""]
+    (out / "sqp_benchmark.md").write_text("\n".join(md))
+
+
+def write_tex(out: Path, data: dict) -> None:
+    """``sqp_benchmark.tex``, ``sqp_breakdown.tex`` and ``sqp_jacobian.tex``."""
+    rows, reps, jac_rows, groups = _context(data)
+    def tex_row(r):
+        name = bc.tex_escape(r["label"])
+        if not r["converged"]:
+            name += " (failed)"
+        return [name, str(r["horizon"]), bc.tex_num(r["time_ms"]), bc.tex_num(r["time_over_ipopt"]),
+                str(r["iterations"]), bc.tex_num(r["cost"], 6), bc.tex_num(r["max_violation"], 2),
+                bc.tex_num(r["max_du_ipopt"], 2) if r["solver"] != "ipopt" else "--"]
+
+    tex = bc.tex_tabular(
+        "lrrrrrrr",
+        [["Solver", "$N$", "Time", "Time", "Iter.", "Cost", "Max.", "$\\max|u\\,-$"],
+         ["", "", "[ms]", "/\\,IPOPT", "", "", "viol.", "$u_{\\mathrm{IPOPT}}|$ [N]"]],
+        [[tex_row(r) for r in g] for g in groups], tabcolsep="4pt",
+        comment=f"Generated by benchmarks/bench_sqp.py. Median of {reps} runs (SLSQP: 1), IPOPT build time excluded.",
+    )
+    (out / "sqp_benchmark.tex").write_text(tex)
+    bt_tex = bc.tex_tabular(
+        "lrrrrrr", [["SQP ($N=250$)", "Iter.", "Total", "QP", "Assembly", "Line search", "Other"],
+                    ["QP solver, Hessian", "", "[ms]", "[ms]", "[ms]", "[ms]", "[ms]"]],
+        [[[f"{backend_label(r['qp_solver'], r['active_set'])}, "
+           f"{'Gauss--Newton' if r['hessian'] == 'gauss-newton' else 'exact'}",
+           str(r["iterations"]), bc.tex_num(breakdown(r)["total"])]
+          + [f"{bc.tex_num(breakdown(r)[k])} ({breakdown(r)[k + '_share']:.0f}\\,\\%)"
+             for k in ("qp", "assembly", "line_search", "other")]
+          for r in rows if r["horizon"] == 250 and r["solver"] == "sqp" and not r.get("default_tolerance_check")]],
+        comment="Generated by benchmarks/bench_sqp.py. Time breakdown of the median run, in ms.", tabcolsep="4pt",
+    )
+    (out / "sqp_breakdown.tex").write_text(bt_tex)
+    if jac_rows:
+        tex_names = {v[0]: v[3] for v in JACOBIAN_VARIANTS}
+
+        def jac_tex_row(r):
+            name = "IPOPT (MUMPS)" if r["solver"] == "ipopt" else tex_names[r["variant"]]
+            return [name, str(r["iterations"]), bc.tex_num(r["time_ms"]),
+                    bc.tex_num(r["time_ms"] / max(r["iterations"], 1)), bc.tex_num(r["time_over_ipopt"]),
+                    str(r.get("hessian_fallbacks", "--")) if r["solver"] != "ipopt" else "--",
+                    bc.tex_num(r["cost"], 7) + ("" if r["converged"] else " (not converged)")]
+
+        systems_seen = list(dict.fromkeys(r["system"] for r in jac_rows))
+        groups_j = [[[f"\\multicolumn{{7}}{{l}}{{\\textit{{{bc.tex_escape(sys_name)}}}}}"]]
+                    + [jac_tex_row(r) for r in jac_rows if r["system"] == sys_name] for sys_name in systems_seen]
+        jac_tex = bc.tex_tabular(
+            "lrrrrrr", [["Solver", "Iter.", "Time", "Per it.", "Time", "GN", "Cost"],
+                        ["", "", "[ms]", "[ms]", "/\\,IPOPT", "iter.", ""]],
+            groups_j, tabcolsep="4pt",
+            comment=(f"Generated by benchmarks/bench_sqp.py. Median of {data['jacobian_reps']} interleaved runs; "
+                     "Jacobians-only systems."),
+        )
+        (out / "sqp_jacobian.tex").write_text(jac_tex)
+
+
+def write_macros(out: Path, data: dict) -> dict[str, str]:
+    """``sqp_macros.tex``; returns the macros."""
+    rows, reps, jac_rows, groups = _context(data)
+    m250, ip250 = data["main"][250][0], data["ipopt"][250]
+    b = breakdown(m250)
+    gn250 = find(rows, "sqp", 250, "clarabel", "gauss-newton")
+    na = "n/a"
+    macros = {
+        "SqpRuns": str(reps),
+        "SqpTimeMs": bc.macro_value(m250["time_ms"]),
+        "IpoptTimeMs": bc.macro_value(ip250["time_ms"]),
+        "IpoptBuildMs": bc.macro_value(ip250["build_ms"]),
+        "SqpIpoptRatio": bc.macro_value(m250["time_ms"] / ip250["time_ms"], 2),
+        "SqpIterations": str(m250["iterations"]),
+        "IpoptIterations": str(ip250["iterations"]),
+        "SqpGNIterations": str(gn250["iterations"]),
+        "SqpGNTimeMs": bc.macro_value(gn250["time_ms"]),
+        "SqpCost": bc.macro_value(m250["cost"], 6),
+        "IpoptCost": bc.macro_value(ip250["cost"], 6),
+        "SqpMaxViolation": bc.macro_value(m250["max_violation"], 2),
+        "IpoptMaxViolation": bc.macro_value(ip250["max_violation"], 2),
+        "SqpIpoptMaxDu": bc.macro_value(m250["max_du_ipopt"], 2),
+        "SqpQpMs": bc.macro_value(b["qp"]),
+        "SqpAssemblyMs": bc.macro_value(b["assembly"]),
+        "SqpLineSearchMs": bc.macro_value(b["line_search"]),
+        "SqpOtherMs": bc.macro_value(b["other"]),
+        "SqpQpShare": f"{b['qp_share']:.0f}",
+        "SqpAssemblyShare": f"{b['assembly_share']:.0f}",
+        "SqpLineSearchShare": f"{b['line_search_share']:.0f}",
+        "SqpOtherShare": f"{b['other_share']:.0f}",
+    }
+    only = find(rows, "sqp", 250, "clarabel", "exact", active_set=False)
+    macros["ClarabelOnlySqpTimeMs"] = bc.macro_value(only["time_ms"])
+    macros["ClarabelOnlySqpIpoptRatio"] = bc.macro_value(only["time_ms"] / ip250["time_ms"], 2)
+    macros["ClarabelOnlySqpIpoptMaxDu"] = bc.macro_value(only["max_du_ipopt"], 2)
+    macros["SqpQpSolves"] = str(m250["qp_solves"])
+    macros["SqpKktSolves"] = str(m250["kkt_solves"])
+    for q in ("osqp", "piqp", "proxqp"):
+        r = find(rows, "sqp", 250, q, "exact", active_set=False)
+        cap = q.capitalize()
+        macros[f"{cap}SqpTimeMs"] = bc.macro_value(r["time_ms"]) if r["converged"] else "failed"
+        macros[f"{cap}SqpIterations"] = str(r["iterations"])
+    for N, word in ((100, "NHundred"), (50, "NFifty")):
+        m, ip = data["main"][N][0], data["ipopt"][N]
+        sl = find(rows, "slsqp", N)
+        macros.update({
+            f"SqpTime{word}Ms": bc.macro_value(m["time_ms"]),
+            f"IpoptTime{word}Ms": bc.macro_value(ip["time_ms"]),
+            f"SqpIpoptRatio{word}": bc.macro_value(m["time_ms"] / ip["time_ms"], 2),
+            f"SqpIterations{word}": str(m["iterations"]),
+            f"IpoptIterations{word}": str(ip["iterations"]),
+            f"SlsqpTime{word}Ms": bc.macro_value(sl["time_ms"]) if sl else na,
+            f"SlsqpTime{word}S": bc.macro_value(sl["time_ms"] / 1e3) if sl else na,
+            f"SlsqpIterations{word}": str(sl["iterations"]) if sl else na,
+            f"SlsqpMaxDu{word}": bc.macro_value(sl["max_du_ipopt"], 2) if sl else na,
+            f"SlsqpIpoptRatio{word}": bc.macro_value(sl["time_ms"] / ip["time_ms"]) if sl else na,
+            f"SlsqpSqpRatio{word}": bc.macro_value(sl["time_ms"] / m["time_ms"]) if sl else na,
+        })
+    macros["SlsqpSqpRatio"] = macros["SlsqpSqpRatioNHundred"]
+    for sys_name, key in JACOBIAN_MACRO_KEYS.items():
+        by = {("ipopt" if r["solver"] == "ipopt" else r["variant"]): r for r in jac_rows if r["system"] == sys_name}
+        for v, word in (("ipopt", "Ipopt"), *((v[0], v[4]) for v in JACOBIAN_VARIANTS)):
+            r = by.get(v)
+            macros[f"Jac{key}{word}Iterations"] = str(r["iterations"]) if r else na
+            macros[f"Jac{key}{word}Ms"] = bc.macro_value(r["time_ms"]) if r else na
+            macros[f"Jac{key}{word}MsPerIteration"] = (bc.macro_value(r["time_ms"] / r["iterations"])
+                                                       if r and r["iterations"] else na)
+            if v != "ipopt":
+                macros[f"Jac{key}{word}Ratio"] = bc.macro_value(r["time_over_ipopt"], 3) if r else na
+                macros[f"Jac{key}{word}RatioLow"] = bc.macro_value(r["ratio_round_q1"], 3) if r else na
+                macros[f"Jac{key}{word}RatioHigh"] = bc.macro_value(r["ratio_round_q3"], 3) if r else na
+        auto, exact = by.get("auto"), by.get("exact")
+        macros[f"Jac{key}AutoTargetVerdict"] = target_verdict(auto) if auto else na
+        macros[f"Jac{key}AutoKktPerIteration"] = (bc.macro_value(auto["kkt_solves"] / auto["iterations"], 2)
+                                                  if auto and auto["iterations"] else na)
+        macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
+                                            if auto and exact else na)
+    macros["JacRounds"] = str(data.get("jacobian_reps", reps))
+    macros["JacTimeTarget"] = f"{TIME_TARGET:g}"
+    bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")
+    return macros
