@@ -157,17 +157,12 @@ viz.show_figure(fig)
 # after it, where the MPC only catches the pushes (the time label says so).
 
 # %%
-anim = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
-                         reference=mpc.reference_states[: steps + 1], reference_label="plan", fps_max=12.5,
-                         title="Bonus: MPC with $p_y \\geq 0$ and pushes")
-viz.save_gif(anim, FIG / "bonus_mpc.gif")
-# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more;
-# its frames are unpacked from this GIF when the report is built
-small = viz.animate_robot(pushed.states, pushed.controls, dt=params.dt, params=params,
-                          reference=mpc.reference_states[: steps + 1],
-                          reference_label="plan", fps_max=12.5, figsize=(3.8, 3.6))
-n_frames, anim_fps = viz.save_frames(small, FIG / "bonus_frames.gif", max_frames=60, dpi=90)
-plt.close("all")
+# the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
+n_frames, anim_fps = viz.save_animations(pushed.states, pushed.controls, FIG / "bonus_mpc.gif",
+                                         FIG / "bonus_frames.gif", title="Bonus: MPC with $p_y \\geq 0$ and pushes",
+                                         max_frames=60, dt=params.dt, params=params,
+                                         reference=mpc.reference_states[: steps + 1], reference_label="plan",
+                                         fps_max=12.5)
 
 # %% [markdown]
 # ![Bonus: MPC with p_y >= 0 and pushes](../figures/bonus_mpc.gif)

@@ -149,17 +149,11 @@ viz.show_figure(fig)
 # does not carry a second copy of it.
 
 # %%
-anim = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
-                         reference=problem.x_ref,
-                         reference_label="geometric reference", fps_max=12.5, title="Part 1: optimal looping")
-viz.save_gif(anim, FIG / "part1_looping.gif")
-# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more;
-# its frames are unpacked from this GIF when the report is built
-small = viz.animate_robot(result.states, result.controls, dt=params.dt, params=params,
-                          reference=problem.x_ref,
-                          reference_label="geometric reference", fps_max=12.5, figsize=(3.8, 3.6))
-n_frames, anim_fps = viz.save_frames(small, FIG / "part1_frames.gif", max_frames=50, dpi=90)
-plt.close("all")
+# the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
+n_frames, anim_fps = viz.save_animations(result.states, result.controls, FIG / "part1_looping.gif",
+                                         FIG / "part1_frames.gif", title="Part 1: optimal looping", max_frames=50,
+                                         dt=params.dt, params=params, reference=problem.x_ref,
+                                         reference_label="geometric reference", fps_max=12.5)
 
 # %% [markdown]
 # ![Part 1: animation of the optimal looping](../figures/part1_looping.gif)

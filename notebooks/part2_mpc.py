@@ -119,17 +119,11 @@ viz.show_figure(fig)
 # only catches the pushes (the time label says so).
 
 # %%
-anim = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
-                         reference=mpc.reference_states[: steps + 1],
-                         reference_label="plan", fps_max=12.5, title="Part 2: MPC with pushes")
-viz.save_gif(anim, FIG / "part2_mpc.gif")
-# the PDF embeds a smaller copy (LaTeX animate package), sized so its text prints at 7 pt or more;
-# its frames are unpacked from this GIF when the report is built
-small = viz.animate_robot(flight.states, flight.controls, dt=params.dt, params=params,
-                          reference=mpc.reference_states[: steps + 1],
-                          reference_label="plan", fps_max=12.5, figsize=(3.8, 3.6))
-n_frames, anim_fps = viz.save_frames(small, FIG / "part2_frames.gif", max_frames=60, dpi=90)
-plt.close("all")
+# the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
+n_frames, anim_fps = viz.save_animations(flight.states, flight.controls, FIG / "part2_mpc.gif",
+                                         FIG / "part2_frames.gif", title="Part 2: MPC with pushes", max_frames=60,
+                                         dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
+                                         reference_label="plan", fps_max=12.5)
 
 # %% [markdown]
 # ![Part 2: MPC with pushes](../figures/part2_mpc.gif)

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from PIL import Image, ImageSequence
 
-__all__ = ["render_frames", "save_frames", "save_gif", "save_mp4", "show_animation", "unpack_frames"]
+__all__ = ["render_frames", "save_animations", "save_frames", "save_gif", "save_mp4", "show_animation", "unpack_frames"]
 
 
 def render_frames(anim: manimation.FuncAnimation, frames: list | None = None, dpi: float | None = None
@@ -220,3 +220,20 @@ def unpack_frames(path: str | Path, directory: str | Path, prefix: str = "frame-
             paths.append(out / f"{prefix}{n:03d}.png")
             frame.convert("RGB").save(paths[-1], format="png")
     return paths
+
+
+def save_animations(x: np.ndarray, u: np.ndarray | None, gif: str | Path, frames: str | Path, *, title: str,
+                    max_frames: int = 60, report_figsize: tuple[float, float] = (3.8, 3.6), report_dpi: float = 90,
+                    **options) -> tuple[int, float]:
+    """The two animations a notebook writes: the titled GIF at ``gif`` (:func:`save_gif`), and the report's
+    smaller untitled copy, sized so its text prints at 7 pt or more, as at most ``max_frames`` frames at
+    ``frames`` (:func:`save_frames`, unpacked when the report is built). ``options`` go to
+    :func:`~quadrotor_lib.viz.animation.animate_robot` for both. Returns the report copy's frames and fps."""
+    from .animation import animate_robot
+
+    save_gif(animate_robot(x, u, title=title, **options), gif)
+    small = animate_robot(x, u, figsize=report_figsize, **options)
+    n_frames, fps = save_frames(small, frames, max_frames=max_frames, dpi=report_dpi)
+    plt.close("all")
+    return n_frames, fps
+
