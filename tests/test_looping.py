@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from course_model import DT, U_MAX, U_MIN, G, M, course_euler
 
 from quadrotor_lib.looping import looping_initial_guess, looping_problem, looping_reference, solve_looping
 from quadrotor_lib.metrics import loop_metrics
@@ -15,25 +16,7 @@ from quadrotor_lib.simulator import wrap_angle
 
 HAS_CASADI = importlib.util.find_spec("casadi") is not None
 
-# course values, written out here on purpose (not read from the library)
-M, INERTIA, ARM, G, DT, U_MIN, U_MAX = 0.5, 0.1, 0.15, 9.81, 0.04, 0.0, 10.0
 HORIZON = 250
-
-
-def course_euler(X, U):
-    """Independent Euler step of the course quadrotor, (N, 6), (N, 2) -> (N, 6)."""
-    px, vx, py, vy, th, om = X.T
-    u1, u2 = U.T
-    return np.column_stack(
-        [
-            px + DT * vx,
-            vx - DT * (u1 + u2) * np.sin(th) / M,
-            py + DT * vy,
-            vy + DT * ((u1 + u2) * np.cos(th) / M - G),
-            th + DT * om,
-            om + DT * ARM * (u1 - u2) / INERTIA,
-        ]
-    )
 
 
 @pytest.fixture(scope="module")

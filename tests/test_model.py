@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
+from course_model import course_euler
 
 from quadrotor_lib.model import (
     NU,
@@ -20,22 +20,6 @@ from quadrotor_lib.model import (
 )
 
 PARAMS = QuadrotorParams()
-
-
-def course_step(x, u, m=0.5, inertia=0.1, r=0.15, g=9.81, dt=0.04):
-    """The course Euler step written out by hand, one scalar at a time."""
-    px, vx, py, vy, th, om = (float(v) for v in x)
-    u1, u2 = (float(v) for v in u)
-    return np.array(
-        [
-            px + dt * vx,
-            vx - dt * (u1 + u2) * math.sin(th) / m,
-            py + dt * vy,
-            vy + dt * ((u1 + u2) * math.cos(th) / m - g),
-            th + dt * om,
-            om + dt * r * (u1 - u2) / inertia,
-        ]
-    )
 
 
 def random_points(n: int, seed: int = 0):
@@ -99,7 +83,7 @@ def test_hover_is_an_equilibrium():
 def test_next_state_matches_course_formula():
     X, U = random_points(50, seed=1)
     got = next_state(X, U, PARAMS)
-    expected = np.array([course_step(x, u) for x, u in zip(X, U, strict=True)])
+    expected = course_euler(X, U)
     np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
 
 
@@ -108,7 +92,7 @@ def test_next_state_uses_the_given_params():
     X, U = random_points(10, seed=2)
     got = next_state(X, U, p)
     expected = np.array(
-        [course_step(x, u, m=0.7, inertia=0.2, r=0.25, g=9.0, dt=0.01) for x, u in zip(X, U, strict=True)]
+        course_euler(X, U, m=0.7, inertia=0.2, r=0.25, g=9.0, dt=0.01)
     )
     np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
     # the default parameters are used when none are given
