@@ -51,10 +51,11 @@ from quadrotor_lib.solver import SQPOptions
 class IpoptNMPC:
     """Nonlinear MPC by IPOPT: the OCP of an :class:`MPCController` solved to convergence each step.
 
-    One :class:`~reference_solvers.IpoptOCP` is built from ``mpc.problem`` (same horizon,
-    weights ``Q``, ``R``, ``Q_terminal``, thrust bounds); at each step the measured state and
-    the reference window ``mpc.reference_window(i)`` are its parameters. The primal guess is
-    the previous solution shifted by one step (last knot from the reference), with the
+    One :class:`~reference_solvers.IpoptOCP` is built from each of ``mpc``'s problems (same horizon,
+    thrust bounds, the tracking and the recovery weights), and each step solves the one ``mpc``'s weights
+    schedule picks (:meth:`RecoveryMode.next <quadrotor_lib.mpc_settings.RecoveryMode.next>`, the same
+    hysteresis); the measured state and the reference window ``mpc.reference_window(i)`` are its parameters.
+    The primal guess is the previous solution shifted by one step (last knot from the reference), with the
     measured state as first knot. With ``warm_multipliers`` the multipliers are shifted the
     same way and IPOPT starts from them (``warm_start_init_point``, small ``mu_init``).
     Returns the first control clipped to the thrust bounds; an IPOPT failure is counted
@@ -65,13 +66,16 @@ class IpoptNMPC:
         self.mpc, self.params, self.N = mpc, mpc.params, mpc.horizon
         self.warm_multipliers = warm_multipliers
         t0 = time.perf_counter()
-        self.nlp = IpoptOCP(mpc.problem, mpc.params, warm_start=warm_multipliers, **ipopt_kwargs)
+        self.nlps = {mode: IpoptOCP(problem, mpc.params, warm_start=warm_multipliers, **ipopt_kwargs)
+                     for mode, problem in mpc.core.problems.items()}
         self.build_time = time.perf_counter() - t0
         self.reset()
 
     def reset(self) -> None:
         self._X = self._U = None
-        self.nlp.lam_x = self.nlp.lam_g = None
+        self.nlp, self.recovering = self.nlps["tracking"], False
+        for nlp in self.nlps.values():
+            nlp.lam_x = nlp.lam_g = None
         self.solve_times: list[float] = []
         self.iterations: list[int] = []
         self.failed: list[bool] = []
@@ -89,6 +93,11 @@ class IpoptNMPC:
         t0 = time.perf_counter()
         z = np.asarray(z, dtype=float)
         x_ref, u_ref = self.mpc.reference_window(int(i))
+        if self.mpc.recovery_mode is not None:  # the controller's weights schedule
+            self.recovering = self.mpc.recovery_mode.next(z, x_ref[0], self.recovering)
+        nlp = self.nlps["recovery" if self.recovering else "tracking"]
+        if nlp is not self.nlp:  # the multipliers carry over to the other weights
+            nlp.lam_x, nlp.lam_g, self.nlp = self.nlp.lam_x, self.nlp.lam_g, nlp
         if self._X is None:
             X, U = x_ref.copy(), u_ref.copy()
         else:

@@ -94,7 +94,8 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         f"defaults explicitly (OSQP `{OSQP_SOLVER_DEFAULTS}`, ProxQP `{PROXQP_SOLVER_DEFAULTS}`): our SQP rejects "
         "steps whose equality residual exceeds 1e-6 (1 + |b|), and the controller falls back to the shifted "
         "previous plan on those steps.", "",
-        f"IPOPT NMPC: `IpoptOCP` built once (build {1e3 * plan_info['ipopt_build_s']:.0f} ms, excluded), tol 1e-10, "
+        f"IPOPT NMPC: one `IpoptOCP` per weight set of the RTI controller (tracking, recovery), the same weights "
+        f"schedule, built once (build {1e3 * plan_info['ipopt_build_s']:.0f} ms, excluded), tol 1e-10, "
         "MUMPS, primal warm start from the shifted previous solution; the *warm multipliers* variant also shifts "
         "the multipliers and sets IPOPT's warm_start_init_point (mu_init 1e-4).", "",
         "Ratio RTI (active set, Clarabel) median / IPOPT NMPC median: "

@@ -65,7 +65,7 @@ from dataclasses import fields, replace
 import numpy as np
 
 from .disturbance import PushModel
-from .model import NU, NX, OMEGA, PX, THETA, VX, VY, QuadrotorParams, check_params, hover_thrust
+from .model import NU, NX, OMEGA, THETA, VX, VY, QuadrotorParams, check_params, hover_thrust
 from .mpc_settings import SQP_TIME_BUDGET, MPCSettings, MPCWeights, RecoveryMode
 from .quadrotor import ALTITUDE, altitude_bounds, quadrotor_ocp
 from .receding_horizon import MPCStats, RecedingHorizon
@@ -257,8 +257,6 @@ class MPCController:
         if self.lift:
             z[THETA] = self.lift_angle(z[THETA], x_ref[0, THETA])
         if self.recovery_mode is not None:
-            error = float(np.hypot(z[PX] - x_ref[0, PX], z[ALTITUDE] - x_ref[0, ALTITUDE]))
-            limit = self.recovery_mode.leave if self.recovering else self.recovery_mode.enter
-            self.recovering = error > limit
+            self.recovering = self.recovery_mode.next(z, x_ref[0], self.recovering)
         x_min = None if self.min_altitude is None else altitude_bounds(self.horizon, self.altitude_bound(i))
         return self.core.step(z, i, x_ref, u_ref, mode=self.mode_name, x_min=x_min)

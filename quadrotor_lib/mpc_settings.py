@@ -9,7 +9,7 @@ from scipy.linalg import solve_discrete_are
 
 from .checks import check_positive_int, check_real, check_vector
 from .disturbance import PushModel
-from .model import NU, NX, THETA, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
+from .model import NU, NX, PX, PY, THETA, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
 from .solver import SQPOptions
 
 __all__ = ["SQP_TIME_BUDGET", "MPCSettings", "MPCWeights", "RecoveryMode"]
@@ -89,6 +89,12 @@ class RecoveryMode:
         if self.leave > self.enter:
             raise ValueError(f"RecoveryMode.leave ({self.leave}) must be at most RecoveryMode.enter ({self.enter})")
         check_real(self.attitude_scale, "RecoveryMode.attitude_scale", minimum=0.0, strict=True)
+
+    def next(self, z: np.ndarray, reference: np.ndarray, recovering: bool) -> bool:
+        """Whether the step at state ``z`` (reference state ``reference``) recovers, given the last step's mode:
+        the position error above ``enter``, or above ``leave`` while recovering (hysteresis)."""
+        error = float(np.hypot(z[PX] - reference[PX], z[PY] - reference[PY]))
+        return error > (self.leave if recovering else self.enter)
 
     def weights(self, tracking: MPCWeights) -> MPCWeights:
         """The recovery weights: ``tracking`` with the attitude weights scaled."""
