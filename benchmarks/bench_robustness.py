@@ -33,7 +33,6 @@ import argparse
 import itertools
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
@@ -146,19 +145,19 @@ def main(argv=None) -> dict:
             main_records[key] = raw
             rows.append(_row(f"{key}", raw, {"max_du_wrapped_N": du}))
             rows.append(_row(f"{key} wrapped", wrapped, {"max_du_wrapped_N": du}))
-            per_run += [{"study": key, **asdict(r)} for r in raw] + [{"study": f"{key} wrapped", **asdict(r)}
+            per_run += [{"study": key, **r.flat()} for r in raw] + [{"study": f"{key} wrapped", **r.flat()}
                                                                       for r in wrapped]
         print(f"bonus altitude guarantee: {n_guarantee} seeds, corner pushes on {n_corner} ...", flush=True)
         more = run_study(arrays["bonus"], [RunSpec(s) for s in range(n_bonus, n_guarantee)], executor=pool,
                          **kwargs["bonus"]) if n_guarantee > n_bonus else []
         rows.append(_row("bonus guarantee", main_records["bonus"] + more))
-        per_run += [{"study": "bonus guarantee", **asdict(r)} for r in more]
+        per_run += [{"study": "bonus guarantee", **r.flat()} for r in more]
         pushes_per_run = len(PushModel.course().push_steps(250))
         corners = [RunSpec(s, forced_push=(n, c)) for s in range(n_corner) for n in range(pushes_per_run)
                    for c in itertools.product((-1.0, 1.0), repeat=3)]
         recs = run_study(arrays["bonus"], corners, executor=pool, **kwargs["bonus"])
         rows.append(_row("bonus corner pushes", recs))
-        per_run += [{"study": "bonus corner pushes", **asdict(r)} for r in recs]
+        per_run += [{"study": "bonus corner pushes", **r.flat()} for r in recs]
         print(f"bonus margins, {n_sweep} seeds ...", flush=True)
         margin_specs = [RunSpec(s) for s in range(n_sweep)]
         half = PushModel.course().scaled(0.5)
@@ -166,7 +165,7 @@ def main(argv=None) -> dict:
                              ("bonus half back-off", {"pushes": half})):
             recs = run_study(arrays["bonus"], margin_specs, executor=pool, min_altitude=0.0, **extra)
             rows.append(_row(label, recs))
-            per_run += [{"study": label, **asdict(r)} for r in recs]
+            per_run += [{"study": label, **r.flat()} for r in recs]
         print(f"push scales and horizons, {n_sweep} seeds ...", flush=True)
         sweep_rows = []
         base = {(1.0, 50): [r for r in main_records["part2"] if r.seed < n_sweep]}
@@ -177,19 +176,19 @@ def main(argv=None) -> dict:
             base.setdefault((r.push_scale, r.horizon), []).append(r)
         for (a, n), group in sorted(base.items()):
             sweep_rows.append(_row(f"part2 push x{a:g}, N={n}", group, {"push_scale": a, "horizon": n}))
-        per_run += [{"study": "sweep", **asdict(r)} for r in recs]
+        per_run += [{"study": "sweep", **r.flat()} for r in recs]
         # the same hard pushes without lifting the measured angle: what the lifting buys
         for a in PUSH_SCALES[2:]:
             unlifted = run_study(arrays["part2"], [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
                                  lift_angle=False)
             rows.append(_row(f"part2 push x{a:g}, angle not lifted", unlifted))
-            per_run += [{"study": f"push x{a:g} unlifted", **asdict(r)} for r in unlifted]
+            per_run += [{"study": f"push x{a:g} unlifted", **r.flat()} for r in unlifted]
         print(f"altitude floor {ALTITUDE_FLOOR:g} m, {n_sweep} seeds ...", flush=True)
         for a in FLOOR_SCALES:
             floor = run_study(arrays["part2"], [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
                               min_altitude=ALTITUDE_FLOOR)
             rows.append(_row(_floor_label(a), floor))
-            per_run += [{"study": _floor_label(a), **asdict(r)} for r in floor]
+            per_run += [{"study": _floor_label(a), **r.flat()} for r in floor]
         print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
         for key in ("part2", "bonus"):
             res = map_chunks(_with_faults, arrays[key], kwargs[key], range(n_fault), executor=pool)
@@ -198,7 +197,7 @@ def main(argv=None) -> dict:
             calls = sum(c for _, _, c in res)
             rows.append(_row(f"{key} with {FAULT_RATE:.0%} QP failures", recs,
                              {"injected_failures": injected, "qp_calls": calls}))
-            per_run += [{"study": f"{key} faults", **asdict(r)} for r in recs]
+            per_run += [{"study": f"{key} faults", **r.flat()} for r in recs]
 
     write_outputs(out, rows, sweep_rows, per_run, info, walls, (n_main, n_bonus), n_sweep, n_fault,
                   plan_lowest(plans["part2"].states))

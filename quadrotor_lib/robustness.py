@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from .checks import check_positive_int, check_real
 from .disturbance import PushModel
-from .metrics import CLOSURE_TOL, loop_metrics, push_excursion
+from .metrics import CLOSURE_TOL, LoopMetrics, PushExcursion, loop_metrics, push_excursion
 from .model import NX
 from .mpc import MPCController
 from .parallel import map_chunks
@@ -76,44 +76,53 @@ class _ForcedPushRng:
         return w
 
 
+# the flat record (CSV columns, in order): name -> (part, field of that part)
+_FLAT = (
+    ("seed", "spec", "seed"), ("push_scale", "spec", "push_scale"), ("horizon", "spec", "horizon"),
+    ("wrapped", "spec", "wrapped"), ("completed", "loop", "completed"), ("settled", "loop", "settled"),
+    ("rotation", "loop", "rotation"), ("final_attitude_error", "loop", "final_attitude_error"),
+    ("closure_error", "loop", "closure_error"), ("final_position_error", "loop", "final_position_error"),
+    ("deepest_below_start", "excursion", "deepest_below_start"), ("deepest_time", "excursion", "deepest_time"),
+    ("deepest_push_time", "excursion", "push_time"), ("deepest_push_vy", "excursion", "push_vy"),
+    ("deepest_push_attitude", "excursion", "push_attitude"), ("drop_after_push", "excursion", "drop"),
+    ("least_drop_after_push", "excursion", "least_drop"), ("max_tracking_error", "loop", "max_tracking_error"),
+    ("rms_tracking_error", "loop", "rms_tracking_error"), ("min_altitude", "loop", "min_altitude"),
+    ("max_solve_time", "stats", "max_solve_time"), ("median_solve_time", "stats", "median_solve_time"),
+    ("p99_solve_time", "stats", "p99_solve_time"), ("qp_failures", "stats", "failures"),
+    ("recovery_steps", "stats", "recovery_steps"), ("u_min", "thrust", "u_min"), ("u_max", "thrust", "u_max"),
+    ("finite", "thrust", "finite"),
+)
+_PART = {name: (part, key) for name, part, key in _FLAT}
+
+
 @dataclass(frozen=True)
 class RunRecord:
-    """Figures of one closed-loop run (lengths in m, angles in rad, times in s).
+    """One closed-loop run (lengths in m, angles in rad, times in s), composed of what measured it.
 
-    ``completed``, ``settled`` and the errors are those of :func:`~quadrotor_lib.metrics.loop_metrics`;
-    the ``deepest_*`` and ``*drop_after_push`` figures those of :func:`~quadrotor_lib.metrics.push_excursion`;
-    the solve times, ``qp_failures`` and ``recovery_steps`` (control steps flown in the recovery mode)
-    those of :meth:`MPCStats.summary() <quadrotor_lib.receding_horizon.MPCStats.summary>`.
+    ``spec`` is the :class:`RunSpec` flown; ``loop`` the :class:`~quadrotor_lib.metrics.LoopMetrics` of the
+    flight (completed, settled, errors), ``excursion`` its :class:`~quadrotor_lib.metrics.PushExcursion`,
+    ``stats`` the controller's :meth:`MPCStats.summary() <quadrotor_lib.receding_horizon.MPCStats.summary>`
+    (solve times, failures, recovery-mode steps), ``thrust`` the range of the applied thrusts and whether the
+    flight stayed finite. :meth:`flat` gives the flat record (the CSV columns); its names also read as
+    attributes (``record.rms_tracking_error``, ``record.deepest_push_vy``, ``record.qp_failures``, ...).
     """
 
-    seed: int
-    push_scale: float
-    horizon: int
-    wrapped: bool
-    completed: bool
-    settled: bool
-    rotation: float
-    final_attitude_error: float
-    closure_error: float
-    final_position_error: float
-    deepest_below_start: float
-    deepest_time: float
-    deepest_push_time: float
-    deepest_push_vy: float
-    deepest_push_attitude: float
-    drop_after_push: float
-    least_drop_after_push: float
-    max_tracking_error: float
-    rms_tracking_error: float
-    min_altitude: float
-    max_solve_time: float
-    median_solve_time: float
-    p99_solve_time: float
-    qp_failures: int
-    recovery_steps: int
-    u_min: float
-    u_max: float
-    finite: bool
+    spec: RunSpec
+    loop: LoopMetrics
+    excursion: PushExcursion
+    stats: dict
+    thrust: dict
+
+    def __getattr__(self, name: str):
+        if name in _PART:
+            part, key = _PART[name]
+            value = object.__getattribute__(self, part)
+            return value[key] if isinstance(value, dict) else getattr(value, key)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def flat(self) -> dict:
+        """The record as one flat dict, in the CSV's column order."""
+        return {name: getattr(self, name) for name, _, _ in _FLAT}
 
 
 def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight]:
@@ -131,36 +140,11 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
     e = push_excursion(flight, p)
-    record = RunRecord(
-        seed=int(spec.seed),
-        push_scale=float(spec.push_scale),
-        horizon=int(spec.horizon),
-        wrapped=bool(spec.wrapped),
-        completed=m.completed,
-        settled=m.settled,
-        rotation=m.rotation,
-        final_attitude_error=m.final_attitude_error,
-        closure_error=m.closure_error,
-        final_position_error=m.final_position_error,
-        deepest_below_start=e.deepest_below_start,
-        deepest_time=e.deepest_time,
-        deepest_push_time=e.push_time,
-        deepest_push_vy=e.push_vy,
-        deepest_push_attitude=e.push_attitude,
-        drop_after_push=e.drop,
-        least_drop_after_push=e.least_drop,
-        max_tracking_error=m.max_tracking_error,
-        rms_tracking_error=m.rms_tracking_error,
-        min_altitude=m.min_altitude,
-        max_solve_time=s["max_solve_time"],
-        median_solve_time=s["median_solve_time"],
-        p99_solve_time=s["p99_solve_time"],
-        qp_failures=s["failures"],
-        recovery_steps=s["recovery_steps"],
-        u_min=float(u.min()),
-        u_max=float(u.max()),
-        finite=bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u))),
-    )
+    thrust = {"u_min": float(u.min()), "u_max": float(u.max()),
+              "finite": bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u)))}
+    spec = RunSpec(int(spec.seed), float(spec.push_scale), int(spec.horizon), bool(spec.wrapped), spec.duration,
+                   spec.disturbance, spec.forced_push)
+    record = RunRecord(spec, m, e, s, thrust)
     return record, flight
 
 
@@ -254,7 +238,8 @@ def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
     """Aggregate figures: completion rate, worst errors and altitudes, solve times, failures, recovery mode."""
     if not records:
         raise ValueError("summarize needs at least one record")
-    cols = {k: np.array([asdict(r)[k] for r in records]) for k in asdict(records[0])}
+    flat = [r.flat() for r in records]
+    cols = {k: np.array([f[k] for f in flat]) for k in flat[0]}
     return {
         "runs": len(records),
         "completion_rate": float(cols["completed"].mean()),

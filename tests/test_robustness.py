@@ -39,7 +39,7 @@ def test_study_records(plan):
 
 def _strip_times(records):
     return [
-        {k: v for k, v in r.__dict__.items() if not k.endswith("solve_time")}
+        {k: v for k, v in r.flat().items() if not k.endswith("solve_time")}
         for r in records
     ]
 
