@@ -129,17 +129,26 @@ class RecedingHorizon:
     def __init__(self, problems: Mapping[str, OptimalControlProblem], options: SQPOptions, *,
                  default_control: np.ndarray, align: Callable[[np.ndarray, np.ndarray], None] | None = None,
                  fallback: Fallback | None = None) -> None:
-        if not problems:
-            raise ValueError("problems must name at least one OptimalControlProblem")
+        if not isinstance(problems, Mapping) or not problems:
+            raise TypeError("problems must be a non-empty mapping of names to OptimalControlProblem objects")
+        if not all(isinstance(p, OptimalControlProblem) for p in problems.values()):
+            raise TypeError("problems must map names to OptimalControlProblem objects")
         if not isinstance(options, SQPOptions):
             raise TypeError(f"options must be an SQPOptions, got {type(options).__name__}")
         self.problems = dict(problems)
         self.qps = {name: OCPQP(problem) for name, problem in self.problems.items()}
-        first = next(iter(self.problems.values()))
+        first, layout = next(iter(self.problems.values())), next(iter(self.qps.values()))
+        for name, qp in self.qps.items():
+            same = (qp.N, qp.nx, qp.nu) == (layout.N, layout.nx, layout.nu) and np.array_equal(
+                qp.bound_key, layout.bound_key) and np.array_equal(qp.bound_stage, layout.bound_stage)
+            if not same:
+                raise ValueError(f"problems[{name!r}] must have the sizes and the bound layout of the first problem")
         self.horizon, self.nx = first.horizon, first.nx
         self.u_min, self.u_max = (bound[0] for bound in first.control_bounds())
         self.options, self.align, self.fallback = options, align, fallback or self.shifted_plan
         self.default_control = np.asarray(default_control, dtype=float)
+        if self.default_control.shape != (first.nu,) or not np.all(np.isfinite(self.default_control)):
+            raise ValueError(f"default_control must be a finite array of shape ({first.nu},), got {default_control!r}")
         self.reset()
 
     def reset(self) -> None:

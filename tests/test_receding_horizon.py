@@ -69,3 +69,18 @@ def test_the_core_falls_back_on_the_shifted_plan_and_stays_in_bounds(swing_up):
     assert controller.stats.failures > 10
     assert np.all(np.isfinite(controls)) and np.all(np.abs(controls) <= systems.CP_FMAX + 1e-12)
     assert np.abs(states[90:, 1] - np.pi).max() < 0.5
+
+
+def test_the_core_checks_its_arguments(swing_up):
+    xs, _ = swing_up
+    problem = systems.cartpole(jacobians_only=True, horizon=HORIZON)
+    rti = SQPOptions(hessian="gauss-newton", max_iterations=1, line_search=False)
+    with pytest.raises(ValueError, match="bound layout"):
+        RecedingHorizon({"a": problem, "b": systems.cartpole(jacobians_only=True, horizon=HORIZON // 2)}, rti,
+                        default_control=np.zeros(1))
+    with pytest.raises(ValueError, match="default_control"):
+        RecedingHorizon({"a": problem}, rti, default_control=0.0)
+    with pytest.raises(TypeError, match="mapping"):
+        RecedingHorizon([problem], rti, default_control=np.zeros(1))
+    with pytest.raises(TypeError, match="options"):
+        RecedingHorizon({"a": problem}, {"hessian": "gauss-newton"}, default_control=np.zeros(1))

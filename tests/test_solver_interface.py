@@ -167,3 +167,24 @@ def test_the_result_says_whether_its_iterate_is_in_the_history():
     with random_qp_failures(1.0, seed=1):
         failed = solve_sqp(problem)
     assert failed.status == "qp_failed" and not failed.final_iterate_is_new  # the iterate the QP was built on
+
+
+def test_a_fault_on_an_indefinite_qp_is_a_status_not_a_crash():
+    """An injected failure of the local (active-set) solve of an indefinite QP leaves no set to correct on."""
+    problem = systems.cartpole()  # hand-written Hessian: indefinite Lagrangian blocks
+    U0 = np.zeros((problem.horizon, problem.nu))
+    for seed in range(3):
+        with random_qp_failures(0.3, seed=seed):
+            result = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(hessian="exact", max_iterations=30))
+        assert result.status in ("qp_failed", "max_iterations", "converged", "acceptable"), result.message
+
+
+def test_a_reused_qp_checks_the_callbacks_again_for_another_hessian():
+    from quadrotor_lib.solver import InvalidInputError
+
+    problem = systems.cartpole()
+    qp = OCPQP(problem)
+    assert solve_sqp(problem, options=SQPOptions(hessian="gauss-newton", max_iterations=2), qp=qp).iterations == 2
+    bad = systems.cartpole(dynamics_hessian=lambda X, U, L: np.zeros((len(X), 2, 2)))
+    with pytest.raises(InvalidInputError, match="dynamics_hessian"):
+        solve_sqp(bad, options=SQPOptions(hessian="exact"), qp=qp)

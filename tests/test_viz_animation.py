@@ -165,3 +165,42 @@ def test_fast_frames_are_the_pixels_of_a_full_redraw():
         full = Image.frombuffer("RGBA", image.size, buffer.getbuffer(), "raw", "RGBA", 0, 1)
         assert np.array_equal(np.asarray(image), np.asarray(full)), k
     plt.close("all")
+
+
+def test_any_animation_saves_as_pillow_writes_it(tmp_path):
+    """Two axes, or a function that returns nothing: every frame drawn in full, PillowWriter's GIF."""
+    import matplotlib.animation as manimation
+    from PIL import Image
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(3, 2), dpi=40)
+    (l1,) = a1.plot([0, 1], [0, 1])
+    (l2,) = a2.plot([0, 1], [0, 1])
+    for a in (a1, a2):
+        a.set_ylim(0, 3)
+
+    def two(k):
+        l1.set_ydata([0, k])
+        l2.set_ydata([k, 0])
+        return [l1, l2]
+
+    def silent(k):
+        l1.set_ydata([0, k])
+
+    for update in (two, silent):
+        anim = manimation.FuncAnimation(fig, update, frames=[0, 1, 2, 3], blit=False)
+        ours = viz.save_gif(anim, tmp_path / f"{update.__name__}.gif", fps=5)
+        anim.save(tmp_path / "pillow.gif", writer=manimation.PillowWriter(fps=5))
+        a, b = Image.open(ours), Image.open(tmp_path / "pillow.gif")
+        for n in range(4):
+            a.seek(n)
+            b.seek(n)
+            assert np.array_equal(np.asarray(a.convert("RGB")), np.asarray(b.convert("RGB"))), (update.__name__, n)
+    plt.close("all")
+
+
+def test_a_drawn_glyph_is_inside_the_autoscaled_view():
+    fig, ax = plt.subplots()
+    viz.draw_quadrotor(ax, [5.0, 0, 5.0, 0, 0.3, 0], [3.0, 0.0])
+    ax.autoscale_view()
+    assert ax.get_xlim()[0] > 4.0 and ax.get_ylim()[0] > 4.0
+    plt.close(fig)

@@ -175,9 +175,10 @@ def _start(problem, options, qp, working_set, guesses) -> tuple[_Run, Point, np.
     if carried.shape != (qp.n_bounds,):
         raise InvalidInputError(f"working_set must have shape ({qp.n_bounds},), got {carried.shape}")
     X, U, lam = initial_guess(problem, *guesses)
-    if not qp.callbacks_checked:  # once per QP structure when an MPC reuses it
+    key = (id(problem), problem.dynamics, problem.dynamics_jacobians, problem.dynamics_hessian, kind == "exact")
+    if qp.checked_callbacks != key:  # once per problem, callbacks and Hessian kind when an MPC reuses its qp
         check_callbacks(problem, X, U, kind == "exact")
-        qp.callbacks_checked = True
+        qp.checked_callbacks = key
     ctx = SubproblemContext(problem, qp, opts, kind, with_faults(qp_solver_for(opts)), HessianMemory())
     run = _Run(ctx, t_start, carried, np.zeros(qp.n_bounds, dtype=bool))
     return run, evaluate(problem, qp, qp.pack(X, U)), lam

@@ -9,7 +9,10 @@ breakdown). :class:`RandomQPFailures` wraps the QP solver of every SQP solve sta
         flight = fly(z0, controller, 250)
     print(faults.injected, "of", faults.calls, "QP solves failed")
 
-One random number is drawn per QP solve, in order, so a run is reproducible from its seed.
+One random number is drawn per call of the wrapped solver (a cascade's solve counts once, whichever of its
+methods answers; an indefinite QP's local solve, its corrected re-solve and its backend solve count once
+each), in order, so a run is reproducible from its seed. A failed solve is what the SQP sees when a QP is
+not solved: it moves on to its next Hessian candidate, and the subproblem fails when none is left.
 """
 
 from __future__ import annotations

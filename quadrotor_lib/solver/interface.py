@@ -77,7 +77,8 @@ class QPSolution:
     ``step`` (:math:`d`), ``lam`` (shape (N+1, nx)), ``z`` (one per bound row, zero for rows left out
     of the QP) and ``slack`` (one per soft row in the QP) are None unless ``status`` is ``SOLVED``
     (an active-set step rejected by the curvature test keeps them). ``active`` flags the rows at
-    their bound (for a method that did not settle: those of its last iterate), the next QP's start;
+    their bound (for a method that did not settle: those of its last iterate; None for a ``FAILED`` solve
+    without an iterate), the next QP's start;
     ``fixed`` the rows an active-set solution holds at their bound; ``crossed`` the rows left out
     that a screened step crossed. The counts add up over the solves behind this solution.
     """

@@ -74,7 +74,7 @@ class OCPQP:
         self.x_idx = np.concatenate([idx[: N * ns].reshape(N, ns)[:, :nx], idx[N * ns :][None]], axis=0)
         self.u_idx = idx[: N * ns].reshape(N, ns)[:, nx:]
         self.soft = problem.state_bound_penalty is not None
-        self.callbacks_checked = False  # set by solve_sqp once it checked the shapes the callbacks return
+        self.checked_callbacks: tuple | None = None  # what solve_sqp last checked the callbacks' shapes for
         self._h_indices, self._h_indptr = _hessian_structure(N, nx, nu)
         self._c_indices, self._c_indptr, self._c_stage_nnz = _constraint_structure(N, nx, nu)
         self._bound_rows(problem)

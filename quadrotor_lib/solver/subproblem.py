@@ -185,6 +185,8 @@ def _local(cand: _Candidate, data: QPData, lin: Linearization, ctx: SubproblemCo
     """The local method on an indefinite candidate, with the inertia correction on its active set.
     Returns ``(solution, candidate, accepted)``."""
     guess = local.solve(replace(data, curvature_threshold=None))
+    if guess.active is None:  # failed without an iterate (e.g. an injected fault): no set to correct on
+        return guess, cand, False
     if guess.solved and _set_inertia(cand, lin, ctx.qp, guess).positive():
         return guess, cand, True
     reason = ("active set converged (rejected: reduced Hessian indefinite on its active set)" if guess.solved

@@ -135,8 +135,7 @@ def animate_robot(
                                   "alpha": 0.9})
         # lay the figure out once on the first frame, then freeze it: running the
         # constrained layout on every frame would double the rendering time
-        glyph = QuadrotorGlyph(ax, p, body_scale=body_scale)
-        glyph.update(X[0], None if U is None or len(U) == 0 else U[0])
+        glyph = QuadrotorGlyph(ax, X[0], None if U is None or len(U) == 0 else U[0], p, body_scale=body_scale)
         freeze_layout(fig)
 
     def update(k: int) -> list[Artist]:

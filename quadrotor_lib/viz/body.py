@@ -99,16 +99,17 @@ def draw_quadrotor(
     ValueError
         If ``state`` has neither 6 nor 3 entries or ``control`` not 2.
     """
-    glyph = QuadrotorGlyph(ax, params, scale=scale, color=color, alpha=alpha, body_scale=body_scale,
+    glyph = QuadrotorGlyph(ax, state, control, params, scale=scale, color=color, alpha=alpha, body_scale=body_scale,
                            thrust_color=thrust_color, thrust_length=thrust_length, linewidth=linewidth, zorder=zorder)
-    glyph.update(state, control)
     return glyph.artists
 
 
 class QuadrotorGlyph:
-    """The artists of :func:`draw_quadrotor` (same parameters), created once and moved by :meth:`update`."""
+    """The artists of :func:`draw_quadrotor` (same parameters), added to ``ax`` at ``state`` and moved by
+    :meth:`update`."""
 
-    def __init__(self, ax: Axes, params: QuadrotorParams | None = None, *, scale: float = 1.0,
+    def __init__(self, ax: Axes, state: np.ndarray, control: np.ndarray | None = None,
+                 params: QuadrotorParams | None = None, *, scale: float = 1.0,
                  color: Any = BODY_COLOR, alpha: float = 1.0, body_scale: float = 1.0, thrust_color: Any = THRUST_COLOR,
                  thrust_length: float | None = None, linewidth: float = 3.0, zorder: float = 4.0) -> None:
         p = check_params(params)
@@ -118,24 +119,22 @@ class QuadrotorGlyph:
         self.u_max = p.u_max if p.u_max > 0 else 1.0
         self.body = Line2D([], [], color=color, alpha=alpha, linewidth=linewidth, solid_capstyle="round",
                            zorder=zorder)
-        ax.add_line(self.body)
-        self.stems, self.props, self.arrows = [], [], []
-        for _ in range(2):  # rotor 1 at +r along the arm, rotor 2 at -r
-            stem = Line2D([], [], color=color, alpha=alpha, linewidth=0.5 * linewidth, solid_capstyle="butt",
-                          zorder=zorder)
-            ax.add_line(stem)
-            prop = Ellipse((0.0, 0.0), width=0.9 * self.half, height=0.16 * self.half, facecolor=color,
-                           edgecolor=color, alpha=0.55 * alpha, linewidth=0.6, zorder=zorder + 0.1)
-            ax.add_patch(prop)
-            self.stems.append(stem)
-            self.props.append(prop)
-        for _ in range(2):
-            arrow = FancyArrowPatch((0.0, 0.0), (0.0, 0.0), arrowstyle="-|>", mutation_scale=9.0, shrinkA=0.0,
-                                    shrinkB=0.0, linewidth=1.3, color=thrust_color, alpha=alpha, zorder=zorder + 0.2)
-            ax.add_patch(arrow)
-            self.arrows.append(arrow)
+        self.stems = [Line2D([], [], color=color, alpha=alpha, linewidth=0.5 * linewidth, solid_capstyle="butt",
+                             zorder=zorder) for _ in range(2)]  # rotor 1 at +r along the arm, rotor 2 at -r
+        self.props = [Ellipse((0.0, 0.0), width=0.9 * self.half, height=0.16 * self.half, facecolor=color,
+                              edgecolor=color, alpha=0.55 * alpha, linewidth=0.6, zorder=zorder + 0.1)
+                      for _ in range(2)]
+        self.arrows = [FancyArrowPatch((0.0, 0.0), (0.0, 0.0), arrowstyle="-|>", mutation_scale=9.0, shrinkA=0.0,
+                                       shrinkB=0.0, linewidth=1.3, color=thrust_color, alpha=alpha,
+                                       zorder=zorder + 0.2) for _ in range(2)]
         self.artists: list[Artist] = [self.body, self.stems[0], self.props[0], self.stems[1], self.props[1],
                                       *self.arrows]
+        self.update(state, control)  # placed before they are added, so the data limits hold the glyph
+        for artist in self.artists:
+            if isinstance(artist, Line2D):
+                ax.add_line(artist)
+            else:
+                ax.add_patch(artist)
 
     def update(self, state: np.ndarray, control: np.ndarray | None = None) -> list[Artist]:
         """Move the glyph to ``state`` with the thrusts ``control`` (no arrows without it); returns its artists."""
@@ -160,9 +159,8 @@ class QuadrotorGlyph:
             length = np.nan if u is None else self.full * u[k] / self.u_max
             shown = bool(np.isfinite(length) and length > 1e-9)
             arrow.set_visible(shown)
-            if shown:
-                start = hub + 0.5 * mast * up
-                arrow.set_positions(tuple(start), tuple(start + length * up))
+            start = hub + 0.5 * mast * up
+            arrow.set_positions(tuple(start), tuple(start + (length if shown else 0.0) * up))
         return self.artists
 
 

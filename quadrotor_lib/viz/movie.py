@@ -26,42 +26,60 @@ __all__ = ["render_frames", "save_animations", "save_frames", "save_gif", "save_
 
 def render_frames(anim: manimation.FuncAnimation, frames: list | None = None, dpi: float | None = None
                   ) -> Iterator[Image.Image]:
-    """The RGBA images of ``frames`` (default: all) of a :class:`~matplotlib.animation.FuncAnimation` whose
-    function returns the artists it changes, at ``dpi`` (default the figure's).
+    """The RGBA images of ``frames`` (default: all) of a :class:`~matplotlib.animation.FuncAnimation`, at ``dpi``
+    (default the figure's): the pixels :meth:`~matplotlib.figure.Figure.savefig` gives for each frame.
 
-    The figure is drawn once without the changed artists and every artist of their axes drawn after them
-    (zorder at least theirs); each frame restores that background and draws those artists in the order a
-    full draw would, so the pixels are the same as a full redraw's (figure-level artists must not overlap them).
+    When the animation's function returns the artists it changes, all in one axes (as
+    :func:`~quadrotor_lib.viz.animation.animate_robot`'s does), the figure is drawn once without them and
+    every artist of that axes drawn after them (zorder at least theirs), and each frame restores that
+    background and draws those artists in the order a full draw would (figure-level artists must not
+    overlap them); otherwise every frame is a full ``savefig``.
     """
     fig = anim._fig
     frames = list(anim.new_frame_seq()) if frames is None else frames
-    canvas = FigureCanvasAgg(fig) if not isinstance(fig.canvas, FigureCanvasAgg) else fig.canvas
-    old_dpi = fig.dpi
     anim._draw_was_started = True  # rendered here: no "deleted without rendering" warning
+    changed = anim._func(frames[0], *anim._args)
+    axes = {a.axes for a in changed} if isinstance(changed, list | tuple) and changed else set()
+    if len(axes) != 1 or None in axes:
+        yield from _full_frames(anim, frames, dpi)
+        return
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    old_dpi, ax = fig.dpi, axes.pop()
+    zmin = min(a.get_zorder() for a in changed)
+    above = [a for a in ax.get_children() if a is not ax.patch and a.get_zorder() >= zmin]
+    flags = [a.get_animated() for a in above]
     try:
         if dpi is not None:
             fig.dpi = dpi
-        changed = anim._func(frames[0], *anim._args)
-        ax = changed[0].axes
-        zmin = min(a.get_zorder() for a in changed)
-        above = [a for a in ax.get_children() if a is not ax.patch and a.get_zorder() >= zmin]
-        flags = [a.get_animated() for a in above]
         for a in above:
             a.set_animated(True)
-        try:
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+        for frame in frames:
+            anim._func(frame, *anim._args)
+            canvas.restore_region(background)
+            renderer = canvas.get_renderer()
+            for a in sorted((a for a in ax.get_children() if a.get_animated()), key=lambda a: a.get_zorder()):
+                a.draw(renderer)
+            yield Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1).copy()
+    finally:
+        for a, flag in zip(above, flags, strict=True):
+            a.set_animated(flag)
+        fig.dpi = old_dpi
+
+
+def _full_frames(anim: manimation.FuncAnimation, frames: list, dpi: float | None) -> Iterator[Image.Image]:
+    """Each frame drawn in full (any animation function)."""
+    fig = anim._fig
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    old_dpi = fig.dpi
+    try:
+        if dpi is not None:
+            fig.dpi = dpi
+        for frame in frames:
+            anim._func(frame, *anim._args)
             canvas.draw()
-            background = canvas.copy_from_bbox(fig.bbox)
-            for frame in frames:
-                anim._func(frame, *anim._args)
-                canvas.restore_region(background)
-                renderer = canvas.get_renderer()
-                for a in sorted((a for a in ax.get_children() if a.get_animated()), key=lambda a: a.get_zorder()):
-                    a.draw(renderer)
-                yield Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0,
-                                       1).copy()
-        finally:
-            for a, flag in zip(above, flags, strict=True):
-                a.set_animated(flag)
+            yield Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1).copy()
     finally:
         fig.dpi = old_dpi
 
@@ -110,7 +128,8 @@ def _writer_target(path: str | Path) -> Path:
 
 
 def save_gif(anim: manimation.Animation, path: str | Path, fps: float | None = None, dpi: float | None = None) -> Path:
-    """Save ``anim`` as an animated GIF with :class:`~matplotlib.animation.PillowWriter`.
+    """Save ``anim`` as an animated GIF, its frames by :func:`render_frames`, written as
+    :class:`~matplotlib.animation.PillowWriter` writes them.
 
     The output is deterministic: the same animation gives a byte-identical file.
 
@@ -131,6 +150,9 @@ def save_gif(anim: manimation.Animation, path: str | Path, fps: float | None = N
     Path
     """
     out = _writer_target(path)
+    if not isinstance(anim, manimation.FuncAnimation):
+        anim.save(out, writer=manimation.PillowWriter(fps=_fps(anim, fps)), dpi=dpi)
+        return out
     images = [im if im.getextrema()[3][0] < 255 else im.convert("RGB") for im in render_frames(anim, dpi=dpi)]
     images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / _fps(anim, fps)), loop=0)
     return out
