@@ -16,6 +16,19 @@ def push_only_bound(scale: float) -> float:
     return float(altitude_backoff(PushModel.course().scaled(scale), steps=250)[-1])
 
 
+def _finish(fig, axes, stem: Path) -> None:
+    """8 pt ticks and labels on ``axes``; ``stem``.pdf and ``stem``.png (byte-reproducible); the figure closed."""
+    import matplotlib.pyplot as plt
+
+    for ax in axes:
+        ax.tick_params(labelsize=8)
+        ax.xaxis.label.set_size(8)
+        ax.yaxis.label.set_size(8)
+    fig.savefig(stem.with_suffix(".pdf"), metadata={"CreationDate": None})
+    fig.savefig(stem.with_suffix(".png"), dpi=150, metadata={"Software": None})
+    plt.close(fig)
+
+
 def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
     """Deepest point of every run against push scale, with the single-push bound; drop after the
     last push against the least possible drop from the same state."""
@@ -47,13 +60,7 @@ def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
     ax2.plot([0, top], [0, top], "k-", linewidth=0.8, label="drop = least possible drop")
     ax2.set(xlabel="least possible drop after the last push [m]", ylabel="drop to the lowest point [m]")
     ax2.legend(fontsize=7, loc="upper right")
-    for ax in (ax1, ax2):
-        ax.tick_params(labelsize=8)
-        ax.xaxis.label.set_size(8)
-        ax.yaxis.label.set_size(8)
-    fig.savefig(out / "robustness_excursions.pdf", metadata={"CreationDate": None})
-    fig.savefig(out / "robustness_excursions.png", dpi=150, metadata={"Software": None})
-    plt.close(fig)
+    _finish(fig, (ax1, ax2), out / "robustness_excursions")
 
 
 def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> None:
@@ -73,12 +80,7 @@ def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> N
     ax.set_yscale("log")  # the two studies have different sizes
     ax.set(xlabel="lowest altitude of the run, $\\min_i p_{y,i}$ [mm]", ylabel="runs (log scale)")
     ax.legend(fontsize=8)
-    ax.tick_params(labelsize=8)
-    ax.xaxis.label.set_size(8)
-    ax.yaxis.label.set_size(8)
-    fig.savefig(out / "robustness_bonus_altitude.pdf", metadata={"CreationDate": None})
-    fig.savefig(out / "robustness_bonus_altitude.png", dpi=150, metadata={"Software": None})
-    plt.close(fig)
+    _finish(fig, (ax,), out / "robustness_bonus_altitude")
 
 
 def plot_sweep(out: Path, sweep_rows) -> None:
@@ -108,11 +110,5 @@ def plot_sweep(out: Path, sweep_rows) -> None:
     handles = axes[2].get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
     axes[2].legend(handles, [h.get_label() for h in handles], fontsize=6, loc="lower center", bbox_to_anchor=(0.5, 1.0),
                    frameon=False)
-    for ax in (*axes, ax2):
-        ax.tick_params(labelsize=8)
-        ax.xaxis.label.set_size(8)
-        ax.yaxis.label.set_size(8)
-    fig.savefig(out / "robustness_sweep.pdf", metadata={"CreationDate": None})
-    fig.savefig(out / "robustness_sweep.png", dpi=150, metadata={"Software": None})
-    plt.close(fig)
+    _finish(fig, (*axes, ax2), out / "robustness_sweep")
 

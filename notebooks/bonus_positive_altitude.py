@@ -61,11 +61,8 @@ max_multiplier = np.abs(bounded.state_bound_multipliers[2:, 2]).max()
 print(f"largest |multiplier| of p_y >= 0 (k >= 2): {max_multiplier:.1f}")
 
 # %% tags=["nbval-ignore-output"]
-t = np.arange(problem.horizon + 1) * params.dt
-fig = viz.plot_states_controls(t, bounded.states, bounded.controls, reference=problem.x_ref,
-                               reference_label="geometric reference",
-                               u_ref=problem.u_ref, params=params, title="Bonus: optimal looping with $p_y \\geq 0$",
-                               label="plan, $p_y \\geq 0$")
+fig = viz.plot_plan(bounded, problem, params, title="Bonus: optimal looping with $p_y \\geq 0$",
+                    label="plan, $p_y \\geq 0$")
 viz.save_figure(fig, "bonus_states_controls", FIG)
 viz.show_figure(fig)
 

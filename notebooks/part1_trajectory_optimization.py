@@ -126,11 +126,7 @@ viz.show_figure(fig)
 # ## States and controls against time
 
 # %% tags=["nbval-ignore-output"]
-t = np.arange(problem.horizon + 1) * params.dt
-fig = viz.plot_states_controls(t, result.states, result.controls, reference=problem.x_ref,
-                               reference_label="geometric reference",
-                               u_ref=problem.u_ref, params=params, title="Part 1: optimal looping",
-                               label="plan (SQP optimum)")
+fig = viz.plot_plan(result, problem, params, title="Part 1: optimal looping", label="plan (SQP optimum)")
 viz.save_figure(fig, "part1_states_controls", FIG)
 viz.show_figure(fig)
 

@@ -35,7 +35,7 @@ from .movie import render_frames, save_animations, save_frames, save_gif, save_m
 from .path import plot_path
 from .save import save_figure
 from .solve_times import plot_solve_times
-from .states import plot_states_controls
+from .states import plot_plan, plot_states_controls
 from .style import COLORS, OKABE_ITO, STYLE, apply_style, control_label, freeze_layout, state_label, style_context
 from .tables import fmt, macro_value, markdown_table, tex_escape, tex_num, tex_tabular, write_csv
 
@@ -51,6 +51,7 @@ __all__ = [
     "check_time_major",
     "positions",
     "plot_states_controls",
+    "plot_plan",
     "plot_convergence",
     "plot_path",
     "plot_solve_times",

@@ -23,7 +23,7 @@ from .style import (
     style_context,
 )
 
-__all__ = ["plot_states_controls"]
+__all__ = ["plot_plan", "plot_states_controls"]
 
 #: State indices of the pushed components (v_x, v_y, omega), in the order of ``pushes`` columns.
 PUSHED_PANELS = (1, 3, 5)
@@ -175,3 +175,15 @@ def plot_states_controls(
             fig.suptitle(title)
         freeze_layout(fig)
     return fig
+
+
+def plot_plan(result: Any, problem: Any, params: QuadrotorParams | None = None, *, title: str | None = None,
+              label: str = "plan", reference_label: str = "geometric reference") -> Figure:
+    """:func:`plot_states_controls` of a plan (an :class:`~quadrotor_lib.solver.SQPResult`) against time, with its
+    problem's state and control references."""
+    p = check_params(params)
+    t = np.arange(problem.horizon + 1) * p.dt
+    return plot_states_controls(t, result.states, result.controls, reference=problem.x_ref,
+                                reference_label=reference_label, u_ref=problem.u_ref, params=p, title=title,
+                                label=label)
+
