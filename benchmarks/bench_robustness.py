@@ -42,7 +42,6 @@ from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
 from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import RunSpec, map_chunks, run_one, run_study, summarize
-from quadrotor_lib.solver.faults import random_qp_failures
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 HORIZONS = (10, 25, 50, 100)
@@ -58,16 +57,6 @@ def _raw_and_wrapped(plan, kwargs: dict, seeds: tuple[int, ...]):
         raw, f_raw = run_one(ctrl, RunSpec(s))
         wrapped, f_wrap = run_one(ctrl, RunSpec(s, wrapped=True))
         out.append((raw, wrapped, float(np.abs(f_raw.controls - f_wrap.controls).max())))
-    return out
-
-
-def _with_faults(plan, kwargs: dict, seeds: tuple[int, ...]):
-    ctrl = MPCController(plan, **kwargs)
-    out = []
-    for s in seeds:
-        with random_qp_failures(FAULT_RATE, seed=10_000 + s) as faults:
-            record, _ = run_one(ctrl, RunSpec(s))
-        out.append((record, faults.injected, faults.calls))
     return out
 
 
@@ -191,10 +180,10 @@ def main(argv=None) -> dict:
             per_run += [{"study": _floor_label(a), **r.flat()} for r in floor]
         print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
         for key in ("part2", "bonus"):
-            res = map_chunks(_with_faults, arrays[key], kwargs[key], range(n_fault), executor=pool)
-            recs = [r for r, _, _ in res]
-            injected = sum(i for _, i, _ in res)
-            calls = sum(c for _, _, c in res)
+            recs = run_study(arrays[key], [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n_fault)],
+                             executor=pool, **kwargs[key])
+            injected = sum(r.faults["injected"] for r in recs)
+            calls = sum(r.faults["calls"] for r in recs)
             rows.append(_row(f"{key} with {FAULT_RATE:.0%} QP failures", recs,
                              {"injected_failures": injected, "qp_calls": calls}))
             per_run += [{"study": f"{key} faults", **r.flat()} for r in recs]

@@ -25,6 +25,9 @@ from .mpc import MPCController
 from .parallel import map_chunks
 from .simulator import Flight, WrappedAngle, fly
 from .solver import SQPResult
+from .solver.faults import random_qp_failures
+
+FAULT_SEED_OFFSET = 10_000  # the fault stream of run ``seed`` is seeded FAULT_SEED_OFFSET + seed
 
 __all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "map_chunks", "robustness_study", "sweep", "summarize"]
 
@@ -51,6 +54,9 @@ class RunSpec:
         ``(n, c)``: the ``n``-th push of the run (0 = the first) is ``c`` times the push bound
         instead of a random draw (e.g. a corner of the push box, ``c`` in {-1, 1}³); the other
         pushes are those of ``seed``.
+    qp_failure_rate : float
+        Share of the QP solves that fail (:func:`~quadrotor_lib.solver.faults.random_qp_failures`,
+        seeded ``FAULT_SEED_OFFSET + seed``); 0: none.
     """
 
     seed: int
@@ -60,6 +66,7 @@ class RunSpec:
     duration: float = 10.0
     disturbance: bool = True
     forced_push: tuple[int, tuple[float, float, float]] | None = None
+    qp_failure_rate: float = 0.0
 
 
 class _ForcedPushRng:
@@ -103,8 +110,9 @@ class RunRecord:
     flight (completed, settled, errors), ``excursion`` its :class:`~quadrotor_lib.metrics.PushExcursion`,
     ``stats`` the controller's :meth:`MPCStats.summary() <quadrotor_lib.receding_horizon.MPCStats.summary>`
     (solve times, failures, recovery-mode steps), ``thrust`` the range of the applied thrusts and whether the
-    flight stayed finite. :meth:`flat` gives the flat record (the CSV columns); its names also read as
-    attributes (``record.rms_tracking_error``, ``record.deepest_push_vy``, ``record.qp_failures``, ...).
+    flight stayed finite, ``faults`` the injected QP failures and the QP calls (runs with faults only).
+    :meth:`flat` gives the flat record (the CSV columns); its names also read as attributes
+    (``record.rms_tracking_error``, ``record.deepest_push_vy``, ``record.qp_failures``, ...).
     """
 
     spec: RunSpec
@@ -112,6 +120,7 @@ class RunRecord:
     excursion: PushExcursion
     stats: dict
     thrust: dict
+    faults: dict | None = None  # injected failures and QP calls of a run with qp_failure_rate > 0
 
     def __getattr__(self, name: str):
         if name in _PART:
@@ -135,7 +144,13 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     pushes = PushModel.course(p, spec.push_scale) if spec.disturbance else None
     law = WrappedAngle(controller) if spec.wrapped else controller
     rng = _ForcedPushRng(spec.seed, *spec.forced_push) if spec.forced_push is not None else None
-    flight = fly(np.zeros(NX), law, steps, pushes=pushes, seed=spec.seed, rng=rng, params=p)
+    faults = None
+    if spec.qp_failure_rate > 0:
+        with random_qp_failures(spec.qp_failure_rate, seed=FAULT_SEED_OFFSET + spec.seed) as counter:
+            flight = fly(np.zeros(NX), law, steps, pushes=pushes, seed=spec.seed, rng=rng, params=p)
+        faults = {"injected": counter.injected, "calls": counter.calls}
+    else:
+        flight = fly(np.zeros(NX), law, steps, pushes=pushes, seed=spec.seed, rng=rng, params=p)
     z, u = flight.states, flight.controls
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
@@ -143,8 +158,8 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     thrust = {"u_min": float(u.min()), "u_max": float(u.max()),
               "finite": bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u)))}
     spec = RunSpec(int(spec.seed), float(spec.push_scale), int(spec.horizon), bool(spec.wrapped), spec.duration,
-                   spec.disturbance, spec.forced_push)
-    record = RunRecord(spec, m, e, s, thrust)
+                   spec.disturbance, spec.forced_push, float(spec.qp_failure_rate))
+    record = RunRecord(spec, m, e, s, thrust, faults)
     return record, flight
 
 
@@ -205,6 +220,13 @@ def _values(value, name: str, check) -> list:
     return [check(v, name) for v in values]
 
 
+def _rate(value, name: str) -> float:
+    rate = check_real(value, name, minimum=0.0)
+    if rate > 1.0:
+        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+    return rate
+
+
 def sweep(
     plan: SQPResult | tuple[np.ndarray, np.ndarray],
     seeds: Iterable[int] = range(100),
@@ -212,6 +234,7 @@ def sweep(
     push_scale: float | Sequence[float] = 1.0,
     horizon: int | Sequence[int] = 50,
     wrapped: bool | Sequence[bool] = False,
+    qp_failure_rate: float | Sequence[float] = 0.0,
     duration: float = 10.0,
     disturbance: bool = True,
     executor: Executor | None = None,
@@ -220,14 +243,15 @@ def sweep(
     **controller_kwargs,
 ) -> list[RunRecord]:
     """The disturbed looping flown once per seed (default seeds 0..99) for every combination of push scale,
-    horizon and wrapped angle (each a scalar or a sequence), in that order; see :func:`run_study`. Group
-    the records with :func:`summarize`. ``robustness_study`` is the same function."""
+    horizon, wrapped angle and QP failure rate (each a scalar or a sequence), in that order; see
+    :func:`run_study`. Group the records with :func:`summarize`. ``robustness_study`` is the same function."""
     seeds = [int(s) for s in seeds]
     scales = _values(push_scale, "push_scale", lambda v, n: float(check_real(v, n, minimum=0.0)))
     horizons = _values(horizon, "horizon", check_positive_int)
     wraps = _values(wrapped, "wrapped", lambda v, n: bool(v))
-    specs = [RunSpec(s, a, n, w, float(duration), bool(disturbance))
-             for a in scales for n in horizons for w in wraps for s in seeds]
+    rates = _values(qp_failure_rate, "qp_failure_rate", _rate)
+    specs = [RunSpec(s, a, n, w, float(duration), bool(disturbance), qp_failure_rate=f)
+             for a in scales for n in horizons for w in wraps for f in rates for s in seeds]
     return run_study(plan, specs, executor=executor, processes=processes, progress=progress, **controller_kwargs)
 
 

@@ -102,3 +102,14 @@ def test_a_forced_push_replaces_one_draw_and_keeps_the_others(plan):
     np.testing.assert_array_equal(forced.pushes[steps[1]], [1.0, -1.0, 1.0])
     np.testing.assert_array_equal(forced.pushes[steps[0]], free.pushes[steps[0]])
     np.testing.assert_array_equal(forced.pushes[steps[2:]], free.pushes[steps[2:]])
+
+
+def test_a_sweep_over_qp_failure_rates_injects_faults_reproducibly(plan):
+    records = sweep(plan, [0], qp_failure_rate=(0.0, 0.2), processes=1, duration=2.0)
+    clean, faulty = records
+    assert clean.faults is None and clean.qp_failures == 0
+    assert faulty.faults["injected"] > 0 and faulty.qp_failures == faulty.faults["injected"]
+    again = sweep(plan, [0], qp_failure_rate=0.2, processes=1, duration=2.0)[0]
+    assert again.faults == faulty.faults and again.flat()["u_max"] == faulty.flat()["u_max"]
+    with pytest.raises(ValueError, match="qp_failure_rate"):
+        sweep(plan, [0], qp_failure_rate=1.5, processes=1)
