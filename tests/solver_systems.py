@@ -24,6 +24,7 @@ __all__ = [
     "benchmark_systems",
     "DI_A", "DI_B", "DI_Q", "DI_R", "DI_DT", "DI_N", "DI_QN", "DI_UMAX", "PD_N", "PD_UMAX",
     "di_dynamics", "di_jacobians", "di_x_ref", "di_zero_hessian", "double_integrator",
+    "double_integrator_with_speed_limit",
     "pendulum", "pendulum_dynamics", "pendulum_jacobians", "pendulum_hessian",
     "cartpole", "cartpole_dynamics", "cartpole_jacobians", "cartpole_hessian", "finite_difference_jacobians",
 ]
@@ -76,6 +77,13 @@ def double_integrator(**overrides) -> OptimalControlProblem:
     )
     data.update(overrides)
     return OptimalControlProblem(**data)
+
+
+def double_integrator_with_speed_limit(**overrides) -> OptimalControlProblem:
+    """The double integrator with a speed limit of 0.4, active in the middle of the manoeuvre."""
+    x_max = np.full((DI_N + 1, 2), np.inf)
+    x_max[:, 1] = 0.4
+    return double_integrator(x_max=x_max, **overrides)
 
 
 def finite_difference_jacobians(dynamics, nx: int, nu: int, h: float = 1e-6):

@@ -1,4 +1,4 @@
-"""The report checks (tools/check_numbers.py, tools/report.py) and the figure helpers the report embeds."""
+"""The report checks: tools/check_numbers.py (no result typed by hand) and tools/report.py (build, inputs, log)."""
 
 import importlib.util
 import sys
@@ -7,11 +7,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-
-from quadrotor_lib import viz  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -105,42 +101,3 @@ def test_report_inputs_include_the_animations_and_no_frame_is_committed():
 
 
 # ---------------------------------------------------------------- figures the report embeds
-def test_push_arrows_on_the_velocity_panels():
-    t = np.arange(6) * 0.04
-    x = np.zeros((6, 6))
-    u = np.full((5, 2), 2.45)
-    w = np.zeros((5, 3))
-    w[1] = (0.5, -0.2, 0.0)
-    fig = viz.plot_states_controls(t, x, u, pushes=w)
-    arrows = {i: [a for a in ax.texts if a.arrow_patch is not None] for i, ax in enumerate(fig.axes[:6])}
-    assert [len(arrows[i]) for i in range(6)] == [0, 1, 0, 1, 0, 0]  # v_x and v_y pushed, omega not
-    (a,) = arrows[1]
-    assert a.xy == pytest.approx((t[2], 0.0)) and a.xyann == pytest.approx((t[2], -0.5))
-    assert any("push" in text.get_text() for text in fig.legends[0].get_texts())
-    plt.close(fig)
-    with pytest.raises(ValueError):
-        viz.plot_states_controls(t, x, u, pushes=np.zeros((5, 2)))
-
-
-def test_save_frames_and_unpack_frames_are_reproducible(tmp_path):
-    x = np.zeros((26, 6))
-    x[:, 0] = np.linspace(0.0, 1.0, 26)
-    anim = viz.animate_robot(x, np.full((25, 2), 2.45), dt=0.04, fps_max=25.0, hover_speedup=1,
-                             figsize=(3.0, 2.5))
-    gif = tmp_path / "anim_frames.gif"
-    n, fps = viz.save_frames(anim, gif, max_frames=5, dpi=40)
-    assert n == 5 and fps == pytest.approx(5 / (26 * 0.04))
-    first = gif.read_bytes()
-    assert viz.save_frames(anim, gif, max_frames=5, dpi=40)[0] == 5 and gif.read_bytes() == first
-    out = tmp_path / "frames"
-    out.mkdir()
-    (out / "frame-999.png").write_bytes(b"stale")
-    paths = viz.unpack_frames(gif, out)
-    assert [p.name for p in paths] == [f"frame-{k:03d}.png" for k in range(5)]
-    assert sorted(out.glob("frame-*.png")) == paths  # the stale frame is gone
-    pngs = [p.read_bytes() for p in paths]
-    assert [p.read_bytes() for p in viz.unpack_frames(gif, out)] == pngs
-    assert len(set(pngs)) == 5  # the body moves: every frame differs
-    plt.close("all")
-    with pytest.raises(ValueError, match="max_frames"):
-        viz.save_frames(anim, gif, max_frames=0)

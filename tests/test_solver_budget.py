@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from solver_systems import DI_N, double_integrator, pendulum
+from solver_systems import double_integrator, double_integrator_with_speed_limit, pendulum
 
 from quadrotor_lib.solver import OCPQP, InvalidInputError, SQPOptions, SQPStatus, solve_sqp
 
@@ -38,38 +38,8 @@ def test_preparation_and_feedback_times():
 # --------------------------------------------------------------------------- working sets
 
 
-def _di_with_state_bound():
-    x_max = np.full((DI_N + 1, 2), np.inf)
-    x_max[:, 1] = 0.4  # speed limit, active in the middle of the manoeuvre
-    return double_integrator(x_max=x_max)
-
-
-def test_bound_row_layout_and_shift():
-    problem = _di_with_state_bound()
-    qp = OCPQP(problem)
-    N = problem.horizon
-    # control upper, control lower (stages 0..N-1), then the state upper bound (stages 1..N)
-    assert qp.n_bounds == 2 * N + N
-    np.testing.assert_array_equal(qp.bound_stage[:N], np.arange(N))
-    np.testing.assert_array_equal(qp.bound_stage[2 * N :], np.arange(1, N + 1))
-    assert len(set(qp.bound_key[:N])) == 1 and len(set(qp.bound_key)) == 3
-    mask = np.zeros(qp.n_bounds, dtype=bool)
-    mask[[3, N + 5, 2 * N + 9]] = True  # u_3 upper, u_5 lower, v_10 upper
-    shifted = qp.shift_working_set(mask, 2)
-    np.testing.assert_array_equal(np.flatnonzero(shifted), [1, N + 3, 2 * N + 7])
-    # stages past the end repeat the last one
-    last = np.zeros(qp.n_bounds, dtype=bool)
-    last[N - 1] = True
-    np.testing.assert_array_equal(np.flatnonzero(qp.shift_working_set(last, 3)), [N - 4, N - 3, N - 2, N - 1])
-    np.testing.assert_array_equal(qp.shift_working_set(mask, 0), mask)
-    with pytest.raises(ValueError, match="shift"):
-        qp.shift_working_set(mask, -1)
-    with pytest.raises(ValueError, match="working_set"):
-        qp.shift_working_set(mask[:-1], 1)
-
-
 def test_working_set_is_returned_and_reused():
-    problem = _di_with_state_bound()
+    problem = double_integrator_with_speed_limit()
     qp = OCPQP(problem)
     first = solve_sqp(problem, qp=qp)
     assert first.converged

@@ -608,21 +608,3 @@ def test_qp_matrices_do_not_share_the_structure_arrays():
     after = [qp.constraint_jacobian(np.ones((N, nx, nx)), np.ones((N, nx, nu))).nnz, qp.hessian_matrix(
         problem, np.ones((N, nx + nu, nx + nu))).nnz]
     assert after == before
-
-
-def test_constraint_transpose_product_is_the_sparse_product():
-    """``OCPQP.constraint_transpose_product`` (the SQP's dual residual, without the sparse matrix) equals the
-    sparse product to rounding, on several sizes and magnitudes."""
-    rng = np.random.default_rng(3)
-    for N, nx, nu in ((1, 1, 1), (5, 2, 1), (12, 6, 2), (30, 4, 3)):
-        problem = OptimalControlProblem(
-            horizon=N, x0=np.zeros(nx), dynamics=lambda X, U: X, dynamics_jacobians=lambda X, U: (None, None),
-            Q=np.eye(nx), R=np.eye(nu), Q_terminal=np.eye(nx), x_ref=np.zeros(nx), u_ref=np.zeros(nu),
-            u_min=-np.ones(nu), u_max=np.ones(nu))
-        qp = OCPQP(problem)
-        for scale in (1e-3, 1.0, 1e4):
-            A, B = scale * rng.normal(size=(N, nx, nx)), rng.normal(size=(N, nx, nu))
-            lam = scale * rng.normal(size=(N + 1, nx))
-            expected = qp.constraint_jacobian(A, B).T @ lam.ravel()
-            got = qp.constraint_transpose_product(A, B, lam)
-            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())

@@ -172,3 +172,20 @@ def test_show_figure_displays_once_and_closes(trajectory, monkeypatch):
     assert viz.show_figure(fig) is None
     assert len(shown) == 1 and shown[0].format == "png"
     assert not plt.fignum_exists(fig.number)
+
+
+def test_push_arrows_on_the_velocity_panels():
+    t = np.arange(6) * 0.04
+    x = np.zeros((6, 6))
+    u = np.full((5, 2), 2.45)
+    w = np.zeros((5, 3))
+    w[1] = (0.5, -0.2, 0.0)
+    fig = viz.plot_states_controls(t, x, u, pushes=w)
+    arrows = {i: [a for a in ax.texts if a.arrow_patch is not None] for i, ax in enumerate(fig.axes[:6])}
+    assert [len(arrows[i]) for i in range(6)] == [0, 1, 0, 1, 0, 0]  # v_x and v_y pushed, omega not
+    (a,) = arrows[1]
+    assert a.xy == pytest.approx((t[2], 0.0)) and a.xyann == pytest.approx((t[2], -0.5))
+    assert any("push" in text.get_text() for text in fig.legends[0].get_texts())
+    plt.close(fig)
+    with pytest.raises(ValueError):
+        viz.plot_states_controls(t, x, u, pushes=np.zeros((5, 2)))

@@ -204,3 +204,27 @@ def test_a_drawn_glyph_is_inside_the_autoscaled_view():
     ax.autoscale_view()
     assert ax.get_xlim()[0] > 4.0 and ax.get_ylim()[0] > 4.0
     plt.close(fig)
+
+
+def test_save_frames_and_unpack_frames_are_reproducible(tmp_path):
+    x = np.zeros((26, 6))
+    x[:, 0] = np.linspace(0.0, 1.0, 26)
+    anim = viz.animate_robot(x, np.full((25, 2), 2.45), dt=0.04, fps_max=25.0, hover_speedup=1,
+                             figsize=(3.0, 2.5))
+    gif = tmp_path / "anim_frames.gif"
+    n, fps = viz.save_frames(anim, gif, max_frames=5, dpi=40)
+    assert n == 5 and fps == pytest.approx(5 / (26 * 0.04))
+    first = gif.read_bytes()
+    assert viz.save_frames(anim, gif, max_frames=5, dpi=40)[0] == 5 and gif.read_bytes() == first
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "frame-999.png").write_bytes(b"stale")
+    paths = viz.unpack_frames(gif, out)
+    assert [p.name for p in paths] == [f"frame-{k:03d}.png" for k in range(5)]
+    assert sorted(out.glob("frame-*.png")) == paths  # the stale frame is gone
+    pngs = [p.read_bytes() for p in paths]
+    assert [p.read_bytes() for p in viz.unpack_frames(gif, out)] == pngs
+    assert len(set(pngs)) == 5  # the body moves: every frame differs
+    plt.close("all")
+    with pytest.raises(ValueError, match="max_frames"):
+        viz.save_frames(anim, gif, max_frames=0)
