@@ -34,6 +34,21 @@ PACKAGES = ("numpy", "scipy", "qpsolvers", "clarabel", "osqp", "piqp", "proxsuit
 
 
 # ----------------------------------------------------------------------------- output directory
+def command_line(doc: str, argv, name: str, quick: str, *options: tuple[str, dict]):
+    """The command line of a benchmark script: ``--quick`` (help ``quick``), the script's ``options`` (flag,
+    ``add_argument`` keywords), ``--output-dir``; returns the parsed arguments and the output folder
+    (:func:`output_directory`, temporary folders named after ``name``)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help=quick)
+    for flag, kwargs in options:
+        ap.add_argument(flag, **kwargs)
+    ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
+    args = ap.parse_args(argv)
+    return args, output_directory(args.quick, args.output_dir, f"{name}_")
+
+
 def output_directory(quick: bool, explicit: str | None, prefix: str) -> Path:
     """``explicit`` if given, a fresh temporary folder for ``--quick``, else benchmarks/results."""
     if explicit:

@@ -23,7 +23,6 @@ seeds on a heavier vehicle (m = 0.6 kg, its own plan) at 2.5 and at 1.
 
 from __future__ import annotations
 
-import argparse
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -179,14 +178,11 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run: 2 seeds, output to a temporary folder")
-    ap.add_argument("--seeds", type=int, default=None, help="seeds per variant and scale (default 150, quick 4)")
-    ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
-    ap.add_argument("--replot", action="store_true", help="rewrite the outputs from the CSV of a previous run")
-    args = ap.parse_args(argv)
+    args, out = bc.command_line(
+        __doc__, argv, "bench_excursions", "smoke run: 2 seeds, output to a temporary folder",
+        ("--seeds", {"type": int, "default": None, "help": "seeds per variant and scale (default 150, quick 4)"}),
+        ("--replot", {"action": "store_true", "help": "rewrite the outputs from the CSV of a previous run"}))
     seeds = args.seeds or (2 if args.quick else 150)
-    out = bc.output_directory(args.quick, args.output_dir, "bench_excursions_")
     t0 = time.perf_counter()
     if args.replot:  # presentation only: the records, wall time and machine of the last run, re-read
         import csv

@@ -21,7 +21,6 @@ The many-seed studies are in :mod:`bench_robustness`.
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -241,11 +240,7 @@ def median_round(rounds: list[dict]) -> dict:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run, output to a temporary folder")
-    ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
-    args = ap.parse_args(argv)
-    out = bc.output_directory(args.quick, args.output_dir, "bench_mpc_")
+    args, out = bc.command_line(__doc__, argv, "bench_mpc", "smoke run, output to a temporary folder")
     info = bc.machine_info()
     p = QuadrotorParams()
     plan = solve_looping(p)

@@ -29,7 +29,6 @@ Dask client's executor to :func:`quadrotor_lib.robustness.run_study` for a clust
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -91,28 +90,26 @@ def _row(label: str, records, extra: dict | None = None) -> dict:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run: a few seeds, output to a temporary folder")
-    ap.add_argument("--seeds", type=int, default=None, help="seeds of the main studies (default 1000, quick 2)")
-    ap.add_argument("--bonus-seeds", type=int, default=None, help="seeds of the Bonus main study (default: --seeds)")
-    ap.add_argument("--sweep-seeds", type=int, default=None, help="seeds per sweep point (default 150, quick 1)")
-    ap.add_argument("--fault-seeds", type=int, default=None, help="seeds of the fault study (default 200, quick 1)")
-    ap.add_argument("--guarantee-seeds", type=int, default=None,
-                    help="seeds of the Bonus altitude study (default 5000, quick 3)")
-    ap.add_argument("--corner-seeds", type=int, default=None,
-                    help="background seeds of the corner-push runs (default 3, quick 1)")
-    ap.add_argument("--processes", type=int, default=2)
-    ap.add_argument("--replot", action="store_true",
-                    help="only rewrite tables, figures and macros from the CSV files of --output-dir")
-    ap.add_argument("--output-dir", default=None)
-    args = ap.parse_args(argv)
+    def seeds(help_text: str) -> dict:
+        return {"type": int, "default": None, "help": help_text}
+
+    args, out = bc.command_line(
+        __doc__, argv, "bench_robustness", "smoke run: a few seeds, output to a temporary folder",
+        ("--seeds", seeds("seeds of the main studies (default 1000, quick 2)")),
+        ("--bonus-seeds", seeds("seeds of the Bonus main study (default: --seeds)")),
+        ("--sweep-seeds", seeds("seeds per sweep point (default 150, quick 1)")),
+        ("--fault-seeds", seeds("seeds of the fault study (default 200, quick 1)")),
+        ("--guarantee-seeds", seeds("seeds of the Bonus altitude study (default 5000, quick 3)")),
+        ("--corner-seeds", seeds("background seeds of the corner-push runs (default 3, quick 1)")),
+        ("--processes", {"type": int, "default": 2}),
+        ("--replot", {"action": "store_true",
+                      "help": "only rewrite tables, figures and macros from the CSV files of --output-dir"}))
     n_main = args.seeds or (2 if args.quick else 1000)
     n_bonus = args.bonus_seeds or n_main
     n_sweep = args.sweep_seeds or (1 if args.quick else 150)
     n_fault = args.fault_seeds or (1 if args.quick else 200)
     n_guarantee = max(args.guarantee_seeds or (3 if args.quick else 5000), n_bonus)
     n_corner = args.corner_seeds or (1 if args.quick else 3)
-    out = bc.output_directory(args.quick, args.output_dir, "bench_robustness_")
     if args.replot:
         replot(out)
         return {"output_dir": out}

@@ -25,7 +25,6 @@ start (the rollout of zero controls), interleaved like the looping runs.
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -201,14 +200,10 @@ def summary(data: dict, out: Path) -> str:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="smoke run: 2 repetitions, SLSQP at N=50 only, output to a temporary folder")
-    ap.add_argument("--reps", type=int, default=None, help="timed repetitions for SQP and IPOPT (default 7, quick 2)")
-    ap.add_argument("--output-dir", default=None, help="where to write (default benchmarks/results, quick: a temp dir)")
-    args = ap.parse_args(argv)
+    args, out = bc.command_line(
+        __doc__, argv, "bench_sqp", "smoke run: 2 repetitions, SLSQP at N=50 only, output to a temporary folder",
+        ("--reps", {"type": int, "default": None, "help": "timed repetitions for SQP and IPOPT (default 7, quick 2)"}))
     reps = args.reps or (2 if args.quick else 7)
-    out = bc.output_directory(args.quick, args.output_dir, "bench_sqp_")
     info = bc.machine_info()
     t0 = time.perf_counter()
     data = run(reps, SLSQP_HORIZONS[-1:] if args.quick else SLSQP_HORIZONS, progress=lambda s: print(s, flush=True))
