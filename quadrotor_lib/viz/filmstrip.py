@@ -82,7 +82,7 @@ def _window(pos: np.ndarray, window: tuple[float, float] | str | None, dt: float
 
 
 def _arrow_handler_map() -> dict[type, Any]:
-    def make_arrow(legend, orig_handle, xdescent, ydescent, width, height, fontsize):
+    def make_arrow(*, orig_handle, width, height, **_):  # matplotlib passes the legend box by keyword
         return FancyArrowPatch((0, 0.5 * height), (width, 0.5 * height), arrowstyle="-|>", mutation_scale=9,
                                color=orig_handle.get_edgecolor())
 
