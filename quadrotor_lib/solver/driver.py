@@ -32,7 +32,7 @@ from .linearization import Linearization, Point, evaluate, linearize
 from .options import SQPOptions
 from .qp import OCPQP
 from .results import SQPIteration, SQPResult
-from .status import SQPStatus
+from .status import QPStatus, SQPStatus
 from .subproblem import HessianMemory, Step, SubproblemContext, solve_subproblem
 
 __all__ = ["solve_sqp"]
@@ -209,7 +209,7 @@ def _qp_step(run: _Run, lin: Linearization) -> tuple[Step, float, tuple[int, flo
     step = solve_subproblem(lin, run.ctx, lin.defects, working_set=run.start | run.crossed, time_limit=left)
     relaxation, earlier = 1.0, (0, 0.0, 0)
     within_bounds = np.all(lin.point.violation <= _BOUND_TOL * (1.0 + qp.bound_scale[~qp.bound_soft]))
-    while step.solution.status == "infeasible" and relaxation > _MIN_RELAXATION and within_bounds:
+    while step.solution.status is QPStatus.INFEASIBLE and relaxation > _MIN_RELAXATION and within_bounds:
         if run.out_of_time():
             break
         sol = step.solution
@@ -244,7 +244,7 @@ def _record(run: _Run, lin: Linearization, step: Step, relaxation: float, earlie
 def _qp_failure(run: _Run, step: Step, it: int) -> tuple[SQPStatus, str]:
     if run.out_of_time():
         return SQPStatus.TIME_LIMIT, f"time budget of {run.opts.max_time:g} s used in the QP at {it}"
-    status = SQPStatus.QP_INFEASIBLE if step.solution.status == "infeasible" else SQPStatus.QP_FAILED
+    status = SQPStatus.QP_INFEASIBLE if step.solution.status is QPStatus.INFEASIBLE else SQPStatus.QP_FAILED
     return status, f"QP subproblem at iteration {it} not solved by {run.opts.qp_solver}: {step.solution.reason}"
 
 

@@ -187,11 +187,11 @@ def _local(cand: _Candidate, data: QPData, lin: Linearization, ctx: SubproblemCo
     guess = local.solve(replace(data, curvature_threshold=None))
     if guess.active is None:  # failed without an iterate (e.g. an injected fault): no set to correct on
         return guess, cand, False
-    if guess.solved and _set_inertia(cand, lin, ctx.qp, guess).positive():
+    test = _set_inertia(cand, lin, ctx.qp, guess)
+    if guess.solved and test.positive():
         return guess, cand, True
     reason = ("active set converged (rejected: reduced Hessian indefinite on its active set)" if guess.solved
               else "active set not settled on the indefinite QP")
-    test = _set_inertia(cand, lin, ctx.qp, guess)
     delta, passed = _correction(test.positive, ctx.opts, ctx.memory)
     if passed:
         blocks, terminal = _shifted(cand.blocks, cand.terminal, delta)
