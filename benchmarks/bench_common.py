@@ -119,6 +119,8 @@ def machine_markdown(info: Mapping[str, str]) -> str:
 
 # the number formats and table writers live in the library, one source with the notebooks
 from quadrotor_lib.viz.tables import (  # noqa: E402, F401  (re-exported: bc.fmt, bc.tex_tabular, ...)
+    Column,
+    Table,
     fmt,
     macro_value,
     markdown_table,

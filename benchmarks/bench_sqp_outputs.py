@@ -3,6 +3,7 @@ and ``sqp_macros.tex`` in the results folder."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import bench_common as bc
@@ -13,13 +14,13 @@ from bench_sqp_cases import (
     JACOBIAN_MACRO_KEYS,
     JACOBIAN_VARIANTS,
     TIME_TARGET,
-    backend_label,
     breakdown,
     find,
     main_table_rows,
     status_text,
     target_verdict,
 )
+from bench_sqp_tables import BREAKDOWN_TABLE, JACOBIAN_TABLE, SOLVER_TABLE
 
 __all__ = ["write_outputs"]
 
@@ -56,17 +57,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
         "## Solvers",
         "",
     ]
-    header = ["solver", "N", "time [ms]", "min-max [ms]", "x IPOPT", "iterations", "status", "cost",
-              "max defect", "max bound viol.", "max abs(u - u_IPOPT) [N]", "build [ms]"]
-    body = []
-    for g in groups:
-        for r in g:
-            body.append([r["label"], r["horizon"], bc.fmt(r["time_ms"]),
-                         f"{bc.fmt(r['time_min_ms'])}-{bc.fmt(r['time_max_ms'])}", bc.fmt(r["time_over_ipopt"]),
-                         r["iterations"], status_text(r), bc.fmt(r["cost"], 7), bc.fmt(r["max_defect"], 2),
-                         bc.fmt(r["max_bound_violation"], 2),
-                         bc.fmt(r["max_du_ipopt"], 2), bc.fmt(r.get("build_ms"))])
-    md += [bc.markdown_table(header, body), ""]
+    md += [SOLVER_TABLE.markdown(r for g in groups for r in g), ""]
     md += ["IPOPT's bound violation of about 1e-7 is its default `bound_relax_factor` (1e-8, relative): it "
            "relaxes the thrust bounds slightly; our SQP and SLSQP keep them exactly.", ""]
     fails = [r for r in rows if r.get("default_tolerance_check")]
@@ -95,15 +86,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
            "incl. re-solves), *assembly* the "
            "Jacobians, gradient and KKT measures, *line search* the merit evaluations, *other* the rest "
            "(set-up, Hessian blocks, packing). Total is the solver's own `solve_time`.", ""]
-    bt_rows = []
-    for r in rows:
-        if r["horizon"] == 250 and r["solver"] == "sqp" and not r.get("default_tolerance_check"):
-            b = breakdown(r)
-            bt_rows.append([r["label"], r["iterations"], r["qp_solves"], bc.fmt(b["total"])]
-                           + [f"{bc.fmt(b[k])} ({b[k + '_share']:.0f} %)"
-                              for k in ("qp", "assembly", "line_search", "other")])
-    md += [bc.markdown_table(["solver", "iterations", "backend QPs", "total [ms]", "QP [ms]", "assembly [ms]",
-                              "line search [ms]", "other [ms]"], bt_rows), ""]
+    md += [BREAKDOWN_TABLE.markdown(_breakdown_rows(rows)), ""]
 
     md += ["## Hessian: exact vs Gauss-Newton (active set, Clarabel)", "",
            "*Backend QPs*: QPs sent to Clarabel; *KKT solves*: banded solves of the active-set path.", ""]
@@ -128,16 +111,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                f"of {data['jacobian_reps']} interleaved rounds; *per-round x IPOPT*: the quartiles of the ratio "
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]
-        j_body = [[r["system"], r["label"], r["iterations"], bc.fmt(r.get("iterations_over_exact")),
-                   r.get("qp_solves", ""), r.get("kkt_solves", ""), r.get("inertia_corrections", ""),
-                   r.get("hessian_fallbacks", ""),
-                   bc.fmt(r["time_ms"]), bc.fmt(r["time_ms"] / max(r["iterations"], 1)), bc.fmt(r["time_over_ipopt"]),
-                   (f"{bc.fmt(r['ratio_round_q1'])}-{bc.fmt(r['ratio_round_q3'])}" if "ratio_round_q1" in r else ""),
-                   status_text(r), bc.fmt(r["cost"], 7), bc.fmt(r["max_du_ipopt"], 2)] for r in jac_rows]
-        md += [bc.markdown_table(["system", "solver", "iterations", "x exact it.", "backend QPs", "KKT solves",
-                                  "inertia corr.", "GN fallbacks", "time [ms]", "ms / it.", "x IPOPT",
-                                  "per-round x IPOPT",
-                                  "status", "cost", "max abs(u - u_IPOPT)"], j_body), ""]
+        md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
            "absolute timings are noisy; the ratios are measured in one run.", ""]
@@ -147,55 +121,21 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
 def write_tex(out: Path, data: dict) -> None:
     """``sqp_benchmark.tex``, ``sqp_breakdown.tex`` and ``sqp_jacobian.tex``."""
     rows, reps, jac_rows, groups = _context(data)
-    def tex_row(r):
-        name = bc.tex_escape(r["label"])
-        if not r["converged"]:
-            name += " (failed)"
-        return [name, str(r["horizon"]), bc.tex_num(r["time_ms"]), bc.tex_num(r["time_over_ipopt"]),
-                str(r["iterations"]), bc.tex_num(r["cost"], 6), bc.tex_num(r["max_violation"], 2),
-                bc.tex_num(r["max_du_ipopt"], 2) if r["solver"] != "ipopt" else "--"]
-
-    tex = bc.tex_tabular(
-        "lrrrrrrr",
-        [["Solver", "$N$", "Time", "Time", "Iter.", "Cost", "Max.", "$\\max|u\\,-$"],
-         ["", "", "[ms]", "/\\,IPOPT", "", "", "viol.", "$u_{\\mathrm{IPOPT}}|$ [N]"]],
-        [[tex_row(r) for r in g] for g in groups], tabcolsep="4pt",
-        comment=f"Generated by benchmarks/bench_sqp.py. Median of {reps} runs (SLSQP: 1), IPOPT build time excluded.",
-    )
+    tex = replace(SOLVER_TABLE, comment=f"Generated by benchmarks/bench_sqp.py. Median of {reps} runs (SLSQP: 1), "
+                                         "IPOPT build time excluded.").tabular(groups)
     (out / "sqp_benchmark.tex").write_text(tex)
-    bt_tex = bc.tex_tabular(
-        "lrrrrrr", [["SQP ($N=250$)", "Iter.", "Total", "QP", "Assembly", "Line search", "Other"],
-                    ["QP solver, Hessian", "", "[ms]", "[ms]", "[ms]", "[ms]", "[ms]"]],
-        [[[f"{backend_label(r['qp_solver'], r['active_set'])}, "
-           f"{'Gauss--Newton' if r['hessian'] == 'gauss-newton' else 'exact'}",
-           str(r["iterations"]), bc.tex_num(breakdown(r)["total"])]
-          + [f"{bc.tex_num(breakdown(r)[k])} ({breakdown(r)[k + '_share']:.0f}\\,\\%)"
-             for k in ("qp", "assembly", "line_search", "other")]
-          for r in rows if r["horizon"] == 250 and r["solver"] == "sqp" and not r.get("default_tolerance_check")]],
-        comment="Generated by benchmarks/bench_sqp.py. Time breakdown of the median run, in ms.", tabcolsep="4pt",
-    )
-    (out / "sqp_breakdown.tex").write_text(bt_tex)
+    (out / "sqp_breakdown.tex").write_text(BREAKDOWN_TABLE.tabular([_breakdown_rows(rows)]))
     if jac_rows:
-        tex_names = {v[0]: v[3] for v in JACOBIAN_VARIANTS}
-
-        def jac_tex_row(r):
-            name = "IPOPT (MUMPS)" if r["solver"] == "ipopt" else tex_names[r["variant"]]
-            return [name, str(r["iterations"]), bc.tex_num(r["time_ms"]),
-                    bc.tex_num(r["time_ms"] / max(r["iterations"], 1)), bc.tex_num(r["time_over_ipopt"]),
-                    str(r.get("hessian_fallbacks", "--")) if r["solver"] != "ipopt" else "--",
-                    bc.tex_num(r["cost"], 7) + ("" if r["converged"] else " (not converged)")]
-
         systems_seen = list(dict.fromkeys(r["system"] for r in jac_rows))
         groups_j = [[[f"\\multicolumn{{7}}{{l}}{{\\textit{{{bc.tex_escape(sys_name)}}}}}"]]
-                    + [jac_tex_row(r) for r in jac_rows if r["system"] == sys_name] for sys_name in systems_seen]
-        jac_tex = bc.tex_tabular(
-            "lrrrrrr", [["Solver", "Iter.", "Time", "Per it.", "Time", "GN", "Cost"],
-                        ["", "", "[ms]", "[ms]", "/\\,IPOPT", "iter.", ""]],
-            groups_j, tabcolsep="4pt",
-            comment=(f"Generated by benchmarks/bench_sqp.py. Median of {data['jacobian_reps']} interleaved runs; "
-                     "Jacobians-only systems."),
-        )
-        (out / "sqp_jacobian.tex").write_text(jac_tex)
+                    + [r for r in jac_rows if r["system"] == sys_name] for sys_name in systems_seen]
+        comment = (f"Generated by benchmarks/bench_sqp.py. Median of {data['jacobian_reps']} interleaved runs; "
+                   "Jacobians-only systems.")
+        (out / "sqp_jacobian.tex").write_text(replace(JACOBIAN_TABLE, comment=comment).tabular(groups_j))
+
+
+def _breakdown_rows(rows: list[dict]) -> list[dict]:
+    return [r for r in rows if r["horizon"] == 250 and r["solver"] == "sqp" and not r.get("default_tolerance_check")]
 
 
 def write_macros(out: Path, data: dict) -> dict[str, str]:

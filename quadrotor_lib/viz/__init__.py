@@ -37,7 +37,7 @@ from .save import save_figure
 from .solve_times import plot_solve_times
 from .states import plot_plan, plot_states_controls
 from .style import COLORS, OKABE_ITO, STYLE, apply_style, control_label, freeze_layout, state_label, style_context
-from .tables import fmt, macro_value, markdown_table, tex_escape, tex_num, tex_tabular, write_csv
+from .tables import Column, Table, fmt, macro_value, markdown_table, tex_escape, tex_num, tex_tabular, write_csv
 
 __all__ = [
     "OKABE_ITO",
@@ -60,6 +60,8 @@ __all__ = [
     "QuadrotorGlyph",
     "render_frames",
     "save_animations",
+    "Column",
+    "Table",
     "fmt",
     "macro_value",
     "markdown_table",

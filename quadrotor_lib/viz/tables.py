@@ -3,7 +3,8 @@ r"""Tables and numbers for the report: plain-text and LaTeX number formats, Mark
 One source for the notebooks (e.g. the Part-1 ablation table) and the benchmark scripts: :func:`fmt`
 (``digits`` significant digits, scientific for very small or large values), :func:`tex_num` (the same
 in LaTeX), :func:`macro_value` (usable in text and math), :func:`tex_escape`, :func:`markdown_table`,
-:func:`tex_tabular` (a booktabs ``tabular`` to ``\\input`` inside a table) and :func:`write_csv`.
+:func:`tex_tabular` (a booktabs ``tabular`` to ``\\input`` inside a table) and :func:`write_csv`; and
+:class:`Table`, the writer of one table in all three forms from its :class:`Column` specs.
 """
 
 from __future__ import annotations
@@ -12,10 +13,13 @@ import csv
 import math
 import numbers
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-__all__ = ["fmt", "macro_value", "markdown_table", "tex_escape", "tex_num", "tex_tabular", "write_csv"]
+__all__ = ["Column", "Table", "fmt", "macro_value", "markdown_table", "tex_escape", "tex_num", "tex_tabular",
+           "write_csv"]
 
 
 def fmt(x, digits: int = 3) -> str:
@@ -106,3 +110,77 @@ def tex_tabular(colspec: str, header: Sequence, groups: Sequence[Sequence[Sequen
         lines += [" & ".join(r) + " \\\\" for r in rows]
     lines += ["\\bottomrule", "\\end{tabular}", ""]
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of a :class:`Table`: its Markdown header, its cell's value in a row, and how it prints.
+
+    ``value`` is a row key or a function of the row; ``text`` prints the value in Markdown (:func:`fmt`
+    by default; None: the column is not in the Markdown table), ``tex`` in LaTeX (:func:`tex_num`; None:
+    not in the LaTeX table).
+    """
+
+    header: str
+    value: str | Callable[[Mapping], Any]
+    text: Callable[[Any], str] | None = fmt
+    tex: Callable[[Any], str] | None = tex_num
+
+    def get(self, row: Mapping) -> Any:
+        return row[self.value] if isinstance(self.value, str) else self.value(row)
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of result rows written as Markdown, a booktabs ``tabular`` and CSV from one list of columns.
+
+    ``tex_header``: the LaTeX header rows (names, then units; default: the headers of the LaTeX columns);
+    ``tex_columns``: the LaTeX table's columns where their order differs (default: the columns with a
+    ``tex`` format); ``colspec`` defaults to one left column, then right-aligned ones.
+    """
+
+    columns: Sequence[Column]
+    tex_columns: Sequence[Column] | None = None
+    tex_header: Sequence[Sequence[str]] | None = None
+    colspec: str | None = None
+    tabcolsep: str | None = None
+    comment: str = ""
+
+    def markdown(self, rows: Iterable[Mapping]) -> str:
+        """The Markdown table of ``rows``, every column."""
+        columns = [c for c in self.columns if c.text is not None]
+        return markdown_table([c.header for c in columns], [[c.text(c.get(r)) for c in columns] for r in rows])
+
+    @property
+    def _tex_columns(self) -> list[Column]:
+        return list(self.tex_columns) if self.tex_columns is not None else [c for c in self.columns if c.tex]
+
+    def tex_cells(self, row: Mapping) -> list[str]:
+        """The LaTeX cells of one row."""
+        return [c.tex(c.get(row)) for c in self._tex_columns]
+
+    def tabular(self, groups: Sequence[Sequence[Mapping | Sequence[str]]]) -> str:
+        """The booktabs ``tabular`` of row ``groups`` (midrules between them); a row given as a list of
+        strings (e.g. a group heading) is written as it is."""
+        tex_columns = self._tex_columns
+        header = self.tex_header or [[tex_escape(c.header) for c in tex_columns]]
+        body = [[r if _is_cells(r) else self.tex_cells(r) for r in g] for g in groups]
+        return tex_tabular(self.colspec or "l" + "r" * (len(tex_columns) - 1), header, body,
+                           comment=self.comment, tabcolsep=self.tabcolsep)
+
+    def write(self, rows: Sequence[Mapping], *, md: Path | None = None, tex: Path | None = None,
+              csv: Path | None = None, groups: Sequence[Sequence[Mapping | Sequence[str]]] | None = None,
+              csv_fields: Sequence[str] | None = None) -> None:
+        """Write the table of ``rows`` to the files given: ``md`` (the Markdown table alone), ``tex`` (the
+        ``tabular`` of ``groups``, default one group of every row) and ``csv`` (the rows' raw values, the
+        fields ``csv_fields`` or every key)."""
+        if md is not None:
+            Path(md).write_text(self.markdown(rows) + "\n")
+        if tex is not None:
+            Path(tex).write_text(self.tabular([rows] if groups is None else groups))
+        if csv is not None:
+            write_csv(Path(csv), rows, csv_fields)
+
+
+def _is_cells(row) -> bool:
+    return isinstance(row, (list, tuple)) and all(isinstance(c, str) for c in row)
