@@ -37,6 +37,7 @@ TEX_LABELS = {
     "rti_osqp": "RTI, OSQP only", "rti_piqp": "RTI, PIQP only", "rti_proxqp": "RTI, ProxQP only",
     "rti_bonus": "Bonus RTI (default)", "rti_bonus_clarabel_only": "Bonus RTI, Clarabel only",
     "ipopt": "IPOPT NMPC", "ipopt_warm": "IPOPT NMPC, warm mult.",
+    "rti_osqp_default": "RTI, OSQP at its default tol.", "rti_proxqp_default": "RTI, ProxQP at its default tol.",
 }
 
 
@@ -139,7 +140,8 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     ]
     (out / "mpc_benchmark.md").write_text("\n".join(md))
     main = [r for r in runs if r["main"]]
-    (out / "mpc_benchmark.tex").write_text(LOOP_TABLE.tabular([main[:-4], main[-4:-2], main[-2:]]))
+    defaults = [r for r in runs if not r["main"]]  # the backends at their own tolerances: what they need
+    (out / "mpc_benchmark.tex").write_text(LOOP_TABLE.tabular([main[:-4], main[-4:-2], main[-2:], defaults]))
 
     # per-step series and figure
     cols = {"step": np.arange(STEPS)}
@@ -148,7 +150,7 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     bc.write_csv(out / "mpc_solve_times.csv", rows, list(cols))
     # the figure shows the four that matter (the table has all of them)
     plotted = ("rti_clarabel", "sqp_clarabel", "rti_clarabel_only", "rti_bonus", "ipopt")
-    series = {r["label"]: r["times"] for r in runs if r["key"] in plotted}
+    series = {TEX_LABELS.get(r["key"], r["label"]): r["times"] for r in runs if r["key"] in plotted}
     plot_times(series, out)
 
 
@@ -160,7 +162,7 @@ def plot_times(series: dict, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plot_solve_times(series, period=QuadrotorParams().dt, figsize=(7.0, 3.6))
+    fig = plot_solve_times(series, period=QuadrotorParams().dt, figsize=(6.4, 3.6))  # the report's text width
     # plot_solve_times makes head room for an in-axes legend; with this many series it would
     # take half the axes, so the legend goes below the axes and the limits follow the data
     ax = fig.axes[0]
@@ -168,7 +170,7 @@ def plot_times(series: dict, out: Path) -> None:
     values = values[np.isfinite(values) & (values > 0)]
     ax.set_ylim(values.min() / 1.5, values.max() * 1.5)
     handles, labels = ax.get_legend_handles_labels()
-    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False, fontsize=7.5)
     save_figure(fig, "mpc_solve_times", out)
     plt.close(fig)
 

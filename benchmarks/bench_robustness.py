@@ -11,8 +11,9 @@ Run from the repository root::
    the robust bound). Every seed is flown twice in the same task, with the raw angle and with
    :math:`\\theta` wrapped to :math:`[-\\pi, \\pi)` before it reaches the controller; the largest
    thrust difference between the two is recorded.
-2. The robust bound against the nominal one (zero push bound) and against the back-off
-   derived for half the push bound, Bonus, on the first ``--sweep-seeds`` seeds.
+2. The robust bound against the nominal one (zero push bound) and against the back-off derived
+   for 0.5, 0.75 and 0.9 times the push bound, Bonus, on ``--sweep-seeds`` seeds from 5000 on
+   (seeds no other study flies).
 3. Push scale 1.0, 1.5, 2.0, 2.5 and MPC horizon N = 10, 25, 50, 100 (Part 2), on seeds
    0..``--sweep-seeds``-1; for every run, the push before its lowest point, the altitude lost
    after it and the least any controller could lose (``robustness_excursions.*``): which part
@@ -35,7 +36,15 @@ from concurrent.futures import ProcessPoolExecutor
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
-from bench_robustness_outputs import ALTITUDE_FLOOR, FLOOR_SCALES, _floor_label, plan_lowest, replot, write_outputs
+from bench_robustness_outputs import (
+    ALTITUDE_FLOOR,
+    FLOOR_SCALES,
+    _floor_label,
+    backoff_label,
+    plan_lowest,
+    replot,
+    write_outputs,
+)
 
 from quadrotor_lib.disturbance import PushModel
 from quadrotor_lib.looping import solve_looping
@@ -43,6 +52,8 @@ from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.robustness import RunSpec, map_chunks, run_one, run_study, summarize
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
+BACKOFF_SCALES = (0.5, 0.75, 0.9, 1.0)  # the back-off derived for these shares of the push bound
+MARGIN_FIRST_SEED = 5000  # the margin studies' seeds: after those of the guarantee study
 HORIZONS = (10, 25, 50, 100)
 FAULT_RATE = 0.1
 
@@ -79,6 +90,8 @@ def _row(label: str, records, extra: dict | None = None) -> dict:
         "p99_solve_ms": 1e3 * s["p99_solve_time"],
         "max_solve_ms": 1e3 * s["max_solve_time"],
         "qp_failures": s["qp_failures"],
+        "lowest_after_push_m": s["lowest_after_push"],
+        "max_bound_multiplier": s["max_bound_multiplier"],
         "runs_with_recovery_pct": 100 * s["runs_with_recovery"] / s["runs"],
         "mean_recovery_steps": s["mean_recovery_steps"],
         "u_min": s["u_min"],
@@ -145,11 +158,11 @@ def main(argv=None) -> dict:
         rows.append(_row("bonus corner pushes", recs))
         per_run += [{"study": "bonus corner pushes", **r.flat()} for r in recs]
         print(f"bonus margins, {n_sweep} seeds ...", flush=True)
-        margin_specs = [RunSpec(s) for s in range(n_sweep)]
-        half = PushModel.course().scaled(0.5)
-        for label, extra in (("bonus nominal bound (no back-off)", {"pushes": PushModel(bound=(0, 0, 0))}),
-                             ("bonus half back-off", {"pushes": half})):
-            recs = run_study(arrays["bonus"], margin_specs, executor=pool, min_altitude=0.0, **extra)
+        margin_specs = [RunSpec(s) for s in range(MARGIN_FIRST_SEED, MARGIN_FIRST_SEED + n_sweep)]
+        margins = [("bonus nominal bound (no back-off)", PushModel(bound=(0, 0, 0)))]
+        margins += [(backoff_label(a), PushModel.course().scaled(a)) for a in BACKOFF_SCALES]
+        for label, pushes in margins:
+            recs = run_study(arrays["bonus"], margin_specs, executor=pool, min_altitude=0.0, pushes=pushes)
             rows.append(_row(label, recs))
             per_run += [{"study": label, **r.flat()} for r in recs]
         print(f"push scales and horizons, {n_sweep} seeds ...", flush=True)

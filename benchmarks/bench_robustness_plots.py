@@ -64,22 +64,22 @@ def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
 
 
 def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> None:
-    """Histogram of the lowest altitude of every Bonus run, robust bound against the nominal one."""
+    """Histogram of the lowest altitude after the pushes of every Bonus run, robust bound against the nominal one."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lows = 1e3 * np.array([r["min_altitude"] for r in robust])
-    nominal_lows = 1e3 * np.array([r["min_altitude"] for r in nominal])
+    lows = 1e3 * np.array([r["lowest_after_push"] for r in robust])
+    nominal_lows = 1e3 * np.array([r["lowest_after_push"] for r in nominal])
     fig, ax = plt.subplots(figsize=(6.3, 2.4), constrained_layout=True)
     edges = np.linspace(min(lows.min(), nominal_lows.min(initial=0.0)) - 1.0, max(lows.max(), 1.0) + 1.0, 41)
     ax.hist(nominal_lows, bins=edges, color="C3", alpha=0.6, label=f"nominal bound ({len(nominal_lows)} runs)")
     ax.hist(lows, bins=edges, color="C0", alpha=0.8, label=f"robust bound ({len(lows)} runs)")
     ax.axvline(0.0, color="k", linewidth=0.8, label="$p_y = 0$")
     ax.set_yscale("log")  # the two studies have different sizes
-    ax.set(xlabel="lowest altitude of the run, $\\min_i p_{y,i}$ [mm]", ylabel="runs (log scale)")
-    ax.legend(fontsize=8)
+    ax.set(xlabel="lowest altitude in the steps after the pushes [mm]", ylabel="runs (log scale)")
+    ax.legend(fontsize=8, loc="upper left")
     _finish(fig, (ax,), out / "robustness_bonus_altitude")
 
 
@@ -108,7 +108,7 @@ def plot_sweep(out: Path, sweep_rows) -> None:
     axes[2].set(xlabel="horizon $N$", ylabel="mean RMS tracking error [mm]")
     ax2.set_ylabel("median step [ms]")
     handles = axes[2].get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-    axes[2].legend(handles, [h.get_label() for h in handles], fontsize=6, loc="lower center", bbox_to_anchor=(0.5, 1.0),
-                   frameon=False)
+    axes[2].legend(handles, [h.get_label() for h in handles], fontsize=7.5, loc="lower center",
+                   bbox_to_anchor=(0.5, 1.0), frameon=False)
     _finish(fig, (*axes, ax2), out / "robustness_sweep")
 

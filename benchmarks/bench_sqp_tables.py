@@ -3,6 +3,8 @@ from one list of columns each."""
 
 from __future__ import annotations
 
+import math
+
 import bench_common as bc
 from bench_sqp_cases import JACOBIAN_VARIANTS, backend_label, breakdown, status_text
 
@@ -15,6 +17,13 @@ def _fmt2(x) -> str:
 
 def _tex2(x) -> str:
     return bc.tex_num(x, 2)
+
+
+def _tex_bound(floor: float):
+    """A rounding-level measure as ``$<10^{k}$`` below ``floor`` (a power of ten), else two digits."""
+    def cell(x) -> str:
+        return f"$<10^{{{round(math.log10(floor))}}}$" if abs(float(x)) < floor else bc.tex_num(x, 2)
+    return cell
 
 
 def _tex_name(r: dict) -> str:
@@ -34,11 +43,11 @@ SOLVER_TABLE = bc.Table(
      bc.Column("min-max [ms]", _span, text=str, tex=None), bc.Column("x IPOPT", "time_over_ipopt"),
      bc.Column("iterations", "iterations", text=str, tex=str), bc.Column("status", status_text, text=str, tex=None),
      bc.Column("cost", "cost", text=lambda x: bc.fmt(x, 7), tex=lambda x: bc.tex_num(x, 6)),
-     bc.Column("max violation", "max_violation", text=None, tex=_tex2),
+     bc.Column("max violation", "max_violation", text=None, tex=_tex_bound(1e-9)),
      bc.Column("max defect", "max_defect", text=_fmt2, tex=None),
      bc.Column("max bound viol.", "max_bound_violation", text=_fmt2, tex=None),
      bc.Column("max abs(u - u_IPOPT) [N]", _ROW, text=lambda r: _fmt2(r["max_du_ipopt"]),
-               tex=lambda r: _tex2(r["max_du_ipopt"]) if r["solver"] != "ipopt" else "--"),
+               tex=lambda r: _tex_bound(1e-8)(r["max_du_ipopt"]) if r["solver"] != "ipopt" else "--"),
      bc.Column("build [ms]", lambda r: r.get("build_ms"), tex=None)],
     tex_header=[["Solver", "$N$", "Time", "Time", "Iter.", "Cost", "Max.", "$\\max|u\\,-$"],
                 ["", "", "[ms]", "/\\,IPOPT", "", "", "viol.", "$u_{\\mathrm{IPOPT}}|$ [N]"]],

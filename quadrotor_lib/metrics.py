@@ -147,6 +147,10 @@ class PushExcursion:
     the first step on, :math:`\Delta t \sum_l \max(0, -v_y^+ - l\,\Delta t\,(2u_{\max}/m - g))`
     (:func:`~quadrotor_lib.tightening.altitude_backoff` with the push bound :math:`-v_y^+`), the
     physically unavoidable part. The push figures are NaN when no push came before the lowest point.
+    ``lowest_after_push`` is the lowest altitude over the ``window`` steps in which each push acts
+    before a controller can have answered it (from two steps after the push: a push moves the velocities
+    of the next state, and the altitude one step later): where a push uses up an altitude margin; NaN
+    without pushes.
     """
 
     deepest_below_start: float
@@ -156,10 +160,12 @@ class PushExcursion:
     push_attitude: float
     drop: float
     least_drop: float
+    lowest_after_push: float = float("nan")
 
 
-def push_excursion(flight, params) -> PushExcursion:
-    """The :class:`PushExcursion` of a :class:`~quadrotor_lib.simulator.Flight` of the vehicle ``params``."""
+def push_excursion(flight, params, window: int = 1) -> PushExcursion:
+    """The :class:`PushExcursion` of a :class:`~quadrotor_lib.simulator.Flight` of the vehicle ``params``;
+    ``window``: the steps after each push that :attr:`PushExcursion.lowest_after_push` covers."""
     from .disturbance import PushModel
     from .tightening import altitude_backoff
 
@@ -177,5 +183,7 @@ def push_excursion(flight, params) -> PushExcursion:
             least_drop = float(altitude_backoff(falling, params, steps)[-1])
         except ValueError:  # the thrust cannot lift this vehicle at all: it falls forever
             least_drop = float("inf")
+    reached = [z[k + 2 : k + 2 + window, PY] for k in flight.push_steps if k + 2 < len(z)]
+    lowest = float(np.concatenate(reached).min()) if reached else float("nan")
     return PushExcursion(float(z[deepest, PY] - z[0, PY]), float(flight.t[deepest]), push_t, push_vy, push_theta, drop,
-                         least_drop)
+                         least_drop, lowest)

@@ -178,6 +178,11 @@ class MPCController:
         return self.core.qps[self.mode_name]
 
     @property
+    def push_window(self) -> int:
+        """Steps in which a push's velocity change costs altitude: until the back-off :math:`b(n)` stops growing."""
+        return int(np.searchsorted(self.backoff, self.backoff[-1])) + 1
+
+    @property
     def stats(self) -> MPCStats:
         return self.core.stats
 

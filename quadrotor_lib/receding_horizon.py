@@ -50,6 +50,7 @@ class StepRecord:
     backend_solves: int
     kkt_solves: int
     mode: str
+    max_bound_multiplier: float = 0.0
 
 
 _STEP_FIELDS = frozenset(f.name for f in fields(StepRecord))
@@ -64,7 +65,8 @@ class MPCStats:
     active-set solution, or those sent to the backend); ``backend_solves`` the QPs of the step that
     went to the backend, ``kkt_solves`` the banded KKT solves of the active-set method; ``mode`` the
     problem solved (e.g. ``"tracking"`` or ``"recovery"``); ``max_slack`` the largest violation of the
-    soft state bounds by the solution.
+    soft state bounds by the solution; ``max_bound_multiplier`` the largest state-bound multiplier of the
+    solution (with soft bounds: to compare with their exact-penalty weight).
     """
 
     steps: list[StepRecord] = field(default_factory=list)
@@ -82,7 +84,8 @@ class MPCStats:
             sqp_iterations=result.iterations, qp_status=last.qp_status if last is not None else str(result.status),
             failed=failed, cost=result.cost, max_slack=max_slack, qp_rows=last.qp_rows if last is not None else 0,
             backend_solves=sum(h.qp_solves for h in result.history),
-            kkt_solves=sum(h.kkt_solves for h in result.history), mode=mode))
+            kkt_solves=sum(h.kkt_solves for h in result.history), mode=mode,
+            max_bound_multiplier=float(np.abs(result.state_bound_multipliers).max(initial=0.0)) if not failed else 0.0))
 
     @property
     def recovering(self) -> list[bool]:
@@ -96,7 +99,8 @@ class MPCStats:
 
     def summary(self) -> dict[str, float]:
         """Median, 99th percentile and maximum step time (s), the same for its preparation (linearization,
-        QP assembly) and feedback (QP solves) parts, mean iterations, failures, steps in recovery mode."""
+        QP assembly) and feedback (QP solves) parts, mean iterations, failures, steps in recovery mode, the
+        largest state-bound multiplier."""
         def times(values: list[float]) -> np.ndarray:
             return np.asarray(values) if values else np.zeros(1)
 
@@ -113,6 +117,7 @@ class MPCStats:
             "mean_sqp_iterations": float(np.mean(self.sqp_iterations)) if self.sqp_iterations else 0.0,
             "failures": self.failures,
             "recovery_steps": int(sum(self.recovering)),
+            "max_bound_multiplier": float(max(self.max_bound_multiplier, default=0.0)),
         }
 
 

@@ -96,7 +96,8 @@ _FLAT = (
     ("rms_tracking_error", "loop", "rms_tracking_error"), ("min_altitude", "loop", "min_altitude"),
     ("max_solve_time", "stats", "max_solve_time"), ("median_solve_time", "stats", "median_solve_time"),
     ("p99_solve_time", "stats", "p99_solve_time"), ("qp_failures", "stats", "failures"),
-    ("recovery_steps", "stats", "recovery_steps"), ("u_min", "thrust", "u_min"), ("u_max", "thrust", "u_max"),
+    ("recovery_steps", "stats", "recovery_steps"), ("max_bound_multiplier", "stats", "max_bound_multiplier"),
+    ("lowest_after_push", "excursion", "lowest_after_push"), ("u_min", "thrust", "u_min"), ("u_max", "thrust", "u_max"),
     ("finite", "thrust", "finite"),
 )
 _PART = {name: (part, key) for name, part, key in _FLAT}
@@ -154,7 +155,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     z, u = flight.states, flight.controls
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
-    e = push_excursion(flight, p)
+    e = push_excursion(flight, p, window=controller.push_window)
     thrust = {"u_min": float(u.min()), "u_max": float(u.max()),
               "finite": bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u)))}
     spec = RunSpec(int(spec.seed), float(spec.push_scale), int(spec.horizon), bool(spec.wrapped), spec.duration,
@@ -275,6 +276,9 @@ def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
         "max_tracking_error": float(cols["max_tracking_error"].max()),
         "mean_rms_tracking_error": float(cols["rms_tracking_error"].mean()),
         "min_altitude": float(cols["min_altitude"].min()),
+        "lowest_after_push": float(np.nanmin(cols["lowest_after_push"]))
+        if np.isfinite(cols["lowest_after_push"]).any() else float("nan"),
+        "max_bound_multiplier": float(cols["max_bound_multiplier"].max()),
         "max_solve_time": float(cols["max_solve_time"].max()),
         "median_solve_time": float(np.median(cols["median_solve_time"])),
         "p99_solve_time": float(np.median(cols["p99_solve_time"])),

@@ -38,7 +38,7 @@ def plot_solve_times(
     params : QuadrotorParams, optional
         Source of the default period.
     kind : {"series", "hist"}
-        ``"series"``: time in ms (log scale) against step index; ``"hist"``: histogram of
+        ``"series"``: time in ms (log scale) against the time of the step (s); ``"hist"``: histogram of
         the times on logarithmic bins, the period a vertical line.
     title : str, optional
         Axes title.
@@ -73,7 +73,7 @@ def plot_solve_times(
             stats = f" (median {np.median(ok):.3g} ms, max {ok.max():.3g} ms)" if ok.size else ""
             color = COLORS[k % len(COLORS)]
             if kind == "series":
-                ax.plot(np.arange(len(v)), np.clip(v, LOG_FLOOR, None), color=color,
+                ax.plot(period * np.arange(len(v)), np.clip(v, LOG_FLOOR, None), color=color,
                         linestyle=LINESTYLES[k % len(LINESTYLES)], linewidth=1.0, label=name + stats)
             else:
                 bins = np.geomspace(vmin / 1.2, vmax * 1.2, 40)
@@ -83,7 +83,7 @@ def plot_solve_times(
         if kind == "series":
             ax.axhline(period_ms, **line_kw)
             ax.set_yscale("log")
-            ax.set_xlabel("control step")
+            ax.set_xlabel("time [s]")
             ax.set_ylabel("solve time [ms]")
             # head room above the data for the legend (about one text line per entry)
             bottom = vmin / 1.5
