@@ -73,18 +73,25 @@ class _Unsettled(QPSolver):
         return QPSolution(QPStatus.NOT_SETTLED, "never settles", active=data.working_set, kkt_solves=3)
 
 
-def test_the_cascade_backs_off_after_each_unsettled_set():
+def test_the_cascade_tries_the_first_method_on_every_qp():
     first = _Unsettled()
     cascade = QPCascade(first, QpsolversSolver())
-    tried = []
-    for _ in range(12):
+    for k in range(4):
         cascade.begin()
-        before = first.calls
         sol = cascade.solve(_qp())
-        tried.append(first.calls > before)
-        assert sol.solved and sol.method == "clarabel" and sol.kkt_solves == (3 if tried[-1] else 0)
-    # tried, then skipped for 1, 2, 4 subproblems
-    assert tried == [True, False, True, False, False, True, False, False, False, False, True, False]
+        assert first.calls == k + 1  # no skipping after a failure
+        assert sol.solved and sol.method == "clarabel" and sol.kkt_solves == 3
+
+
+def test_from_the_backends_active_set_the_active_set_method_settles_at_once():
+    # the next QP of an SQP starts from the working set of the last solution: after a backend solve,
+    # the active-set method needs one KKT solve where from a cold start it needs several
+    data = _qp(0.05)
+    cold = ActiveSetSolver().solve(data)
+    backend = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
+    warm = ActiveSetSolver().solve(replace(data, working_set=backend.active))
+    assert cold.solved and warm.solved and cold.kkt_solves > 1 and warm.kkt_solves == 1
+    np.testing.assert_allclose(warm.step, backend.step, atol=1e-7)
 
 
 def test_faults_wrap_any_solver_and_draw_once_per_solve():

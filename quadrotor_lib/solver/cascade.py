@@ -3,10 +3,9 @@ r"""A first QP method, then a fallback: :class:`QPCascade`, and :func:`qp_solver
 The default solver of the SQP is ``QPCascade(ActiveSetSolver(), QpsolversSolver("clarabel"))``: most
 QPs of an SQP run or an MPC step are close to one whose active rows are known (the previous
 iteration's or control step's), and the active-set method solves them exactly in one or a few banded
-KKT solves; a QP whose set does not settle goes to the backend, with every bound row. Since an
-unsettled set tends to recur, the next 1, 2, 4, ... subproblems then go straight to the fallback
-(reset by the next solution of the first method), so that a problem on which the first method does
-not work costs little more than the fallback alone.
+KKT solves; a QP whose set does not settle goes to the backend, with every bound row. The next QP
+starts the first method again, from the working set of the backend's solution: close to its own
+solution, the active-set method settles in a few solves even where it could not from a cold start.
 """
 
 from __future__ import annotations
@@ -26,35 +25,22 @@ class QPCascade(QPSolver):
     def __init__(self, first: QPSolver, fallback: QPSolver) -> None:
         self.first, self.fallback = first, fallback
         self.name = f"{first.name}, then {fallback.name}"
-        self._skip, self._backoff, self._turn = 0, 1, True
 
     def begin(self) -> None:
         self.first.begin()
         self.fallback.begin()
-        self._turn = self._skip == 0
-        if not self._turn:
-            self._skip -= 1
 
     def solve(self, data: QPData) -> QPSolution:
-        if not self._turn:
-            return self.fallback.solve(data)
         first = self.first.solve(data)
-        if first.status is QPStatus.SOLVED:
-            self._backoff = 1
         if first.status in (QPStatus.SOLVED, QPStatus.REJECTED):
             return first  # a rejected solution says nothing against the method: the caller tries another QP
-        self._skip, self._backoff, self._turn = self._backoff, 2 * self._backoff, False
         return self.fallback.solve(data).after(first)
 
     def local_solver(self) -> QPSolver | None:
-        return self.first.local_solver() if self._turn else None
+        return self.first.local_solver()
 
     def global_solver(self) -> QPSolver:
         return self.fallback.global_solver()
-
-    def accepted(self, solution: QPSolution) -> None:
-        if solution.method == self.first.name:
-            self._backoff = 1
 
 
 def qp_solver_for(options: SQPOptions) -> QPSolver:
