@@ -247,19 +247,19 @@ def test_unbounded_qp_is_not_reported_solved():
 def test_after_an_unsettled_set_the_backend_gets_every_row_once_per_iteration():
     """The cart-pole recovery from the zero-control rollout: its first active sets do not settle.
 
-    Each subproblem tries the active-set path at most once; the QPs that skip it (after a failure)
-    go to the backend with every bound row, so that no iteration solves a backend QP twice
-    (a screened QP whose step crosses a left-out row would be solved again).
+    Every subproblem tries the active-set path; a QP whose set does not settle goes to the backend
+    with every bound row, so that no iteration solves a backend QP twice (a screened QP whose step
+    crosses a left-out row would be solved again).
     """
     problem = cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
     U0 = np.zeros((problem.horizon, problem.nu))
     res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
     assert res.converged
-    skipped = [h for h in res.history if h.kkt_solves == 0]
-    assert skipped, "expected some iterations to skip the active-set path"
+    backend = [h for h in res.history if h.qp_solves > 0]
+    assert backend, "expected some QPs to go to the backend"
     n_bounds = OCPQP(problem).n_bounds
-    assert all(h.qp_solves == 1 and h.qp_rows == n_bounds for h in skipped)
-    assert all(h.qp_solves <= 1 for h in res.history)
+    assert all(h.qp_solves == 1 and h.qp_rows == n_bounds for h in backend)
+    assert all(h.kkt_solves > 0 for h in res.history)  # the active-set path is tried on every subproblem
 
 
 def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_the_active_set_path(monkeypatch):
