@@ -73,31 +73,26 @@ def _raw_and_wrapped(plan, kwargs: dict, seeds: tuple[int, ...]):
 # ----------------------------------------------------------------------------- summaries
 
 
+# the summary row of a study: row key -> (summarize key, scale)
+_ROW_FIELDS = {
+    "runs": ("runs", 1), "completed_pct": ("completion_rate", 100),
+    "final_within_tol_pct": ("final_within_closure_tol", 100),
+    "settled_pct": ("settled_rate", 100), "deepest_below_start_m": ("deepest_below_start", 1),
+    "min_altitude_m": ("min_altitude", 1), "max_final_error_m": ("max_final_position_error", 1),
+    "mean_rms_tracking_m": ("mean_rms_tracking_error", 1), "max_tracking_m": ("max_tracking_error", 1),
+    "median_solve_ms": ("median_solve_time", 1e3), "p99_solve_ms": ("p99_solve_time", 1e3),
+    "max_solve_ms": ("max_solve_time", 1e3), "qp_failures": ("qp_failures", 1),
+    "lowest_after_push_m": ("lowest_after_push", 1), "max_bound_multiplier": ("max_bound_multiplier", 1),
+    "mean_recovery_steps": ("mean_recovery_steps", 1), "u_min": ("u_min", 1), "u_max": ("u_max", 1),
+    "all_finite": ("all_finite", 1),
+}
+
+
 def _row(label: str, records, extra: dict | None = None) -> dict:
     s = summarize(records)
-    row = {
-        "study": label,
-        "runs": s["runs"],
-        "completed_pct": 100 * s["completion_rate"],
-        "final_within_tol_pct": 100 * s["final_within_closure_tol"],
-        "settled_pct": 100 * s["settled_rate"],
-        "deepest_below_start_m": s["deepest_below_start"],
-        "min_altitude_m": s["min_altitude"],
-        "max_final_error_m": s["max_final_position_error"],
-        "mean_rms_tracking_m": s["mean_rms_tracking_error"],
-        "max_tracking_m": s["max_tracking_error"],
-        "median_solve_ms": 1e3 * s["median_solve_time"],
-        "p99_solve_ms": 1e3 * s["p99_solve_time"],
-        "max_solve_ms": 1e3 * s["max_solve_time"],
-        "qp_failures": s["qp_failures"],
-        "lowest_after_push_m": s["lowest_after_push"],
-        "max_bound_multiplier": s["max_bound_multiplier"],
-        "runs_with_recovery_pct": 100 * s["runs_with_recovery"] / s["runs"],
-        "mean_recovery_steps": s["mean_recovery_steps"],
-        "u_min": s["u_min"],
-        "u_max": s["u_max"],
-        "all_finite": s["all_finite"],
-    }
+    row = {"study": label}
+    row.update({key: s[name] if scale == 1 else scale * s[name] for key, (name, scale) in _ROW_FIELDS.items()})
+    row["runs_with_recovery_pct"] = 100 * s["runs_with_recovery"] / s["runs"]
     row.update(extra or {})
     return row
 

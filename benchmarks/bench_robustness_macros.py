@@ -87,6 +87,13 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyCourseMedianDeepest": f"{course['median_deepest_m']:.3f}",
     }
     macros.update(_floor_macros(by, scale_rows, per_run, n_sweep))
+    words = {10: "Ten", 25: "TwentyFive", 50: "Fifty", 100: "Hundred"}
+    for r in sweep_rows:  # the horizon sweep at the course pushes
+        if r["push_scale"] == 1.0 and int(r["horizon"]) in words:
+            word = words[int(r["horizon"])]
+            macros[f"StudyHorizon{word}RmsMm"] = f"{1e3 * r['mean_rms_tracking_m']:.1f}"
+            macros[f"StudyHorizon{word}MedianMs"] = f"{r['median_solve_ms']:.2f}"
+            macros[f"StudyHorizon{word}Settled"] = f"{r['settled_pct']:.1f}"
     return macros
 
 

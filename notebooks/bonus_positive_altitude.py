@@ -35,6 +35,7 @@ from quadrotor_lib.robustness import robustness_study
 FIG = Path("../figures")
 FIG.mkdir(exist_ok=True)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
+MID_LOOP = round((ql.LoopingDesign().t_start + ql.LoopingDesign().duration / 2) / params.dt)  # mid-loop step
 print(params)
 
 # %% [markdown]
@@ -129,13 +130,13 @@ half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel.c
 runs = {"robust back-off": mpc, "back-off for half the pushes": half, "nominal bound (b = 0)": nominal}
 flights = {k: ql.fly(np.zeros(6), c, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
            for k, c in runs.items()}
-fig, ax = plt.subplots(figsize=(7.0, 2.8), constrained_layout=True)
+fig, ax = plt.subplots(figsize=(6.4, 2.9), layout="constrained")
 ax.plot(t, bounded.states[:, 2], "k--", label="plan (hard $p_y \\geq 0$)")
 for k, f in flights.items():
     ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {viz.format_fixed(1e3 * f.states[:, 2].min(), 0.1)} mm")
 ax.axhline(0.0, color="0.5", linewidth=0.8)
 ax.set(xlabel="time $t$ [s]", ylabel="altitude $p_y$ [m]", ylim=(-0.05, 0.15))
-ax.legend(fontsize=8, loc="upper right")
+fig.legend(*ax.get_legend_handles_labels(), loc="outside upper center", ncols=2, fontsize=8)  # off the data
 viz.save_figure(fig, "bonus_altitude_zoom", FIG)
 viz.show_figure(fig)
 
@@ -155,7 +156,7 @@ viz.show_figure(fig)
 
 # %%
 # the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
-n_frames, anim_fps = viz.save_animations(pushed.states, pushed.controls, FIG / "bonus_mpc.gif",
+report_frames = viz.save_animations(pushed.states, pushed.controls, FIG / "bonus_mpc.gif",
                                          FIG / "bonus_frames.gif", title="Bonus: MPC with $p_y \\geq 0$ and pushes",
                                          max_frames=60, dt=params.dt, params=params,
                                          reference=mpc.reference_states[: steps + 1], reference_label="plan",
@@ -203,9 +204,7 @@ _ = viz.write_macros(FIG / "bonus_macros.tex", {
     "BonusMaxMultiplier": f"{max_multiplier:.1f}",
     "BonusSlackPenalty": f"{slack_penalty:.0e}",
     "BonusHalfPushMinAlt": viz.format_fixed(1e3 * flights["back-off for half the pushes"].states[:, 2].min(), 1e-3),
-    "BonusAnimFrames": n_frames,
-    "BonusAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
-    "BonusAnimFps": f"{anim_fps:.2f}",
+    **report_frames.macros("Bonus", poster_step=MID_LOOP),  # the animation; its poster: mid-loop
     "BonusNotebookRuns": len(records),
     "BonusArHover": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
     "BonusAr": f"{mpc.recovery:.2f}",

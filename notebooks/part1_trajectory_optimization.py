@@ -38,6 +38,7 @@ from quadrotor_lib.analysis import active_bounds
 FIG = Path("../figures")
 FIG.mkdir(exist_ok=True)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
+MID_LOOP = round((ql.LoopingDesign().t_start + ql.LoopingDesign().duration / 2) / params.dt)  # mid-loop step
 print(params)
 
 # %% [markdown]
@@ -146,7 +147,7 @@ viz.show_figure(fig)
 
 # %%
 # the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
-n_frames, anim_fps = viz.save_animations(result.states, result.controls, FIG / "part1_looping.gif",
+report_frames = viz.save_animations(result.states, result.controls, FIG / "part1_looping.gif",
                                          FIG / "part1_frames.gif", title="Part 1: optimal looping", max_frames=50,
                                          dt=params.dt, params=params, reference=problem.x_ref,
                                          reference_label="geometric reference", fps_max=12.5)
@@ -181,17 +182,18 @@ print("loop completed:", m.completed)
 # Each row changes one weight of the design above and solves again from the same initial guess. The
 # position weight makes the circle the main objective; the angle weight $q_\theta$ keeps the body aligned
 # with the thrust direction the circle needs (without it the optimum still rotates through $2\pi$, because
-# only a turning body can produce the centripetal force, but it tracks the geometric reference more loosely in
-# attitude); the thrust weight $R$ trades tracking against effort (ten times larger: the thrust saturates at
-# $u_{\min}$ and the path sags; ten times smaller: more SQP iterations, a stiffer problem); the terminal
-# weight matters little here because the last 6.5 s are a hover on the reference, and it is kept so that a
-# shorter horizon still ends at the origin.
+# only a turning body can produce the centripetal force, but it follows the reference attitude more loosely);
+# the rate weight $q_\omega$ and the velocity weight $q_v$ damp the motion; the thrust weight $R$ trades
+# tracking against effort; the terminal weight matters little here because the last 6.5 s are a hover on the
+# reference, and it is kept so that a shorter horizon still ends at the origin. The table below is what the
+# report quotes.
 
 # %%
 variants = {
     "nominal design": design,
     "$q_\\theta = 0$": replace(design, q_angle=0.0),
     "$q_v = 0$": replace(design, q_velocity=0.0),
+    "$q_\\omega = 0$": replace(design, q_rate=0.0),
     "$Q_N = 0$": replace(design, q_terminal=0.0),
     "$R \\times 10$": replace(design, r_thrust=10 * design.r_thrust),
     "$R / 10$": replace(design, r_thrust=design.r_thrust / 10),
@@ -210,13 +212,20 @@ for name, d in variants.items():
                    f"final error {viz.format_bound(mv.final_position_error, 1e-6)} m, "
                    f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
 print("\n".join(summary))  # one print: the output does not split with the solve times
-header = ["variant", "iter.", r"rotation [\si{rad}]", r"$\max\|p - \bar p\|$ [\si{m}]",
-          r"$\max|\theta - \bar\theta|$ [\si{rad}]", r"$\|p_N - p_0\|$ [\si{m}]",
-          r"$u_{\min}$ / $u_{\max}$ [\si{N}]", r"lowest $p_y$ [\si{m}]"]
-cells = [[name, str(it), f"\\num{{{rot:.4f}}}", f"\\num{{{err:.3f}}}", f"\\num{{{aerr:.3f}}}",
-          f"\\num{{{viz.format_bound(fin, 1e-6)}}}", f"\\num{{{umin:.2f}}} / \\num{{{umax:.2f}}}",
-          f"\\num{{{low:.3f}}}"] for name, it, rot, err, aerr, fin, umin, umax, low in rows]
-(FIG / "part1_ablation.tex").write_text(viz.tex_tabular("lrrrrrrr", header, [cells]))
+def num(spec):
+    return lambda x: f"\\num{{{x:{spec}}}}"
+
+
+ablation = viz.Table([  # the LaTeX table of the rows above (variant, iterations, rotation, errors, thrusts, altitude)
+    viz.Column("variant", 0, tex=str), viz.Column("iter.", 1, tex=str),
+    viz.Column(r"rotation [\si{rad}]", 2, tex=num(".4f")),
+    viz.Column(r"$\max\|p - \bar p\|$ [\si{m}]", 3, tex=num(".3f")),
+    viz.Column(r"$\max|\theta - \bar\theta|$ [\si{rad}]", 4, tex=num(".3f")),
+    viz.Column(r"$\|p_N - p_0\|$ [\si{m}]", 5, tex=lambda x: f"\\num{{{viz.format_bound(x, 1e-6)}}}"),
+    viz.Column(r"thrust range [\si{N}]", lambda r: r[6:8], tex=lambda u: f"\\num{{{u[0]:.2f}}}--\\num{{{u[1]:.2f}}}"),
+    viz.Column(r"lowest $p_y$ [\si{m}]", 8, tex=num(".3f")),
+])
+ablation.write(rows, tex=FIG / "part1_ablation.tex")
 
 # %% [markdown]
 # ## An aggressive looping: the thrust bounds become active
@@ -245,13 +254,13 @@ for j, ax in enumerate(axes):
     for sign, marker in ((1, "v"), (-1, "^")):
         k = np.flatnonzero(act[:, j] == sign)
         ax.plot(tu[k], agg.controls[k, j], marker, color=viz.COLORS[1], markersize=3.5, linestyle="",
-                label="active bound ($z \\neq 0$)" if (j, sign) == (0, 1) else None)
+                label="on a bound (nonzero bound multiplier)" if (j, sign) == (0, 1) else None)
     ax.axhline(params.u_min, color="0.3", linestyle=":", linewidth=0.8)
     ax.axhline(params.u_max, color="0.3", linestyle=":", linewidth=0.8)
     ax.set_ylabel(viz.control_label(j))
     ax.set_xlim(0.8, 3.0)
 axes[-1].set_xlabel("$t$ [s]")
-axes[0].legend(loc="lower right", ncols=3, fontsize=8)
+fig.legend(*axes[0].get_legend_handles_labels(), loc="outside upper center", ncols=3, fontsize=8)  # off the data
 viz.save_figure(fig, "part1_aggressive", FIG)
 viz.show_figure(fig)
 
@@ -272,9 +281,7 @@ _ = viz.write_macros(FIG / "part1_macros.tex", {
     "PartOnePrimal": viz.format_bound(result.primal_infeasibility, 1e-9, ".0e"),
     "PartOneClosure": viz.format_bound(m.closure_error, 1e-6),
     "PartOneHorizon": problem.horizon,
-    "PartOneAnimFrames": n_frames,
-    "PartOneAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
-    "PartOneAnimFps": f"{anim_fps:.2f}",
+    **report_frames.macros("PartOne", poster_step=MID_LOOP),  # the animation; its poster: mid-loop
     "AggDuration": f"{fast.duration:.1f}",
     "AggIterations": agg.iterations,
     "AggRotation": f"{ma.rotation:.4f}",

@@ -35,6 +35,7 @@ from quadrotor_lib.robustness import robustness_study, summarize, sweep
 FIG = Path("../figures")
 FIG.mkdir(exist_ok=True)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
+MID_LOOP = round((ql.LoopingDesign().t_start + ql.LoopingDesign().duration / 2) / params.dt)  # mid-loop step
 print(params)
 
 # %% [markdown]
@@ -120,7 +121,7 @@ viz.show_figure(fig)
 
 # %%
 # the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
-n_frames, anim_fps = viz.save_animations(flight.states, flight.controls, FIG / "part2_mpc.gif",
+report_frames = viz.save_animations(flight.states, flight.controls, FIG / "part2_mpc.gif",
                                          FIG / "part2_frames.gif", title="Part 2: MPC with pushes", max_frames=60,
                                          dt=params.dt, params=params, reference=mpc.reference_states[: steps + 1],
                                          reference_label="plan", fps_max=12.5)
@@ -200,18 +201,23 @@ for k in (10, 50, 62, 80, 200):
 
 # %% tags=["nbval-ignore-output"]
 tk = t[:-1]
-fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 4.0), sharex=True, layout="constrained")
-for j, name in ((0, "$p_x$"), (2, "$p_y$"), (3, "$v_y$"), (4, "$\\theta$")):
-    ax1.plot(tk, collective[:, j], label=f"$\\partial (u_1+u_2) / \\partial$ {name}")
-for j, name in ((0, "$p_x$"), (1, "$v_x$"), (4, "$\\theta$"), (5, "$\\omega$")):
-    ax2.plot(tk, differential[:, j], label=f"$\\partial (u_1-u_2) / \\partial$ {name}")
-for ax in (ax1, ax2):
+# one panel per unit: the gains on positions, velocities, the angle and the rate
+panels = (("position gains [N/m]",
+           ((collective, 0, "+", "p_x"), (collective, 2, "+", "p_y"), (differential, 0, "-", "p_x"))),
+          ("velocity gains [N s/m]", ((collective, 3, "+", "v_y"), (differential, 1, "-", "v_x"))),
+          ("angle gains [N/rad]", ((collective, 4, "+", "\\theta"), (differential, 4, "-", "\\theta"))),
+          ("rate gain [N s/rad]", ((differential, 5, "-", "\\omega"),)))
+fig, axes = plt.subplots(2, 2, figsize=(6.4, 4.6), sharex=True, layout="constrained")
+for ax, (ylabel, curves) in zip(axes.flat, panels, strict=True):
+    for gain, j, sign, name in curves:
+        ax.plot(tk, gain[:, j], label=f"$\\partial(u_1{sign}u_2)/\\partial {name}$")
     ax.fill_between(tk, 0, 1, where=saturated, transform=ax.get_xaxis_transform(), color="0.85", step="post",
-                    linewidth=0, label="a thrust on a bound")
-    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
-ax1.set_ylabel("collective gain")
-ax2.set_ylabel("differential gain")
-ax2.set_xlabel("$t$ [s]")
+                    linewidth=0)  # shaded: a thrust on a bound
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False,
+              handlelength=1.2, columnspacing=0.8)  # above the panel, off the data
+for ax in axes[1]:
+    ax.set_xlabel("time [s]")
 viz.save_figure(fig, "part2_gains", FIG)
 viz.show_figure(fig)
 
@@ -279,7 +285,7 @@ tracking_only = ql.MPCController(plan, params, recovery_mode=None)
 hard_rec = ql.fly(np.zeros(6), with_mode, steps, pushes=hard, seed=HARD_SEED, params=params)
 hard_trk = ql.fly(np.zeros(6), tracking_only, steps, pushes=hard, seed=HARD_SEED, params=params)
 on = np.array(with_mode.stats.recovering)
-fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 2.8), constrained_layout=True)
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(6.4, 2.6), constrained_layout=True)
 for f, label in ((hard_trk, "tracking weights only"), (hard_rec, "with the recovery mode")):
     ax1.plot(f.t, f.states[:, 2], label=label)
     ax2.plot(f.states[:, 0], f.states[:, 2], label=label)
@@ -288,7 +294,7 @@ ax1.fill_between(hard_rec.t[:-1], low, 0.0, where=on, step="post", color="C1", a
                  label="recovery mode on")
 ax1.set(xlabel="time [s]", ylabel="altitude $p_y$ [m]")
 ax2.set(xlabel="$p_x$ [m]", ylabel="$p_y$ [m]", aspect="equal")
-ax1.legend(fontsize=7, loc="lower left")
+ax1.legend(fontsize=7.5, loc="lower left")
 viz.save_figure(fig, "part2_recovery", FIG)
 viz.show_figure(fig)
 deep_trk, deep_rec = hard_trk.states[:, 2].min(), hard_rec.states[:, 2].min()
@@ -315,6 +321,7 @@ print(f"completion rate: {summary['completion_rate']:.0%}")
 _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoSeed": SEED,
     "PartTwoRotation": f"{m.rotation:.3f}",
+    "PartTwoMaxRotation": f"{m.max_rotation:.3f}",
     "PartTwoClosure": f"{m.closure_error:.2g}",
     "PartTwoMaxErr": f"{m.max_tracking_error:.3f}",
     "PartTwoRmsErr": f"{m.rms_tracking_error:.3f}",
@@ -337,9 +344,7 @@ _ = viz.write_macros(FIG / "part2_macros.tex", {
     "PartTwoSqpJumps": jumps(converged.controls),
     "PartTwoRtiSqpMaxDu": f"{np.abs(flight.controls - converged.controls).max():.2f}",
     "PartTwoWrappedMaxDu": viz.format_bound(wrapped_du, 1e-9, ".0e"),
-    "PartTwoAnimFrames": n_frames,
-    "PartTwoAnimLast": f"{n_frames - 1:03d}",  # last frame, as the file names spell it
-    "PartTwoAnimFps": f"{anim_fps:.2f}",
+    **report_frames.macros("PartTwo", poster_step=MID_LOOP),  # the animation; its poster: mid-loop
     "PartTwoMinUsed": f"{flight.controls.min():.2f}",
     "MpcHorizon": mpc.horizon,
     "MpcHorizonSeconds": f"{mpc.horizon * params.dt:g}",

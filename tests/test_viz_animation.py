@@ -212,8 +212,9 @@ def test_save_frames_and_unpack_frames_are_reproducible(tmp_path):
     anim = viz.animate_robot(x, np.full((25, 2), 2.45), dt=0.04, fps_max=25.0, hover_speedup=1,
                              figsize=(3.0, 2.5))
     gif = tmp_path / "anim_frames.gif"
-    n, fps = viz.save_frames(anim, gif, max_frames=5, dpi=40)
+    n, fps, steps = viz.save_frames(anim, gif, max_frames=5, dpi=40)
     assert n == 5 and fps == pytest.approx(5 / (26 * 0.04))
+    assert steps[0] == 0 and steps[-1] == 25 and viz.ReportFrames(n, fps, steps).nearest(13) in (2, 3)
     first = gif.read_bytes()
     assert viz.save_frames(anim, gif, max_frames=5, dpi=40)[0] == 5 and gif.read_bytes() == first
     out = tmp_path / "frames"

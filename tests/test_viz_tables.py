@@ -31,7 +31,7 @@ def test_markdown_has_the_text_columns_only():
 def test_tabular_has_the_tex_columns_and_groups():
     tex = TABLE.tabular([ROWS[:1], [["\\multicolumn{3}{l}{heading}"], ROWS[1]]])
     assert "\\begin{tabular}{lrr}" in tex
-    assert "name & time [ms] & per item \\\\" in tex  # default header: the LaTeX columns' names
+    assert "name & time [ms] & per item \\\\" in tex  # default header: the LaTeX columns' names, as LaTeX
     assert "a\\_1 & 1.23 & 0.411 \\\\" in tex
     assert "\\multicolumn{3}{l}{heading} \\\\" in tex  # a row of strings is written as it is
     assert tex.count("\\midrule") == 2  # under the header, between the groups

@@ -10,12 +10,18 @@ is stale, then compiles a clean copy in a temporary folder and fails on LaTeX er
 undefined references or citations and missing files.
 
 Builds are byte-reproducible: the preamble of report.tex omits the dates and the document
-ID, and every compilation runs with a fixed ``SOURCE_DATE_EPOCH`` (and
-``FORCE_SOURCE_DATE=1``), so the same sources always give the same report.pdf.
+ID, and every compilation runs with ``SOURCE_DATE_EPOCH`` (and ``FORCE_SOURCE_DATE=1``) set to
+the date of the newest benchmark run among the inputs (:func:`inputs_date`), so the same sources
+always give the same report.pdf, dated by the measurements it reports.
+
+``check`` also checks the layout: the main text (up to the appendix) at most ``MAIN_PAGES``
+pages, the appendix at most ``APPENDIX_PAGES``, and every figure's text at least 7 pt at its
+printed size (:mod:`figure_fonts`).
 """
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import os
 import re
@@ -40,8 +46,9 @@ INPUT_GLOBS = [
 #: The report's animations: each ``figures/<name>_frames.gif`` (written by a notebook) is unpacked
 #: into ``report/anim/<name>/frame-NNN.png`` before each compilation, so no frame is committed.
 ANIMATIONS = ("part1", "part2", "bonus")
-#: Fixed time stamp of every build (2026-12-14 00:00 UTC: the date on the title page), unless the caller sets one.
-SOURCE_DATE_EPOCH = "1797206400"
+#: Time stamp of a build whose inputs record no benchmark date (2026-12-14 00:00 UTC).
+FALLBACK_EPOCH = 1797206400
+MAIN_PAGES, APPENDIX_PAGES = 14, 6  # the brief asks for a concise report
 BAD_LOG = [
     r"^! ",
     r"LaTeX Warning: Reference .* undefined",
@@ -85,11 +92,24 @@ def unpack_animations(folder: Path) -> None:
         unpack_frames(ROOT / "figures" / f"{name}_frames.gif", folder / "anim" / name)
 
 
+def inputs_date(results: Path = ROOT / "benchmarks" / "results") -> int:
+    """The newest benchmark date the inputs record (``| date | 2026-12-18 09:03 UTC |`` rows of the
+    benchmark pages, the ``date`` of ``robustness_run.json``), as a Unix time stamp."""
+    stamps = []
+    texts = [f.read_text() for f in sorted(results.glob("*.md"))] + [
+        f.read_text() for f in sorted(results.glob("*_run.json"))]
+    for text in texts:
+        for m in re.finditer(r"(?:\| date \| |\"date\": \")(\d{4}-\d{2}-\d{2} \d{2}:\d{2})", text):
+            when = datetime.datetime.strptime(m.group(1), "%Y-%m-%d %H:%M").replace(tzinfo=datetime.UTC)
+            stamps.append(int(when.timestamp()))
+    return max(stamps, default=FALLBACK_EPOCH)
+
+
 def compile_in(folder: Path) -> tuple[int, str]:
     unpack_animations(folder)
     cmd = ["latexmk", "-pdf", "-bibtex", "-interaction=nonstopmode", "-halt-on-error", "-outdir=build", "report.tex"]
     env = {**os.environ, "FORCE_SOURCE_DATE": "1"}
-    env.setdefault("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
+    env.setdefault("SOURCE_DATE_EPOCH", str(inputs_date(folder.parent / "benchmarks" / "results")))
     proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env)
     log_path = folder / "build" / "report.log"
     log = log_path.read_text(errors="replace") if log_path.exists() else proc.stdout + proc.stderr
@@ -106,6 +126,25 @@ def log_problems(log: str) -> list[str]:
         if float(match.group(1)) > 5.0:
             problems.append(match.group(0))
     return problems
+
+
+def layout_problems(build_dir: Path) -> list[str]:
+    """Pages of the main text and the appendix (labels ``sec:appendix`` and ``LastPage`` in the aux file), and
+    the printed size of the figures' text."""
+    from figure_fonts import check as check_fonts
+
+    aux = (build_dir / "report.aux").read_text(errors="replace")
+    label = r"\\newlabel\{(sec:appendix|LastPage)\}\{\{[^}]*\}\{(\d+)\}"
+    pages = {m.group(1): int(m.group(2)) for m in re.finditer(label, aux)}
+    problems = []
+    if len(pages) < 2:
+        return ["report.tex lacks the labels sec:appendix and LastPage (package lastpage)"]
+    main, appendix = pages["sec:appendix"] - 1, pages["LastPage"] - pages["sec:appendix"] + 1
+    if main > MAIN_PAGES:
+        problems.append(f"main text of {main} pages (at most {MAIN_PAGES})")
+    if appendix > APPENDIX_PAGES:
+        problems.append(f"appendix of {appendix} pages (at most {APPENDIX_PAGES})")
+    return problems + check_fonts(build_dir / "report.figsizes")
 
 
 def build() -> None:
@@ -134,6 +173,8 @@ def check() -> None:
         problems = log_problems(log)
         if code != 0 or problems:
             errors.append("clean LaTeX build failed:\n  " + "\n  ".join(problems[:40] or log.splitlines()[-40:]))
+        else:
+            errors += layout_problems(tmp / "report" / "build")
     if errors:
         sys.exit("\n".join(errors))
     print("report: clean build OK, committed PDF up to date")

@@ -31,7 +31,16 @@ from .display import figure_png, show_figure
 from .filmstrip import filmstrip
 from .frames import animation_frames, hover_mask
 from .macros import MacroClashError, format_bound, format_fixed, read_macros, write_macros
-from .movie import render_frames, save_animations, save_frames, save_gif, save_mp4, show_animation, unpack_frames
+from .movie import (
+    ReportFrames,
+    render_frames,
+    save_animations,
+    save_frames,
+    save_gif,
+    save_mp4,
+    show_animation,
+    unpack_frames,
+)
 from .path import plot_path
 from .save import save_figure
 from .solve_times import plot_solve_times
@@ -58,6 +67,7 @@ __all__ = [
     "save_figure",
     "draw_quadrotor",
     "QuadrotorGlyph",
+    "ReportFrames",
     "render_frames",
     "save_animations",
     "Column",

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import matplotlib as mpl
 import matplotlib.animation as manimation
@@ -21,7 +21,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from PIL import Image, ImageSequence
 
-__all__ = ["render_frames", "save_animations", "save_frames", "save_gif", "save_mp4", "show_animation", "unpack_frames"]
+__all__ = ["ReportFrames", "render_frames", "save_animations", "save_frames", "save_gif", "save_mp4", "show_animation",
+           "unpack_frames"]
 
 
 def render_frames(anim: manimation.FuncAnimation, frames: list | None = None, dpi: float | None = None
@@ -185,9 +186,27 @@ def save_mp4(
     return True
 
 
+class ReportFrames(NamedTuple):
+    """The report's copy of an animation: its number of frames, their rate, and the state index each shows."""
+
+    count: int
+    fps: float
+    steps: tuple[int, ...]
+
+    def nearest(self, step: int) -> int:
+        """The frame showing the state nearest to index ``step`` (e.g. the poster frame of the report)."""
+        return int(np.argmin(np.abs(np.asarray(self.steps) - step)))
+
+    def macros(self, prefix: str, poster_step: int) -> dict[str, str]:
+        """The report's macros for ``\\animategraphics``: ``<prefix>AnimFrames``, ``AnimLast`` (as the frame files
+        spell it), ``AnimFps`` and ``AnimPoster`` (the frame nearest the state ``poster_step``)."""
+        return {f"{prefix}AnimFrames": str(self.count), f"{prefix}AnimLast": f"{self.count - 1:03d}",
+                f"{prefix}AnimFps": f"{self.fps:.2f}", f"{prefix}AnimPoster": str(self.nearest(poster_step))}
+
+
 def save_frames(
     anim: manimation.FuncAnimation, path: str | Path, max_frames: int = 60, dpi: float = 60,
-) -> tuple[int, float]:
+) -> ReportFrames:
     """Save at most ``max_frames`` evenly spaced frames of ``anim`` as one GIF, the report's copy.
 
     The report's ``\\animategraphics`` needs the frames as separate images; they are not
@@ -210,9 +229,9 @@ def save_frames(
 
     Returns
     -------
-    frames : int
-    fps : float
-        Frames per second of the subsampled sequence at the original playback speed.
+    ReportFrames
+        The number of frames, the frames per second of the subsampled sequence at the original
+        playback speed, and the state index of each frame.
     """
     if max_frames < 1:
         raise ValueError(f"max_frames must be at least 1, got {max_frames!r}")
@@ -224,7 +243,7 @@ def save_frames(
     fps = len(pick) / duration if duration > 0 else 10.0
     out = _writer_target(path)
     images[0].save(out, save_all=True, append_images=images[1:], duration=round(1e3 / fps), loop=0)
-    return len(pick), fps
+    return ReportFrames(len(pick), fps, tuple(int(frames[i]) for i in pick))
 
 
 def unpack_frames(path: str | Path, directory: str | Path, prefix: str = "frame-") -> list[Path]:
@@ -246,16 +265,16 @@ def unpack_frames(path: str | Path, directory: str | Path, prefix: str = "frame-
 
 def save_animations(x: np.ndarray, u: np.ndarray | None, gif: str | Path, frames: str | Path, *, title: str,
                     max_frames: int = 60, report_figsize: tuple[float, float] = (3.8, 3.6), report_dpi: float = 90,
-                    **options) -> tuple[int, float]:
+                    **options) -> ReportFrames:
     """The two animations a notebook writes: the titled GIF at ``gif`` (:func:`save_gif`), and the report's
     smaller untitled copy, sized so its text prints at 7 pt or more, as at most ``max_frames`` frames at
     ``frames`` (:func:`save_frames`, unpacked when the report is built). ``options`` go to
-    :func:`~quadrotor_lib.viz.animation.animate_robot` for both. Returns the report copy's frames and fps."""
+    :func:`~quadrotor_lib.viz.animation.animate_robot` for both. Returns the report copy's :class:`ReportFrames`."""
     from .animation import animate_robot
 
     save_gif(animate_robot(x, u, title=title, **options), gif)
     small = animate_robot(x, u, figsize=report_figsize, **options)
-    n_frames, fps = save_frames(small, frames, max_frames=max_frames, dpi=report_dpi)
+    saved = save_frames(small, frames, max_frames=max_frames, dpi=report_dpi)
     plt.close("all")
-    return n_frames, fps
+    return saved
 

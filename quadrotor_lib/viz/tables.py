@@ -116,25 +116,26 @@ def tex_tabular(colspec: str, header: Sequence, groups: Sequence[Sequence[Sequen
 class Column:
     """One column of a :class:`Table`: its Markdown header, its cell's value in a row, and how it prints.
 
-    ``value`` is a row key or a function of the row; ``text`` prints the value in Markdown (:func:`fmt`
+    ``value`` is a row key (or index) or a function of the row; ``text`` prints the value in Markdown (:func:`fmt`
     by default; None: the column is not in the Markdown table), ``tex`` in LaTeX (:func:`tex_num`; None:
     not in the LaTeX table).
     """
 
     header: str
-    value: str | Callable[[Mapping], Any]
+    value: str | int | Callable[[Mapping], Any]
     text: Callable[[Any], str] | None = fmt
     tex: Callable[[Any], str] | None = tex_num
 
     def get(self, row: Mapping) -> Any:
-        return row[self.value] if isinstance(self.value, str) else self.value(row)
+        return self.value(row) if callable(self.value) else row[self.value]
 
 
 @dataclass(frozen=True)
 class Table:
     """A table of result rows written as Markdown, a booktabs ``tabular`` and CSV from one list of columns.
 
-    ``tex_header``: the LaTeX header rows (names, then units; default: the headers of the LaTeX columns);
+    ``tex_header``: the LaTeX header rows (names, then units; default: the headers of the LaTeX columns,
+    as LaTeX);
     ``tex_columns``: the LaTeX table's columns where their order differs (default: the columns with a
     ``tex`` format); ``colspec`` defaults to one left column, then right-aligned ones.
     """
@@ -163,7 +164,7 @@ class Table:
         """The booktabs ``tabular`` of row ``groups`` (midrules between them); a row given as a list of
         strings (e.g. a group heading) is written as it is."""
         tex_columns = self._tex_columns
-        header = self.tex_header or [[tex_escape(c.header) for c in tex_columns]]
+        header = self.tex_header or [[c.header for c in tex_columns]]
         body = [[r if _is_cells(r) else self.tex_cells(r) for r in g] for g in groups]
         return tex_tabular(self.colspec or "l" + "r" * (len(tex_columns) - 1), header, body,
                            comment=self.comment, tabcolsep=self.tabcolsep)
