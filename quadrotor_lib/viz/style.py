@@ -73,8 +73,8 @@ LINESTYLES: tuple[Any, ...] = ("-", (0, (5, 1.5)), (0, (1, 1)), "-.", (0, (3, 1,
 REFERENCE_STYLE: dict[str, Any] = {"color": "0.35", "linestyle": "--", "linewidth": 1.2}
 #: Line keywords of a reference path in a scene with the drawn body (a lighter grey).
 SCENE_REFERENCE_STYLE: dict[str, Any] = {**REFERENCE_STYLE, "color": "0.45"}
-#: Line keywords of a bound, e.g. the thrust limits (dotted grey).
-BOUND_STYLE: dict[str, Any] = {"color": "0.3", "linestyle": ":", "linewidth": 1.2}
+#: Line keywords of a bound, e.g. the thrust limits (dotted vermillion: apart from the grey dashed reference).
+BOUND_STYLE: dict[str, Any] = {"color": OKABE_ITO["vermillion"], "linestyle": ":", "linewidth": 1.2}
 #: Line keywords of the vertical marks of external pushes.
 PUSH_STYLE: dict[str, Any] = {"color": OKABE_ITO["reddish_purple"], "linestyle": "-", "linewidth": 0.9, "alpha": 0.9}
 #: Colour of the drawn quadrotor body.
