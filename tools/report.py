@@ -41,6 +41,8 @@ INPUT_GLOBS = [
     "figures/*.tex",
     "benchmarks/results/*.tex",
     "benchmarks/results/*.pdf",
+    "benchmarks/results/*.md",  # with *_run.json: the benchmark dates that date the report (inputs_date)
+    "benchmarks/results/*_run.json",
     "figures/*_frames.gif",
 ]
 #: The report's animations: each ``figures/<name>_frames.gif`` (written by a notebook) is unpacked
