@@ -20,8 +20,8 @@ from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.simulator import fly
 from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
 from quadrotor_lib.solver.active_set import ActiveSetSolver, active_set_solve
-from quadrotor_lib.solver.banded_kkt import banded_kkt
 from quadrotor_lib.solver.interface import QPData, QPSolution
+from quadrotor_lib.solver.kkt_system import kkt_system
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
 from quadrotor_lib.solver.status import QPStatus
 
@@ -96,46 +96,49 @@ def test_start_set_does_not_change_the_solution(mpc_qps):
         np.testing.assert_allclose(other.step, warm.step, rtol=0, atol=1e-8 * (1.0 + np.abs(warm.step).max()))
 
 
-def test_reused_factorization_matches_a_fresh_one(mpc_qps):
+def test_kkt_solve_with_fixed_variables_matches_a_dense_solve(mpc_qps):
+    """The Riccati solve of the KKT system with fixed variables against NumPy's dense solve of the same system
+    (the fixed variables eliminated)."""
     data = mpc_qps[-1][0]
     qp, q, b = data.qp, data.gradient, data.rhs
-    kkt = banded_kkt(qp)
-    band = kkt.assemble(data.hessian, data.jacobian)
+    kkt = kkt_system(qp)
+    matrix = kkt.assemble(data.hessian, data.jacobian)
+    H, C = qp.hessian_csc(data.hessian).toarray(), qp.constraint_csc(data.jacobian).toarray()
     rng = np.random.default_rng(1)
-    controls = qp.u_idx.ravel()
-    first = rng.choice(controls, 8, replace=False)
-    _, _, factor = kkt.solve(band, None, -q, b, first, np.zeros(8), offset=np.zeros(kkt.n))
-    for _ in range(5):
-        more = np.concatenate([first, rng.choice(np.setdiff1d(controls, first), 3, replace=False)])
-        values = rng.normal(size=more.size)
-        d1, lam1, reused = kkt.solve(band, factor, -q, b, more, values, offset=np.zeros(kkt.n))
-        d2, lam2, fresh = kkt.solve(band, None, -q, b, more, values, offset=np.zeros(kkt.n))
-        assert reused is factor and fresh is not factor
-        np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-9 * (1.0 + np.abs(d2).max()))
-        np.testing.assert_allclose(lam1, lam2, rtol=0, atol=1e-7 * (1.0 + np.abs(lam2).max()))
-        np.testing.assert_allclose(d1[more], values, rtol=0, atol=1e-10)
+    for size in (0, 3, 12):
+        fixed = rng.choice(qp.u_idx.ravel(), size, replace=False)
+        values = rng.normal(size=size)
+        d, lam, factor = kkt.solve(matrix, -q, b, fixed, values, offset=np.zeros(kkt.n))
+        free = np.setdiff1d(np.arange(qp.n_w), fixed)
+        K = np.block([[H[np.ix_(free, free)], C[:, free].T], [C[:, free], np.zeros((qp.n_eq, qp.n_eq))]])
+        rhs = np.concatenate([-q[free] - H[np.ix_(free, fixed)] @ values, b - C[:, fixed] @ values])
+        dense = np.linalg.solve(K, rhs)
+        np.testing.assert_allclose(d[free], dense[: free.size], rtol=0, atol=1e-8 * (1.0 + np.abs(dense).max()))
+        np.testing.assert_allclose(lam, dense[free.size :], rtol=0, atol=1e-6 * (1.0 + np.abs(dense).max()))
+        np.testing.assert_allclose(d[fixed], values, rtol=0, atol=1e-10)
+        assert factor.negative == 0  # the MPC's QP is convex: the reduced Hessian is positive definite
 
 
 def test_degenerate_fixed_set():
     """Fixing a variable the dynamics already determine: consistent values solve, others raise."""
     problem = double_integrator()
     qp = OCPQP(problem)
-    kkt = banded_kkt(qp)
+    kkt = kkt_system(qp)
     N, nx = qp.N, qp.nx
     A = np.broadcast_to(np.array([[1.0, 0.1], [0.0, 1.0]]), (N, nx, nx))
     B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
     C = qp.constraint_jacobian(A, B)
     H = qp.hessian_matrix(problem, np.tile(np.eye(nx + 1), (N, 1, 1)))
-    band = kkt.assemble(H.data, C.data)
+    matrix = kkt.assemble(H.data, C.data)
     b = np.zeros(qp.n_eq)
     b[:nx] = [0.3, -0.2]  # d_x0
     # position at x_1 is x0 position + 0.1 * x0 velocity = 0.28, whatever u_0
     fixed = np.array([qp.x_idx[1, 0], qp.u_idx[0, 0]])
-    d, _, _ = kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.28, 0.5]), offset=np.zeros(kkt.n))
+    d, _, _ = kkt.solve(matrix, np.zeros(qp.n_w), b, fixed, np.array([0.28, 0.5]), offset=np.zeros(kkt.n))
     np.testing.assert_allclose(d[fixed], [0.28, 0.5], atol=1e-12)
     np.testing.assert_allclose(C @ d, b, atol=1e-10)
     with pytest.raises(np.linalg.LinAlgError):
-        kkt.solve(band, None, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), offset=np.zeros(kkt.n))
+        kkt.solve(matrix, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), offset=np.zeros(kkt.n))
 
 
 def test_backend_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch):

@@ -16,7 +16,8 @@ Modules, one job each, in the order of the iteration:
 ``subproblem``          one QP per candidate Hessian: inertia correction, damping, Gauss-Newton fall-back
 ``qp``                  :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
 ``interface``           :class:`QPData`, :class:`QPSolution`, :class:`QPSolver`: the QP-solver interface
-``banded_kkt``          the banded KKT algebra: assembly, LU, solves with fixed variables
+``riccati``             the Riccati recursion on the KKT system (numba kernels: factor, solve, product)
+``kkt_system``          the KKT algebra: stage blocks, Riccati factorization, solves with fixed variables
 ``active_set``          :class:`ActiveSetSolver`: the primal-dual active-set method
 ``qpsolvers_backend``   :class:`QpsolversSolver`: any qpsolvers backend, bound screening, option checks
 ``cascade``             :class:`QPCascade` (a first method, then a fallback), the options' choice

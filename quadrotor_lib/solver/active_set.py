@@ -1,11 +1,11 @@
-r"""The primal-dual active-set method on the banded KKT system: :class:`ActiveSetSolver`.
+r"""The primal-dual active-set method on the structured KKT system: :class:`ActiveSetSolver`.
 
 The primal-dual active-set method (Hintermüller, Ito & Kunisch 2003, for bound constraints), from
 the working set of :class:`~quadrotor_lib.solver.interface.QPData`:
 
 1. **solve the set**: with the active rows fixed at their bound (:math:`\sigma_r d_{v_r} = g_r`) and
    the saturated soft rows priced at :math:`\rho`, solve the equality-constrained KKT system
-   :math:`[H, C^\top; C, 0][d; \lambda] = [-q; b]` (:mod:`~quadrotor_lib.solver.banded_kkt`); the
+   :math:`[H, C^\top; C, 0][d; \lambda] = [-q; b]` (:mod:`~quadrotor_lib.solver.kkt_system`); the
    multiplier of an active row is :math:`z_r = -\sigma_r (H d + q + C^\top\lambda)_{v_r}`;
 2. **propose changes**: rows the step violates enter, active rows with :math:`z_r < 0` leave, soft
    active rows with :math:`z_r > \rho` saturate (:math:`s_r > 0`, :math:`z_r = \rho`), saturated rows
@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .banded_kkt import BandedKKT, KKTFactor, banded_kkt, determined_rows, residual_test
 from .interface import QPData, QPSolution, QPSolver
+from .kkt_system import KKTMatrix, KKTSystem, determined_rows, kkt_system, residual_test
 from .status import QPStatus
 
 __all__ = ["STALL_LIMIT", "ActiveSetSolver", "active_set_solve"]
@@ -64,12 +64,11 @@ class ActiveSetSolver(QPSolver):
 
 @dataclass
 class _Setup:
-    """What the iterations share: the band, the scales and the row data of one QP."""
+    """What the iterations share: the KKT matrix, the scales and the row data of one QP."""
 
     data: QPData
-    kkt: BandedKKT
-    band: np.ndarray
-    product: np.ndarray
+    kkt: KKTSystem
+    matrix: KKTMatrix
     penalty: float
     determined: np.ndarray
     q_scale: float
@@ -80,10 +79,10 @@ class _Setup:
 
     @classmethod
     def of(cls, data: QPData) -> _Setup:
-        qp, kkt = data.qp, banded_kkt(data.qp)
-        band = kkt.assemble(data.hessian, data.jacobian)
+        qp, kkt = data.qp, kkt_system(data.qp)
+        matrix = kkt.assemble(data.hessian, data.jacobian)
         b_max = np.abs(data.rhs).max(initial=0.0)
-        return cls(data, kkt, band, kkt.matvec_band(band), kkt.penalty(band), determined_rows(qp, data.jacobian),
+        return cls(data, kkt, matrix, kkt.penalty(matrix), determined_rows(qp, data.jacobian),
                    1.0 + np.abs(data.gradient).max(initial=0.0) + b_max, kkt.stacked(-data.gradient, data.rhs),
                    kkt.pos_w[qp.bound_var], qp.bound_sign * data.gaps, 1e-9 * (1.0 + qp.bound_scale))
 
@@ -92,7 +91,6 @@ class _Setup:
 class _Walk:
     """The method's memory from one iteration to the next."""
 
-    factor: KKTFactor | None = None
     last: _Proposal | None = None
     single: bool = False  # after a cycle: one change per iteration
     fewest: float = np.inf  # fewest changes an iteration asked for
@@ -141,16 +139,10 @@ def _solve_set(s: _Setup, walk: _Walk, state: np.ndarray):
         scale = 1.0 + np.abs(q_it).max(initial=0.0) + np.abs(data.rhs).max(initial=0.0)
         base, q_fixed = kkt.stacked(-q_it, data.rhs), data.gradient[var[on]]
     values = s.sign_gaps[on]
-    x, factor = kkt.solve_at(s.band, walk.factor, base, pos, values, offset=walk.offset, penalty=s.penalty)
-    residual = residual_test(kkt, s.product, x, base, pos, scale, q_fixed=q_fixed)
-    if residual is None:
-        if factor is not walk.factor:  # a fresh factorization that is numerically singular
-            raise np.linalg.LinAlgError("KKT solve inaccurate")
-        x, factor = kkt.solve_at(s.band, None, base, pos, values, offset=walk.offset, penalty=s.penalty)
-        residual = residual_test(kkt, s.product, x, base, pos, scale, q_fixed=q_fixed)
-        if residual is None:
-            raise np.linalg.LinAlgError("KKT solve inaccurate")
-    walk.factor = factor
+    x, _ = kkt.solve_at(s.matrix, base, pos, values, offset=walk.offset, penalty=s.penalty)
+    residual = residual_test(kkt, s.matrix, x, base, pos, scale, q_fixed=q_fixed)
+    if residual is None:  # a numerically singular factorization
+        raise np.linalg.LinAlgError("KKT solve inaccurate")
     return x, residual, on
 
 

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dpbtrf
 
-from .banded_kkt import FIX_PENALTY
+from .kkt_system import FIX_PENALTY
 
 __all__ = ["ActiveSetInertia", "Convexified", "convexify"]
 
@@ -132,7 +132,7 @@ class ActiveSetInertia:
     :math:`M` is banded (half-bandwidth :math:`2 n_x + n_u - 1`) and one banded Cholesky
     factorization (LAPACK ``pbtrf``, :math:`O(N (2n_x+n_u)^2 (n_x+n_u))`) decides, with
     :math:`\rho = \sigma = 10^6 (1 + \max_j |H_{jj}|)`, the scale with which
-    :mod:`~quadrotor_lib.solver.banded_kkt` fixes variables. The test never passes an indefinite
+    :mod:`~quadrotor_lib.solver.kkt_system` fixes variables. The test never passes an indefinite
     reduced Hessian (a direction of negative curvature in that null space keeps its sign for any
     :math:`\rho, \sigma`); it may refuse a nearly singular one, which the correction then treats as
     indefinite: in one-stage examples, a reduced curvature below :math:`10^{-9}` to :math:`10^{-7}` of

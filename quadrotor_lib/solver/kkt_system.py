@@ -1,0 +1,204 @@
+r"""The KKT algebra of the OCP QP: the stage blocks, their Riccati factorization, solves with fixed variables.
+
+The KKT matrix
+
+.. math::
+
+    K = \begin{bmatrix} H & C^\top \\ C & 0 \end{bmatrix}
+
+of :mod:`~quadrotor_lib.solver.qp` is kept as its stage blocks :math:`H_k`, :math:`H_N` and the
+dynamics Jacobians :math:`A_k, B_k` (:class:`KKTMatrix`), and factored by the Riccati recursion of
+:mod:`~quadrotor_lib.solver.riccati` in :math:`O(N (n_x + n_u)^3)`. Vectors are in KKT order, stage by
+stage :math:`[\lambda_k, x_k, u_k]`. Variables held at a value (the active bound rows of
+:mod:`~quadrotor_lib.solver.active_set`) get a penalty :math:`\delta (w_j - t_j)^2/2`,
+:math:`\delta = 10^6 (1 + \max_j |H_{jj}|)`, whose targets :math:`t_j` are corrected until :math:`w_j`
+meets its value (the method of multipliers): the structure is kept, and a degenerate but consistent
+fixed set stays regular.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import riccati
+from .qp import OCPQP
+
+__all__ = ["FIX_PENALTY", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows", "kkt_system", "residual_test"]
+
+FIX_PENALTY = 1e6  # fixed variables are held by this times 1 + max |H_jj| (also the inertia test's weight)
+
+
+@dataclass
+class KKTMatrix:
+    """The KKT matrix as its stage blocks (N, nx+nu, nx+nu), terminal block and dynamics Jacobians."""
+
+    blocks: np.ndarray
+    terminal: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+
+    def matvec(self, v: np.ndarray) -> np.ndarray:
+        """:math:`K v` (KKT order)."""
+        return riccati.matvec(self.blocks, self.terminal, self.A, self.B, v)
+
+    def max_diagonal(self) -> float:
+        """:math:`\\max_j |H_{jj}|`."""
+        return max(np.abs(np.diagonal(self.blocks, axis1=1, axis2=2)).max(initial=0.0),
+                   np.abs(np.diagonal(self.terminal)).max(initial=0.0))
+
+
+@dataclass
+class KKTFactor:
+    """Riccati factorization of the KKT matrix with ``penalty`` on the diagonal at the KKT positions ``fixed``."""
+
+    parts: tuple  # (P, S, L, D) of riccati.factor
+    matrix: KKTMatrix
+    fixed: np.ndarray
+    penalty: float
+    negative: int  # negative eigenvalues of the reduced Hessian (riccati.factor's inertia count)
+
+    def apply(self, rhs: np.ndarray) -> np.ndarray:
+        """:math:`M^{-1}` rhs (KKT order)."""
+        return riccati.solve_kkt(*self.parts, self.matrix.A, self.matrix.B, rhs)
+
+
+class KKTSystem:
+    """The KKT layout of an :class:`~quadrotor_lib.solver.qp.OCPQP` (module docstring).
+
+    Built once per QP structure; :meth:`assemble` reads the stage blocks from the value arrays of the Hessian
+    and of the equality Jacobian, :meth:`solve` fixes variables and solves.
+    """
+
+    refinements = 6  # corrections of the penalty targets before a fixed set counts as inconsistent
+
+    def __init__(self, qp: OCPQP) -> None:
+        N, nx, nu = qp.N, qp.nx, qp.nu
+        block = 2 * nx + nu
+        self.N, self.nx, self.nu = N, nx, nu
+        self.pos_w = np.empty(qp.n_w, dtype=np.intp)
+        self.pos_w[qp.x_idx] = (np.arange(N + 1) * block)[:, None] + nx + np.arange(nx)
+        self.pos_w[qp.u_idx] = (np.arange(N) * block)[:, None] + 2 * nx + np.arange(nu)
+        self.pos_lam = ((np.arange(N + 1) * block)[:, None] + np.arange(nx)).ravel()
+        self.n = N * block + 2 * nx
+        self.n_w = qp.n_w
+        self._block = block
+        self._sizes = (qp.hessian_nnz, qp.constraint_values(np.zeros((N, nx, nx)), np.zeros((N, nx, nu))).size)
+
+    def assemble(self, H: np.ndarray, C: np.ndarray) -> KKTMatrix:
+        """The :class:`KKTMatrix` of the value arrays of :meth:`~quadrotor_lib.solver.qp.OCPQP.hessian_values`
+        and :meth:`~quadrotor_lib.solver.qp.OCPQP.constraint_values`."""
+        if np.shape(H) != (self._sizes[0],) or np.shape(C) != (self._sizes[1],):
+            raise ValueError(f"H and C must be value arrays of OCPQP's structure, shapes ({self._sizes[0]},) and "
+                             f"({self._sizes[1]},), got {np.shape(H)} and {np.shape(C)}")
+        N, nx, nu = self.N, self.nx, self.nu
+        ns = nx + nu
+        blocks = np.swapaxes(H[: N * ns * ns].reshape(N, ns, ns), 1, 2)  # CSC: column by column
+        terminal = H[N * ns * ns :].reshape(nx, nx).T
+        stage = C[: -nx].reshape(N, -1)  # per stage: nx columns [1, -A[:, i]], then nu columns -B[:, j]
+        A = -np.swapaxes(stage[:, : nx * (1 + nx)].reshape(N, nx, 1 + nx)[:, :, 1:], 1, 2)
+        B = -np.swapaxes(stage[:, nx * (1 + nx) :].reshape(N, nu, nx), 1, 2)
+        return KKTMatrix(np.ascontiguousarray(blocks), np.ascontiguousarray(terminal), np.ascontiguousarray(A),
+                         np.ascontiguousarray(B))
+
+    def factor(self, matrix: KKTMatrix, pos: np.ndarray, penalty: float) -> KKTFactor:
+        """Riccati factorization of ``matrix`` with ``penalty`` added on the diagonal at the KKT positions ``pos``;
+        :class:`numpy.linalg.LinAlgError` when it is singular."""
+        stage, within = np.divmod(pos, self._block)
+        blocks, terminal = matrix.blocks, matrix.terminal
+        if pos.size:
+            blocks, terminal = blocks.copy(), terminal.copy()
+            inner = stage < self.N
+            j = within - self.nx  # index in [x_k, u_k]
+            blocks[stage[inner], j[inner], j[inner]] += penalty
+            terminal[j[~inner], j[~inner]] += penalty
+        *parts, negative = riccati.factor(blocks, terminal, matrix.A, matrix.B)
+        if negative < 0:
+            raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
+        return KKTFactor(tuple(parts), matrix, pos, penalty, int(negative))
+
+    def penalty(self, matrix: KKTMatrix) -> float:
+        """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables of ``matrix``."""
+        return FIX_PENALTY * (1.0 + matrix.max_diagonal())
+
+    def stacked(self, rhs_w: np.ndarray, rhs_lam: np.ndarray) -> np.ndarray:
+        """The right-hand side ``(rhs_w, rhs_lam)`` in KKT order."""
+        base = np.empty(self.n)
+        base[self.pos_w] = rhs_w
+        base[self.pos_lam] = rhs_lam
+        return base
+
+    def solve(self, matrix: KKTMatrix, rhs_w: np.ndarray, rhs_lam: np.ndarray, fixed: np.ndarray,
+              values: np.ndarray, *, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, KKTFactor]:
+        """Solve :math:`K [d; \\lambda] = [\\text{rhs}_w; \\text{rhs}_\\lambda]` with the variables ``fixed``
+        (indices into :math:`w`) at ``values``; ``offset`` (one per KKT position, updated in place) carries
+        the target corrections from one solve to the next. Returns :math:`d`, :math:`\\lambda` and the
+        factorization. :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values are
+        inconsistent with the dynamics."""
+        x, factor = self.solve_at(matrix, self.stacked(rhs_w, rhs_lam), self.pos_w[fixed],
+                                  np.asarray(values, dtype=float), offset=offset, penalty=self.penalty(matrix))
+        return x[self.pos_w], x[self.pos_lam], factor
+
+    def solve_at(self, matrix: KKTMatrix, base: np.ndarray, pos: np.ndarray, values: np.ndarray, *,
+                 offset: np.ndarray, penalty: float) -> tuple[np.ndarray, KKTFactor]:
+        """:meth:`solve` in KKT order: right-hand side ``base`` (:meth:`stacked`), fixed KKT positions ``pos``,
+        the :meth:`penalty` of ``matrix``; returns the solution in KKT order and the factorization."""
+        factor = self.factor(matrix, pos, penalty)
+        tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)
+        t = values + offset[pos]
+        for _ in range(self.refinements):
+            rhs = base.copy()
+            rhs[pos] += penalty * t
+            x = factor.apply(rhs)
+            error = values - x[pos]
+            if np.abs(error).max(initial=0.0) <= tol:
+                offset[pos] = t - values
+                x[pos] = values
+                return x, factor
+            t = t + error
+        raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
+
+
+def kkt_system(qp: OCPQP) -> KKTSystem:
+    """The :class:`KKTSystem` of ``qp``, built at the first call and kept on it."""
+    kkt = getattr(qp, "_kkt_system", None)
+    if kkt is None:
+        kkt = qp._kkt_system = KKTSystem(qp)
+    return kkt
+
+
+def residual_test(kkt: KKTSystem, matrix: KKTMatrix, x: np.ndarray, base: np.ndarray, pos: np.ndarray,
+                  scale: float, *, q_fixed: np.ndarray | None = None) -> np.ndarray | None:
+    r"""Residual test of a solve ``x`` (KKT order) of the system with right-hand side ``base`` and the KKT
+    positions ``pos`` fixed: the dynamics rows and the stationarity rows of the free variables, to
+    :math:`10^{-9}` ``scale`` (a numerically singular factorization passes the pivot test, not this).
+
+    ``matrix`` is the unfixed matrix. Returns
+    :math:`H d + q + C^\top \lambda` at the fixed variables (``q_fixed``: :math:`q` there, when the
+    right-hand side holds the saturated rows' prices), or None when the test fails.
+    """
+    if not np.isfinite(x).all():
+        return None
+    Mx = matrix.matvec(x)
+    residual = Mx - base  # H d + C^T lambda + q_it at the variables, C d - b at the dynamics rows
+    at_fixed = residual[pos] if q_fixed is None else Mx[pos] + q_fixed
+    residual[pos] = 0.0
+    tol = 1e-9 * scale
+    if np.abs(residual[kkt.pos_lam]).max(initial=0.0) <= tol and (
+        np.abs(residual[kkt.pos_w]).max(initial=0.0) <= tol * (1.0 + np.abs(x[kkt.pos_lam]).max(initial=0.0))
+    ):
+        return at_fixed
+    return None
+
+
+def determined_rows(qp: OCPQP, C: np.ndarray) -> np.ndarray:
+    """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (a zero row of :math:`B_0`,
+    read from the Jacobian values ``C``): :math:`x_0` fixes them, so they are never active. Bool, (n_bounds,)."""
+    entries, components = qp.b0_entries
+    reached = np.zeros(qp.nx, dtype=bool)
+    reached[components[C[entries] != 0.0]] = True
+    rows, comps = qp.stage_one_rows
+    out = np.zeros(qp.n_bounds, dtype=bool)
+    out[rows] = ~reached[comps]
+    return out
