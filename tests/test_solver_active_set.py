@@ -141,8 +141,10 @@ def test_degenerate_fixed_set():
         kkt.solve(matrix, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), offset=np.zeros(kkt.n))
 
 
-def test_backend_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch):
-    """With one active-set iteration the hard QPs do not settle; the backend then solves them."""
+@pytest.mark.parametrize("interior_point", [True, False], ids=["interior-point", "backend"])
+def test_fallback_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch, interior_point):
+    """With one active-set iteration the hard QPs do not settle; the interior-point method (or, without it,
+    the backend) then solves them, to the same optimum."""
     assert not active_set_solve(_pick(mpc_qps)[0], 1).solved
     calls = []
     real = qpsolvers.solve_problem
@@ -153,12 +155,19 @@ def test_backend_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch):
 
     monkeypatch.setattr(qpsolvers, "solve_problem", counting)
     cold = np.zeros((double_integrator().horizon + 1, 2)) + 0.1
-    one = solve_sqp(double_integrator(), cold, options=SQPOptions(hessian="gauss-newton", active_set_iterations=1))
+    options = SQPOptions(hessian="gauss-newton", active_set_iterations=1,
+                         interior_point_iterations=SQPOptions().interior_point_iterations if interior_point else 0)
+    one = solve_sqp(double_integrator(), cold, options=options)
     n_backend = len(calls)
     many = solve_sqp(double_integrator(), cold, options=SQPOptions(hessian="gauss-newton"))
     assert one.converged and many.converged
-    assert n_backend >= 1 and any(not h.active_set for h in one.history)
-    # Clarabel stops at its tolerance: on this nearly flat QP the controls agree to 1e-4
+    taken_over = [h for h in one.history if not h.active_set and h.qp_status != "converged"]
+    assert taken_over
+    if interior_point:
+        assert n_backend == 0 and all(h.qp_status.startswith("interior point") for h in taken_over)
+    else:
+        assert n_backend >= 1
+    # the fallbacks stop at their tolerances: on this nearly flat QP the controls agree to 1e-4
     assert one.cost == pytest.approx(many.cost, rel=1e-8)
     np.testing.assert_allclose(one.controls, many.controls, rtol=0, atol=1e-4)
 
@@ -250,13 +259,17 @@ def test_unbounded_qp_is_not_reported_solved():
 def test_after_an_unsettled_set_the_backend_gets_every_row_once_per_iteration():
     """The cart-pole recovery from the zero-control rollout: its first active sets do not settle.
 
-    Every subproblem tries the active-set path; a QP whose set does not settle goes to the backend
-    with every bound row, so that no iteration solves a backend QP twice (a screened QP whose step
-    crosses a left-out row would be solved again).
+    Every subproblem tries the active-set path; a QP whose set does not settle goes to the interior-point
+    method, and none to the backend; without that method it goes to the backend with every bound row, so
+    that no iteration solves a backend QP twice (a screened QP whose step crosses a left-out row would be
+    solved again).
     """
     problem = cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
     U0 = np.zeros((problem.horizon, problem.nu))
-    res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
+    default = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
+    assert default.converged and not any(h.qp_solves for h in default.history)
+    assert any(h.qp_status.startswith("interior point") for h in default.history)
+    res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200, interior_point_iterations=0))
     assert res.converged
     backend = [h for h in res.history if h.qp_solves > 0]
     assert backend, "expected some QPs to go to the backend"

@@ -13,6 +13,7 @@ from quadrotor_lib.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, 
 from quadrotor_lib.solver.active_set import ActiveSetSolver
 from quadrotor_lib.solver.cascade import QPCascade, qp_solver_for
 from quadrotor_lib.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
+from quadrotor_lib.solver.interior_point import InteriorPointSolver
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
 
 TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
@@ -37,15 +38,22 @@ def _qp(u_max: float = 1.0, start: bool = False) -> QPData:
 @pytest.mark.parametrize("u_max", [0.05, 1.0, 100.0], ids=["saturated", "some", "none"])
 def test_every_method_gives_the_same_kkt_point(u_max):
     data = _qp(u_max)
-    active = ActiveSetSolver().solve(data)
+    active = ActiveSetSolver(50).solve(data)  # from a cold start: more than the cascade's budget
+    interior = InteriorPointSolver().solve(data)
+    polished = QPCascade(ActiveSetSolver(1), InteriorPointSolver(), polish=True).solve(data)
     backend = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
-    assert active.solved and backend.solved
-    assert active.method == "active-set" and backend.method == "clarabel"
-    np.testing.assert_allclose(active.step, backend.step, atol=1e-7)
-    np.testing.assert_allclose(active.lam, backend.lam, atol=1e-6)
+    assert active.solved and interior.solved and polished.solved and backend.solved
+    assert (active.method, interior.method, backend.method) == ("active-set", "interior-point", "clarabel")
+    for sol in (active, polished):
+        np.testing.assert_allclose(sol.step, backend.step, atol=1e-7)
+        np.testing.assert_allclose(sol.lam, backend.lam, atol=1e-6)
+    # the interior-point method stops at its tolerance (a weakly active row converges slowly), on the active set
+    np.testing.assert_allclose(interior.step, backend.step, atol=1e-4)
+    assert np.array_equal(interior.active, active.active)
+    assert ("polished" in polished.reason) == (u_max < 100.0)  # no row near its bound: the first method settles
     # a KKT point: stationarity with the signed bound multipliers, dynamics met
     qp = data.qp
-    for sol in (active, backend):
+    for sol in (active, interior, polished, backend):
         residual = data.hessian_csc @ sol.step + data.gradient + data.jacobian_csc.T @ sol.lam.ravel()
         np.testing.assert_allclose(residual + qp.bound_multipliers(sol.z), 0.0, atol=1e-6)
         np.testing.assert_allclose(data.jacobian_csc @ sol.step, data.rhs, atol=1e-8)
@@ -83,15 +91,18 @@ def test_the_cascade_tries_the_first_method_on_every_qp():
         assert sol.solved and sol.method == "clarabel" and sol.kkt_solves == 3
 
 
-def test_from_the_backends_active_set_the_active_set_method_settles_at_once():
-    # the next QP of an SQP starts from the working set of the last solution: after a backend solve,
-    # the active-set method needs one KKT solve where from a cold start it needs several
+@pytest.mark.parametrize("fallback", [InteriorPointSolver(),
+                                      QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False)],
+                         ids=["interior-point", "clarabel"])
+def test_from_the_fallbacks_active_set_the_active_set_method_settles_at_once(fallback):
+    # the polish of a cascade, and the next QP of an SQP, start from the working set of the last solution:
+    # after a fallback's solve, the active-set method needs one KKT solve where from a cold start it needs many
     data = _qp(0.05)
-    cold = ActiveSetSolver().solve(data)
-    backend = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
-    warm = ActiveSetSolver().solve(replace(data, working_set=backend.active))
-    assert cold.solved and warm.solved and cold.kkt_solves > 1 and warm.kkt_solves == 1
-    np.testing.assert_allclose(warm.step, backend.step, atol=1e-7)
+    cold = ActiveSetSolver(50).solve(data)
+    other = fallback.solve(data)
+    warm = ActiveSetSolver().solve(replace(data, working_set=other.active))
+    assert cold.solved and warm.solved and cold.kkt_solves > ActiveSetSolver().max_iterations and warm.kkt_solves == 1
+    np.testing.assert_allclose(warm.step, other.step, atol=1e-7)
 
 
 def test_faults_wrap_any_solver_and_draw_once_per_solve():
@@ -118,8 +129,13 @@ def test_random_qp_failures_reach_every_solve_inside_the_block_only():
 
 def test_the_options_choose_the_solver_by_name():
     default = qp_solver_for(SQPOptions())
-    assert isinstance(default, QPCascade) and default.fallback.name == "clarabel"
-    assert default.fallback.screening is None  # after the active set, the backend gets every row
+    assert isinstance(default, QPCascade) and default.first.name == "active-set" and default.polish
+    interior, backend = default.fallback.first, default.fallback.fallback
+    assert interior.name == "interior-point" and backend.name == "clarabel"
+    assert backend.screening is None  # after the active set, the backend gets every row
+    assert default.global_solver() is default.fallback  # a QP the active set did not settle: interior point first
+    without = qp_solver_for(SQPOptions(interior_point_iterations=0))
+    assert without.fallback.name == "clarabel" and without.global_solver() is without.fallback
     alone = qp_solver_for(SQPOptions(active_set_iterations=0, qp_solver="piqp", bound_screening=0.1))
     assert isinstance(alone, QpsolversSolver) and alone.name == "piqp" and alone.screening == 0.1
 

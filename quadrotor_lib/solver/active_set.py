@@ -32,12 +32,13 @@ from .interface import QPData, QPSolution, QPSolver
 from .kkt_system import KKTMatrix, KKTSystem, determined_rows, kkt_system, residual_test
 from .status import QPStatus
 
-__all__ = ["STALL_LIMIT", "ActiveSetSolver", "active_set_solve"]
+__all__ = ["DEFAULT_ITERATIONS", "STALL_LIMIT", "ActiveSetSolver", "active_set_solve"]
 
 _INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
 _NO_INDEX = np.zeros(0, dtype=np.intp)
 _NO_ROWS = np.zeros(0, dtype=bool)  # the saturated mask of a QP without soft rows (never indexed into)
 STALL_LIMIT = 10  # iterations without a new fewest number of changes after which the method gives up
+DEFAULT_ITERATIONS = 8  # KKT solves before a cascade hands the QP on: about the cost of an interior-point solve
 
 
 class ActiveSetSolver(QPSolver):
@@ -45,7 +46,7 @@ class ActiveSetSolver(QPSolver):
 
     name = "active-set"
 
-    def __init__(self, max_iterations: int = 25) -> None:
+    def __init__(self, max_iterations: int = DEFAULT_ITERATIONS) -> None:
         self.max_iterations = int(max_iterations)
 
     def solve(self, data: QPData) -> QPSolution:

@@ -61,7 +61,7 @@ class KKTFactor:
 
     def apply(self, rhs: np.ndarray) -> np.ndarray:
         """:math:`M^{-1}` rhs (KKT order)."""
-        return riccati.solve_kkt(*self.parts, self.matrix.A, self.matrix.B, rhs)
+        return riccati.solve_kkt(self.parts, self.matrix.A, self.matrix.B, rhs)
 
 
 class KKTSystem:
@@ -113,10 +113,10 @@ class KKTSystem:
             j = within - self.nx  # index in [x_k, u_k]
             blocks[stage[inner], j[inner], j[inner]] += penalty
             terminal[j[~inner], j[~inner]] += penalty
-        *parts, negative = riccati.factor(blocks, terminal, matrix.A, matrix.B)
+        parts, negative = riccati.factor(blocks, terminal, matrix.A, matrix.B)
         if negative < 0:
             raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
-        return KKTFactor(tuple(parts), matrix, pos, penalty, int(negative))
+        return KKTFactor(parts, matrix, pos, penalty, int(negative))
 
     def penalty(self, matrix: KKTMatrix) -> float:
         """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables of ``matrix``."""

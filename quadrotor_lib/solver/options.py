@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import qpsolvers
 
+from . import active_set, interior_point
 from .errors import InvalidOptionError
 from .qpsolvers_backend import check_qp_options
 
@@ -59,7 +60,8 @@ class SQPOptions:
         ``"gauss-newton"``: the cost Hessian only.
     qp_solver : str
         qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...). The QP solver of
-        the SQP is the active-set method, then this backend for the QPs whose set does not settle
+        the SQP is the active-set method, then the interior-point method, then this backend for the QPs
+        neither solves
         (:func:`~quadrotor_lib.solver.cascade.qp_solver_for`), or this backend alone when
         ``active_set_iterations`` is 0.
     qp_options : dict
@@ -84,6 +86,11 @@ class SQPOptions:
         :mod:`~quadrotor_lib.solver.active_set`) tried on each QP, from the working set,
         before it goes to ``qp_solver``; a QP whose active set settles within them is solved
         exactly without a backend call. ``0`` sends every QP to the backend.
+    interior_point_iterations : int
+        Iterations of the interior-point method on the Riccati recursion
+        (:mod:`~quadrotor_lib.solver.interior_point`) for a QP whose active set did not settle, before
+        it goes to ``qp_solver``; ``0`` leaves the method out. It applies with the active-set method
+        only (``active_set_iterations > 0``).
     final_kkt_measures : bool
         Evaluate the KKT measures at the returned iterate when the solve stops at
         ``max_iterations`` (Jacobians, gradient, multiplier residuals). ``False`` skips that
@@ -134,7 +141,8 @@ class SQPOptions:
     min_step_length: float = 1e-8
     penalty_margin: float = 2.0
     bound_screening: float | None = 0.05
-    active_set_iterations: int = 25
+    active_set_iterations: int = active_set.DEFAULT_ITERATIONS
+    interior_point_iterations: int = interior_point.DEFAULT_ITERATIONS
     final_kkt_measures: bool = True
     curvature_threshold: float = 1e-8
     inertia_delta_init: float = 1e-4
@@ -149,6 +157,7 @@ class SQPOptions:
         for name in ("max_iterations", "acceptable_iterations"):
             _check_int(name, getattr(self, name), minimum=1)
         _check_int("active_set_iterations", self.active_set_iterations, minimum=0)
+        _check_int("interior_point_iterations", self.interior_point_iterations, minimum=0)
         for name in ("adaptive_qp_tolerance", "line_search", "verbose", "final_kkt_measures"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidOptionError(f"{name} must be True or False, got {getattr(self, name)!r}")

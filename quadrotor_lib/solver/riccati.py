@@ -34,17 +34,14 @@ __all__ = ["factor", "matvec", "solve"]
 @njit(cache=True)
 def _ldl(G: np.ndarray, L: np.ndarray, D: np.ndarray) -> int:
     """:math:`G = L D L^\\top` (unit lower :math:`L`, in place into ``L`` and ``D``); returns the number of
-    non-positive pivots, or -1 when a pivot vanishes (to 1e-13 of the diagonal's scale)."""
+    negative pivots, or -1 when a pivot vanishes (to 1e-13 of its diagonal entry)."""
     n = G.shape[0]
-    scale = 0.0
-    for i in range(n):
-        scale = max(scale, abs(G[i, i]))
     negative = 0
     for j in range(n):
         d = G[j, j]
         for m in range(j):
             d -= L[j, m] * L[j, m] * D[m]
-        if abs(d) <= 1e-13 * (1.0 + scale):
+        if abs(d) <= 1e-13 * (1.0 + abs(G[j, j])):
             return -1
         D[j] = d
         if d < 0.0:
@@ -78,7 +75,7 @@ def _ldl_solve(L: np.ndarray, D: np.ndarray, b: np.ndarray, out: np.ndarray) -> 
 @njit(cache=True)
 def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
     """Riccati factorization (module docstring) of the stage blocks ``H`` (N, nx+nu, nx+nu), terminal
-    ``HN`` (nx, nx) and Jacobians ``A`` (N, nx, nx), ``B`` (N, nx, nu). Returns ``(P, S, L, D, status)``:
+    ``HN`` (nx, nx) and Jacobians ``A`` (N, nx, nx), ``B`` (N, nx, nu). Returns ``((P, S, L, D), status)``:
     ``status`` the number of negative pivots of the :math:`G_k` (0: the reduced Hessian is positive
     definite), or -1 when a :math:`G_k` is singular."""
     N, nx, nu = A.shape[0], A.shape[1], B.shape[2]
@@ -118,7 +115,7 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
                 S[k, i, j] = s
         count = _ldl(G, L[k], D[k])
         if count < 0:
-            return P, S, L, D, -1
+            return (P, S, L, D), -1
         negative += count
         Pk = P[k]
         for i in range(nx):
@@ -139,13 +136,14 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
                 v = 0.5 * (Pk[i, j] + Pk[j, i])
                 Pk[i, j] = v
                 Pk[j, i] = v
-    return P, S, L, D, negative
+    return (P, S, L, D), negative
 
 
 @njit(cache=True)
-def solve(P, S, L, D, A, B, rx, ru, c):
-    """Solve the KKT system (module docstring) on the factorization of :func:`factor` for the right-hand
-    sides ``rx`` (N+1, nx), ``ru`` (N, nu) and ``c`` (N+1, nx); returns ``(x, u, lam)``."""
+def solve(parts, A, B, rx, ru, c):
+    """Solve the KKT system (module docstring) on the factorization ``parts`` of :func:`factor` for the
+    right-hand sides ``rx`` (N+1, nx), ``ru`` (N, nu) and ``c`` (N+1, nx); returns ``(x, u, lam)``."""
+    P, S, L, D = parts
     N, nx, nu = A.shape[0], A.shape[1], B.shape[2]
     p = np.empty((N + 1, nx))
     kff = np.empty((N, nu))
@@ -203,7 +201,7 @@ def solve(P, S, L, D, A, B, rx, ru, c):
 
 
 @njit(cache=True)
-def solve_kkt(P, S, L, D, A, B, rhs):
+def solve_kkt(parts, A, B, rhs):
     """:func:`solve` for a right-hand side in the KKT order of
     :class:`~quadrotor_lib.solver.kkt_system.KKTSystem` (stage blocks :math:`[\\lambda_k, x_k, u_k]`, then
     :math:`[\\lambda_N, x_N]`); returns the solution in that order."""
@@ -219,7 +217,7 @@ def solve_kkt(P, S, L, D, A, B, rhs):
         if k < N:
             for i in range(nu):
                 ru[k, i] = rhs[k * block + 2 * nx + i]
-    x, u, lam = solve(P, S, L, D, A, B, rx, ru, c)
+    x, u, lam = solve(parts, A, B, rx, ru, c)
     out = np.empty(rhs.shape[0])
     for k in range(N + 1):
         for i in range(nx):

@@ -1,0 +1,142 @@
+"""The interior-point method on the Riccati recursion (quadrotor_lib.solver.interior_point) against Clarabel.
+
+The QPs: those the SQP hands to the fallback on the cart-pole recovery and the unicycle lane change
+(cold starts, state bounds active on many knots), those of the Bonus MPC under 2.5x pushes (soft
+altitude rows), and random linear OCPs; the reference is Clarabel with tight tolerances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from solver_systems import double_integrator
+
+from quadrotor_lib import examples
+from quadrotor_lib.disturbance import PushModel
+from quadrotor_lib.mpc import MPCController
+from quadrotor_lib.simulator import fly
+from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
+from quadrotor_lib.solver.active_set import ActiveSetSolver
+from quadrotor_lib.solver.cascade import QPCascade
+from quadrotor_lib.solver.interface import QPData
+from quadrotor_lib.solver.interior_point import InteriorPointSolver
+from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.solver.status import QPStatus
+
+TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
+
+
+def _fallback_qps(run) -> list[QPData]:
+    """The QPs the active-set method hands on in ``run()`` (captured at the interior-point method)."""
+    captured = []
+    real = InteriorPointSolver.solve
+
+    def spy(self, data):
+        captured.append(data)
+        return real(self, data)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(InteriorPointSolver, "solve", spy)
+        run()
+    return captured
+
+
+def _sqp_run(problem):
+    U0 = np.zeros((problem.horizon, problem.nu))
+    return lambda: solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
+
+
+def _bonus_run(bonus_plan):
+    return lambda: fly(np.zeros(6), MPCController(bonus_plan, min_altitude=0.0), 120,
+                       pushes=PushModel.course().scaled(2.5), seed=4)
+
+
+@pytest.fixture(scope="module", params=["recovery", "unicycle", "bonus"])
+def hard_qps(request):
+    if request.param == "bonus":
+        qps = _fallback_qps(_bonus_run(request.getfixturevalue("bonus_plan")))
+    else:
+        problem = (examples.cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
+                   if request.param == "recovery" else examples.unicycle())
+        qps = _fallback_qps(_sqp_run(problem))
+    assert qps, "expected QPs the active-set method does not settle"
+    return qps[:6]
+
+
+def _objective(data: QPData, step: np.ndarray, slack: np.ndarray) -> float:
+    return float(0.5 * step @ (data.hessian_csc @ step) + data.gradient @ step + data.soft_price * slack.sum())
+
+
+def test_interior_point_solution_is_the_qp_solution(hard_qps):
+    for data in hard_qps:
+        data = replace(data, curvature_threshold=None)
+        sol = InteriorPointSolver().solve(data)
+        ref = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
+        assert sol.solved and ref.solved, sol.reason
+        qp, d = data.qp, sol.step
+        scale = 1.0 + np.abs(ref.step).max()
+        ref_value = _objective(data, ref.step, ref.slack)
+        # the optimum to the method's tolerance (the primal solution of a degenerate QP may be nearly flat)
+        assert _objective(data, d, sol.slack) == pytest.approx(ref_value, rel=1e-7, abs=1e-8)
+        assert np.abs(data.jacobian_csc @ d - data.rhs).max() <= 1e-9 * (1.0 + np.abs(data.rhs).max())
+        excess = qp.bound_sign * d[qp.bound_var] - data.gaps
+        assert excess[~qp.bound_soft].max(initial=-1.0) <= 1e-8 * scale
+        if qp.bound_soft.any():
+            assert sol.slack.min() >= 0.0 and np.all(excess[qp.bound_soft] <= sol.slack + 1e-8 * scale)
+        assert sol.z.min() >= 0.0 and sol.z[qp.bound_soft].max(initial=0.0) <= data.soft_price
+        # a KKT point: stationarity with the multipliers it returns
+        lam = sol.lam.ravel()
+        stationarity = data.hessian_csc @ d + data.gradient + data.jacobian_csc.T @ lam + qp.bound_multipliers(sol.z)
+        assert np.abs(stationarity).max() <= 1e-7 * (1.0 + np.abs(data.gradient).max() + np.abs(lam).max())
+        assert 0 < sol.kkt_solves <= 50 and sol.method == "interior-point"
+
+
+def test_the_active_set_method_polishes_the_interior_point_solution(hard_qps):
+    """From the interior-point solution's active rows the active-set method settles in two solves, on the optimum."""
+    cascade = QPCascade(ActiveSetSolver(2), InteriorPointSolver(), polish=True)  # too few to settle from cold
+    polished = 0
+    for data in hard_qps:
+        data = replace(data, curvature_threshold=None, working_set=np.zeros_like(data.working_set))
+        sol = cascade.solve(data)
+        ref = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
+        assert sol.solved and sol.method == "interior-point"
+        if "polished" in sol.reason:
+            polished += 1
+            value = _objective(data, ref.step, ref.slack)
+            assert _objective(data, sol.step, sol.slack) == pytest.approx(value, rel=1e-8, abs=1e-9)
+    assert polished >= len(hard_qps) - 1
+
+
+def test_interior_point_iterations_do_not_grow_with_the_active_rows(hard_qps):
+    """One factorization per iteration, however many rows are active: the count stays that of a QP with none."""
+    counts = [InteriorPointSolver().solve(data).kkt_solves for data in hard_qps]
+    assert max(counts) <= 40
+
+
+def test_an_infeasible_qp_is_not_solved_and_does_not_raise():
+    problem = double_integrator()
+    qp = OCPQP(problem)
+    N, nx = qp.N, qp.nx
+    A = np.broadcast_to(np.array([[1.0, 0.1], [0.0, 1.0]]), (N, nx, nx))
+    B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
+    H = qp.hessian_values(problem, np.tile(np.eye(nx + 1), (N, 1, 1)))
+    gaps = np.full(qp.n_bounds, -1.0)  # every bound row violated by 1 at d = 0 ...
+    gaps[qp.bound_sign < 0] = -1.0  # ... upper and lower ones alike: sign d <= -1 on both sides
+    data = QPData(qp, H, qp.constraint_values(A, B), np.zeros(qp.n_w), np.zeros(qp.n_eq), gaps, 0.0,
+                  np.zeros(qp.n_bounds, dtype=bool))
+    sol = InteriorPointSolver(max_iterations=30).solve(data)
+    assert sol.status in (QPStatus.NOT_SETTLED, QPStatus.FAILED) and sol.step is None
+
+
+def test_sqp_with_and_without_the_interior_point_method_agree():
+    """The unicycle lane change (state bounds active on many knots): the same optimum either way."""
+    problem = examples.unicycle()
+    U0 = np.zeros((problem.horizon, problem.nu))
+    with_ipm = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
+    without = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200, interior_point_iterations=0))
+    assert with_ipm.converged and without.converged
+    assert not any(h.qp_solves for h in with_ipm.history)  # no QP left for Clarabel
+    assert with_ipm.cost == pytest.approx(without.cost, rel=1e-8)
+    np.testing.assert_allclose(with_ipm.controls, without.controls, rtol=0, atol=1e-5)
