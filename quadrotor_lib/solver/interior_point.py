@@ -25,7 +25,7 @@ from numba import njit
 
 from .interface import QPData, QPSolution, QPSolver
 from .kkt_system import kkt_system
-from .riccati import factor, matvec, solve_kkt
+from .riccati import add_diagonal, factor, matvec, solve_kkt
 from .status import QPStatus
 
 __all__ = ["DEFAULT_ITERATIONS", "InteriorPointSolver"]
@@ -69,20 +69,6 @@ class InteriorPointSolver(QPSolver):
             out.active = z > t
         out.time = time.perf_counter() - t0
         return out
-
-
-@njit(cache=True)
-def _with_diagonal(blocks, terminal, pos, values, nx, nu):
-    """Copies of ``blocks`` and ``terminal`` with ``values`` added on the diagonal at the KKT positions ``pos``."""
-    out_b, out_t = blocks.copy(), terminal.copy()
-    block, N = 2 * nx + nu, blocks.shape[0]
-    for r in range(pos.shape[0]):
-        k, j = pos[r] // block, pos[r] % block - nx
-        if k < N:
-            out_b[k, j, j] += values[r]
-        else:
-            out_t[j, j] += values[r]
-    return out_b, out_t
 
 
 @njit(cache=True)
@@ -182,7 +168,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
                 and mu <= tol * scale_q):
             return x, (t, z, s, y), _CONVERGED, it - 1
         W = 1.0 / (t / z + np.where(soft, s / np.where(soft, y, 1.0), 0.0))
-        parts, negative = factor(*_with_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
+        parts, negative = factor(*add_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
         if negative < 0:  # a vanishing pivot (negative ones are rounding: the caller's QPs are convex)
             return x, (t, z, s, y), _SINGULAR, it
         iterate, signs = (t, z, s, y), (pos, sign, soft)

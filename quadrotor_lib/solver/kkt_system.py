@@ -105,14 +105,9 @@ class KKTSystem:
     def factor(self, matrix: KKTMatrix, pos: np.ndarray, penalty: float) -> KKTFactor:
         """Riccati factorization of ``matrix`` with ``penalty`` added on the diagonal at the KKT positions ``pos``;
         :class:`numpy.linalg.LinAlgError` when it is singular."""
-        stage, within = np.divmod(pos, self._block)
         blocks, terminal = matrix.blocks, matrix.terminal
         if pos.size:
-            blocks, terminal = blocks.copy(), terminal.copy()
-            inner = stage < self.N
-            j = within - self.nx  # index in [x_k, u_k]
-            blocks[stage[inner], j[inner], j[inner]] += penalty
-            terminal[j[~inner], j[~inner]] += penalty
+            blocks, terminal = riccati.add_diagonal(blocks, terminal, pos, np.full(pos.size, penalty), self.nx, self.nu)
         parts, negative = riccati.factor(blocks, terminal, matrix.A, matrix.B)
         if negative < 0:
             raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
@@ -146,18 +141,13 @@ class KKTSystem:
         the :meth:`penalty` of ``matrix``; returns the solution in KKT order and the factorization."""
         factor = self.factor(matrix, pos, penalty)
         tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)
-        t = values + offset[pos]
-        for _ in range(self.refinements):
-            rhs = base.copy()
-            rhs[pos] += penalty * t
-            x = factor.apply(rhs)
-            error = values - x[pos]
-            if np.abs(error).max(initial=0.0) <= tol:
-                offset[pos] = t - values
-                x[pos] = values
-                return x, factor
-            t = t + error
-        raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
+        converged, x, t = riccati.penalty_solve(factor.parts, (matrix.A, matrix.B), base,
+                                                (pos, values, values + offset[pos]), (penalty, tol, self.refinements))
+        if not converged:
+            raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
+        offset[pos] = t - values
+        x[pos] = values
+        return x, factor
 
 
 def kkt_system(qp: OCPQP) -> KKTSystem:

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["factor", "matvec", "solve"]
+__all__ = ["add_diagonal", "factor", "matvec", "penalty_solve", "solve", "solve_kkt"]
 
 
 @njit(cache=True)
@@ -258,3 +258,44 @@ def matvec(H, HN, A, B, v):
                     s -= (A[k, m, i] if i < nx else B[k, m, i - nx]) * v[o + block + m]
             out[o + nx + i] = s
     return out
+
+
+@njit(cache=True)
+def add_diagonal(blocks, terminal, pos, values, nx, nu):
+    """Copies of ``blocks`` and ``terminal`` with ``values`` added on the diagonal at the KKT positions ``pos``
+    (stage blocks of :math:`2 n_x + n_u` positions, :math:`[\\lambda_k, x_k, u_k]`)."""
+    out_b, out_t = blocks.copy(), terminal.copy()
+    block, N = 2 * nx + nu, blocks.shape[0]
+    for r in range(pos.shape[0]):
+        k, j = pos[r] // block, pos[r] % block - nx
+        if k < N:
+            out_b[k, j, j] += values[r]
+        else:
+            out_t[j, j] += values[r]
+    return out_b, out_t
+
+
+@njit(cache=True)
+def penalty_solve(parts, dynamics, base, fixed, limits):
+    """Solves on the factorization ``parts`` (of a matrix with the penalty :math:`\\delta` at the positions
+    ``pos``) with the right-hand side ``base`` plus :math:`\\delta t` there, correcting the targets
+    :math:`t \\leftarrow t + (v - x_{pos})` until :math:`x_{pos}` meets the values :math:`v` to ``tol``.
+    ``fixed``: ``(pos, values, first targets)``; ``limits``: ``(penalty, tol, passes)``. Returns
+    ``(converged, x, t)``."""
+    pos, values, t = fixed
+    penalty, tol, passes = limits
+    t = t.copy()
+    x = base.copy()
+    for _ in range(passes):
+        rhs = base.copy()
+        for i in range(pos.shape[0]):
+            rhs[pos[i]] += penalty * t[i]
+        x = solve_kkt(parts, dynamics[0], dynamics[1], rhs)
+        worst = 0.0
+        for i in range(pos.shape[0]):
+            worst = max(worst, abs(values[i] - x[pos[i]]))
+        if worst <= tol:
+            return True, x, t
+        for i in range(pos.shape[0]):
+            t[i] += values[i] - x[pos[i]]
+    return False, x, t
