@@ -137,14 +137,14 @@ def controllers(plan, reference: MPCController, bonus_plan=None) -> list[dict]:
                           active_set_iterations=0)
 
     bonus = [] if bonus_plan is None else [
-        {"key": "rti_bonus", "label": "RTI robust Bonus (active set, Clarabel)", "own_plan": True, "main": True,
+        {"key": "rti_bonus", "label": "RTI robust Bonus (active set, IPM, Clarabel)", "own_plan": True, "main": True,
          "ctrl": MPCController(plan=bonus_plan, min_altitude=0.0)},
         {"key": "rti_bonus_clarabel_only", "label": "RTI robust Bonus (Clarabel only)", "own_plan": True,
          "main": True, "ctrl": MPCController(plan=bonus_plan, min_altitude=0.0, mode="rti", sqp_options=only())},
     ]
     return [
-        {"key": "rti_clarabel", "label": "RTI (active set, Clarabel)", "ctrl": mpc(mode="rti"), "main": True},
-        {"key": "sqp_clarabel", "label": "SQP (active set, Clarabel)", "ctrl": mpc(mode="sqp"), "main": True},
+        {"key": "rti_clarabel", "label": "RTI (active set, IPM, Clarabel)", "ctrl": mpc(mode="rti"), "main": True},
+        {"key": "sqp_clarabel", "label": "SQP (active set, IPM, Clarabel)", "ctrl": mpc(mode="sqp"), "main": True},
         {"key": "rti_clarabel_only", "label": "RTI (Clarabel only)", "ctrl": mpc(mode="rti", sqp_options=only()),
          "main": True},
         {"key": "rti_osqp", "label": "RTI (OSQP only)",

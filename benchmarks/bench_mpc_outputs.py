@@ -101,12 +101,14 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "(same pushes). *Preparation*: linearization and QP assembly; *feedback*: the QP solves (the acados "
         "split; measured inside our solver, so not for IPOPT).", "",
         LOOP_TABLE.markdown(runs), "",
-        "*Active set, Clarabel* (the library's default): each QP is first solved by primal-dual active-set "
-        "iterations on the banded KKT system from the shifted working set (`quadrotor_lib.solver.active_set`), "
-        "and goes to Clarabel (through qpsolvers) only when its active set does not settle within "
-        f"`SQPOptions.active_set_iterations` = {SQPOptions().active_set_iterations} iterations; *steps calling the "
-        "backend* counts the steps where that happened, *mean KKT solves* the banded solves per step. *... only*: "
-        "every QP sent to that backend (`active_set_iterations=0`), which is how the backends compare.", "",
+        "*Active set, IPM, Clarabel* (the library's default): each QP is first solved by primal-dual active-set "
+        "iterations on the KKT system (Riccati recursion) from the shifted working set "
+        "(`quadrotor_lib.solver.active_set`); when its active set does not settle within "
+        f"`SQPOptions.active_set_iterations` = {SQPOptions().active_set_iterations} iterations, by the "
+        "interior-point method on the same recursion (`quadrotor_lib.solver.interior_point`), and by Clarabel "
+        "(through qpsolvers) only when that fails too; *steps calling the backend* counts the steps where that "
+        "happened, *mean KKT solves* the factorizations per step. *... only*: every QP sent to that backend "
+        "(`active_set_iterations=0`), which is how the backends compare.", "",
         "*RTI robust Bonus*: the Bonus plan (`solve_looping(min_altitude=0.0)`) tracked by "
         "`MPCController(plan, min_altitude=0.0)` (the tightened soft altitude bound) under the same pushes; its "
         "tracking error is to its own plan, and it is not compared with the IPOPT run (another plan). Its median "
@@ -125,7 +127,7 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         f"schedule, built once (build {1e3 * plan_info['ipopt_build_s']:.0f} ms, excluded), tol 1e-10, "
         "MUMPS, primal warm start from the shifted previous solution; the *warm multipliers* variant also shifts "
         "the multipliers and sets IPOPT's warm_start_init_point (mu_init 1e-4).", "",
-        "Ratio RTI (active set, Clarabel) median / IPOPT NMPC median: "
+        "Ratio RTI (active set, IPM, Clarabel) median / IPOPT NMPC median: "
         f"**{by['rti_clarabel']['median_over_ipopt']:.3g}** "
         f"(against the warm-multiplier IPOPT: "
         f"{by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.3g}).", "",

@@ -45,6 +45,7 @@ from bench_sqp_cases import (  # noqa: F401  (JACOBIAN_SYSTEMS: the systems, for
     bench_slsqp,
     breakdown,
     find,
+    ipm_qps,
     ipopt_row,
     median_run,
     run_interleaved,
@@ -137,7 +138,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
         exact_iterations = None
         for (v, h, gl, *_), case in zip(variants, cases.values(), strict=True):
             res, t_ms = median_run(case.times, case.results)
-            label = f"SQP {h} (active set, Clarabel{', merit line search' if gl == 'merit' else ''})"
+            label = f"SQP {h} (active set, IPM, Clarabel{', merit line search' if gl == 'merit' else ''})"
             row = base_row("sqp", label, problem.horizon, case.times, problem, res.states, res.controls, ires.controls)
             tb = res.time_breakdown()
             per_round = np.asarray(case.times) / np.asarray(ipopt.times)  # the same interleaved round
@@ -145,7 +146,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
                        ratio_round_q3=float(np.percentile(per_round, 75)))
             row.update(system=name, qp_solver="clarabel", hessian=h, variant=v, globalization=gl,
                        iterations=res.iterations, active_set=True,
-                       kkt_solves=int(sum(x.kkt_solves for x in res.history)),
+                       kkt_solves=int(sum(x.kkt_solves for x in res.history)), ipm_qps=ipm_qps(res),
                        status=str(res.status), converged=res.converged,
                        qp_solves=int(sum(x.qp_solves for x in res.history)),
                        hessian_fallbacks=int(sum(x.hessian_fallback for x in res.history)),
@@ -168,7 +169,7 @@ def summary(data: dict, out: Path) -> str:
     lines = [
         "",
         "=== SQP benchmark summary ===",
-        f"N=250: SQP (exact, active set, Clarabel) {m250['time_ms']:.1f} ms, {m250['iterations']} it, "
+        f"N=250: SQP (exact, active set, IPM, Clarabel) {m250['time_ms']:.1f} ms, {m250['iterations']} it, "
         f"cost {m250['cost']:.6f}; "
         f"IPOPT {ip250['time_ms']:.1f} ms, {ip250['iterations']} it, cost {ip250['cost']:.6f} "
         f"(build {ip250['build_ms']:.0f} ms, excluded) -> SQP/IPOPT = {m250['time_ms'] / ip250['time_ms']:.2f}; "

@@ -101,9 +101,14 @@ def sqp_case(problem, guess, reps: int, qp_solver="clarabel", qp_options=None, h
 
 
 def backend_label(qp_solver: str, active_set: bool) -> str:
-    """'active set, Clarabel' (the default path) or 'Clarabel only' (every QP to the backend)."""
+    """'active set, IPM, Clarabel' (the default cascade) or 'Clarabel only' (every QP to the backend)."""
     name = BACKEND_NAMES.get(qp_solver, qp_solver)
-    return f"active set, {name}" if active_set else f"{name} only"
+    return f"active set, IPM, {name}" if active_set else f"{name} only"
+
+
+def ipm_qps(result) -> int:
+    """Iterations whose QP the interior-point method solved (the active-set method did not settle)."""
+    return int(sum(h.qp_status.startswith("interior point") for h in result.history))
 
 
 def sqp_row(problem, case: Case, u_ipopt, qp_solver="clarabel", qp_options=None, hessian="exact",
@@ -115,7 +120,7 @@ def sqp_row(problem, case: Case, u_ipopt, qp_solver="clarabel", qp_options=None,
     tb = res.time_breakdown()
     row.update(
         qp_solver=qp_solver, qp_options=repr(dict(qp_options or {})), hessian=hessian, iterations=res.iterations,
-        active_set=active_set, kkt_solves=int(sum(h.kkt_solves for h in res.history)),
+        active_set=active_set, kkt_solves=int(sum(h.kkt_solves for h in res.history)), ipm_qps=ipm_qps(res),
         status=res.status, converged=res.converged, qp_solves=int(sum(h.qp_solves for h in res.history)),
         hessian_fallbacks=int(sum(h.hessian_fallback for h in res.history)),
         internal_solve_ms=1e3 * res.solve_time, qp_ms=1e3 * tb["qp"], assembly_ms=1e3 * tb["assembly"],
@@ -178,7 +183,7 @@ CSV_FIELDS = [
     "time_max_ms", "time_over_ipopt", "time_over_sqp", "iterations", "qp_solves", "hessian_fallbacks", "status",
     "converged", "cost", "max_defect", "max_bound_violation", "max_violation", "max_du_ipopt", "build_ms",
     "internal_solve_ms", "qp_ms", "assembly_ms", "line_search_ms", "other_ms", "default_tolerance_check",
-    "inertia_corrections", "iterations_over_exact", "active_set", "kkt_solves", "variant", "globalization",
+    "inertia_corrections", "iterations_over_exact", "active_set", "kkt_solves", "ipm_qps", "variant", "globalization",
     "ratio_round_q1", "ratio_round_q3",
 ]
 

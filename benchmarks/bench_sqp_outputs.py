@@ -88,8 +88,9 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
            "(set-up, Hessian blocks, packing). Total is the solver's own `solve_time`.", ""]
     md += [BREAKDOWN_TABLE.markdown(_breakdown_rows(rows)), ""]
 
-    md += ["## Hessian: exact vs Gauss-Newton (active set, Clarabel)", "",
-           "*Backend QPs*: QPs sent to Clarabel; *KKT solves*: banded solves of the active-set path.", ""]
+    md += ["## Hessian: exact vs Gauss-Newton (active set, IPM, Clarabel)", "",
+           "*Backend QPs*: QPs sent to Clarabel; *KKT solves*: Riccati factorizations of the active-set and "
+           "interior-point (IPM) methods.", ""]
     h_rows = []
     for N in HORIZONS:
         for hess in ("exact", "gauss-newton"):

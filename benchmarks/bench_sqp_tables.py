@@ -97,7 +97,8 @@ JACOBIAN_TABLE = bc.Table(
     [bc.Column("system", "system", text=str), _JAC_COLUMNS["name"], _JAC_COLUMNS["iterations"],
      bc.Column("x exact it.", lambda r: r.get("iterations_over_exact"))]
     + [bc.Column(h, lambda r, k=k: r.get(k, ""), text=str) for h, k in
-       (("backend QPs", "qp_solves"), ("KKT solves", "kkt_solves"), ("inertia corr.", "inertia_corrections"))]
+       (("IPM QPs", "ipm_qps"), ("backend QPs", "qp_solves"), ("KKT solves", "kkt_solves"),
+        ("inertia corr.", "inertia_corrections"))]
     + [_JAC_COLUMNS[k] for k in ("fallbacks", "time", "per_it", "ratio")]
     + [bc.Column("per-round x IPOPT", lambda r: f"{bc.fmt(r['ratio_round_q1'])}-{bc.fmt(r['ratio_round_q3'])}"
                  if "ratio_round_q1" in r else "", text=str),
