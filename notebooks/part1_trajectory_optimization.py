@@ -98,9 +98,10 @@ print("N =", problem.horizon, " horizon length =", problem.horizon * params.dt, 
 # Each SQP iteration solves a sparse QP (exact Lagrangian Hessian, accepted when the step is a local
 # minimizer of its QP, with an inertia correction otherwise; linearized dynamics, thrust bounds), then a
 # backtracking line search with IPOPT's filter (the exact L1 merit function when the filter finds no step).
-# The QP is solved by a primal-dual active-set method on its banded KKT system, starting from the
-# previous QP's active bounds; a QP whose active set does not settle goes to **Clarabel through
-# `qpsolvers`** (`SQPOptions(active_set_iterations=0)` sends every QP there). Convergence is
+# The QP is solved by a primal-dual active-set method on its KKT system (factored by a Riccati recursion),
+# starting from the previous QP's active bounds; a QP whose active set does not settle goes to an
+# interior-point method on the same recursion, and past it to **Clarabel through `qpsolvers`**
+# (`SQPOptions(active_set_iterations=0)` sends every QP there). Convergence is
 # declared on KKT measures: primal infeasibility $\le 10^{-8}$ and stationarity $\le 10^{-6}$. The
 # initial guess is the differentially flat trajectory of the reference path (it already loops).
 
@@ -110,7 +111,7 @@ print(result.status, "-", result.message)
 print("iterations:", result.iterations)
 print(f"cost: {result.cost:.6f}")
 print(f"primal infeasibility: {viz.format_bound(result.primal_infeasibility, 1e-9)}  (tolerance 1e-8)")
-print("banded KKT solves:", sum(h.kkt_solves for h in result.history), "| Clarabel calls:",
+print("KKT factorizations:", sum(h.kkt_solves for h in result.history), "| Clarabel calls:",
       sum(h.qp_solves for h in result.history))
 print(f"stationarity below 1e-6: {result.stationarity <= 1e-6}")
 

@@ -56,8 +56,8 @@ print(params)
 #   estimator reports it, gives the same thrusts, and the controller never turns a full extra circle.
 #
 # * **Warm start:** the previous solution (states, controls, costates) shifted by one step, and the
-#   bounds that were active: the QP's active-set solve starts from them (one banded KKT solve on most
-#   steps; Clarabel takes over when the active set does not settle).
+#   bounds that were active: the QP's active-set solve starts from them (one KKT solve on most
+#   steps; an interior-point method takes over when the active set does not settle, Clarabel after it).
 # * **Real-time iteration (RTI):** one SQP iteration — one sparse QP — per step, with
 #   the Gauss-Newton Hessian (convex; it drops only the curvature of the dynamics). `mode="sqp"` iterates to
 #   convergence instead.

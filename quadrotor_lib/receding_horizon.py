@@ -63,10 +63,10 @@ class MPCStats:
 
     ``qp_rows`` is the number of bound rows of the step's last QP (those at their bound in the
     active-set solution, or those sent to the backend); ``backend_solves`` the QPs of the step that
-    went to the backend, ``kkt_solves`` the banded KKT solves of the active-set method; ``mode`` the
-    problem solved (e.g. ``"tracking"`` or ``"recovery"``); ``max_slack`` the largest violation of the
-    soft state bounds by the solution; ``max_bound_multiplier`` the largest state-bound multiplier of the
-    solution (with soft bounds: to compare with their exact-penalty weight).
+    went to the backend, ``kkt_solves`` the KKT factorizations of the active-set and interior-point
+    methods; ``mode`` the problem solved (e.g. ``"tracking"`` or ``"recovery"``); ``max_slack`` the
+    largest violation of the soft state bounds by the solution; ``max_bound_multiplier`` the largest
+    state-bound multiplier of the solution (with soft bounds: to compare with their exact-penalty weight).
     """
 
     steps: list[StepRecord] = field(default_factory=list)

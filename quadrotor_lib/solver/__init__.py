@@ -1,9 +1,10 @@
 r"""A sparse, globalized SQP solver for :class:`~quadrotor_lib.ocp.OptimalControlProblem`.
 
 :func:`solve_sqp` linearizes the problem once per iterate, solves one structured QP through a
-:class:`~quadrotor_lib.solver.interface.QPSolver` (by default the active-set method on the banded KKT
-system, then Clarabel through qpsolvers when the active set does not settle; any qpsolvers backend by
-name) with the Hessian safeguards of a Lagrangian Hessian, and takes a filter line-search step.
+:class:`~quadrotor_lib.solver.interface.QPSolver` (by default the active-set method on the KKT system,
+factored by a Riccati recursion; when the active set does not settle, an interior-point method on the
+same recursion, then Clarabel through qpsolvers; any qpsolvers backend by name) with the Hessian
+safeguards of a Lagrangian Hessian, and takes a filter line-search step.
 Modules, one job each, in the order of the iteration:
 
 ======================  =================================================================
@@ -19,8 +20,9 @@ Modules, one job each, in the order of the iteration:
 ``riccati``             the Riccati recursion on the KKT system (numba kernels: factor, solve, product)
 ``kkt_system``          the KKT algebra: stage blocks, Riccati factorization, solves with fixed variables
 ``active_set``          :class:`ActiveSetSolver`: the primal-dual active-set method
+``interior_point``      :class:`InteriorPointSolver`: Mehrotra's interior-point method on the Riccati recursion
 ``qpsolvers_backend``   :class:`QpsolversSolver`: any qpsolvers backend, bound screening, option checks
-``cascade``             :class:`QPCascade` (a first method, then a fallback), the options' choice
+``cascade``             :class:`QPCascade` (a first method, then a fallback it polishes), the options' choice
 ``faults``              fault injection: a wrapping solver failing a seeded fraction of the QPs
 ``globalization``       the filter and L1-merit line search
 ``driver``              :func:`solve_sqp`: the loop and its termination

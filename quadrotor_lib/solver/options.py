@@ -82,7 +82,7 @@ class SQPOptions:
         to the backend alone (``active_set_iterations=0``): the active-set method checks every row,
         and after it the backend gets every row.
     active_set_iterations : int
-        Primal-dual active-set iterations (one banded KKT solve each, see
+        Primal-dual active-set iterations (one KKT solve each, see
         :mod:`~quadrotor_lib.solver.active_set`) tried on each QP, from the working set,
         before it goes to ``qp_solver``; a QP whose active set settles within them is solved
         exactly without a backend call. ``0`` sends every QP to the backend.

@@ -38,7 +38,8 @@ class SQPIteration:
         Backend QP solves, and bound rows in the last QP: the rows sent to the backend, or
         the rows at their bound in the active-set solution.
     kkt_solves : int
-        Banded KKT solves of the active-set path (:mod:`~quadrotor_lib.solver.active_set`).
+        KKT factorizations of the active-set and interior-point methods
+        (:mod:`~quadrotor_lib.solver.active_set`, :mod:`~quadrotor_lib.solver.interior_point`).
     active_set : bool
         True when the accepted step came from the active-set path (no backend call).
     hessian : str
