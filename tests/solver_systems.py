@@ -20,7 +20,11 @@ from quadrotor_lib.examples import (
 )
 from quadrotor_lib.ocp import OptimalControlProblem
 
+# Clarabel with tight tolerances: the reference QP solution of the solver tests
+TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
+
 __all__ = [
+    "TIGHT",
     "benchmark_systems",
     "DI_A", "DI_B", "DI_Q", "DI_R", "DI_DT", "DI_N", "DI_QN", "DI_UMAX", "PD_N", "PD_UMAX",
     "di_dynamics", "di_jacobians", "di_x_ref", "di_zero_hessian", "double_integrator",

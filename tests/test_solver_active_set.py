@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import qpsolvers
-from solver_systems import cartpole, double_integrator
+from solver_systems import TIGHT, cartpole, double_integrator
 
 import quadrotor_lib.solver.active_set as active_set
 from quadrotor_lib.disturbance import PushModel
@@ -24,8 +24,6 @@ from quadrotor_lib.solver.interface import QPData, QPSolution
 from quadrotor_lib.solver.kkt_system import kkt_system
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
 from quadrotor_lib.solver.status import QPStatus
-
-TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
 
 
 def _captured_qps(plan, min_altitude, steps=60, seed=0):

@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from solver_systems import TIGHT, double_integrator
 from solver_systems import benchmark_systems as systems
-from solver_systems import double_integrator
 
 from quadrotor_lib.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
 from quadrotor_lib.solver.active_set import ActiveSetSolver
@@ -15,8 +15,6 @@ from quadrotor_lib.solver.cascade import QPCascade, qp_solver_for
 from quadrotor_lib.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
 from quadrotor_lib.solver.interior_point import InteriorPointSolver
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
-
-TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
 
 
 def _qp(u_max: float = 1.0, start: bool = False) -> QPData:

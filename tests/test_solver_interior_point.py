@@ -1,8 +1,8 @@
 """The interior-point method on the Riccati recursion (quadrotor_lib.solver.interior_point) against Clarabel.
 
 The QPs: those the SQP hands to the fallback on the cart-pole recovery and the unicycle lane change
-(cold starts, state bounds active on many knots), those of the Bonus MPC under 2.5x pushes (soft
-altitude rows), and random linear OCPs; the reference is Clarabel with tight tolerances.
+(cold starts, state bounds active on many knots) and those of the Bonus MPC under 2.5x pushes (soft
+altitude rows); the reference is Clarabel with tight tolerances.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from solver_systems import double_integrator
+from solver_systems import TIGHT, double_integrator
 
 from quadrotor_lib import examples
 from quadrotor_lib.disturbance import PushModel
@@ -24,8 +24,6 @@ from quadrotor_lib.solver.interface import QPData
 from quadrotor_lib.solver.interior_point import InteriorPointSolver
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
 from quadrotor_lib.solver.status import QPStatus
-
-TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
 
 
 def _fallback_qps(run) -> list[QPData]:
@@ -94,7 +92,8 @@ def test_interior_point_solution_is_the_qp_solution(hard_qps):
 
 
 def test_the_active_set_method_polishes_the_interior_point_solution(hard_qps):
-    """From the interior-point solution's active rows the active-set method settles in two solves, on the optimum."""
+    """From the interior-point solution's active rows the active-set method settles (within the two solves it is
+    given) on the optimum, on all but at most one of the QPs."""
     cascade = QPCascade(ActiveSetSolver(2), InteriorPointSolver(), polish=True)  # too few to settle from cold
     polished = 0
     for data in hard_qps:
@@ -110,9 +109,37 @@ def test_the_active_set_method_polishes_the_interior_point_solution(hard_qps):
 
 
 def test_interior_point_iterations_do_not_grow_with_the_active_rows(hard_qps):
-    """One factorization per iteration, however many rows are active: the count stays that of a QP with none."""
-    counts = [InteriorPointSolver().solve(data).kkt_solves for data in hard_qps]
-    assert max(counts) <= 40
+    """One factorization per iteration, however many rows are active: the count stays near that of the same QP
+    with every bound moved far away (no row active)."""
+    for data in hard_qps:
+        sol = InteriorPointSolver().solve(data)
+        free = InteriorPointSolver().solve(replace(data, gaps=data.gaps + 1e3 * (1.0 + data.qp.bound_scale)))
+        assert sol.solved and free.solved and sol.active.sum() > 0 and not free.active.any()
+        assert sol.kkt_solves <= free.kkt_solves + 25
+
+
+def test_a_qp_without_bound_rows_takes_one_newton_step():
+    problem = double_integrator(u_min=[-np.inf], u_max=[np.inf])
+    qp = OCPQP(problem)
+    assert qp.n_bounds == 0
+    N, nx = qp.N, qp.nx
+    A = np.broadcast_to(np.array([[1.0, 0.1], [0.0, 1.0]]), (N, nx, nx))
+    B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
+    H = qp.hessian_values(problem, np.tile(np.eye(nx + 1), (N, 1, 1)))
+    rhs = np.zeros(qp.n_eq)
+    rhs[:nx] = [1.0, -0.5]
+    data = QPData(qp, H, qp.constraint_values(A, B), np.ones(qp.n_w), rhs, np.zeros(0), 0.0, np.zeros(0, bool))
+    sol = InteriorPointSolver().solve(data)
+    assert sol.solved and sol.kkt_solves == 1
+    ref = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
+    np.testing.assert_allclose(sol.step, ref.step, atol=1e-8)
+
+
+def test_soft_rows_without_a_price_are_refused_not_raised(hard_qps):
+    soft = [d for d in hard_qps if d.qp.bound_soft.any()]
+    for data in soft[:1]:
+        sol = InteriorPointSolver().solve(replace(data, soft_price=0.0))
+        assert sol.status is QPStatus.FAILED and "price" in sol.reason
 
 
 def test_an_infeasible_qp_is_not_solved_and_does_not_raise():
@@ -122,8 +149,7 @@ def test_an_infeasible_qp_is_not_solved_and_does_not_raise():
     A = np.broadcast_to(np.array([[1.0, 0.1], [0.0, 1.0]]), (N, nx, nx))
     B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
     H = qp.hessian_values(problem, np.tile(np.eye(nx + 1), (N, 1, 1)))
-    gaps = np.full(qp.n_bounds, -1.0)  # every bound row violated by 1 at d = 0 ...
-    gaps[qp.bound_sign < 0] = -1.0  # ... upper and lower ones alike: sign d <= -1 on both sides
+    gaps = np.full(qp.n_bounds, -1.0)  # upper and lower rows alike: sign d <= -1 on both sides, no d satisfies both
     data = QPData(qp, H, qp.constraint_values(A, B), np.zeros(qp.n_w), np.zeros(qp.n_eq), gaps, 0.0,
                   np.zeros(qp.n_bounds, dtype=bool))
     sol = InteriorPointSolver(max_iterations=30).solve(data)

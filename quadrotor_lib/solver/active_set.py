@@ -38,7 +38,7 @@ _INACTIVE, _ACTIVE, _SATURATED = 0, 1, 2
 _NO_INDEX = np.zeros(0, dtype=np.intp)
 _NO_ROWS = np.zeros(0, dtype=bool)  # the saturated mask of a QP without soft rows (never indexed into)
 STALL_LIMIT = 10  # iterations without a new fewest number of changes after which the method gives up
-DEFAULT_ITERATIONS = 8  # KKT solves before a cascade hands the QP on: about the cost of an interior-point solve
+DEFAULT_ITERATIONS = 8  # KKT solves before a cascade hands the QP on (to the interior-point method)
 
 
 class ActiveSetSolver(QPSolver):

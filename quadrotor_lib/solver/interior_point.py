@@ -10,10 +10,12 @@ system of the QP with the diagonal :math:`\Sigma_v = \sum_{r: v_r = v} W_r`,
 structure, so each iteration is one Riccati factorization (:mod:`~quadrotor_lib.solver.riccati`) and
 two solves, whatever the number of active rows. The whole loop is compiled with numba.
 
-It needs the QP convex on the null space of the dynamics (every :math:`G_k \succ 0`; else it stops
-``FAILED``), and it does not tell an infeasible QP from a hard one: past ``max_iterations`` it stops
-``NOT_SETTLED`` and a cascade hands the QP to the next method. Converged means every residual below
-``tol`` (relative to the data's scale) and :math:`\mu \le` ``tol``.
+It needs the QP convex on the null space of the dynamics (every :math:`G_k \succ 0`: the callers pass
+only such QPs, so a negative pivot counts as rounding; a vanishing one stops ``FAILED``), and it does not
+tell an infeasible QP from a hard one: past ``max_iterations`` it stops ``NOT_SETTLED`` and a cascade
+hands the QP to the next method. Converged means the primal residuals below ``tol`` times the data's
+scale, stationarity below ``tol`` times the multipliers' and :math:`\mu` below ``tol`` times the data's.
+The loop does not read the clock: ``time_limit`` bounds it only through ``max_iterations``.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from .status import QPStatus
 
 __all__ = ["DEFAULT_ITERATIONS", "InteriorPointSolver"]
 
-DEFAULT_ITERATIONS = 50  # iterations before a cascade hands the QP on (converged solves take 10 to 30)
+DEFAULT_ITERATIONS = 50  # iterations before a cascade hands the QP on
 _STEP_TO_BOUNDARY = 0.995  # fraction of the largest step that keeps t, z, s, y positive
 _CONVERGED, _NOT_CONVERGED, _SINGULAR = 0, 1, 2
 
@@ -50,6 +52,9 @@ class InteriorPointSolver(QPSolver):
         kkt = kkt_system(qp)
         m = kkt.assemble(data.hessian, data.jacobian)
         base = kkt.stacked(-data.gradient, data.rhs)
+        if qp.bound_soft.any() and not data.soft_price > 0.0:
+            return QPSolution(QPStatus.FAILED, "interior point: soft rows need a positive price", method=self.name,
+                              rows=qp.n_bounds, time=time.perf_counter() - t0)
         rows = (kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
         x, (t, z, s, _), code, it = _mehrotra((m.blocks, m.terminal, m.A, m.B), base, kkt.pos_lam, rows,
                                               float(data.soft_price), (self.tol, self.max_iterations))
@@ -73,8 +78,8 @@ class InteriorPointSolver(QPSolver):
 
 @njit(cache=True)
 def _largest_step(v, dv):
-    """The largest :math:`\\alpha \\le 1` with :math:`v + \\alpha\\,dv \\ge 0`."""
-    alpha = 1.0
+    """The largest :math:`\\alpha` with :math:`v + \\alpha\\,dv \\ge 0` (infinite when no part decreases)."""
+    alpha = np.inf
     for i in range(v.shape[0]):
         if dv[i] < 0.0:
             alpha = min(alpha, -v[i] / dv[i])
@@ -109,8 +114,8 @@ def _direction(parts, dynamics, residuals, rows, iterate, W):
 
 @njit(cache=True)
 def _step_length(iterate, direction):
-    """The largest :math:`\\alpha \\le 1` that keeps every part of ``iterate`` non-negative along ``direction``."""
-    alpha = 1.0
+    """The largest :math:`\\alpha` that keeps every part of ``iterate`` non-negative along ``direction``."""
+    alpha = np.inf
     for j in range(4):
         alpha = min(alpha, _largest_step(iterate[j], direction[j]))
     return alpha
@@ -164,8 +169,10 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
         r, rp = _residuals(matrix, base, x, rows, (t, z, s, y))
         mu = (np.dot(z, t) + np.dot(y, s)) / n_c
         scale_d = max(scale_q, np.abs(x[lam_pos]).max() + 1.0, (z.max() if m else 0.0) + 1.0)
-        if (np.abs(r).max() <= tol * scale_d and (m == 0 or np.abs(rp).max() <= tol * scale_p)
-                and mu <= tol * scale_q):
+        stationarity = r.copy()
+        stationarity[lam_pos] = 0.0  # the rows of C d - b, tested against the data's scale
+        if (np.abs(stationarity).max() <= tol * scale_d and np.abs(r[lam_pos]).max() <= tol * scale_q
+                and (m == 0 or np.abs(rp).max() <= tol * scale_p) and mu <= tol * scale_q):
             return x, (t, z, s, y), _CONVERGED, it - 1
         W = 1.0 / (t / z + np.where(soft, s / np.where(soft, y, 1.0), 0.0))
         parts, negative = factor(*add_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
@@ -173,7 +180,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
             return x, (t, z, s, y), _SINGULAR, it
         iterate, signs = (t, z, s, y), (pos, sign, soft)
         dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), signs, iterate, W)
-        alpha = _step_length(iterate, (dt, dz, ds, dy))
+        alpha = min(1.0, _step_length(iterate, (dt, dz, ds, dy)))
         mu_aff = (np.dot(z + alpha * dz, t + alpha * dt) + np.dot(y + alpha * dy, s + alpha * ds)) / n_c
         sigma_mu = (mu_aff / mu) ** 3 * mu if mu > 0.0 else 0.0  # Mehrotra's centering times mu
         targets = (r, rp, z * t + dz * dt - sigma_mu, (y * s + dy * ds - sigma_mu) * soft)

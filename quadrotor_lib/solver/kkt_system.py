@@ -51,17 +51,10 @@ class KKTMatrix:
 
 @dataclass
 class KKTFactor:
-    """Riccati factorization of the KKT matrix with ``penalty`` on the diagonal at the KKT positions ``fixed``."""
+    """Riccati factorization of a KKT matrix (with the penalties of its fixed variables)."""
 
     parts: tuple  # (P, S, L, D) of riccati.factor
-    matrix: KKTMatrix
-    fixed: np.ndarray
-    penalty: float
     negative: int  # negative eigenvalues of the reduced Hessian (riccati.factor's inertia count)
-
-    def apply(self, rhs: np.ndarray) -> np.ndarray:
-        """:math:`M^{-1}` rhs (KKT order)."""
-        return riccati.solve_kkt(self.parts, self.matrix.A, self.matrix.B, rhs)
 
 
 class KKTSystem:
@@ -111,7 +104,7 @@ class KKTSystem:
         parts, negative = riccati.factor(blocks, terminal, matrix.A, matrix.B)
         if negative < 0:
             raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
-        return KKTFactor(parts, matrix, pos, penalty, int(negative))
+        return KKTFactor(parts, int(negative))
 
     def penalty(self, matrix: KKTMatrix) -> float:
         """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables of ``matrix``."""

@@ -17,10 +17,9 @@ With :math:`\lambda_k = p_k - P_k x_k`, :math:`P_N = H_N`, :math:`p_N = r^x_N`, 
 G_k^{-1} S_k` (the *factorization*, :func:`factor`) and, for a right-hand side,
 :math:`u_k = G_k^{-1}(g_k - S_k x_k)` with :math:`g_k = r^u_k + B_k^\top(p_{k+1} - P_{k+1} c_{k+1})`,
 :math:`p_k = r^x_k + A_k^\top(p_{k+1} - P_{k+1} c_{k+1}) - S_k^\top G_k^{-1} g_k`; then the forward
-pass from :math:`x_0 = c_0` (:func:`solve`). Cost :math:`O(N (n_x + n_u)^3)` per factorization,
-:math:`O(N (n_x + n_u)^2)` per solve. :math:`G_k` is factored as :math:`L D L^\top` without pivoting:
-the number of negative pivots is the number of negative eigenvalues of the reduced Hessian (the
-Hessian on the null space of the dynamics), so all :math:`G_k \succ 0` is the inertia test.
+pass from :math:`x_0 = c_0` (:func:`solve`), in :math:`O(N (n_x + n_u)^3)` and :math:`O(N (n_x + n_u)^2)`.
+:math:`G_k = L D L^\top` without pivoting: its negative pivots count the negative eigenvalues of the
+reduced Hessian (on the null space of the dynamics), so all :math:`G_k \succ 0` is the inertia test.
 """
 
 from __future__ import annotations
@@ -133,9 +132,7 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
                 Pk[i, j] -= s
         for i in range(nx):  # symmetric by construction; remove the rounding asymmetry
             for j in range(i + 1, nx):
-                v = 0.5 * (Pk[i, j] + Pk[j, i])
-                Pk[i, j] = v
-                Pk[j, i] = v
+                Pk[i, j] = Pk[j, i] = 0.5 * (Pk[i, j] + Pk[j, i])
     return (P, S, L, D), negative
 
 
