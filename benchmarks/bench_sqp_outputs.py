@@ -20,6 +20,7 @@ from bench_sqp_cases import (
     status_text,
     target_verdict,
 )
+from bench_sqp_fallback import fallback_macros, fallback_markdown
 from bench_sqp_tables import BREAKDOWN_TABLE, JACOBIAN_TABLE, SOLVER_TABLE
 
 __all__ = ["write_outputs"]
@@ -113,6 +114,8 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]
         md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
+    if data.get("fallback_rows"):
+        md += fallback_markdown(data["fallback_rows"], data["reps"])
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
            "absolute timings are noisy; the ratios are measured in one run.", ""]
@@ -216,6 +219,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
                                                   if auto and auto["iterations"] else na)
         macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
                                             if auto and exact else na)
+    macros.update(fallback_macros(data.get("fallback_rows", [])))
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
     macros["JacTimeTarget"] = f"{TIME_TARGET:g}"
     bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")

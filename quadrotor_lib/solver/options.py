@@ -84,8 +84,8 @@ class SQPOptions:
     active_set_iterations : int
         Primal-dual active-set iterations (one KKT solve each, see
         :mod:`~quadrotor_lib.solver.active_set`) tried on each QP, from the working set,
-        before it goes to ``qp_solver``; a QP whose active set settles within them is solved
-        exactly without a backend call. ``0`` sends every QP to the backend.
+        before it goes to the interior-point method (then ``qp_solver``); a QP whose active set
+        settles within them is solved exactly without either. ``0`` sends every QP to the backend.
     interior_point_iterations : int
         Iterations of the interior-point method on the Riccati recursion
         (:mod:`~quadrotor_lib.solver.interior_point`) for a QP whose active set did not settle, before
