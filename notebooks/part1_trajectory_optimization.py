@@ -116,8 +116,11 @@ print("KKT factorizations:", sum(h.kkt_solves for h in result.history), "| Clara
 print(f"stationarity below 1e-6: {result.stationarity <= 1e-6}")
 
 # %% tags=["nbval-ignore-output"]
-print(f"solve time: {1e3 * result.solve_time:.1f} ms")
-print({k: f"{1e3 * v:.1f} ms" for k, v in result.time_breakdown().items()})
+# the first solve of a session also loads the solver's compiled kernels (numba): time a second one
+timed = ql.solve_looping(params, horizon=250, design=design)
+print(f"solve time: {1e3 * timed.solve_time:.1f} ms (first solve, with the kernels' loading: "
+      f"{1e3 * result.solve_time:.0f} ms)")
+print({k: f"{1e3 * v:.1f} ms" for k, v in timed.time_breakdown().items()})
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_convergence(result, title="SQP convergence ($N = 250$)")

@@ -30,6 +30,7 @@ import numpy as np
 
 from .ocp import OptimalControlProblem
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
+from .solver.cascade import load_kernels
 
 __all__ = ["MPCStats", "RecedingHorizon", "StepRecord"]
 
@@ -154,6 +155,7 @@ class RecedingHorizon:
         self.default_control = np.asarray(default_control, dtype=float)
         if self.default_control.shape != (first.nu,) or not np.all(np.isfinite(self.default_control)):
             raise ValueError(f"default_control must be a finite array of shape ({first.nu},), got {default_control!r}")
+        load_kernels()  # before the first step, not in it
         self.reset()
 
     def reset(self) -> None:

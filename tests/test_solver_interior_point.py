@@ -166,3 +166,19 @@ def test_sqp_with_and_without_the_interior_point_method_agree():
     assert not any(h.qp_solves for h in with_ipm.history)  # no QP left for Clarabel
     assert with_ipm.cost == pytest.approx(without.cost, rel=1e-8)
     np.testing.assert_allclose(with_ipm.controls, without.controls, rtol=0, atol=1e-5)
+
+
+def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
+    """After ``load_kernels`` (which a controller calls at construction) no solve compiles a kernel again:
+    a disturbed MPC run with soft rows and an SQP solve through the interior-point method add no signature."""
+    from quadrotor_lib.solver import interior_point as ip
+    from quadrotor_lib.solver import riccati
+    from quadrotor_lib.solver.cascade import load_kernels
+
+    load_kernels()
+    kernels = [getattr(riccati, name) for name in riccati.__all__] + [ip._mehrotra]
+    before = [len(k.signatures) for k in kernels]
+    assert all(n >= 1 for n, k in zip(before, kernels, strict=True) if k not in (riccati.solve, riccati.solve_kkt))
+    _bonus_run(bonus_plan)()
+    _sqp_run(examples.unicycle())()
+    assert [len(k.signatures) for k in kernels] == before

@@ -14,15 +14,20 @@ working set of the last solution.
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import cache
 
+import numpy as np
+
+from ..ocp import OptimalControlProblem
 from .active_set import ActiveSetSolver
 from .interface import QPData, QPSolution, QPSolver
 from .interior_point import InteriorPointSolver
 from .options import SQPOptions
+from .qp import OCPQP
 from .qpsolvers_backend import QpsolversSolver
 from .status import QPStatus
 
-__all__ = ["QPCascade", "qp_solver_for"]
+__all__ = ["QPCascade", "load_kernels", "qp_solver_for"]
 
 
 class QPCascade(QPSolver):
@@ -71,3 +76,23 @@ def qp_solver_for(options: SQPOptions) -> QPSolver:
     if options.interior_point_iterations:
         backend = QPCascade(InteriorPointSolver(options.interior_point_iterations), backend)
     return QPCascade(ActiveSetSolver(options.active_set_iterations), backend, polish=True)
+
+
+@cache
+def load_kernels() -> None:
+    """Solve a two-stage QP with hard and soft bound rows once by the active-set and the interior-point
+    methods: the numba kernels they call are loaded (compiled at their first use ever), so that no later
+    solve pays for it. A real-time controller calls it at construction; later calls return at once."""
+    problem = OptimalControlProblem(
+        horizon=2, x0=np.array([0.0, 1.0]), dynamics=lambda X, U: X + U @ np.array([[0.0, 1.0]]),
+        dynamics_jacobians=lambda X, U: (np.tile(np.eye(2), (len(X), 1, 1)), np.tile([[0.0], [1.0]], (len(X), 1, 1))),
+        Q=np.eye(2), R=np.eye(1), Q_terminal=np.eye(2), x_ref=np.zeros(2), u_ref=np.zeros(1), u_min=[-0.5], u_max=[0.5],
+        x_min=[-np.inf, 0.8], state_bound_penalty=10.0)
+    qp = OCPQP(problem)
+    X, U = problem.rollout(np.zeros((2, 1))), np.zeros((2, 1))
+    A, B = problem.dynamics_jacobians(X[:-1], U)
+    data = QPData(qp, qp.hessian_values(problem, problem.cost.stage_blocks()), qp.constraint_values(A, B),
+                  qp.pack(*problem.cost.gradient(X, U)), -problem.dynamics_defects(X, U).ravel(),
+                  qp.bound_gaps(qp.pack(X, U)), 10.0, np.zeros(qp.n_bounds, dtype=bool))
+    ActiveSetSolver().solve(data)
+    InteriorPointSolver().solve(data)
