@@ -13,7 +13,7 @@ Modules, one job each, in the order of the iteration:
 ``linearization``       :class:`Point` and :class:`Linearization`: the iterate evaluated once
 ``kkt``                 KKT measures and the scaled (IPOPT-style) convergence test
 ``hessian``             exact, finite-difference and Gauss-Newton Hessian blocks
-``convexify``           Riccati convexification and the banded inertia tests
+``convexify``           Riccati convexification and the inertia tests (Riccati pivots)
 ``subproblem``          one QP per candidate Hessian: inertia correction, damping, Gauss-Newton fall-back
 ``qp``                  :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
 ``interface``           :class:`QPData`, :class:`QPSolution`, :class:`QPSolver`: the QP-solver interface

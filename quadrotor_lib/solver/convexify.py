@@ -24,21 +24,20 @@ condition that the reduced Hessian is positive definite on the dynamics null spa
 that of the original QP; the dynamics multipliers map back by
 :math:`\lambda_k = \tilde\lambda_k - P_k d_{x_k}` (bound multipliers are unchanged).
 
-**Inertia tests** (:class:`ActiveSetInertia`): one banded Cholesky factorization answers the same
-question (slightly more strictly) before the recursion runs, and, with the bound rows a QP solution
-holds active added to the dynamics, the second-order condition of that solution;
+**Inertia tests** (:class:`ActiveSetInertia`): the pivots of the compiled Riccati factorization answer
+the same question before this recursion runs, and, with the bound rows a QP solution holds active
+added to the dynamics, the second-order condition of that solution;
 :mod:`~quadrotor_lib.solver.subproblem` uses them for IPOPT's inertia correction :math:`H + \delta I`.
 """
 
 from __future__ import annotations
 
 import copy
-import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dpbtrf
 
+from . import riccati
 from .kkt_system import FIX_PENALTY
 
 __all__ = ["ActiveSetInertia", "Convexified", "convexify"]
@@ -103,40 +102,18 @@ def convexify(
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
 
 
-@functools.lru_cache(maxsize=16)
-def _band_layout(N: int, ns: int, nx: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Upper-triangle indices ``(a, b)`` of a stage's :math:`(x_k, u_k, x_{k+1})` block and the flat
-    index of each stage's entry ``(a, b)`` in the upper band storage of :class:`ActiveSetInertia`
-    (raveled over the stages)."""
-    m = ns + nx
-    u, n = m - 1, N * ns + nx
-    a, b = np.triu_indices(m)
-    flat = (u + a - b) * n + b
-    return a, b, (flat[None, :] + (np.arange(N) * ns)[:, None]).ravel()
-
-
 class ActiveSetInertia:
     r"""Inertia test of :math:`H + \delta I` on the null space of the dynamics *and* of the fixed variables.
 
     The second-order condition of a QP solution (a strict local minimizer) asks for a positive
     definite Hessian only on the directions that keep the active bound rows at their bounds,
-    :math:`\{d : C d = 0,\ d_j = 0\ (j \in \mathcal F)\}`. By Finsler's lemma that holds iff
-
-    .. math::
-
-        M(\delta) = H + \delta I + \rho\,C^\top C + \sigma \textstyle\sum_{j\in\mathcal F} e_j e_j^\top \succ 0
-
-    for all large enough :math:`\rho, \sigma`. In the stage-interleaved layout of
-    :mod:`~quadrotor_lib.solver.qp`, :math:`C^\top C` is a sum of stage blocks
-    :math:`[-A_k\ {-B_k}\ I]^\top [-A_k\ {-B_k}\ I]` on :math:`(x_k, u_k, x_{k+1})`, so
-    :math:`M` is banded (half-bandwidth :math:`2 n_x + n_u - 1`) and one banded Cholesky
-    factorization (LAPACK ``pbtrf``, :math:`O(N (2n_x+n_u)^2 (n_x+n_u))`) decides, with
-    :math:`\rho = \sigma = 10^6 (1 + \max_j |H_{jj}|)`, the scale with which
-    :mod:`~quadrotor_lib.solver.kkt_system` fixes variables. The test never passes an indefinite
-    reduced Hessian (a direction of negative curvature in that null space keeps its sign for any
-    :math:`\rho, \sigma`); it may refuse a nearly singular one, which the correction then treats as
-    indefinite: in one-stage examples, a reduced curvature below :math:`10^{-9}` to :math:`10^{-7}` of
-    :math:`\max_j |H_{jj}|`, the more the stronger its coupling to the penalized directions.
+    :math:`\{d : C d = 0,\ d_j = 0\ (j \in \mathcal F)\}`. The Riccati recursion of
+    :mod:`~quadrotor_lib.solver.riccati` eliminates the dynamics stage by stage; its pivots :math:`G_k`
+    are all positive exactly when the Hessian is positive definite on their null space. The fixed
+    variables enter with the penalty :math:`\sigma = 10^6 (1 + \max_j |H_{jj}|)` on the diagonal, the
+    scale with which :mod:`~quadrotor_lib.solver.kkt_system` fixes variables, which restricts the test to
+    the directions with :math:`d_j = 0` (a direction of negative curvature there keeps its sign for any
+    :math:`\sigma`).
 
     The fixed variables play the part of IPOPT's barrier term :math:`\Sigma = Z S^{-1}` on the
     bounds it sees active. Without them, an optimum whose Hessian is indefinite only along an
@@ -153,44 +130,39 @@ class ActiveSetInertia:
         Dynamics Jacobians.
     fixed : ndarray of int, optional
         Indices in :math:`w` of the fixed variables (default none: the dynamics null space alone).
-        :meth:`on` and :meth:`shifted` give the test of another fixed set or of :math:`H + \\delta I`
-        without building the band again.
+        :meth:`on` and :meth:`shifted` give the test of another fixed set or of :math:`H + \delta I`.
     """
 
     def __init__(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
                  fixed: np.ndarray = _NO_FIXED) -> None:
-        N, ns, _ = blocks.shape
-        nx = terminal.shape[0]
-        self.u, self.n = ns + nx - 1, N * ns + nx
-        a, b, index = _band_layout(N, ns, nx)
         h_max = max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diag(terminal)).max())
         self.scale = FIX_PENALTY * (1.0 + h_max)
-        E = np.concatenate([-A, -B, np.broadcast_to(np.eye(nx), (N, nx, nx))], axis=2)  # (N, nx, m)
-        G = self.scale * (np.swapaxes(E, 1, 2) @ E)
-        G[:, :ns, :ns] += blocks
-        G[-1, ns:, ns:] += terminal
-        band = np.bincount(index, G[:, a, b].ravel(), minlength=(self.u + 1) * self.n)
-        self.ab = band.reshape(self.u + 1, self.n)  # without the fixed variables' terms
-        self.ab[self.u, :nx] += self.scale  # the rows fixing x_0
+        self.blocks, self.terminal = np.ascontiguousarray(blocks), np.ascontiguousarray(terminal)
+        self.A, self.B = np.ascontiguousarray(A), np.ascontiguousarray(B)
         self.fixed, self.delta = np.asarray(fixed, dtype=np.intp), 0.0
 
     def on(self, fixed: np.ndarray) -> ActiveSetInertia:
-        """The same test with the variables ``fixed`` (indices in :math:`w`) instead (the band is shared)."""
+        """The same test with the variables ``fixed`` (indices in :math:`w`) instead."""
         other = copy.copy(self)
         other.fixed = np.asarray(fixed, dtype=np.intp)
         return other
 
     def shifted(self, delta: float) -> ActiveSetInertia:
-        """The test of :math:`H + \\delta I` (on top of this one's shift; the band is shared)."""
+        """The test of :math:`H + \\delta I` (on top of this one's shift)."""
         other = copy.copy(self)
         other.delta = self.delta + delta
         return other
 
     def positive(self, delta: float = 0.0) -> bool:
-        r"""True when :math:`M(\delta)` has a Cholesky factor: the reduced Hessian of :math:`H + \delta I` is
-        positive definite."""
-        ab = np.array(self.ab, order="F")
-        ab[self.u] += self.delta + delta
-        ab[self.u, self.fixed] += self.scale
-        _, info = dpbtrf(ab, lower=0, overwrite_ab=1)
-        return info == 0
+        r"""True when every pivot of the Riccati recursion of :math:`H + \delta I` (fixed variables
+        penalized) is positive: the reduced Hessian is positive definite."""
+        N, ns, _ = self.blocks.shape
+        nx = self.terminal.shape[0]
+        shift = self.delta + delta
+        blocks, terminal = self.blocks, self.terminal
+        if shift:
+            blocks, terminal = blocks + shift * np.eye(ns), terminal + shift * np.eye(nx)
+        if self.fixed.size:  # KKT positions of the fixed entries of w = [x_0, u_0, ..., x_N]
+            pos = (self.fixed // ns) * (nx + ns) + nx + self.fixed % ns
+            blocks, terminal = riccati.add_diagonal(blocks, terminal, pos, np.full(pos.size, self.scale), nx, ns - nx)
+        return riccati.factor(blocks, terminal, self.A, self.B)[1] == 0
