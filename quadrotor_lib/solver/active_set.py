@@ -83,7 +83,7 @@ class _Setup:
         qp, kkt = data.qp, kkt_system(data.qp)
         matrix = kkt.assemble(data.hessian, data.jacobian)
         b_max = np.abs(data.rhs).max(initial=0.0)
-        return cls(data, kkt, matrix, kkt.penalty(matrix), determined_rows(qp, data.jacobian),
+        return cls(data, kkt, matrix, matrix.penalty(), determined_rows(qp, data.jacobian),
                    1.0 + np.abs(data.gradient).max(initial=0.0) + b_max, kkt.stacked(-data.gradient, data.rhs),
                    kkt.pos_w[qp.bound_var], qp.bound_sign * data.gaps, 1e-9 * (1.0 + qp.bound_scale))
 

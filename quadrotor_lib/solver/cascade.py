@@ -60,7 +60,8 @@ class QPCascade(QPSolver):
         return self.first.local_solver()
 
     def global_solver(self) -> QPSolver:
-        return self.fallback if isinstance(self.fallback, QPCascade) else self.fallback.global_solver()
+        # a cascade of global methods (its first one has no local method) is one itself
+        return self if self.first.local_solver() is None else self.fallback.global_solver()
 
 
 def qp_solver_for(options: SQPOptions) -> QPSolver:

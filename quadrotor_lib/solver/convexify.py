@@ -37,8 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import riccati
-from .kkt_system import FIX_PENALTY
+from .kkt_system import KKTMatrix, kkt_positions
 
 __all__ = ["ActiveSetInertia", "Convexified", "convexify"]
 
@@ -135,10 +134,8 @@ class ActiveSetInertia:
 
     def __init__(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
                  fixed: np.ndarray = _NO_FIXED) -> None:
-        h_max = max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diag(terminal)).max())
-        self.scale = FIX_PENALTY * (1.0 + h_max)
-        self.blocks, self.terminal = np.ascontiguousarray(blocks), np.ascontiguousarray(terminal)
-        self.A, self.B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+        self.matrix = KKTMatrix(*(np.ascontiguousarray(a) for a in (blocks, terminal, A, B)))
+        self.scale = self.matrix.penalty()
         self.fixed, self.delta = np.asarray(fixed, dtype=np.intp), 0.0
 
     def on(self, fixed: np.ndarray) -> ActiveSetInertia:
@@ -156,13 +153,9 @@ class ActiveSetInertia:
     def positive(self, delta: float = 0.0) -> bool:
         r"""True when every pivot of the Riccati recursion of :math:`H + \delta I` (fixed variables
         penalized) is positive: the reduced Hessian is positive definite."""
-        N, ns, _ = self.blocks.shape
-        nx = self.terminal.shape[0]
+        m = self.matrix
+        nx, nu = m.B.shape[1], m.B.shape[2]
         shift = self.delta + delta
-        blocks, terminal = self.blocks, self.terminal
         if shift:
-            blocks, terminal = blocks + shift * np.eye(ns), terminal + shift * np.eye(nx)
-        if self.fixed.size:  # KKT positions of the fixed entries of w = [x_0, u_0, ..., x_N]
-            pos = (self.fixed // ns) * (nx + ns) + nx + self.fixed % ns
-            blocks, terminal = riccati.add_diagonal(blocks, terminal, pos, np.full(pos.size, self.scale), nx, ns - nx)
-        return riccati.factor(blocks, terminal, self.A, self.B)[1] == 0
+            m = KKTMatrix(m.blocks + shift * np.eye(nx + nu), m.terminal + shift * np.eye(nx), m.A, m.B)
+        return m.factor(kkt_positions(self.fixed, nx, nu), self.scale).negative == 0

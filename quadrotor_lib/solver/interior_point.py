@@ -49,12 +49,12 @@ class InteriorPointSolver(QPSolver):
     def solve(self, data: QPData) -> QPSolution:
         t0 = time.perf_counter()
         qp = data.qp
-        kkt = kkt_system(qp)
-        m = kkt.assemble(data.hessian, data.jacobian)
-        base = kkt.stacked(-data.gradient, data.rhs)
         if qp.bound_soft.any() and not data.soft_price > 0.0:
             return QPSolution(QPStatus.FAILED, "interior point: soft rows need a positive price", method=self.name,
                               rows=qp.n_bounds, time=time.perf_counter() - t0)
+        kkt = kkt_system(qp)
+        m = kkt.assemble(data.hessian, data.jacobian)
+        base = kkt.stacked(-data.gradient, data.rhs)
         rows = (kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
         x, (t, z, s, _), code, it = _mehrotra((m.blocks, m.terminal, m.A, m.B), base, kkt.pos_lam, rows,
                                               float(data.soft_price), (self.tol, self.max_iterations))

@@ -25,9 +25,25 @@ import numpy as np
 from . import riccati
 from .qp import OCPQP
 
-__all__ = ["FIX_PENALTY", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows", "kkt_system", "residual_test"]
+__all__ = ["FIX_PENALTY", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows", "kkt_positions", "kkt_system",
+           "residual_test"]
 
 FIX_PENALTY = 1e6  # fixed variables are held by this times 1 + max |H_jj| (also the inertia test's weight)
+
+
+def kkt_positions(w_index: np.ndarray, nx: int, nu: int) -> np.ndarray:
+    """KKT positions of the entries ``w_index`` of :math:`w = [x_0, u_0, \\dots, x_N]`: entry :math:`j` of
+    stage :math:`k` (over :math:`[x_k, u_k]`) sits at :math:`k (2 n_x + n_u) + n_x + j`."""
+    w_index = np.asarray(w_index, dtype=np.intp)
+    return (w_index // (nx + nu)) * (2 * nx + nu) + nx + w_index % (nx + nu)
+
+
+@dataclass
+class KKTFactor:
+    """Riccati factorization of a KKT matrix (with the penalties of its fixed variables)."""
+
+    parts: tuple  # (P, S, L, D) of riccati.factor
+    negative: int  # negative eigenvalues of the reduced Hessian (riccati.factor's inertia count; -1: singular)
 
 
 @dataclass
@@ -43,18 +59,19 @@ class KKTMatrix:
         """:math:`K v` (KKT order)."""
         return riccati.matvec(self.blocks, self.terminal, self.A, self.B, v)
 
-    def max_diagonal(self) -> float:
-        """:math:`\\max_j |H_{jj}|`."""
-        return max(np.abs(np.diagonal(self.blocks, axis1=1, axis2=2)).max(initial=0.0),
-                   np.abs(np.diagonal(self.terminal)).max(initial=0.0))
+    def penalty(self) -> float:
+        """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables."""
+        return FIX_PENALTY * (1.0 + max(np.abs(np.diagonal(self.blocks, axis1=1, axis2=2)).max(initial=0.0),
+                                        np.abs(np.diagonal(self.terminal)).max(initial=0.0)))
 
-
-@dataclass
-class KKTFactor:
-    """Riccati factorization of a KKT matrix (with the penalties of its fixed variables)."""
-
-    parts: tuple  # (P, S, L, D) of riccati.factor
-    negative: int  # negative eigenvalues of the reduced Hessian (riccati.factor's inertia count)
+    def factor(self, pos: np.ndarray, penalty: float) -> KKTFactor:
+        """Riccati factorization with ``penalty`` added on the diagonal at the KKT positions ``pos``."""
+        blocks, terminal = self.blocks, self.terminal
+        if pos.size:
+            nx, nu = self.B.shape[1], self.B.shape[2]
+            blocks, terminal = riccati.add_diagonal(blocks, terminal, pos, np.full(pos.size, penalty), nx, nu)
+        parts, negative = riccati.factor(blocks, terminal, self.A, self.B)
+        return KKTFactor(parts, int(negative))
 
 
 class KKTSystem:
@@ -70,13 +87,10 @@ class KKTSystem:
         N, nx, nu = qp.N, qp.nx, qp.nu
         block = 2 * nx + nu
         self.N, self.nx, self.nu = N, nx, nu
-        self.pos_w = np.empty(qp.n_w, dtype=np.intp)
-        self.pos_w[qp.x_idx] = (np.arange(N + 1) * block)[:, None] + nx + np.arange(nx)
-        self.pos_w[qp.u_idx] = (np.arange(N) * block)[:, None] + 2 * nx + np.arange(nu)
+        self.pos_w = kkt_positions(np.arange(qp.n_w), nx, nu)
         self.pos_lam = ((np.arange(N + 1) * block)[:, None] + np.arange(nx)).ravel()
         self.n = N * block + 2 * nx
         self.n_w = qp.n_w
-        self._block = block
         self._sizes = (qp.hessian_nnz, qp.constraint_values(np.zeros((N, nx, nx)), np.zeros((N, nx, nu))).size)
 
     def assemble(self, H: np.ndarray, C: np.ndarray) -> KKTMatrix:
@@ -95,21 +109,6 @@ class KKTSystem:
         return KKTMatrix(np.ascontiguousarray(blocks), np.ascontiguousarray(terminal), np.ascontiguousarray(A),
                          np.ascontiguousarray(B))
 
-    def factor(self, matrix: KKTMatrix, pos: np.ndarray, penalty: float) -> KKTFactor:
-        """Riccati factorization of ``matrix`` with ``penalty`` added on the diagonal at the KKT positions ``pos``;
-        :class:`numpy.linalg.LinAlgError` when it is singular."""
-        blocks, terminal = matrix.blocks, matrix.terminal
-        if pos.size:
-            blocks, terminal = riccati.add_diagonal(blocks, terminal, pos, np.full(pos.size, penalty), self.nx, self.nu)
-        parts, negative = riccati.factor(blocks, terminal, matrix.A, matrix.B)
-        if negative < 0:
-            raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
-        return KKTFactor(parts, int(negative))
-
-    def penalty(self, matrix: KKTMatrix) -> float:
-        """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables of ``matrix``."""
-        return FIX_PENALTY * (1.0 + matrix.max_diagonal())
-
     def stacked(self, rhs_w: np.ndarray, rhs_lam: np.ndarray) -> np.ndarray:
         """The right-hand side ``(rhs_w, rhs_lam)`` in KKT order."""
         base = np.empty(self.n)
@@ -125,14 +124,16 @@ class KKTSystem:
         factorization. :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values are
         inconsistent with the dynamics."""
         x, factor = self.solve_at(matrix, self.stacked(rhs_w, rhs_lam), self.pos_w[fixed],
-                                  np.asarray(values, dtype=float), offset=offset, penalty=self.penalty(matrix))
+                                  np.asarray(values, dtype=float), offset=offset, penalty=matrix.penalty())
         return x[self.pos_w], x[self.pos_lam], factor
 
     def solve_at(self, matrix: KKTMatrix, base: np.ndarray, pos: np.ndarray, values: np.ndarray, *,
                  offset: np.ndarray, penalty: float) -> tuple[np.ndarray, KKTFactor]:
         """:meth:`solve` in KKT order: right-hand side ``base`` (:meth:`stacked`), fixed KKT positions ``pos``,
-        the :meth:`penalty` of ``matrix``; returns the solution in KKT order and the factorization."""
-        factor = self.factor(matrix, pos, penalty)
+        the :meth:`KKTMatrix.penalty` of ``matrix``; returns the solution in KKT order and the factorization."""
+        factor = matrix.factor(pos, penalty)
+        if factor.negative < 0:
+            raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
         tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)
         converged, x, t = riccati.penalty_solve(factor.parts, (matrix.A, matrix.B), base,
                                                 (pos, values, values + offset[pos]), (penalty, tol, self.refinements))
