@@ -171,14 +171,16 @@ def test_sqp_with_and_without_the_interior_point_method_agree():
 def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
     """After ``load_kernels`` (which a controller calls at construction) no solve compiles a kernel again:
     a disturbed MPC run with soft rows and an SQP solve through the interior-point method add no signature."""
+    from quadrotor_lib.solver import active_set_steps as steps
     from quadrotor_lib.solver import interior_point as ip
     from quadrotor_lib.solver import riccati
     from quadrotor_lib.solver.cascade import load_kernels
 
     load_kernels()
-    kernels = [getattr(riccati, name) for name in riccati.__all__] + [ip._mehrotra]
+    entries = [ip._mehrotra, steps.iterate, riccati.factor]  # the kernels called from Python
+    kernels = [getattr(riccati, name) for name in riccati.__all__] + entries
     before = [len(k.signatures) for k in kernels]
-    assert all(n >= 1 for n, k in zip(before, kernels, strict=True) if k not in (riccati.solve, riccati.solve_kkt))
+    assert all(len(k.signatures) >= 1 for k in entries)
     _bonus_run(bonus_plan)()
     _sqp_run(examples.unicycle())()
     assert [len(k.signatures) for k in kernels] == before
