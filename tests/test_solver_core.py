@@ -487,6 +487,19 @@ def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
     assert off.damping == 0.0
 
 
+def test_a_failed_lagrangian_hessian_is_skipped_for_doubling_runs_up_to_max_skip():
+    from quadrotor_lib.solver.subproblem import MAX_SKIP, HessianMemory
+
+    memory, runs = HessianMemory(), []
+    for _ in range(8):
+        memory.gave_up()
+        runs.append(memory.skip)
+        while memory.lagrangian_skipped:
+            memory.skip -= 1
+    assert runs[:4] == [1, 2, 4, 8]
+    assert max(runs) == MAX_SKIP and runs[-1] == MAX_SKIP
+
+
 @pytest.mark.parametrize("backend", ["osqp", "piqp", "proxqp"])
 def test_infeasible_qp_other_backends(backend):
     if backend not in qpsolvers.available_solvers:

@@ -15,7 +15,8 @@ convex where it matters. The candidates, in order, until one gives an accepted s
 2. the convexified QP (:mod:`~quadrotor_lib.solver.convexify`: same step, positive semidefinite
    blocks), after the same inertia correction on the dynamics alone where needed;
 3. the Gauss-Newton Hessian :math:`\nabla^2 J` (convex by construction). When the correction exceeds
-   its cap, the Lagrangian Hessian is skipped for the next 1, 2, 4, ... iterations.
+   its cap, the Lagrangian Hessian is skipped for the next 1, 2, 4, ... iterations, at most ``MAX_SKIP``
+   (so that superlinear convergence resumes within that many iterations of the Lagrangian passing again).
 
 **Damping**: after a step shorter than 1/5 a Levenberg-Marquardt term :math:`\mu I` is added to the
 Lagrangian Hessian, from ``damping_init`` and growing by ``inertia_delta_growth`` while steps stay
@@ -40,11 +41,12 @@ from .options import SQPOptions
 from .qp import OCPQP
 from .status import QPStatus
 
-__all__ = ["HessianMemory", "Step", "SubproblemContext", "solve_subproblem"]
+__all__ = ["MAX_SKIP", "HessianMemory", "Step", "SubproblemContext", "solve_subproblem"]
 
 _SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
 _DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
 _DAMPING_CAP = 1e4  # the damping stays below this multiple of damping_init
+MAX_SKIP = 16  # longest run of iterations that skip a failed Lagrangian Hessian before it is tried again
 
 
 @dataclass
@@ -53,7 +55,7 @@ class HessianMemory:
 
     delta: float = 0.0  # last inertia correction (the next one starts from a third of it)
     skip: int = 0  # iterations left that go straight to Gauss-Newton
-    backoff: int = 1  # length of the next skip, doubled at each failure of the correction
+    backoff: int = 1  # length of the next skip, doubled at each failure of the correction (up to MAX_SKIP)
     damping: float = 0.0  # Levenberg-Marquardt term on a Lagrangian Hessian
 
     def stepped(self, alpha: float, opts: SQPOptions, lagrangian: bool) -> None:
@@ -73,7 +75,7 @@ class HessianMemory:
 
     def gave_up(self) -> None:
         """The Lagrangian Hessian failed (correction above its cap): skip it for a while."""
-        self.skip, self.backoff = self.backoff, 2 * self.backoff
+        self.skip, self.backoff = self.backoff, min(2 * self.backoff, MAX_SKIP)
 
 
 @dataclass(frozen=True)
