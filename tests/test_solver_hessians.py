@@ -160,6 +160,34 @@ def test_hessian_indefinite_only_along_a_fixed_variable_passes():
     assert ActiveSetInertia(blocks, np.eye(1), A, B, np.array([u2])).positive()
 
 
+def test_penalized_blocks_add_the_penalty_at_stage_and_terminal_variables():
+    from quadrotor_lib.solver.convexify import penalized_blocks
+
+    N, nx, nu = 3, 2, 1
+    blocks, terminal = np.zeros((N, nx + nu, nx + nu)), np.zeros((nx, nx))
+    var = np.array([2, 3, N * (nx + nu) + 1])  # u_0, x_1[0], x_N[1]
+    pb, pt = penalized_blocks(blocks, terminal, var, 7.0)
+    assert pb[0, 2, 2] == pb[1, 0, 0] == pt[1, 1] == 7.0
+    assert np.count_nonzero(pb) == 2 and np.count_nonzero(pt) == 1 and not blocks.any()
+
+
+def test_a_global_method_alone_holds_the_active_rows_of_an_indefinite_lagrangian():
+    """Clarabel alone (no active-set method) on the acrobot, whose Lagrangian Hessian is indefinite along its
+    saturated torque: the last iterations are Lagrangian steps of the fixed-set convexification, and the solve
+    converges to the default solver's optimum (it stopped at the iteration limit without them)."""
+    from quadrotor_lib import examples
+
+    problem = examples.acrobot()
+    U0 = np.zeros((problem.horizon, problem.nu))
+    X0 = problem.rollout(U0)
+    alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500, active_set_iterations=0))
+    default = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500))
+    assert alone.converged, alone.message
+    assert alone.cost == pytest.approx(default.cost, rel=1e-9)
+    last = alone.history[-1]
+    assert last.hessian == "finite-difference" and last.convexified and not last.hessian_fallback
+
+
 def test_cartpole_swing_up_converges_superlinearly_at_the_end():
     """Near the optimum the Lagrangian step is taken uncorrected (the inertia test sees the active
     bounds), so the last iterations converge fast instead of at the linear rate of H + delta I."""

@@ -39,7 +39,7 @@ import numpy as np
 
 from .kkt_system import KKTMatrix, kkt_positions
 
-__all__ = ["ActiveSetInertia", "Convexified", "convexify"]
+__all__ = ["ActiveSetInertia", "Convexified", "convexify", "penalized_blocks"]
 
 _NO_FIXED = np.zeros(0, dtype=np.intp)
 
@@ -99,6 +99,19 @@ def convexify(
         P_all[k] = P
     shift = np.einsum("kji,kjl,kl->ki", AB, P_all[1:], b_dyn)
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
+
+
+def penalized_blocks(blocks: np.ndarray, terminal: np.ndarray, var: np.ndarray,
+                     penalty: float) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of the stage and terminal blocks with ``penalty`` added on the diagonal at the variables ``var``
+    (indices in :math:`w = [x_0, u_0, \\dots, x_N]`)."""
+    blocks, terminal = blocks.copy(), terminal.copy()
+    ns = blocks.shape[1]
+    stage, j = np.divmod(np.asarray(var, dtype=np.intp), ns)
+    inner = stage < blocks.shape[0]
+    np.add.at(blocks, (stage[inner], j[inner], j[inner]), penalty)
+    np.add.at(terminal, (j[~inner], j[~inner]), penalty)
+    return blocks, terminal
 
 
 class ActiveSetInertia:

@@ -12,9 +12,14 @@ convex where it matters. The candidates, in order, until one gives an accepted s
    convergence superlinear at an optimum indefinite only along active bounds). A QP the local method
    does not settle goes to the global method (the backend) when the reduced Hessian on the dynamics
    null space alone is positive definite;
-2. the convexified QP (:mod:`~quadrotor_lib.solver.convexify`: same step, positive semidefinite
+2. with a global method alone (no local one to hold the active rows), the QP with the rows of the
+   working set held by the penalty :math:`\tfrac\gamma2 (d_v - t_v)^2` at their bound :math:`t_v`,
+   convexified: where those rows stay active it is the QP itself on its active set, and a solution whose
+   corrected multipliers :math:`z_r + \gamma(\sigma_r d_v - g_r)` are all non-negative is a KKT point of
+   the plain QP (the *fixed-set convexification*, the global method's inertia test on the active set);
+3. the convexified QP (:mod:`~quadrotor_lib.solver.convexify`: same step, positive semidefinite
    blocks), after the same inertia correction on the dynamics alone where needed;
-3. the Gauss-Newton Hessian :math:`\nabla^2 J` (convex by construction). When the correction exceeds
+4. the Gauss-Newton Hessian :math:`\nabla^2 J` (convex by construction). When the correction exceeds
    its cap, the Lagrangian Hessian is skipped for the next 1, 2, 4, ... iterations, at most ``MAX_SKIP``
    (so that superlinear convergence resumes within that many iterations of the Lagrangian passing again).
 
@@ -34,7 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..ocp import OptimalControlProblem
-from .convexify import ActiveSetInertia, Convexified, convexify
+from .convexify import ActiveSetInertia, Convexified, convexify, penalized_blocks
 from .interface import QPData, QPSolution, QPSolver
 from .linearization import Linearization
 from .options import SQPOptions
@@ -46,6 +51,9 @@ __all__ = ["MAX_SKIP", "HessianMemory", "Step", "SubproblemContext", "solve_subp
 _SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
 _DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
 _DAMPING_CAP = 1e4  # the damping stays below this multiple of damping_init
+_FIXED_PENALTY = 1e3  # gamma of the fixed-set convexification, times 1 + max |H_jj|
+_AT_BOUND = 1e-8  # a row of the working set whose gap is below this times 1 + its scale is held
+_FIXED_TOL = 1e-6  # a corrected multiplier below -this times 1 + max |z| rejects the fixed set
 MAX_SKIP = 16  # longest run of iterations that skip a failed Lagrangian Hessian before it is tried again
 
 
@@ -109,12 +117,13 @@ class Step:
 class _Candidate:
     hessian: str
     values: np.ndarray  # the QP Hessian's values in OCPQP's structure
-    q_shift: np.ndarray | None = None  # gradient correction of a convexified QP
+    q_shift: np.ndarray | None = None  # gradient correction of a convexified QP (over w)
     convex: Convexified | None = None
     delta: float = 0.0
     blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (for the inertia tests)
     terminal: np.ndarray | None = None
     inertia: ActiveSetInertia | None = None
+    fixed: tuple[np.ndarray, float] | None = None  # rows held by the penalty gamma (fixed-set convexification)
 
     def inertia_test(self, A: np.ndarray, B: np.ndarray) -> ActiveSetInertia:
         """The :class:`ActiveSetInertia` of :attr:`blocks` without fixed variables, built at the first call."""
@@ -145,8 +154,43 @@ def _correction(trial, opts: SQPOptions, memory: HessianMemory):
     return 0.0, None
 
 
-def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray) -> Iterator[_Candidate]:
-    """The Hessians to try, in order: plain Lagrangian, convexified (with inertia correction), Gauss-Newton."""
+def _fixed_set(lin: Linearization, ctx: SubproblemContext, plain: _Candidate, b_dyn: np.ndarray,
+               working_set: np.ndarray) -> _Candidate | None:
+    """The fixed-set convexification (module docstring) of ``plain`` on the hard rows of ``working_set`` the
+    iterate is at (gap below ``_AT_BOUND`` of their scale); None when there is none, a variable is held twice or
+    the reduced Hessian stays indefinite."""
+    qp = ctx.qp
+    rows = np.flatnonzero(working_set & ~qp.bound_soft & (lin.gaps <= _AT_BOUND * (1.0 + qp.bound_scale)))
+    var = qp.bound_var[rows]
+    if not rows.size or np.unique(var).size < rows.size:
+        return None
+    gamma = _FIXED_PENALTY * (1.0 + np.abs(np.diagonal(plain.blocks, axis1=1, axis2=2)).max())
+    convex = convexify(*penalized_blocks(plain.blocks, plain.terminal, var, gamma), lin.A, lin.B, b_dyn)
+    if convex is None:
+        return None
+    q_shift = qp.stage_vector(convex.gradient_shift)
+    q_shift[var] -= gamma * qp.bound_sign[rows] * lin.gaps[rows]  # the penalty's linear term, -gamma t_v
+    return _Candidate(plain.hessian, qp.hessian_values(ctx.problem, convex.blocks, terminal=convex.terminal),
+                      q_shift, convex, fixed=(rows, gamma))
+
+
+def _held(cand: _Candidate, solution: QPSolution, qp: OCPQP, gaps: np.ndarray) -> bool:
+    """Corrects the multipliers of the rows a fixed-set candidate held (in place); True when they are all
+    non-negative, so that the solution is a KKT point of the plain QP."""
+    rows, gamma = cand.fixed
+    z = solution.z[rows] + gamma * (qp.bound_sign[rows] * solution.step[qp.bound_var[rows]] - gaps[rows])
+    if z.min() < -_FIXED_TOL * (1.0 + np.abs(solution.z).max()):
+        solution.status, solution.reason = QPStatus.REJECTED, f"{solution.reason} (rejected: a held row would leave)"
+        return False
+    solution.z[rows] = np.maximum(z, 0.0)
+    solution.active[rows] = True
+    return True
+
+
+def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
+                working_set: np.ndarray) -> Iterator[_Candidate]:
+    """The Hessians to try, in order: plain Lagrangian, (with a global method alone) fixed-set convexified,
+    convexified (with inertia correction), Gauss-Newton."""
     problem, qp, memory, kind = ctx.problem, ctx.qp, ctx.memory, ctx.kind
     if kind != "gauss-newton" and memory.lagrangian_skipped:
         memory.skip -= 1
@@ -156,11 +200,15 @@ def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray) -
         plain = _Candidate(kind, qp.hessian_values(problem, blocks, terminal),
                            blocks=blocks if indefinite else None, terminal=terminal)
         yield plain
+        if indefinite and ctx.solver.local_solver() is None:
+            fixed = _fixed_set(lin, ctx, plain, b_dyn, working_set)
+            if fixed is not None:
+                yield fixed
         if indefinite:
             test = plain.inertia_test(lin.A, lin.B)
 
             def trial(dl: float) -> Convexified | None:
-                # the banded Cholesky test first (one factorization); the Riccati sweep only where it passes
+                # the pivot test first (one factorization); the convexifying sweep only where it passes
                 return convexify(*_shifted(blocks, terminal, dl), lin.A, lin.B, b_dyn) if test.positive(dl) else None
 
             convex, delta = trial(0.0), 0.0
@@ -172,7 +220,7 @@ def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray) -
                 memory.gave_up()
             else:
                 yield _Candidate(kind, qp.hessian_values(problem, convex.blocks, terminal=convex.terminal),
-                                 convex.gradient_shift, convex, delta)
+                                 qp.stage_vector(convex.gradient_shift), convex, delta)
     yield _Candidate("gauss-newton", qp.hessian_values(problem, lin.blocks(problem, "gauss-newton")))
 
 
@@ -237,14 +285,17 @@ def solve_subproblem(lin: Linearization, ctx: SubproblemContext, defects: np.nda
     ctx.solver.begin()
     b = -defects.ravel()
     tally = QPSolution(QPStatus.FAILED, "not solved")
-    for cand in _candidates(lin, ctx, -defects[1:]):
-        q = lin.gradient if cand.q_shift is None else lin.gradient + ctx.qp.stage_vector(cand.q_shift)
+    for cand in _candidates(lin, ctx, -defects[1:], working_set):
+        q = lin.gradient if cand.q_shift is None else lin.gradient + cand.q_shift
         plain = cand.hessian != "gauss-newton" and cand.convex is None
         data = QPData(ctx.qp, cand.values, lin.C, q, b, lin.gaps, lin.rho, working_set,
                       curvature_threshold=ctx.opts.curvature_threshold if plain else None,
                       kkt_residual=lin.kkt.residual, time_limit=time_limit)
         solution, cand = _solve_candidate(cand, data, lin, ctx)
         if solution is None:
+            continue
+        if solution.solved and cand.fixed is not None and not _held(cand, solution, ctx.qp, lin.gaps):
+            tally = solution.after(tally)
             continue
         tally = solution.after(tally)
         if solution.solved:
