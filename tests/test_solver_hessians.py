@@ -160,6 +160,23 @@ def test_hessian_indefinite_only_along_a_fixed_variable_passes():
     assert ActiveSetInertia(blocks, np.eye(1), A, B, np.array([u2])).positive()
 
 
+def test_without_multipliers_the_finite_difference_hessian_is_the_cost_hessian_and_costs_no_callback():
+    problem = cartpole(jacobians_only=True)
+    U = np.zeros((problem.horizon, problem.nu))
+    X = problem.rollout(U)
+    A, B = problem.dynamics_jacobians(X[:-1], U)
+    calls = []
+    real = problem.dynamics_jacobians
+    problem.dynamics_jacobians = lambda *a: calls.append(1) or real(*a)
+    blocks = lagrangian_blocks("finite-difference", problem, X, U, np.zeros_like(X), A=A, B=B)
+    np.testing.assert_array_equal(blocks, problem.cost.stage_blocks())
+    assert not calls
+    lam = np.zeros_like(X)
+    lam[3] = 1.0
+    assert not np.array_equal(lagrangian_blocks("finite-difference", problem, X, U, lam, A=A, B=B),
+                              problem.cost.stage_blocks()) and calls
+
+
 def test_penalized_blocks_add_the_penalty_at_stage_and_terminal_variables():
     from quadrotor_lib.solver.convexify import penalized_blocks
 

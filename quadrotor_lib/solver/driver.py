@@ -113,7 +113,7 @@ def solve_sqp(
             kkt = None  # not evaluated at the returned iterate (real-time iteration)
             break
         lin = linearize(problem, qp, point, lam, z, multiplier_scale=opts.multiplier_scale, differences=(
-            run.ctx.kind == "finite-difference" and not run.ctx.memory.lagrangian_skipped))
+            run.ctx.kind == "finite-difference" and not run.ctx.memory.lagrangian_skipped and lam[1:].any()))
         kkt = lin.kkt
         n_acceptable = n_acceptable + 1 if kkt.acceptable(opts) else 0
         stop = _termination(run, kkt, n_acceptable, it)

@@ -136,7 +136,7 @@ def lagrangian_blocks(
     blocks = cost_blocks(problem)
     if kind == "exact":
         return blocks - problem.dynamics_hessian(X[:-1], U, lam[1:])
-    if kind == "finite-difference":
+    if kind == "finite-difference" and lam[1:].any():  # (with no multiplier the differences vanish)
         return blocks - finite_difference_dynamics_hessian(problem, X[:-1], U, lam[1:], A, B,
                                                              differences=differences)
     return blocks.copy()
