@@ -20,8 +20,9 @@ from quadrotor_lib.mpc import MPCController
 from quadrotor_lib.simulator import fly
 from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
 from quadrotor_lib.solver.active_set import ActiveSetSolver, active_set_solve
+from quadrotor_lib.solver.active_set_steps import fixed_solve
 from quadrotor_lib.solver.interface import QPData, QPSolution
-from quadrotor_lib.solver.kkt_system import kkt_system
+from quadrotor_lib.solver.kkt_system import REFINEMENTS, kkt_system
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
 from quadrotor_lib.solver.status import QPStatus
 
@@ -94,6 +95,15 @@ def test_start_set_does_not_change_the_solution(mpc_qps):
         np.testing.assert_allclose(other.step, warm.step, rtol=0, atol=1e-8 * (1.0 + np.abs(warm.step).max()))
 
 
+def _fixed_solve(kkt, matrix, base, fixed, values):
+    """``(d, lambda, negative pivots)`` of the KKT solve with the variables ``fixed`` at ``values``; None when the
+    fixed set is degenerate and inconsistent."""
+    pos = kkt.pos_w[fixed]
+    ok, x = fixed_solve((matrix.blocks, matrix.terminal, matrix.A, matrix.B), base, pos, np.asarray(values, float),
+                        np.zeros(kkt.n), (matrix.penalty(), REFINEMENTS))
+    return (x[kkt.pos_w], x[kkt.pos_lam], matrix.factor(pos, matrix.penalty()).negative) if ok else None
+
+
 def test_kkt_solve_with_fixed_variables_matches_a_dense_solve(mpc_qps):
     """The Riccati solve of the KKT system with fixed variables against NumPy's dense solve of the same system
     (the fixed variables eliminated)."""
@@ -106,7 +116,7 @@ def test_kkt_solve_with_fixed_variables_matches_a_dense_solve(mpc_qps):
     for size in (0, 3, 12):
         fixed = rng.choice(qp.u_idx.ravel(), size, replace=False)
         values = rng.normal(size=size)
-        d, lam, factor = kkt.solve(matrix, -q, b, fixed, values, offset=np.zeros(kkt.n))
+        d, lam, negative = _fixed_solve(kkt, matrix, kkt.stacked(-q, b), fixed, values)
         free = np.setdiff1d(np.arange(qp.n_w), fixed)
         K = np.block([[H[np.ix_(free, free)], C[:, free].T], [C[:, free], np.zeros((qp.n_eq, qp.n_eq))]])
         rhs = np.concatenate([-q[free] - H[np.ix_(free, fixed)] @ values, b - C[:, fixed] @ values])
@@ -114,7 +124,7 @@ def test_kkt_solve_with_fixed_variables_matches_a_dense_solve(mpc_qps):
         np.testing.assert_allclose(d[free], dense[: free.size], rtol=0, atol=1e-8 * (1.0 + np.abs(dense).max()))
         np.testing.assert_allclose(lam, dense[free.size :], rtol=0, atol=1e-6 * (1.0 + np.abs(dense).max()))
         np.testing.assert_allclose(d[fixed], values, rtol=0, atol=1e-10)
-        assert factor.negative == 0  # the MPC's QP is convex: the reduced Hessian is positive definite
+        assert negative == 0  # the MPC's QP is convex: the reduced Hessian is positive definite
 
 
 def test_degenerate_fixed_set():
@@ -132,11 +142,10 @@ def test_degenerate_fixed_set():
     b[:nx] = [0.3, -0.2]  # d_x0
     # position at x_1 is x0 position + 0.1 * x0 velocity = 0.28, whatever u_0
     fixed = np.array([qp.x_idx[1, 0], qp.u_idx[0, 0]])
-    d, _, _ = kkt.solve(matrix, np.zeros(qp.n_w), b, fixed, np.array([0.28, 0.5]), offset=np.zeros(kkt.n))
+    d, _, _ = _fixed_solve(kkt, matrix, kkt.stacked(np.zeros(qp.n_w), b), fixed, np.array([0.28, 0.5]))
     np.testing.assert_allclose(d[fixed], [0.28, 0.5], atol=1e-12)
     np.testing.assert_allclose(C @ d, b, atol=1e-10)
-    with pytest.raises(np.linalg.LinAlgError):
-        kkt.solve(matrix, np.zeros(qp.n_w), b, fixed, np.array([0.5, 0.5]), offset=np.zeros(kkt.n))
+    assert _fixed_solve(kkt, matrix, kkt.stacked(np.zeros(qp.n_w), b), fixed, np.array([0.5, 0.5])) is None
 
 
 @pytest.mark.parametrize("interior_point", [True, False], ids=["interior-point", "backend"])

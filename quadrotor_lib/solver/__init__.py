@@ -14,12 +14,13 @@ Modules, one job each, in the order of the iteration:
 ``kkt``                 KKT measures and the scaled (IPOPT-style) convergence test
 ``hessian``             exact, finite-difference and Gauss-Newton Hessian blocks
 ``convexify``           Riccati convexification and the inertia tests (Riccati pivots)
-``subproblem``          one QP per candidate Hessian: inertia correction, damping, Gauss-Newton fall-back
+``subproblem``          one QP per candidate Hessian: inertia correction, fixed set, damping, Gauss-Newton
 ``qp``                  :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
 ``interface``           :class:`QPData`, :class:`QPSolution`, :class:`QPSolver`: the QP-solver interface
 ``riccati``             the Riccati recursion on the KKT system (numba kernels: factor, solve, product)
 ``kkt_system``          the KKT algebra: stage blocks, Riccati factorization, solves with fixed variables
 ``active_set``          :class:`ActiveSetSolver`: the primal-dual active-set method
+``active_set_steps``    its steps (solve the set, propose, advance), compiled with numba
 ``interior_point``      :class:`InteriorPointSolver`: Mehrotra's interior-point method on the Riccati recursion
 ``qpsolvers_backend``   :class:`QpsolversSolver`: any qpsolvers backend, bound screening, option checks
 ``cascade``             :class:`QPCascade` (a first method, then a fallback it polishes), the options' choice

@@ -18,7 +18,8 @@ Safeguards: a row on a state of :math:`x_1` that :math:`u_0` does not reach is n
 when the rows an iteration adds make the matrix singular (a degenerate set), only the more violated
 half enters (a single such row is blocked); after a cycle, one change per iteration; and when
 ``STALL_LIMIT`` iterations bring no new fewest number of changes, the method stops
-(``NOT_SETTLED``), as it does after ``max_iterations`` solves.
+(``NOT_SETTLED``), as it does after ``max_iterations`` solves. The steps are compiled with numba
+(:mod:`~quadrotor_lib.solver.active_set_steps`); this module sets them up and reads their result.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 
 from .active_set_steps import ACTIVE, INACTIVE, SATURATED, SETTLED, iterate
 from .interface import QPData, QPSolution, QPSolver
-from .kkt_system import KKTSystem, determined_rows, kkt_system
+from .kkt_system import REFINEMENTS, determined_rows, kkt_system
 from .status import QPStatus
 
 __all__ = ["DEFAULT_ITERATIONS", "STALL_LIMIT", "ActiveSetSolver", "active_set_solve"]
@@ -83,7 +84,7 @@ def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
     rows = (kkt.pos_w[qp.bound_var], qp.bound_var, np.asarray(qp.bound_sign, dtype=float), qp.bound_soft, gaps,
             1e-9 * (1.0 + qp.bound_scale), np.asarray(qp.bound_scale, dtype=float), determined)
     scalars = (m.penalty(), 1.0 + np.abs(data.gradient).max(initial=0.0) + rhs_scale, float(data.soft_price),
-               KKTSystem.refinements, int(max_iterations), STALL_LIMIT)
+               REFINEMENTS, int(max_iterations), STALL_LIMIT)
     code, it, state, x, z, excess, held = iterate((m.blocks, m.terminal, m.A, m.B), vectors, rows, scalars,
                                                   _start_state(data, determined))
     if code != SETTLED:

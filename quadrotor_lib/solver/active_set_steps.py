@@ -21,7 +21,7 @@ from numba import njit
 
 from .riccati import add_diagonal, factor, matvec, penalty_solve
 
-__all__ = ["ACTIVE", "INACTIVE", "SATURATED", "SETTLED", "iterate"]
+__all__ = ["ACTIVE", "INACTIVE", "SATURATED", "SETTLED", "fixed_solve", "iterate"]
 
 INACTIVE, ACTIVE, SATURATED = 0, 1, 2
 SETTLED, NOT_SETTLED = 0, 1
@@ -33,9 +33,12 @@ def _largest_abs(v):
 
 
 @njit(cache=True)
-def _fixed_solve(matrix, b, pos, values, offset, limits):
-    """The KKT solve with the KKT positions ``pos`` fixed at ``values`` (``limits``: ``(penalty,
-    refinements)``); ``offset`` carries the penalty-target corrections. Returns ``(ok, x)``."""
+def fixed_solve(matrix, b, pos, values, offset, limits):
+    """The KKT solve of ``matrix`` for the right-hand side ``b`` (KKT order) with the KKT positions ``pos`` held
+    at ``values`` by the penalty of :mod:`~quadrotor_lib.solver.kkt_system` (``limits``: ``(penalty,
+    refinements)``); ``offset`` carries the penalty-target corrections from one solve to the next (updated in
+    place). Returns ``(ok, x)``: not ``ok`` when the matrix is singular or the values are inconsistent with
+    the dynamics (a degenerate set)."""
     blocks, terminal, A, B = matrix
     penalty, refinements = limits
     if pos.size:
@@ -76,7 +79,7 @@ def solve_set(matrix, vectors, rows, scalars, state, offset):
         b[pos_w] = -q_it
         q_fixed = gradient[var[on]]
     values = sign[on] * gaps[on]
-    ok, x = _fixed_solve(matrix, b, pos, values, offset, (penalty, refinements))
+    ok, x = fixed_solve(matrix, b, pos, values, offset, (penalty, refinements))
     if not ok or not np.isfinite(x).all():
         return False, x, values, on
     Mx = matvec(matrix[0], matrix[1], matrix[2], matrix[3], x)

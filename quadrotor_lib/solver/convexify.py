@@ -39,9 +39,11 @@ import numpy as np
 
 from .kkt_system import KKTMatrix, kkt_positions
 
-__all__ = ["ActiveSetInertia", "Convexified", "convexify", "penalized_blocks"]
+__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify", "penalized_blocks"]
 
 _NO_FIXED = np.zeros(0, dtype=np.intp)
+_FIXED_PENALTY = 1e3  # gamma of a FixedSet, times 1 + max |H_jj|
+_FIXED_TOL = 1e-6  # a held row's multiplier below -this times 1 + max |z| means the row would leave
 
 
 @dataclass
@@ -112,6 +114,36 @@ def penalized_blocks(blocks: np.ndarray, terminal: np.ndarray, var: np.ndarray,
     np.add.at(blocks, (stage[inner], j[inner], j[inner]), penalty)
     np.add.at(terminal, (j[~inner], j[~inner]), penalty)
     return blocks, terminal
+
+
+@dataclass
+class FixedSet:
+    r"""Bound rows :math:`\sigma_r d_{v_r} \le g_r` held at their bound :math:`t_{v_r} = \sigma_r g_r` by the
+    penalty :math:`\tfrac\gamma2 (d_v - t_v)^2`, :math:`\gamma = 10^3 (1 + \max_j |H_{jj}|)`: on the QP's
+    solutions that keep the rows active the penalty and its gradient vanish, so :meth:`convexify` changes the
+    QP only off that active set (the *fixed-set convexification* of :mod:`~quadrotor_lib.solver.subproblem`)."""
+
+    rows: np.ndarray  # indices of the bound rows
+    var: np.ndarray  # their variables (indices in w)
+    sign: np.ndarray  # sigma_r
+    gaps: np.ndarray  # g_r
+    penalty: float = 0.0
+
+    def convexify(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
+                  b_dyn: np.ndarray) -> Convexified | None:
+        r""":func:`convexify` of :math:`H + \gamma \sum_r e_{v_r} e_{v_r}^\top` (sets :attr:`penalty`)."""
+        self.penalty = _FIXED_PENALTY * (1.0 + np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max())
+        return convexify(*penalized_blocks(blocks, terminal, self.var, self.penalty), A, B, b_dyn)
+
+    def linear_term(self) -> np.ndarray:
+        r"""The penalty's gradient term :math:`-\gamma t_v` at :attr:`var`."""
+        return -self.penalty * self.sign * self.gaps
+
+    def multipliers(self, z: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+        r"""The held rows' multipliers in the plain QP, :math:`z_r + \gamma(\sigma_r d_{v_r} - g_r)`, at a solution
+        ``d`` with multipliers ``z`` (all rows); None when one is negative (the row would leave the set)."""
+        held = z[self.rows] + self.penalty * (self.sign * d[self.var] - self.gaps)
+        return None if held.min() < -_FIXED_TOL * (1.0 + np.abs(z).max()) else np.maximum(held, 0.0)
 
 
 class ActiveSetInertia:

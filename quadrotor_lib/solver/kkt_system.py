@@ -1,4 +1,4 @@
-r"""The KKT algebra of the OCP QP: the stage blocks, their Riccati factorization, solves with fixed variables.
+r"""The KKT algebra of the OCP QP: the stage blocks, their Riccati factorization, the layout of its vectors.
 
 The KKT matrix
 
@@ -12,8 +12,8 @@ dynamics Jacobians :math:`A_k, B_k` (:class:`KKTMatrix`), and factored by the Ri
 stage :math:`[\lambda_k, x_k, u_k]`. Variables held at a value (the active bound rows of
 :mod:`~quadrotor_lib.solver.active_set`) get a penalty :math:`\delta (w_j - t_j)^2/2`,
 :math:`\delta = 10^6 (1 + \max_j |H_{jj}|)`, whose targets :math:`t_j` are corrected until :math:`w_j`
-meets its value (the method of multipliers): the structure is kept, and a degenerate but consistent
-fixed set stays regular.
+meets its value (the method of multipliers, :func:`~quadrotor_lib.solver.active_set_steps.fixed_solve`):
+the structure is kept, and a degenerate but consistent fixed set stays regular.
 """
 
 from __future__ import annotations
@@ -25,10 +25,11 @@ import numpy as np
 from . import riccati
 from .qp import OCPQP
 
-__all__ = ["FIX_PENALTY", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows", "kkt_positions", "kkt_system",
-           "residual_test"]
+__all__ = ["FIX_PENALTY", "REFINEMENTS", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows", "kkt_positions",
+           "kkt_system"]
 
 FIX_PENALTY = 1e6  # fixed variables are held by this times 1 + max |H_jj| (also the inertia test's weight)
+REFINEMENTS = 6  # corrections of the penalty targets before a fixed set counts as inconsistent
 
 
 def kkt_positions(w_index: np.ndarray, nx: int, nu: int) -> np.ndarray:
@@ -55,10 +56,6 @@ class KKTMatrix:
     A: np.ndarray
     B: np.ndarray
 
-    def matvec(self, v: np.ndarray) -> np.ndarray:
-        """:math:`K v` (KKT order)."""
-        return riccati.matvec(self.blocks, self.terminal, self.A, self.B, v)
-
     def penalty(self) -> float:
         """Weight :math:`\\delta = 10^6 (1 + \\max_j |H_{jj}|)` that holds the fixed variables."""
         return FIX_PENALTY * (1.0 + max(np.abs(np.diagonal(self.blocks, axis1=1, axis2=2)).max(initial=0.0),
@@ -78,10 +75,8 @@ class KKTSystem:
     """The KKT layout of an :class:`~quadrotor_lib.solver.qp.OCPQP` (module docstring).
 
     Built once per QP structure; :meth:`assemble` reads the stage blocks from the value arrays of the Hessian
-    and of the equality Jacobian, :meth:`solve` fixes variables and solves.
+    and of the equality Jacobian, :meth:`stacked` puts a right-hand side in KKT order.
     """
-
-    refinements = 6  # corrections of the penalty targets before a fixed set counts as inconsistent
 
     def __init__(self, qp: OCPQP) -> None:
         N, nx, nu = qp.N, qp.nx, qp.nu
@@ -116,33 +111,6 @@ class KKTSystem:
         base[self.pos_lam] = rhs_lam
         return base
 
-    def solve(self, matrix: KKTMatrix, rhs_w: np.ndarray, rhs_lam: np.ndarray, fixed: np.ndarray,
-              values: np.ndarray, *, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, KKTFactor]:
-        """Solve :math:`K [d; \\lambda] = [\\text{rhs}_w; \\text{rhs}_\\lambda]` with the variables ``fixed``
-        (indices into :math:`w`) at ``values``; ``offset`` (one per KKT position, updated in place) carries
-        the target corrections from one solve to the next. Returns :math:`d`, :math:`\\lambda` and the
-        factorization. :class:`numpy.linalg.LinAlgError` when the matrix is singular or the fixed values are
-        inconsistent with the dynamics."""
-        x, factor = self.solve_at(matrix, self.stacked(rhs_w, rhs_lam), self.pos_w[fixed],
-                                  np.asarray(values, dtype=float), offset=offset, penalty=matrix.penalty())
-        return x[self.pos_w], x[self.pos_lam], factor
-
-    def solve_at(self, matrix: KKTMatrix, base: np.ndarray, pos: np.ndarray, values: np.ndarray, *,
-                 offset: np.ndarray, penalty: float) -> tuple[np.ndarray, KKTFactor]:
-        """:meth:`solve` in KKT order: right-hand side ``base`` (:meth:`stacked`), fixed KKT positions ``pos``,
-        the :meth:`KKTMatrix.penalty` of ``matrix``; returns the solution in KKT order and the factorization."""
-        factor = matrix.factor(pos, penalty)
-        if factor.negative < 0:
-            raise np.linalg.LinAlgError("KKT matrix singular (a vanishing pivot of the Riccati recursion)")
-        tol = 1e-10 * (1.0 + np.abs(values).max(initial=0.0))  # the largest target (zero elsewhere)
-        converged, x, t = riccati.penalty_solve(factor.parts, (matrix.A, matrix.B), base,
-                                                (pos, values, values + offset[pos]), (penalty, tol, self.refinements))
-        if not converged:
-            raise np.linalg.LinAlgError("fixed values inconsistent with the dynamics (degenerate set)")
-        offset[pos] = t - values
-        x[pos] = values
-        return x, factor
-
 
 def kkt_system(qp: OCPQP) -> KKTSystem:
     """The :class:`KKTSystem` of ``qp``, built at the first call and kept on it."""
@@ -150,30 +118,6 @@ def kkt_system(qp: OCPQP) -> KKTSystem:
     if kkt is None:
         kkt = qp._kkt_system = KKTSystem(qp)
     return kkt
-
-
-def residual_test(kkt: KKTSystem, matrix: KKTMatrix, x: np.ndarray, base: np.ndarray, pos: np.ndarray,
-                  scale: float, *, q_fixed: np.ndarray | None = None) -> np.ndarray | None:
-    r"""Residual test of a solve ``x`` (KKT order) of the system with right-hand side ``base`` and the KKT
-    positions ``pos`` fixed: the dynamics rows and the stationarity rows of the free variables, to
-    :math:`10^{-9}` ``scale`` (a numerically singular factorization passes the pivot test, not this).
-
-    ``matrix`` is the unfixed matrix. Returns
-    :math:`H d + q + C^\top \lambda` at the fixed variables (``q_fixed``: :math:`q` there, when the
-    right-hand side holds the saturated rows' prices), or None when the test fails.
-    """
-    if not np.isfinite(x).all():
-        return None
-    Mx = matrix.matvec(x)
-    residual = Mx - base  # H d + C^T lambda + q_it at the variables, C d - b at the dynamics rows
-    at_fixed = residual[pos] if q_fixed is None else Mx[pos] + q_fixed
-    residual[pos] = 0.0
-    tol = 1e-9 * scale
-    if np.abs(residual[kkt.pos_lam]).max(initial=0.0) <= tol and (
-        np.abs(residual[kkt.pos_w]).max(initial=0.0) <= tol * (1.0 + np.abs(x[kkt.pos_lam]).max(initial=0.0))
-    ):
-        return at_fixed
-    return None
 
 
 def determined_rows(qp: OCPQP, C: np.ndarray) -> np.ndarray:

@@ -39,7 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..ocp import OptimalControlProblem
-from .convexify import ActiveSetInertia, Convexified, convexify, penalized_blocks
+from .convexify import ActiveSetInertia, Convexified, FixedSet, convexify
 from .interface import QPData, QPSolution, QPSolver
 from .linearization import Linearization
 from .options import SQPOptions
@@ -51,9 +51,7 @@ __all__ = ["MAX_SKIP", "HessianMemory", "Step", "SubproblemContext", "solve_subp
 _SHORT_STEP = 0.2  # a step length below this (three halvings or more) raises the damping
 _DAMPING_FLOOR = 1e-6  # damping below this share of damping_init is dropped
 _DAMPING_CAP = 1e4  # the damping stays below this multiple of damping_init
-_FIXED_PENALTY = 1e3  # gamma of the fixed-set convexification, times 1 + max |H_jj|
 _AT_BOUND = 1e-8  # a row of the working set whose gap is below this times 1 + its scale is held
-_FIXED_TOL = 1e-6  # a corrected multiplier below -this times 1 + max |z| rejects the fixed set
 MAX_SKIP = 16  # longest run of iterations that skip a failed Lagrangian Hessian before it is tried again
 
 
@@ -123,7 +121,7 @@ class _Candidate:
     blocks: np.ndarray | None = None  # stage blocks of an indefinite plain candidate (for the inertia tests)
     terminal: np.ndarray | None = None
     inertia: ActiveSetInertia | None = None
-    fixed: tuple[np.ndarray, float] | None = None  # rows held by the penalty gamma (fixed-set convexification)
+    fixed: FixedSet | None = None  # rows held by a penalty (the fixed-set convexification)
 
     def inertia_test(self, A: np.ndarray, B: np.ndarray) -> ActiveSetInertia:
         """The :class:`ActiveSetInertia` of :attr:`blocks` without fixed variables, built at the first call."""
@@ -161,30 +159,16 @@ def _fixed_set(lin: Linearization, ctx: SubproblemContext, plain: _Candidate, b_
     the reduced Hessian stays indefinite."""
     qp = ctx.qp
     rows = np.flatnonzero(working_set & ~qp.bound_soft & (lin.gaps <= _AT_BOUND * (1.0 + qp.bound_scale)))
-    var = qp.bound_var[rows]
-    if not rows.size or np.unique(var).size < rows.size:
-        return None
-    gamma = _FIXED_PENALTY * (1.0 + np.abs(np.diagonal(plain.blocks, axis1=1, axis2=2)).max())
-    convex = convexify(*penalized_blocks(plain.blocks, plain.terminal, var, gamma), lin.A, lin.B, b_dyn)
+    fixed = FixedSet(rows, qp.bound_var[rows], qp.bound_sign[rows], lin.gaps[rows])
+    convex = None
+    if rows.size and np.unique(fixed.var).size == rows.size:
+        convex = fixed.convexify(plain.blocks, plain.terminal, lin.A, lin.B, b_dyn)
     if convex is None:
         return None
     q_shift = qp.stage_vector(convex.gradient_shift)
-    q_shift[var] -= gamma * qp.bound_sign[rows] * lin.gaps[rows]  # the penalty's linear term, -gamma t_v
+    q_shift[fixed.var] += fixed.linear_term()
     return _Candidate(plain.hessian, qp.hessian_values(ctx.problem, convex.blocks, terminal=convex.terminal),
-                      q_shift, convex, fixed=(rows, gamma))
-
-
-def _held(cand: _Candidate, solution: QPSolution, qp: OCPQP, gaps: np.ndarray) -> bool:
-    """Corrects the multipliers of the rows a fixed-set candidate held (in place); True when they are all
-    non-negative, so that the solution is a KKT point of the plain QP."""
-    rows, gamma = cand.fixed
-    z = solution.z[rows] + gamma * (qp.bound_sign[rows] * solution.step[qp.bound_var[rows]] - gaps[rows])
-    if z.min() < -_FIXED_TOL * (1.0 + np.abs(solution.z).max()):
-        solution.status, solution.reason = QPStatus.REJECTED, f"{solution.reason} (rejected: a held row would leave)"
-        return False
-    solution.z[rows] = np.maximum(z, 0.0)
-    solution.active[rows] = True
-    return True
+                      q_shift, convex, fixed=fixed)
 
 
 def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
@@ -294,9 +278,11 @@ def solve_subproblem(lin: Linearization, ctx: SubproblemContext, defects: np.nda
         solution, cand = _solve_candidate(cand, data, lin, ctx)
         if solution is None:
             continue
-        if solution.solved and cand.fixed is not None and not _held(cand, solution, ctx.qp, lin.gaps):
-            tally = solution.after(tally)
-            continue
+        held = cand.fixed.multipliers(solution.z, solution.step) if solution.solved and cand.fixed else None
+        if held is not None:
+            solution.z[cand.fixed.rows], solution.active[cand.fixed.rows] = held, True
+        elif solution.solved and cand.fixed:
+            solution.status, solution.reason = QPStatus.REJECTED, f"{solution.reason} (rejected: a held row leaves)"
         tally = solution.after(tally)
         if solution.solved:
             if cand.convex is not None:
