@@ -53,7 +53,7 @@ from bench_sqp_cases import (  # noqa: F401  (JACOBIAN_SYSTEMS: the systems, for
     sqp_row,
     status_text,
 )
-from bench_sqp_fallback import run_fallback_qps
+from bench_sqp_fallback import run_backend_alone, run_fallback_qps
 from bench_sqp_outputs import write_outputs
 from reference_solvers import IpoptOCP
 
@@ -213,6 +213,7 @@ def main(argv=None) -> dict:
     data["jacobian_rows"] = run_jacobian_systems(data["jacobian_reps"], args.quick,
                                                  progress=lambda s: print(s, flush=True))
     data["fallback_rows"] = run_fallback_qps(reps, args.quick, progress=lambda s: print(s, flush=True))
+    data["alone_rows"] = run_backend_alone(args.quick, progress=lambda s: print(s, flush=True))
     wall = time.perf_counter() - t0
     macros = write_outputs(out, data, info, wall)
     print(summary(data, out))

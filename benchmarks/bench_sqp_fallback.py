@@ -1,10 +1,11 @@
-"""The QPs the active-set method hands on: the interior-point method against Clarabel on each of them.
+"""The QPs the active-set method hands on, and the backend alone.
 
 For every Jacobians-only system of ``bench_sqp``, one default SQP solve from the zero-control rollout
 records the QPs that reach the interior-point method (those whose active set did not settle within
 ``SQPOptions.active_set_iterations``); each is then solved by the interior-point method and by
 Clarabel through qpsolvers with the SQP's default options (median of ``reps`` timed solves of each),
-and the two optima are compared.
+and the two optima are compared. Then each system is solved once with Clarabel through qpsolvers *alone*
+(``active_set_iterations=0``: every QP to the backend), from the same start, against the default solver's cost.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from bench_sqp_cases import JACOBIAN_SYSTEMS
 from quadrotor_lib.solver import SQPOptions, solve_sqp
 from quadrotor_lib.solver.interior_point import InteriorPointSolver
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.solver.subproblem import MAX_SKIP
 
 FALLBACK_TABLE = bc.Table([
     bc.Column("system", "system", text=str),
@@ -89,19 +91,56 @@ def run_fallback_qps(reps: int, quick: bool, progress=print) -> list[dict]:
     return rows
 
 
-def fallback_markdown(rows: list[dict], reps: int) -> list[str]:
+ALONE_TABLE = bc.Table([
+    bc.Column("system", "system", text=str),
+    bc.Column("status", "status", text=str),
+    bc.Column("iterations", "iterations", text=str),
+    bc.Column("default iterations", "default_iterations", text=str),
+    bc.Column("time [ms]", "ms"),
+    bc.Column("rel. cost difference to the default", "cost_gap", text=lambda v: f"{v:.1e}"),
+])
+
+
+def run_backend_alone(quick: bool, progress=print) -> list[dict]:
+    """One row per system: Clarabel alone against the default solver (module docstring), one solve each."""
+    rows = []
+    for name, build, _, overrides, has_hessian in JACOBIAN_SYSTEMS:
+        if quick and name != "cart-pole recovery":
+            continue
+        problem = build(jacobians_only=True, **overrides) if has_hessian else build(**overrides)
+        U0 = np.zeros((problem.horizon, problem.nu))
+        X0 = problem.rollout(U0)
+        progress(f"{name}: Clarabel alone")
+        t0 = time.perf_counter()
+        alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500, active_set_iterations=0))
+        ms = 1e3 * (time.perf_counter() - t0)
+        default = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500))
+        rows.append(dict(system=name, status=alone.status.value, converged=alone.converged,
+                         iterations=alone.iterations, default_iterations=default.iterations, ms=ms,
+                         cost_gap=abs(alone.cost - default.cost) / (1.0 + abs(default.cost))))
+    return rows
+
+
+def fallback_markdown(rows: list[dict], reps: int, alone: list[dict] | None = None) -> list[str]:
     """The section of ``sqp_benchmark.md``."""
     return ["## QPs the active-set method hands on: interior point against Clarabel", "",
             __doc__.split("\n\n", 1)[1].replace("``reps``", str(reps)).replace("``", "`").replace("\n", " ").strip(),
             "",
-            FALLBACK_TABLE.markdown(rows), ""]
+            FALLBACK_TABLE.markdown(rows), ""] + ([
+            "## Clarabel alone", "", "Every QP to Clarabel through qpsolvers (`active_set_iterations=0`), one solve "
+            "per system from the zero-control rollout, at most 500 iterations.", "", ALONE_TABLE.markdown(alone), ""]
+            if alone else [])
 
 
-def fallback_macros(rows: list[dict]) -> dict[str, str]:
-    """Macros of the report: the medians over the systems' medians."""
+def fallback_macros(rows: list[dict], alone: list[dict] | None = None) -> dict[str, str]:
+    """Macros of the report: the medians over the systems' medians; how many systems Clarabel alone solves."""
+    out = {"LagrangianMaxSkip": str(MAX_SKIP)}  # a constant of the method the report names
+    if alone:
+        out |= {"ClarabelAloneConverged": str(sum(r["converged"] for r in alone)),
+                "ClarabelAloneSystems": str(len(alone))}
     if not rows:
-        return {}
-    return {"FallbackQps": str(sum(r["qps"] for r in rows)),
+        return out
+    return out | {"FallbackQps": str(sum(r["qps"] for r in rows)),
             "FallbackIpmMs": bc.macro_value(float(np.median([r["ipm_ms"] for r in rows]))),
             "FallbackClarabelMs": bc.macro_value(float(np.median([r["clarabel_ms"] for r in rows]))),
             "FallbackRatioMin": bc.macro_value(min(r["ratio"] for r in rows)),

@@ -115,7 +115,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                ""]
         md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
     if data.get("fallback_rows"):
-        md += fallback_markdown(data["fallback_rows"], data["reps"])
+        md += fallback_markdown(data["fallback_rows"], data["reps"], data.get("alone_rows"))
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
            "absolute timings are noisy; the ratios are measured in one run.", ""]
@@ -219,7 +219,10 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
                                                   if auto and auto["iterations"] else na)
         macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
                                             if auto and exact else na)
-    macros.update(fallback_macros(data.get("fallback_rows", [])))
+    ratios = [r["time_over_ipopt"] for r in jac_rows if r["solver"] != "ipopt" and r["variant"] == "auto"]
+    macros["JacAutoRatioMin"] = bc.macro_value(min(ratios), 3) if ratios else na
+    macros["JacAutoRatioMax"] = bc.macro_value(max(ratios), 3) if ratios else na
+    macros.update(fallback_macros(data.get("fallback_rows", []), data.get("alone_rows")))
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
     macros["JacTimeTarget"] = f"{TIME_TARGET:g}"
     bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")

@@ -12,11 +12,9 @@ convex where it matters. The candidates, in order, until one gives an accepted s
    convergence superlinear at an optimum indefinite only along active bounds). A QP the local method
    does not settle goes to the global method (the backend) when the reduced Hessian on the dynamics
    null space alone is positive definite;
-2. with a global method alone (no local one to hold the active rows), the QP with the rows of the
-   working set held by the penalty :math:`\tfrac\gamma2 (d_v - t_v)^2` at their bound :math:`t_v`,
-   convexified: where those rows stay active it is the QP itself on its active set, and a solution whose
-   corrected multipliers :math:`z_r + \gamma(\sigma_r d_v - g_r)` are all non-negative is a KKT point of
-   the plain QP (the *fixed-set convexification*, the global method's inertia test on the active set);
+2. with a global method alone, the *fixed-set convexification* (:class:`~quadrotor_lib.solver.convexify.FixedSet`):
+   the working-set rows the iterate sits at held at their bound by a penalty, accepted when their
+   corrected multipliers are non-negative (a KKT point of the plain QP);
 3. the convexified QP (:mod:`~quadrotor_lib.solver.convexify`: same step, positive semidefinite
    blocks), after the same inertia correction on the dynamics alone where needed;
 4. the Gauss-Newton Hessian :math:`\nabla^2 J` (convex by construction). When the correction exceeds
