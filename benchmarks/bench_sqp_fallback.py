@@ -32,6 +32,13 @@ FALLBACK_TABLE = bc.Table([
 ])
 
 
+def _systems(quick: bool):
+    """``(name, problem)`` of the Jacobians-only systems (the cart-pole recovery alone when ``quick``)."""
+    for name, build, _, overrides, has_hessian in JACOBIAN_SYSTEMS:
+        if not quick or name == "cart-pole recovery":
+            yield name, build(jacobians_only=True, **overrides) if has_hessian else build(**overrides)
+
+
 def _objective(data, sol) -> float:
     return float(0.5 * sol.step @ (data.hessian_csc @ sol.step) + data.gradient @ sol.step
                  + data.soft_price * sol.slack.sum())
@@ -66,10 +73,8 @@ def run_fallback_qps(reps: int, quick: bool, progress=print) -> list[dict]:
     """One row per system whose SQP hands QPs on (module docstring)."""
     ipm, clarabel = InteriorPointSolver(), QpsolversSolver("clarabel")
     rows = []
-    for name, build, _, overrides, has_hessian in JACOBIAN_SYSTEMS:
-        if quick and name != "cart-pole recovery":
-            continue
-        qps = _handed_on(build(jacobians_only=True, **overrides) if has_hessian else build(**overrides))
+    for name, problem in _systems(quick):
+        qps = _handed_on(problem)
         if not qps:
             continue
         progress(f"{name}: {len(qps)} QPs handed on, interior point against Clarabel, {reps} solves each")
@@ -104,10 +109,7 @@ ALONE_TABLE = bc.Table([
 def run_backend_alone(quick: bool, progress=print) -> list[dict]:
     """One row per system: Clarabel alone against the default solver (module docstring), one solve each."""
     rows = []
-    for name, build, _, overrides, has_hessian in JACOBIAN_SYSTEMS:
-        if quick and name != "cart-pole recovery":
-            continue
-        problem = build(jacobians_only=True, **overrides) if has_hessian else build(**overrides)
+    for name, problem in _systems(quick):
         U0 = np.zeros((problem.horizon, problem.nu))
         X0 = problem.rollout(U0)
         progress(f"{name}: Clarabel alone")

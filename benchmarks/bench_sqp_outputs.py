@@ -114,8 +114,8 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]
         md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
-    if data.get("fallback_rows"):
-        md += fallback_markdown(data["fallback_rows"], data["reps"], data.get("alone_rows"))
+    if data.get("fallback_rows") or data.get("alone_rows"):
+        md += fallback_markdown(data.get("fallback_rows", []), data["reps"], data.get("alone_rows"))
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
            "absolute timings are noisy; the ratios are measured in one run.", ""]
@@ -140,6 +140,13 @@ def write_tex(out: Path, data: dict) -> None:
 
 def _breakdown_rows(rows: list[dict]) -> list[dict]:
     return [r for r in rows if r["horizon"] == 250 and r["solver"] == "sqp" and not r.get("default_tolerance_check")]
+
+
+def _auto_ratio_range(jac_rows: list[dict], na: str) -> dict[str, str]:
+    """The smallest and largest time ratio to IPOPT of the ``auto`` rows."""
+    ratios = [r["time_over_ipopt"] for r in jac_rows if r["solver"] != "ipopt" and r["variant"] == "auto"]
+    return {"JacAutoRatioMin": bc.macro_value(min(ratios), 3) if ratios else na,
+            "JacAutoRatioMax": bc.macro_value(max(ratios), 3) if ratios else na}
 
 
 def write_macros(out: Path, data: dict) -> dict[str, str]:
@@ -219,9 +226,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
                                                   if auto and auto["iterations"] else na)
         macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
                                             if auto and exact else na)
-    ratios = [r["time_over_ipopt"] for r in jac_rows if r["solver"] != "ipopt" and r["variant"] == "auto"]
-    macros["JacAutoRatioMin"] = bc.macro_value(min(ratios), 3) if ratios else na
-    macros["JacAutoRatioMax"] = bc.macro_value(max(ratios), 3) if ratios else na
+    macros.update(_auto_ratio_range(jac_rows, na))
     macros.update(fallback_macros(data.get("fallback_rows", []), data.get("alone_rows")))
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
     macros["JacTimeTarget"] = f"{TIME_TARGET:g}"

@@ -95,6 +95,13 @@ def test_start_set_does_not_change_the_solution(mpc_qps):
         np.testing.assert_allclose(other.step, warm.step, rtol=0, atol=1e-8 * (1.0 + np.abs(warm.step).max()))
 
 
+def test_a_budget_below_one_kkt_solve_is_an_error(mpc_qps):
+    with pytest.raises(ValueError, match="max_iterations"):
+        ActiveSetSolver(0)
+    with pytest.raises(ValueError, match="max_iterations"):
+        active_set_solve(mpc_qps[0][0], 0)
+
+
 def _fixed_solve(kkt, matrix, base, fixed, values):
     """``(d, lambda, negative pivots)`` of the KKT solve with the variables ``fixed`` at ``values``; None when the
     fixed set is degenerate and inconsistent."""

@@ -18,7 +18,7 @@ Modules, one job each, in the order of the iteration:
 ``qp``                  :class:`OCPQP`: variable and bound-row layout, QP assembly, working sets
 ``interface``           :class:`QPData`, :class:`QPSolution`, :class:`QPSolver`: the QP-solver interface
 ``riccati``             the Riccati recursion on the KKT system (numba kernels: factor, solve, product)
-``kkt_system``          the KKT algebra: stage blocks, Riccati factorization, solves with fixed variables
+``kkt_system``          the KKT algebra: stage blocks, Riccati factorization, KKT order, fixed-variable penalty
 ``active_set``          :class:`ActiveSetSolver`: the primal-dual active-set method
 ``active_set_steps``    its steps (solve the set, propose, advance), compiled with numba
 ``interior_point``      :class:`InteriorPointSolver`: Mehrotra's interior-point method on the Riccati recursion

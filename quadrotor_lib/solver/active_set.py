@@ -45,6 +45,8 @@ class ActiveSetSolver(QPSolver):
     name = "active-set"
 
     def __init__(self, max_iterations: int = DEFAULT_ITERATIONS) -> None:
+        if int(max_iterations) < 1:
+            raise ValueError(f"max_iterations must be a positive number of KKT solves, got {max_iterations}")
         self.max_iterations = int(max_iterations)
 
     def solve(self, data: QPData) -> QPSolution:
@@ -74,8 +76,7 @@ def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
     ``max_iterations`` KKT solves. ``SOLVED`` or ``NOT_SETTLED``; never raises on a singular set."""
     qp, kkt = data.qp, kkt_system(data.qp)
     if max_iterations < 1:
-        return QPSolution(QPStatus.NOT_SETTLED, "active set not settled", active=data.working_set.copy(),
-                          method="active-set", rows=int(data.working_set.sum()))
+        raise ValueError(f"max_iterations must be a positive number of KKT solves, got {max_iterations}")
     m = kkt.assemble(data.hessian, data.jacobian)
     determined = determined_rows(qp, data.jacobian)
     rhs_scale = np.abs(data.rhs).max(initial=0.0)

@@ -121,10 +121,10 @@ def propose(rows, rho, state, x, residual, on):
         return False, (none, none, none, none), z, excess
     leave = on[z_active < -tol_dual]
     enter = np.flatnonzero(violated & inactive)
-    if enter.size > 1:
-        enter = enter[np.argsort(-excess[enter] / (1.0 + bound_scale[enter]))]
+    if enter.size > 1:  # stable sorts: ties in row order, the same on every machine
+        enter = enter[np.argsort(-excess[enter] / (1.0 + bound_scale[enter]), kind="mergesort")]
     if leave.size > 1:
-        leave = leave[np.argsort(z[leave])]
+        leave = leave[np.argsort(z[leave], kind="mergesort")]
     return True, (leave, saturate, relax, enter), z, excess
 
 
@@ -171,26 +171,38 @@ def _seen(seen, count, state):
 
 
 @njit(cache=True)
+def _remember(seen, count, state):
+    """``seen`` with ``state`` as its row ``count`` (doubled in size when full)."""
+    if count == seen.shape[0]:
+        grown = np.empty((2 * count, seen.shape[1]), dtype=seen.dtype)
+        grown[:count] = seen
+        seen = grown
+    seen[count] = state
+    return seen
+
+
+@njit(cache=True)
 def advance(walk, state, changes, determined, stall_limit):
-    """Step 3: the next set after ``state`` asked for ``changes``, with the stall and cycle safeguards.
-    ``walk`` ``(seen, counts, blocked)``: the sets solved so far, ``counts`` ``[seen sets, single, fewest
-    changes, stalled iterations]`` (updated in place) and the rows whose activation made the matrix singular.
-    Returns ``(found, next set)``."""
+    """The next set after ``state`` asked for ``changes`` (step 2), with the stall and cycle safeguards.
+    ``walk`` ``(seen, counts, blocked)``: the sets solved so far (rows of ``seen``), ``counts`` ``[seen sets,
+    single, fewest changes, stalled iterations]`` (updated in place) and the rows whose activation made the
+    matrix singular. Returns ``(found, next set, walk)``."""
     seen, counts, blocked = walk
-    seen[counts[0]] = state
+    seen = _remember(seen, counts[0], state)
     counts[0] += 1
+    walk = (seen, counts, blocked)
     n_changes = changes[0].size + changes[1].size + changes[2].size + changes[3].size
     if n_changes < counts[2]:
         counts[2], counts[3] = n_changes, 0
     else:
         counts[3] += 1
         if counts[3] >= stall_limit:  # no new fewest changes for a while: the set is not settling
-            return False, state
+            return False, state, walk
     found, new = next_state(state, changes, determined, blocked, counts[1] == 1, -1)
     if found and _seen(seen, counts[0], new):  # a cycle: one change per iteration from here
         counts[1] = 1
         found, new = next_state(state, changes, determined, blocked, True, -1)
-    return found and not _seen(seen, counts[0], new), new
+    return found and not _seen(seen, counts[0], new), new, walk
 
 
 @njit(cache=True)
@@ -213,11 +225,14 @@ def after_singular(walk, last, state, determined):
 def iterate(matrix, vectors, rows, scalars, start):
     """The active-set iterations from the set ``start``, at most ``max_iterations`` KKT solves. Returns
     ``(code, solves, state, x, z, excess, rows held)``: ``SETTLED`` (``x``, ``z``, ``excess`` those of the
-    solution of ``state``) or ``NOT_SETTLED`` (``rows held``: the rows of the last set and the violated ones)."""
+    solution of ``state``) or ``NOT_SETTLED``, ``rows held`` then the rows to hand on: those of the last solved
+    set and the violated ones, or after a singular set those of the last solved set, or at the iteration
+    limit those of the next set."""
     max_iterations, stall_limit = scalars[4], scalars[5]
     determined, tol_primal = rows[7], rows[5]
     m = start.size
-    walk = (np.empty((max_iterations, m), dtype=np.int8), np.array([0, 0, m + 1, 0]), np.zeros(m, dtype=np.bool_))
+    walk = (np.empty((min(max_iterations, 16), m), dtype=np.int8), np.array([0, 0, m + 1, 0]),
+            np.zeros(m, dtype=np.bool_))
     none = np.zeros(0, dtype=np.int64)
     last = (False, start, (none, none, none, none))
     offset = np.zeros(vectors[0].size)
@@ -237,7 +252,7 @@ def iterate(matrix, vectors, rows, scalars, start):
         if not (changes[0].size or changes[1].size or changes[2].size or changes[3].size):
             return SETTLED, it, state, x, z, excess, held
         last = (True, state, changes)
-        found, nxt = advance(walk, state, changes, determined, stall_limit)
+        found, nxt, walk = advance(walk, state, changes, determined, stall_limit)
         if not found:
             return NOT_SETTLED, it, state, x, z, excess, held
         state = nxt

@@ -116,23 +116,30 @@ def penalized_blocks(blocks: np.ndarray, terminal: np.ndarray, var: np.ndarray,
     return blocks, terminal
 
 
-@dataclass
+@dataclass(frozen=True)
 class FixedSet:
     r"""Bound rows :math:`\sigma_r d_{v_r} \le g_r` held at their bound :math:`t_{v_r} = \sigma_r g_r` by the
-    penalty :math:`\tfrac\gamma2 (d_v - t_v)^2`, :math:`\gamma = 10^3 (1 + \max_j |H_{jj}|)`: on the QP's
-    solutions that keep the rows active the penalty and its gradient vanish, so :meth:`convexify` changes the
-    QP only off that active set (the *fixed-set convexification* of :mod:`~quadrotor_lib.solver.subproblem`)."""
+    penalty :math:`\tfrac\gamma2 (d_v - t_v)^2`: on the QP's solutions that keep the rows active the penalty and
+    its gradient vanish, so :meth:`convexify` changes the QP only off that active set (the *fixed-set
+    convexification* of :mod:`~quadrotor_lib.solver.subproblem`). :meth:`of` sets
+    :math:`\gamma = 10^3 (1 + \max_j |H_{jj}|)`."""
 
     rows: np.ndarray  # indices of the bound rows
     var: np.ndarray  # their variables (indices in w)
     sign: np.ndarray  # sigma_r
     gaps: np.ndarray  # g_r
-    penalty: float = 0.0
+    penalty: float
+
+    @classmethod
+    def of(cls, rows: np.ndarray, var: np.ndarray, sign: np.ndarray, gaps: np.ndarray, blocks: np.ndarray,
+           terminal: np.ndarray) -> FixedSet:
+        """The rows ``rows`` with the penalty scaled to the stage ``blocks`` and the ``terminal`` block."""
+        scale = max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diagonal(terminal)).max())
+        return cls(rows, var, sign, gaps, _FIXED_PENALTY * (1.0 + scale))
 
     def convexify(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
                   b_dyn: np.ndarray) -> Convexified | None:
-        r""":func:`convexify` of :math:`H + \gamma \sum_r e_{v_r} e_{v_r}^\top` (sets :attr:`penalty`)."""
-        self.penalty = _FIXED_PENALTY * (1.0 + np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max())
+        r""":func:`convexify` of :math:`H + \gamma \sum_r e_{v_r} e_{v_r}^\top`."""
         return convexify(*penalized_blocks(blocks, terminal, self.var, self.penalty), A, B, b_dyn)
 
     def linear_term(self) -> np.ndarray:
@@ -143,7 +150,9 @@ class FixedSet:
         r"""The held rows' multipliers in the plain QP, :math:`z_r + \gamma(\sigma_r d_{v_r} - g_r)`, at a solution
         ``d`` with multipliers ``z`` (all rows); None when one is negative (the row would leave the set)."""
         held = z[self.rows] + self.penalty * (self.sign * d[self.var] - self.gaps)
-        return None if held.min() < -_FIXED_TOL * (1.0 + np.abs(z).max()) else np.maximum(held, 0.0)
+        if held.size and held.min() < -_FIXED_TOL * (1.0 + np.abs(z).max()):
+            return None
+        return np.maximum(held, 0.0)
 
 
 class ActiveSetInertia:

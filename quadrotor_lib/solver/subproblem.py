@@ -39,6 +39,7 @@ import numpy as np
 from ..ocp import OptimalControlProblem
 from .convexify import ActiveSetInertia, Convexified, FixedSet, convexify
 from .interface import QPData, QPSolution, QPSolver
+from .kkt_system import determined_rows
 from .linearization import Linearization
 from .options import SQPOptions
 from .qp import OCPQP
@@ -153,11 +154,12 @@ def _correction(trial, opts: SQPOptions, memory: HessianMemory):
 def _fixed_set(lin: Linearization, ctx: SubproblemContext, plain: _Candidate, b_dyn: np.ndarray,
                working_set: np.ndarray) -> _Candidate | None:
     """The fixed-set convexification (module docstring) of ``plain`` on the hard rows of ``working_set`` the
-    iterate is at (gap below ``_AT_BOUND`` of their scale); None when there is none, a variable is held twice or
-    the reduced Hessian stays indefinite."""
+    iterate is at (gap below ``_AT_BOUND`` of their scale; not a row :math:`x_0` determines); None when there is
+    none, a variable is held twice or the reduced Hessian stays indefinite."""
     qp = ctx.qp
-    rows = np.flatnonzero(working_set & ~qp.bound_soft & (lin.gaps <= _AT_BOUND * (1.0 + qp.bound_scale)))
-    fixed = FixedSet(rows, qp.bound_var[rows], qp.bound_sign[rows], lin.gaps[rows])
+    at_bound = lin.gaps <= _AT_BOUND * (1.0 + qp.bound_scale)
+    rows = np.flatnonzero(working_set & at_bound & ~qp.bound_soft & ~determined_rows(qp, lin.C))
+    fixed = FixedSet.of(rows, qp.bound_var[rows], qp.bound_sign[rows], lin.gaps[rows], plain.blocks, plain.terminal)
     convex = None
     if rows.size and np.unique(fixed.var).size == rows.size:
         convex = fixed.convexify(plain.blocks, plain.terminal, lin.A, lin.B, b_dyn)
