@@ -138,6 +138,31 @@ def test_the_options_choose_the_solver_by_name():
     assert isinstance(alone, QpsolversSolver) and alone.name == "piqp" and alone.screening == 0.1
 
 
+def test_clarabels_regularization_stays_two_orders_below_the_accuracy_asked():
+    """Near the SQP's solution Clarabel is asked for 1e-2 of the KKT residual; its static regularization goes
+    two orders below (between 1e-12 and its default 1e-8), and an option the user sets wins."""
+    solver = QpsolversSolver("clarabel")
+    far, near, end = (solver._kwargs(replace(_qp(), kkt_residual=k)) for k in (1.0, 1e-6, 1e-12))
+    assert far["static_regularization_constant"] == 1e-8 and far["tol_feas"] == 1e-8
+    assert near["static_regularization_constant"] == pytest.approx(1e-10) and near["tol_feas"] == pytest.approx(1e-8)
+    assert end["static_regularization_constant"] == 1e-12 and end["tol_feas"] == 1e-10
+    mine = QpsolversSolver("clarabel", {"static_regularization_constant": 1e-7})
+    mine = mine._kwargs(replace(_qp(), kkt_residual=1e-6))
+    assert mine["static_regularization_constant"] == 1e-7
+
+
+def test_clarabel_alone_converges_where_its_default_regularization_stalled_the_sqp():
+    """A cart-pole swing-up from a displaced, moving start with Clarabel alone: with the default regularization
+    its QPs near the solution were only almost solved and the SQP stopped at its iteration limit."""
+    problem = systems.cartpole(jacobians_only=True, x0=np.array([-0.3, 0.5, 0.0, 1.0]))
+    U0 = np.zeros((problem.horizon, problem.nu))
+    X0 = problem.rollout(U0)
+    alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=300, active_set_iterations=0))
+    default = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=300))
+    assert alone.converged, alone.message
+    assert alone.cost == pytest.approx(default.cost, rel=1e-9)
+
+
 def test_screening_solves_again_with_every_row_when_a_step_crosses_a_left_out_row():
     data = _qp(0.05)
     screened = QpsolversSolver(screening=1e-12)  # no row is near its bound at the start: all left out

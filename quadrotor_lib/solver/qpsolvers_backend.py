@@ -1,9 +1,9 @@
 r"""Any qpsolvers backend as a :class:`~quadrotor_lib.solver.interface.QPSolver` (Clarabel by default).
 
 All the project knows of the backends is here: defaults accurate enough for the SQP
-(:data:`BACKEND_DEFAULT_OPTIONS`), Clarabel's tolerances adapted to the SQP's KKT residual, the
-exceptions that mean a failed solve (:data:`BACKEND_FAILURES`), the checks of ``qp_options``
-(:func:`check_qp_options`). Every QP goes through :func:`qpsolvers.solve_problem` as
+(:data:`BACKEND_DEFAULT_OPTIONS`), Clarabel's tolerances and regularization adapted to the SQP's KKT
+residual, failed solves (:data:`BACKEND_FAILURES`), the checks of ``qp_options`` (:func:`check_qp_options`).
+Every QP goes through :func:`qpsolvers.solve_problem` as
 
 .. math::
 
@@ -49,10 +49,7 @@ BACKEND_DEFAULT_OPTIONS: dict[str, dict] = {
 }
 # exceptions a backend raises for a failed solve: (module, attribute) resolved lazily, or builtin classes
 BACKEND_FAILURES: dict[str, tuple[type[BaseException] | tuple[str, str], ...]] = {
-    "osqp": (("osqp", "OSQPException"),),
-    "quadprog": (ValueError,),
-    "cvxopt": (ValueError, ArithmeticError),
-}
+    "osqp": (("osqp", "OSQPException"),), "quadprog": (ValueError,), "cvxopt": (ValueError, ArithmeticError)}
 _GENERIC_KEYS = frozenset({"initvals", "verbose"})  # handled by qpsolvers for every backend
 _EQUALITY_TOL = 1e-6  # a step whose equality residual exceeds this times 1 + max |b| is rejected
 
@@ -61,7 +58,8 @@ class QpsolversSolver(QPSolver):
     """The QP by the qpsolvers backend ``name`` with ``options`` (checked; defaults above added).
 
     ``adaptive_tolerance`` (Clarabel): gap and feasibility tolerances
-    :math:`\\mathrm{clip}(10^{-2}\\,\\mathrm{kkt}, 10^{-10}, 10^{-8})`, tight near the SQP's solution;
+    :math:`\\mathrm{clip}(10^{-2}\\,\\mathrm{kkt}, 10^{-10}, 10^{-8})`, tight near the SQP's solution, and the
+    static regularization :math:`\\mathrm{clip}(10^{-4}\\,\\mathrm{kkt}, 10^{-12}, 10^{-8})`;
     ``screening``: see the module docstring (None: every row); ``check=False`` skips the option checks
     (for options an :class:`~quadrotor_lib.solver.SQPOptions` has checked).
     """
@@ -98,10 +96,10 @@ class QpsolversSolver(QPSolver):
 
     def _kwargs(self, data: QPData) -> dict:
         kwargs = dict(self.options)
-        if self.adaptive:
-            tol = float(np.clip(1e-2 * data.kkt_residual, 1e-10, 1e-8))
-            for key, value in {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}.items():
-                kwargs.setdefault(key, value)
+        if self.adaptive:  # the regularization two orders below the accuracy asked (at most Clarabel's default)
+            tol, reg = (float(np.clip(c * data.kkt_residual, lo, 1e-8)) for c, lo in ((1e-2, 1e-10), (1e-4, 1e-12)))
+            adapted = {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}
+            kwargs = {**adapted, "static_regularization_constant": reg, **kwargs}
         if data.time_limit is not None and self.name == "clarabel":
             kwargs["time_limit"] = min(float(kwargs.get("time_limit", np.inf)), max(data.time_limit, 1e-6))
         return kwargs
