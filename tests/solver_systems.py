@@ -25,6 +25,7 @@ TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktr
 
 __all__ = [
     "TIGHT",
+    "backend_alone_and_default",
     "benchmark_systems",
     "DI_A", "DI_B", "DI_Q", "DI_R", "DI_DT", "DI_N", "DI_QN", "DI_UMAX", "PD_N", "PD_UMAX",
     "di_dynamics", "di_jacobians", "di_x_ref", "di_zero_hessian", "double_integrator",
@@ -32,6 +33,18 @@ __all__ = [
     "pendulum", "pendulum_dynamics", "pendulum_jacobians", "pendulum_hessian",
     "cartpole", "cartpole_dynamics", "cartpole_jacobians", "cartpole_hessian", "finite_difference_jacobians",
 ]
+
+
+def backend_alone_and_default(problem: OptimalControlProblem, max_iterations: int):
+    """The SQP solves of ``problem`` from its zero-control rollout by the QP backend alone
+    (``active_set_iterations=0``) and by the default solver, in that order."""
+    from quadrotor_lib.solver import SQPOptions, solve_sqp
+
+    U0 = np.zeros((problem.horizon, problem.nu))
+    X0 = problem.rollout(U0)
+    return tuple(solve_sqp(problem, X0, U0, SQPOptions(max_iterations=max_iterations, **extra))
+                 for extra in ({"active_set_iterations": 0}, {}))
+
 
 # --------------------------------------------------------------------------- double integrator
 

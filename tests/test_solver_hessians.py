@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from solver_systems import (
+    backend_alone_and_default,
     cartpole,
     cartpole_dynamics,
     cartpole_hessian,
@@ -194,11 +195,7 @@ def test_a_global_method_alone_holds_the_active_rows_of_an_indefinite_lagrangian
     converges to the default solver's optimum (it stopped at the iteration limit without them)."""
     from quadrotor_lib import examples
 
-    problem = examples.acrobot()
-    U0 = np.zeros((problem.horizon, problem.nu))
-    X0 = problem.rollout(U0)
-    alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500, active_set_iterations=0))
-    default = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500))
+    alone, default = backend_alone_and_default(examples.acrobot(), 500)
     assert alone.converged, alone.message
     assert alone.cost == pytest.approx(default.cost, rel=1e-9)
     last = alone.history[-1]

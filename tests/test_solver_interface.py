@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from solver_systems import TIGHT, double_integrator
+from solver_systems import TIGHT, backend_alone_and_default, double_integrator
 from solver_systems import benchmark_systems as systems
 
 from quadrotor_lib.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
@@ -155,10 +155,7 @@ def test_clarabel_alone_converges_where_its_default_regularization_stalled_the_s
     """A cart-pole swing-up from a displaced, moving start with Clarabel alone: with the default regularization
     its QPs near the solution were only almost solved and the SQP stopped at its iteration limit."""
     problem = systems.cartpole(jacobians_only=True, x0=np.array([-0.3, 0.5, 0.0, 1.0]))
-    U0 = np.zeros((problem.horizon, problem.nu))
-    X0 = problem.rollout(U0)
-    alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=300, active_set_iterations=0))
-    default = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=300))
+    alone, default = backend_alone_and_default(problem, 300)
     assert alone.converged, alone.message
     assert alone.cost == pytest.approx(default.cost, rel=1e-9)
 
