@@ -178,13 +178,15 @@ def test_without_multipliers_the_finite_difference_hessian_is_the_cost_hessian_a
                               problem.cost.stage_blocks()) and calls
 
 
-def test_penalized_blocks_add_the_penalty_at_stage_and_terminal_variables():
-    from quadrotor_lib.solver.convexify import penalized_blocks
+def test_the_penalty_lands_at_stage_and_terminal_variables():
+    from quadrotor_lib.solver.kkt_system import KKTMatrix, kkt_positions
 
     N, nx, nu = 3, 2, 1
     blocks, terminal = np.zeros((N, nx + nu, nx + nu)), np.zeros((nx, nx))
     var = np.array([2, 3, N * (nx + nu) + 1])  # u_0, x_1[0], x_N[1]
-    pb, pt = penalized_blocks(blocks, terminal, var, 7.0)
+    matrix = KKTMatrix(blocks, terminal, np.zeros((N, nx, nx)), np.zeros((N, nx, nu)))
+    penalized = matrix.with_penalty(kkt_positions(var, nx, nu), 7.0)
+    pb, pt = penalized.blocks, penalized.terminal
     assert pb[0, 2, 2] == pb[1, 0, 0] == pt[1, 1] == 7.0
     assert np.count_nonzero(pb) == 2 and np.count_nonzero(pt) == 1 and not blocks.any()
 

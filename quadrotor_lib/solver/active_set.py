@@ -45,9 +45,7 @@ class ActiveSetSolver(QPSolver):
     name = "active-set"
 
     def __init__(self, max_iterations: int = DEFAULT_ITERATIONS) -> None:
-        if int(max_iterations) < 1:
-            raise ValueError(f"max_iterations must be a positive number of KKT solves, got {max_iterations}")
-        self.max_iterations = int(max_iterations)
+        self.max_iterations = _budget(max_iterations)
 
     def solve(self, data: QPData) -> QPSolution:
         t0 = time.perf_counter()
@@ -63,6 +61,13 @@ class ActiveSetSolver(QPSolver):
         return self
 
 
+def _budget(max_iterations: int) -> int:
+    """``max_iterations`` as a number of KKT solves; :class:`ValueError` below one."""
+    if int(max_iterations) < 1:
+        raise ValueError(f"max_iterations must be a positive number of KKT solves, got {max_iterations}")
+    return int(max_iterations)
+
+
 def _start_state(data: QPData, determined: np.ndarray) -> np.ndarray:
     """The working set as a row state; a row on both bounds of a variable is left out."""
     qp = data.qp
@@ -75,8 +80,7 @@ def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
     """Primal-dual active-set iterations on the QP ``data`` from its working set (module docstring), at most
     ``max_iterations`` KKT solves. ``SOLVED`` or ``NOT_SETTLED``; never raises on a singular set."""
     qp, kkt = data.qp, kkt_system(data.qp)
-    if max_iterations < 1:
-        raise ValueError(f"max_iterations must be a positive number of KKT solves, got {max_iterations}")
+    max_iterations = _budget(max_iterations)
     m = kkt.assemble(data.hessian, data.jacobian)
     determined = determined_rows(qp, data.jacobian)
     rhs_scale = np.abs(data.rhs).max(initial=0.0)
@@ -85,7 +89,7 @@ def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
     rows = (kkt.pos_w[qp.bound_var], qp.bound_var, np.asarray(qp.bound_sign, dtype=float), qp.bound_soft, gaps,
             1e-9 * (1.0 + qp.bound_scale), np.asarray(qp.bound_scale, dtype=float), determined)
     scalars = (m.penalty(), 1.0 + np.abs(data.gradient).max(initial=0.0) + rhs_scale, float(data.soft_price),
-               REFINEMENTS, int(max_iterations), STALL_LIMIT)
+               REFINEMENTS, max_iterations, STALL_LIMIT)
     code, it, state, x, z, excess, held = iterate((m.blocks, m.terminal, m.A, m.B), vectors, rows, scalars,
                                                   _start_state(data, determined))
     if code != SETTLED:

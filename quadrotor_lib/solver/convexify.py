@@ -39,7 +39,7 @@ import numpy as np
 
 from .kkt_system import KKTMatrix, kkt_positions
 
-__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify", "penalized_blocks"]
+__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify"]
 
 _NO_FIXED = np.zeros(0, dtype=np.intp)
 _FIXED_PENALTY = 1e3  # gamma of a FixedSet, times 1 + max |H_jj|
@@ -103,19 +103,6 @@ def convexify(
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
 
 
-def penalized_blocks(blocks: np.ndarray, terminal: np.ndarray, var: np.ndarray,
-                     penalty: float) -> tuple[np.ndarray, np.ndarray]:
-    """Copies of the stage and terminal blocks with ``penalty`` added on the diagonal at the variables ``var``
-    (indices in :math:`w = [x_0, u_0, \\dots, x_N]`)."""
-    blocks, terminal = blocks.copy(), terminal.copy()
-    ns = blocks.shape[1]
-    stage, j = np.divmod(np.asarray(var, dtype=np.intp), ns)
-    inner = stage < blocks.shape[0]
-    np.add.at(blocks, (stage[inner], j[inner], j[inner]), penalty)
-    np.add.at(terminal, (j[~inner], j[~inner]), penalty)
-    return blocks, terminal
-
-
 @dataclass(frozen=True)
 class FixedSet:
     r"""Bound rows :math:`\sigma_r d_{v_r} \le g_r` held at their bound :math:`t_{v_r} = \sigma_r g_r` by the
@@ -140,7 +127,9 @@ class FixedSet:
     def convexify(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
                   b_dyn: np.ndarray) -> Convexified | None:
         r""":func:`convexify` of :math:`H + \gamma \sum_r e_{v_r} e_{v_r}^\top`."""
-        return convexify(*penalized_blocks(blocks, terminal, self.var, self.penalty), A, B, b_dyn)
+        matrix = KKTMatrix(*(np.ascontiguousarray(a) for a in (blocks, terminal, A, B)))
+        m = matrix.with_penalty(kkt_positions(self.var, A.shape[1], B.shape[2]), self.penalty)
+        return convexify(m.blocks, m.terminal, A, B, b_dyn)
 
     def linear_term(self) -> np.ndarray:
         r"""The penalty's gradient term :math:`-\gamma t_v` at :attr:`var`."""

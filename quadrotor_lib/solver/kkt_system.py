@@ -61,13 +61,18 @@ class KKTMatrix:
         return FIX_PENALTY * (1.0 + max(np.abs(np.diagonal(self.blocks, axis1=1, axis2=2)).max(initial=0.0),
                                         np.abs(np.diagonal(self.terminal)).max(initial=0.0)))
 
+    def with_penalty(self, pos: np.ndarray, penalty: float) -> KKTMatrix:
+        """The matrix with ``penalty`` added on the diagonal at the KKT positions ``pos`` (itself when none)."""
+        if not pos.size:
+            return self
+        nx, nu = self.B.shape[1], self.B.shape[2]
+        blocks, terminal = riccati.add_diagonal(self.blocks, self.terminal, pos, np.full(pos.size, penalty), nx, nu)
+        return KKTMatrix(blocks, terminal, self.A, self.B)
+
     def factor(self, pos: np.ndarray, penalty: float) -> KKTFactor:
         """Riccati factorization with ``penalty`` added on the diagonal at the KKT positions ``pos``."""
-        blocks, terminal = self.blocks, self.terminal
-        if pos.size:
-            nx, nu = self.B.shape[1], self.B.shape[2]
-            blocks, terminal = riccati.add_diagonal(blocks, terminal, pos, np.full(pos.size, penalty), nx, nu)
-        parts, negative = riccati.factor(blocks, terminal, self.A, self.B)
+        m = self.with_penalty(pos, penalty)
+        parts, negative = riccati.factor(m.blocks, m.terminal, m.A, m.B)
         return KKTFactor(parts, int(negative))
 
 
