@@ -27,6 +27,7 @@ Modules, one job each, in the order of the iteration:
 ``faults``              fault injection: a wrapping solver failing a seeded fraction of the QPs
 ``globalization``       the filter and L1-merit line search
 ``driver``              :func:`solve_sqp`: the loop and its termination
+``elastic``             the elastic phase after an infeasible QP: state bounds penalized, then the hard problem
 ``results``             :class:`SQPIteration`, :class:`SQPResult`
 ``status``              :class:`SQPStatus`, :class:`QPStatus` (``str`` enums)
 ``errors``              :class:`SQPError`, :class:`InvalidOptionError`, :class:`InvalidInputError`

@@ -7,7 +7,8 @@ safeguards (:mod:`~quadrotor_lib.solver.subproblem`, through the QP solver the o
 :math:`(\lambda, z) \leftarrow (\lambda, z) + \alpha\,(\lambda_{QP} - \lambda, z_{QP} - z)` with
 :math:`\alpha` from the line search (:mod:`~quadrotor_lib.solver.globalization`). When the linearized
 constraints are inconsistent (an infeasible QP) at an iterate within the bounds, the QP asks for only
-a share of the defects, :math:`C d = \tau b`, :math:`\tau = 1/2, 1/4, \dots` (Powell, 1978).
+a share of the defects, :math:`C d = \tau b`, :math:`\tau = 1/2, 1/4, \dots` (Powell, 1978); a QP that
+stays infeasible, with hard state bounds, starts the elastic phase (:mod:`~quadrotor_lib.solver.elastic`).
 
 Timing (as acados reports it): per iteration, *preparation* (``assembly_time``: dynamics,
 Jacobians, Hessian, KKT measures, QP data) and *feedback* (``qp_time``: the QP solves).
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..ocp import OptimalControlProblem
+from . import elastic
 from .cascade import qp_solver_for
 from .errors import InvalidInputError
 from .faults import with_faults
@@ -94,10 +96,22 @@ def solve_sqp(
     Returns
     -------
     SQPResult
-        Never raises on a solver failure: the status says what happened. Raises
+        Never raises on a solver failure: the status says what happened (after the elastic phase of
+        :mod:`~quadrotor_lib.solver.elastic` when a QP was infeasible). Raises
         :class:`~quadrotor_lib.solver.InvalidInputError` on bad guesses or callback shapes; errors
         inside the user's callbacks propagate unchanged.
     """
+    result = _solve(problem, x_guess, u_guess, options, costate_guess=costate_guess, qp=qp,
+                    working_set=working_set)
+    if elastic.applies(problem, result):
+        result = elastic.recover(problem, result, options or SQPOptions(), _solve)
+    return result
+
+
+def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: np.ndarray | None,
+           options: SQPOptions | None, *, costate_guess: np.ndarray | None = None, qp: OCPQP | None = None,
+           working_set: np.ndarray | None = None) -> SQPResult:
+    """One SQP solve (the loop of the module docstring), without the elastic phase."""
     run, point, lam = _start(problem, options, qp, working_set, (x_guess, u_guess, costate_guess))
     opts, qp = run.opts, run.ctx.qp
     z = np.zeros(qp.n_bounds)

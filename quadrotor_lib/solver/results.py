@@ -141,6 +141,9 @@ class SQPResult:
         True when the returned iterate is not the one of the last :attr:`history` entry (its step
         was taken, or no iteration ran): the final measures above are then those of a point the
         history does not hold.
+    elastic_penalty : float or None
+        The last price :math:`\rho` of the elastic phase (:mod:`~quadrotor_lib.solver.elastic`), None when
+        no QP was infeasible; :attr:`history` then holds every phase's iterations.
     """
 
     states: np.ndarray
@@ -163,6 +166,7 @@ class SQPResult:
     dual_scale: float = 1.0
     complementarity_scale: float = 1.0
     final_iterate_is_new: bool = True
+    elastic_penalty: float | None = None
 
     @property
     def converged(self) -> bool:
