@@ -411,8 +411,10 @@ def test_infeasible_qp_ends_without_exception(hessian):
     assert not result.converged
     assert result.status == "qp_infeasible", result.message
     assert "infeasible" in result.message.lower()
-    assert result.iterations == 0
-    assert len(result.history) == 1 and np.isnan(result.history[0].step_norm)
+    # the elastic phase (solver/elastic.py) finds no point within the bounds and says so
+    assert "no feasible point near" in result.message and result.elastic_penalty is not None
+    assert result.iterations <= 10
+    assert np.isnan(result.history[0].step_norm)  # the first QP, infeasible, gave no step
     assert result.states.shape == (DI_N + 1, 2) and np.all(np.isfinite(result.states))
 
 
