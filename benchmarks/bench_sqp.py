@@ -20,7 +20,9 @@ A second part runs systems *without* a hand-written Hessian (``quadrotor_lib/exa
 the pendulum swing-up, the cart-pole swing-up and a cart-pole recovery from a tilted
 state, each with ``hessian="auto"`` (finite differences of the Jacobians),
 ``"gauss-newton"`` and ``"exact"`` (the hand-written Hessian) against IPOPT from the same
-start (the rollout of zero controls), interleaved like the looping runs.
+start (the rollout of zero controls), interleaved like the looping runs. Then the QPs the active-set
+method hands on and the backend alone (``bench_sqp_fallback.py``), and a first QP infeasible: the elastic
+phase (``bench_sqp_elastic.py``).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from bench_sqp_cases import (  # noqa: F401  (JACOBIAN_SYSTEMS: the systems, for
     sqp_row,
     status_text,
 )
+from bench_sqp_elastic import run_elastic
 from bench_sqp_fallback import run_backend_alone, run_fallback_qps
 from bench_sqp_outputs import write_outputs
 from reference_solvers import IpoptOCP
@@ -214,6 +217,7 @@ def main(argv=None) -> dict:
                                                  progress=lambda s: print(s, flush=True))
     data["fallback_rows"] = run_fallback_qps(reps, args.quick, progress=lambda s: print(s, flush=True))
     data["alone_rows"] = run_backend_alone(args.quick, progress=lambda s: print(s, flush=True))
+    data["elastic_rows"] = run_elastic(data["jacobian_reps"], progress=lambda s: print(s, flush=True))
     wall = time.perf_counter() - t0
     macros = write_outputs(out, data, info, wall)
     print(summary(data, out))

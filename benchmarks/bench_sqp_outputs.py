@@ -20,6 +20,7 @@ from bench_sqp_cases import (
     status_text,
     target_verdict,
 )
+from bench_sqp_elastic import elastic_macros, elastic_markdown
 from bench_sqp_fallback import fallback_macros, fallback_markdown
 from bench_sqp_tables import BREAKDOWN_TABLE, JACOBIAN_TABLE, SOLVER_TABLE
 
@@ -104,7 +105,8 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
         md += ["## Systems without a hand-written Hessian", "",
                "Pendulum (N=80), cart-pole (N=80 and N=60 swing-ups, N=40 recovery from 0.6 rad, 0.6 m), "
                "acrobot swing-up (N=80) and unicycle lane change under a speed limit and the lane's edge (N=60, "
-               "state bounds active on many knots) of `quadrotor_lib/examples.py`, from the rollout of zero controls; "
+               "state bounds active on many knots) of `quadrotor_lib/examples.py` and `examples_jacobians.py`, "
+               "from the rollout of zero controls; "
                "the last three were added before any tuning. *auto* and *Gauss-Newton* get the "
                "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
                "the hand-written Hessian too (where the system has one); *ms / it.*: time per iteration; "
@@ -116,6 +118,8 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
         md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
     if data.get("fallback_rows") or data.get("alone_rows"):
         md += fallback_markdown(data.get("fallback_rows", []), data["reps"], data.get("alone_rows"))
+    if data.get("elastic_rows"):
+        md += elastic_markdown(data["elastic_rows"], data["jacobian_reps"])
     md += ["## Machine", "", bc.machine_markdown(info), "",
            f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
            "absolute timings are noisy; the ratios are measured in one run.", ""]
@@ -228,6 +232,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
                                             if auto and exact else na)
     macros.update(_auto_ratio_range(jac_rows, na))
     macros.update(fallback_macros(data.get("fallback_rows", []), data.get("alone_rows")))
+    macros.update(elastic_macros(data.get("elastic_rows", [])))
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
     macros["JacTimeTarget"] = f"{TIME_TARGET:g}"
     bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from solver_systems import benchmark_systems as systems
 
-from quadrotor_lib.solver import SQPOptions, SQPStatus, solve_sqp
-from quadrotor_lib.solver import driver, elastic
+from quadrotor_lib.solver import SQPOptions, SQPStatus, driver, elastic, solve_sqp
 
 
 def _from_zero_controls(problem):
@@ -71,7 +70,8 @@ def test_the_price_rises_while_each_raise_halves_the_violation():
     failed = driver._solve(problem, X, U, SQPOptions())
     violations, prices = iter([1.0, 0.4, 0.0]), []
 
-    def solve(prob, X_, U_, options, costate_guess=None):  # each penalized solve ends this far outside
+    def solve(prob, X_, U_, options, costate_guess=None, qp=None, working_set=None):
+        # each penalized solve ends this far outside the bounds
         out = replace(failed, status=SQPStatus.CONVERGED, iterations=1, history=[], message="converged")
         if prob.state_bound_penalty is not None:
             prices.append(prob.state_bound_penalty)

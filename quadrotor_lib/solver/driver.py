@@ -104,7 +104,7 @@ def solve_sqp(
     result = _solve(problem, x_guess, u_guess, options, costate_guess=costate_guess, qp=qp,
                     working_set=working_set)
     if elastic.applies(problem, result):
-        result = elastic.recover(problem, result, options or SQPOptions(), _solve)
+        result = elastic.recover(problem, result, options or SQPOptions(), _solve, qp)
     return result
 
 

@@ -11,7 +11,7 @@ solution, the penalized problem's minimizers within the bounds are those of the 
 From :math:`\rho_0 = 1 + \|\nabla J(w_0)\|_\infty` (the cost's gradient at the point where the QP
 failed) the price is multiplied by ``RAISE`` while the penalized solution still violates the bounds,
 at most ``MAX_RAISES`` times; the hard problem is then solved from the first penalized solution within
-the bounds (violation at most ``tol_primal``). A raise that does not halve the violation means no
+the bounds (violation at most ``tol_primal``), from its working set. A raise that does not halve the violation means no
 feasible point is near: the solve stops ``QP_INFEASIBLE`` at the least violating point, and says by
 how much it violates the bounds. The phases share the options' iteration and time budgets.
 """
@@ -26,6 +26,7 @@ import numpy as np
 
 from ..ocp import OptimalControlProblem
 from .options import SQPOptions
+from .qp import OCPQP
 from .results import SQPResult
 from .status import SQPStatus
 
@@ -43,24 +44,29 @@ def applies(problem: OptimalControlProblem, result: SQPResult) -> bool:
 
 
 def recover(problem: OptimalControlProblem, failed: SQPResult, options: SQPOptions,
-            solve: Callable[..., SQPResult]) -> SQPResult:
+            solve: Callable[..., SQPResult], qp: OCPQP | None = None) -> SQPResult:
     """The elastic phase (module docstring) after the solve ``failed``; ``solve(problem, X, U, options,
-    costate_guess=...)`` is one SQP solve. Returns the last solve's result with the counts of all phases."""
+    costate_guess=..., qp=..., working_set=...)`` is one SQP solve, ``qp`` the caller's structure of ``problem``
+    (None: built). Returns the last solve's result with the counts of all phases."""
     t0 = time.perf_counter() - failed.solve_time
+    soft_qp = None  # the penalized problem's structure, the same for every price
     gradient = problem.cost.gradient(failed.states, failed.controls)
     parts, rho, violation = [failed], 1.0 + max(np.abs(g).max(initial=0.0) for g in gradient), np.inf
     for _ in range(MAX_RAISES + 1):
         budget = _remaining(options, parts, t0)
         if budget is None:
             break
-        soft = solve(replace(problem, state_bound_penalty=rho), parts[-1].states, parts[-1].controls, budget,
-                     costate_guess=parts[-1].costates)
+        penalized = replace(problem, state_bound_penalty=rho)
+        soft_qp = soft_qp or OCPQP(penalized)
+        soft = solve(penalized, parts[-1].states, parts[-1].controls, budget, costate_guess=parts[-1].costates,
+                     qp=soft_qp, working_set=parts[-1].working_set if len(parts) > 1 else None)
         parts.append(soft)
         reached = float(problem.state_bound_violation(soft.states).max(initial=0.0))
         if reached <= options.tol_primal:
             budget = _remaining(options, parts, t0)
             if budget is not None:
-                parts.append(solve(problem, soft.states, soft.controls, budget, costate_guess=soft.costates))
+                parts.append(solve(problem, soft.states, soft.controls, budget, costate_guess=soft.costates, qp=qp,
+                                   working_set=soft.working_set))
             return _combined(parts, rho, t0, parts[-1].status, parts[-1].message)
         if soft.status in (SQPStatus.MAX_ITERATIONS, SQPStatus.TIME_LIMIT):
             return _combined(parts, rho, t0, soft.status, f"{soft.message} in the elastic phase, {reached:.3g} "
