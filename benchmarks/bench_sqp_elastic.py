@@ -14,7 +14,7 @@ from bench_sqp_cases import Case, median_run, run_interleaved
 from reference_solvers import IpoptOCP
 
 from quadrotor_lib import examples as systems
-from quadrotor_lib.solver import SQPOptions, solve_sqp
+from quadrotor_lib.solver import SQPOptions, elastic, solve_sqp
 
 __all__ = ["ELASTIC_TABLE", "elastic_macros", "elastic_markdown", "run_elastic"]
 
@@ -64,8 +64,10 @@ def elastic_markdown(rows: list[dict], reps: int) -> list[str]:
 
 
 def elastic_macros(rows: list[dict]) -> dict[str, str]:
-    """``Elastic{Feasible,Infeasible}{Sqp,Ipopt}{Status,Iterations,Ms}``, the ratio, the gap and the price."""
-    out = {}
+    """``Elastic{Feasible,Infeasible}{Sqp,Ipopt}{Status,Iterations,Ms}``, the bounds, the ratio, the gap, the
+    price and the constants of the method."""
+    out = {f"Elastic{word}Bound": bc.macro_value(x2_min) for x2_min, word in VARIANTS}
+    out |= {"ElasticRaise": f"{elastic.RAISE:g}", "ElasticMaxRaises": str(elastic.MAX_RAISES)}
     for r in rows:
         key = f"Elastic{r['word']}{'Sqp' if r['solver'] == 'SQP' else 'Ipopt'}"
         out |= {f"{key}Status": r["status"].replace("_", " "), f"{key}Iterations": str(r["iterations"]),
