@@ -17,6 +17,7 @@ import numpy as np
 from bench_sqp_cases import JACOBIAN_SYSTEMS
 
 from quadrotor_lib.solver import SQPOptions, solve_sqp
+from quadrotor_lib.solver.globalization import THETA_MAX
 from quadrotor_lib.solver.interior_point import InteriorPointSolver
 from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
 from quadrotor_lib.solver.subproblem import MAX_SKIP
@@ -136,7 +137,7 @@ def fallback_markdown(rows: list[dict], reps: int, alone: list[dict] | None = No
 
 def fallback_macros(rows: list[dict], alone: list[dict] | None = None) -> dict[str, str]:
     """Macros of the report: the medians over the systems' medians; how many systems Clarabel alone solves."""
-    out = {"LagrangianMaxSkip": str(MAX_SKIP)}  # a constant of the method the report names
+    out = {"LagrangianMaxSkip": str(MAX_SKIP), "FilterThetaMax": f"{THETA_MAX:g}"}  # constants the report names
     if alone:
         out |= {"ClarabelAloneConverged": str(sum(r["converged"] for r in alone)),
                 "ClarabelAloneSystems": str(len(alone))}

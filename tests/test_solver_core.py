@@ -473,6 +473,28 @@ def test_filter_rejects_dominated_trials():
     assert not filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=0.0, f_t=12.0)
 
 
+def test_the_filter_refuses_a_violation_above_its_envelope():
+    from quadrotor_lib.solver.globalization import THETA_MAX, Filter
+
+    filt = Filter.start(theta0=0.0)  # a feasible start: the envelope is THETA_MAX
+    assert filt.theta_max == THETA_MAX
+    assert filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=0.9 * THETA_MAX, f_t=1.0)
+    assert not filt.acceptable(0.0, 12.0, -1.0, 1.0, theta_t=1.1 * THETA_MAX, f_t=1.0)
+
+
+def test_an_acrobot_guess_whose_first_full_step_leaves_feasibility_far_behind_converges():
+    # random torques spin the acrobot (rates near 20 rad/s); with IPOPT's envelope (1e4) the first full step
+    # is taken and the solve ends with a failed line search at iteration 91
+    from quadrotor_lib.examples import acrobot
+
+    problem = acrobot()
+    lo, hi = problem.control_bounds()
+    rng = np.random.default_rng(5)
+    guesses = [lo + (hi - lo) * rng.random((problem.horizon, problem.nu)) for _ in range(3)]
+    result = solve_sqp(problem, problem.rollout(guesses[2]), guesses[2], SQPOptions(max_iterations=200))
+    assert result.converged, result.message
+
+
 def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
     from quadrotor_lib.solver.subproblem import HessianMemory
 

@@ -11,7 +11,10 @@ penalty parameter has to be chosen, so large multipliers (a heavy terminal weigh
 horizon) do not shorten the steps that reduce the objective while the dynamics defects
 grow a little. With the constants of the paper,
 
-* the trial is **rejected** if it is not finite, if :math:`\theta > \theta_{\max}`, or if the
+* the trial is **rejected** if it is not finite, if :math:`\theta > \theta_{\max}`
+  (:math:`\theta_{\max} = 10^2 \max(1, \theta_0)`, two orders below IPOPT's: an SQP step has no
+  fraction-to-the-boundary damping, and a tighter envelope keeps a full step from leaving
+  feasibility far behind on a guess far from the solution), or if the
   filter holds a pair :math:`(\theta_j, f_j)` of an earlier iterate with
   :math:`\theta \ge (1-\gamma_\theta)\theta_j` and :math:`f \ge f_j - \gamma_f \theta_j` (the pairs are
   stored with these margins, as IPOPT does);
@@ -43,11 +46,12 @@ import numpy as np
 
 from .linearization import Point
 
-__all__ = ["Filter", "LineSearch", "backtrack"]
+__all__ = ["THETA_MAX", "THETA_MIN", "Filter", "LineSearch", "backtrack"]
 
 _GAMMA_THETA, _GAMMA_F = 1e-5, 1e-5
 _S_THETA, _S_F, _DELTA = 1.1, 2.3, 1.0
 _ETA = 1e-4
+THETA_MIN, THETA_MAX = 1e-4, 1e2  # the filter's bounds on the violation, times max(1, theta_0)
 
 
 @dataclass
@@ -60,9 +64,9 @@ class Filter:
 
     @classmethod
     def start(cls, theta0: float) -> Filter:
-        """A new, empty filter for a solve whose first violation is ``theta0`` (IPOPT's bounds)."""
+        """A new, empty filter for a solve whose first violation is ``theta0`` (module docstring)."""
         scale = max(1.0, theta0)
-        return cls(1e-4 * scale, 1e4 * scale)
+        return cls(THETA_MIN * scale, THETA_MAX * scale)
 
     def f_type(self, theta: float, slope: float, alpha: float) -> bool:
         """True when the step of length ``alpha`` is an objective (f-type) step."""
