@@ -59,6 +59,8 @@ def hard_qps(request):
         problem = (examples.cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
                    if request.param == "recovery" else examples.unicycle())
         qps = _fallback_qps(_sqp_run(problem))
+    # the QPs whose solution has active rows (the rows matter; a QP handed on from a poor working set may have none)
+    qps = [data for data in qps if InteriorPointSolver().solve(data).active.any()]
     assert qps, "expected QPs the active-set method does not settle"
     return qps[:6]
 
