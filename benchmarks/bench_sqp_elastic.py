@@ -66,7 +66,7 @@ def elastic_markdown(rows: list[dict], reps: int) -> list[str]:
 def elastic_macros(rows: list[dict]) -> dict[str, str]:
     """``Elastic{Feasible,Infeasible}{Sqp,Ipopt}{Status,Iterations,Ms}``, the bounds, the ratio, the gap, the
     price and the constants of the method."""
-    out = {f"Elastic{word}Bound": bc.macro_value(x2_min) for x2_min, word in VARIANTS}
+    out = {f"Elastic{word}Bound": f"\\ensuremath{{{x2_min:g}}}" for x2_min, word in VARIANTS}
     out |= {"ElasticRaise": f"{elastic.RAISE:g}", "ElasticMaxRaises": str(elastic.MAX_RAISES)}
     for r in rows:
         key = f"Elastic{r['word']}{'Sqp' if r['solver'] == 'SQP' else 'Ipopt'}"
