@@ -8,6 +8,8 @@ at most 500 iterations) and IPOPT (tol 1e-8) in ``reps`` interleaved rounds, med
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 from bench_sqp_cases import Case, median_run, run_interleaved
@@ -33,7 +35,7 @@ ELASTIC_TABLE = bc.Table([
 ])
 
 
-def run_elastic(reps: int, progress=print) -> list[dict]:
+def run_elastic(reps: int, progress: Callable[[str], None] = print) -> list[dict]:
     """Two rows (IPOPT, SQP) per bound of :data:`VARIANTS` (module docstring)."""
     rows = []
     for x2_min, word in VARIANTS:

@@ -31,15 +31,15 @@ from .examples_jacobians import (
     AC_DT,
     UC_DT,
     VDP_DT,
-    _acrobot_rates,
-    _vdp_rates,
     acrobot,
     acrobot_dynamics,
+    acrobot_rates,
     complex_step_jacobians,
     unicycle,
     unicycle_dynamics,
     van_der_pol,
     van_der_pol_dynamics,
+    van_der_pol_rates,
 )
 from .ocp import OptimalControlProblem
 
@@ -229,12 +229,12 @@ def casadi_dynamics(name: str):
         return ca.Function("F", [x, u], [x + CP_DT * ca.vertcat(x[2], x[3], a, b)])
     if name == "acrobot":
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u", 1)
-        a1, a2 = _acrobot_rates(x[0], x[1], x[2], x[3], u[0], sin=ca.sin, cos=ca.cos)
+        a1, a2 = acrobot_rates(x[0], x[1], x[2], x[3], u[0], sin=ca.sin, cos=ca.cos)
         return ca.Function("F", [x, u], [x + AC_DT * ca.vertcat(x[2], x[3], a1, a2)])
     if name == "unicycle":
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u", 2)
         return ca.Function("F", [x, u], [x + UC_DT * ca.vertcat(x[3] * ca.cos(x[2]), x[3] * ca.sin(x[2]), u[1], u[0])])
     if name == "van der Pol":
         x, u = ca.SX.sym("x", 2), ca.SX.sym("u", 1)
-        return ca.Function("F", [x, u], [x + VDP_DT * ca.vertcat(*_vdp_rates(x[0], x[1], u[0]))])
+        return ca.Function("F", [x, u], [x + VDP_DT * ca.vertcat(*van_der_pol_rates(x[0], x[1], u[0]))])
     raise ValueError(f"unknown system {name!r}")

@@ -8,14 +8,18 @@ infeasible: the elastic phase of :mod:`~quadrotor_lib.solver.elastic`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
-from .ocp import OptimalControlProblem
+from .ocp import JacobianFn, OptimalControlProblem
 
-__all__ = ["acrobot", "acrobot_dynamics", "complex_step_jacobians", "unicycle", "unicycle_dynamics", "van_der_pol",
-           "van_der_pol_dynamics"]
+__all__ = ["acrobot", "acrobot_dynamics", "acrobot_rates", "complex_step_jacobians", "unicycle", "unicycle_dynamics",
+           "van_der_pol", "van_der_pol_dynamics", "van_der_pol_rates"]
 
-def complex_step_jacobians(step):
+
+def complex_step_jacobians(step: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> JacobianFn:
     r"""``(A, B)`` of an Euler step ``step(X, U)`` by complex steps, :math:`\partial F/\partial v_j =
     \mathrm{Im}\,F(v + i h e_j)/h` with :math:`h = 10^{-20}`: exact to rounding, one vectorized call."""
     def jacobians(X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -32,7 +36,7 @@ AC_DT, AC_N, AC_GRAV, AC_TMAX = 0.05, 80, 9.81, 10.0
 AC_M, AC_L, AC_LC, AC_I = 1.0, 1.0, 0.5, 1.0 / 3.0  # both links alike (Tedrake, Underactuated, ch. 3)
 
 
-def _acrobot_rates(q1, q2, d1, d2, tau, *, sin, cos):
+def acrobot_rates(q1, q2, d1, d2, tau, *, sin, cos):
     """Accelerations of the acrobot (elbow torque ``tau``, ``q1 = 0`` hanging down)."""
     m, l1, lc, i_ = AC_M, AC_L, AC_LC, AC_I
     c2, s2 = cos(q2), sin(q2)
@@ -49,7 +53,7 @@ def _acrobot_rates(q1, q2, d1, d2, tau, *, sin, cos):
 
 def acrobot_dynamics(X: np.ndarray, U: np.ndarray) -> np.ndarray:
     r"""Euler step of the acrobot, state :math:`(q_1, q_2, \dot q_1, \dot q_2)`, rows of ``X`` and ``U``."""
-    a1, a2 = _acrobot_rates(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], sin=np.sin, cos=np.cos)
+    a1, a2 = acrobot_rates(X[:, 0], X[:, 1], X[:, 2], X[:, 3], U[:, 0], sin=np.sin, cos=np.cos)
     return X + AC_DT * np.stack([X[:, 2], X[:, 3], a1, a2], axis=1)
 
 
@@ -95,20 +99,21 @@ def unicycle(**overrides) -> OptimalControlProblem:
 VDP_DT, VDP_N, VDP_UMAX = 0.05, 80, 0.75
 
 
-def _vdp_rates(x1, x2, u):
+def van_der_pol_rates(x1: Any, x2: Any, u: Any) -> tuple[Any, Any]:
     r"""Van der Pol oscillator (:math:`\mu = 1`) driven by ``u``: :math:`(\dot x_1, \dot x_2)`."""
     return x2, (1.0 - x1**2) * x2 - x1 + u
 
 
 def van_der_pol_dynamics(X: np.ndarray, U: np.ndarray) -> np.ndarray:
     """Euler step of the driven Van der Pol oscillator, rows of ``X`` (n, 2) and ``U`` (n, 1)."""
-    return X + VDP_DT * np.stack(_vdp_rates(X[:, 0], X[:, 1], U[:, 0]), axis=1)
+    return X + VDP_DT * np.stack(van_der_pol_rates(X[:, 0], X[:, 1], U[:, 0]), axis=1)
 
 
 def van_der_pol(x2_min: float = -0.6, **overrides) -> OptimalControlProblem:
     r"""The Van der Pol oscillator brought to rest from :math:`(1, 0.5)` with :math:`|u| \le 0.75` and the hard
     bound :math:`x_2 \ge` ``x2_min``, which the rollout of zero controls violates (its first QP is infeasible);
-    Jacobians only. IPOPT finds no feasible point for ``x2_min = -0.25``."""
+    Jacobians only; closer to zero, ``x2_min`` makes the problem infeasible (the second case of
+    ``benchmarks/bench_sqp_elastic.py``)."""
     N = overrides.pop("horizon", VDP_N)
     data = dict(
         horizon=N, x0=np.array([1.0, 0.5]), dynamics=van_der_pol_dynamics,

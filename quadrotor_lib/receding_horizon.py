@@ -66,8 +66,9 @@ class MPCStats:
     active-set solution, or those sent to the backend); ``backend_solves`` the QPs of the step that
     went to the backend, ``kkt_solves`` the KKT factorizations of the active-set and interior-point
     methods; ``mode`` the problem solved (e.g. ``"tracking"`` or ``"recovery"``); ``max_slack`` the
-    largest violation of the soft state bounds by the solution; ``max_bound_multiplier`` the largest
-    state-bound multiplier of the solution (with soft bounds: to compare with their exact-penalty weight).
+    largest violation of the soft state bounds by the solution (of hard ones, after an elastic phase);
+    ``max_bound_multiplier`` the largest state-bound multiplier of the solution (with soft bounds: to compare
+    with their exact-penalty weight).
     """
 
     steps: list[StepRecord] = field(default_factory=list)
@@ -221,7 +222,7 @@ class RecedingHorizon:
         self._last_i = i
         u = np.clip(np.nan_to_num(np.where(np.isnan(u), self.default_control, u)), self.u_min, self.u_max)
         self.last_result = result
-        soft = ok and prob.state_bound_penalty is not None
+        soft = ok and (prob.state_bound_penalty is not None or result.elastic_penalty is not None)
         slack = float(prob.state_bound_violation(result.states).max()) if soft else 0.0
         self.stats.record(result, time.perf_counter() - t0, failed=not ok, mode=mode, max_slack=slack)
         return u

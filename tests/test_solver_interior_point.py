@@ -59,8 +59,10 @@ def hard_qps(request):
         problem = (examples.cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
                    if request.param == "recovery" else examples.unicycle())
         qps = _fallback_qps(_sqp_run(problem))
-    # the QPs whose solution has active rows (the rows matter; a QP handed on from a poor working set may have none)
-    qps = [data for data in qps if InteriorPointSolver().solve(data).active.any()]
+    # the QPs whose solution has active rows (the rows matter; a QP handed on from a poor working set may have
+    # none), told by the reference solver
+    reference = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False)
+    qps = [data for data in qps if (reference.solve(data).z > 1e-8).any()]
     assert qps, "expected QPs the active-set method does not settle"
     return qps[:6]
 

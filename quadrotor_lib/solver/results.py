@@ -142,8 +142,10 @@ class SQPResult:
         was taken, or no iteration ran): the final measures above are then those of a point the
         history does not hold.
     elastic_penalty : float or None
-        The last price :math:`\rho` of the elastic phase (:mod:`~quadrotor_lib.solver.elastic`), None when
-        no QP was infeasible; :attr:`history` then holds every phase's iterations.
+        The price :math:`\rho` of the elastic phase's penalized solve the result comes from (or, after the
+        hard phase, started from; :mod:`~quadrotor_lib.solver.elastic`); None when the elastic phase did not
+        run. :attr:`history` then holds every phase's iterations, and :attr:`cost` and
+        :attr:`primal_infeasibility` are those of the user's problem (the bound violation included).
     """
 
     states: np.ndarray

@@ -23,7 +23,9 @@ class SQPStatus(StrEnum):
     ``MAX_ITERATIONS``            iteration limit reached
     ``TIME_LIMIT``                ``max_time`` reached; the last accepted iterate
     ``LINE_SEARCH_FAILED``        no step along the QP step acceptable to the line search
-    ``QP_INFEASIBLE``             the backend reports the QP subproblem infeasible
+    ``QP_INFEASIBLE``             the backend reports the QP subproblem infeasible (with
+                                  hard state bounds: after the elastic phase found no
+                                  point within them, :mod:`~quadrotor_lib.solver.elastic`)
     ``QP_FAILED``                 the backend failed otherwise (raised a solver error,
                                   did not converge, returned a non-finite step)
     ``NONFINITE``                 the dynamics or the cost returned NaN/inf
@@ -50,7 +52,10 @@ class SQPStatus(StrEnum):
 
         That is every status except the QP failures and ``NONFINITE``: on a QP failure the
         iterate is the one the failed QP was built on (in a one-iteration real-time scheme,
-        the unchanged warm start), which a controller should not apply as a new plan.
+        the unchanged warm start; after the elastic phase, its least violating point), which a
+        controller should not apply as a new plan. An infeasible first QP under hard state bounds
+        starts the elastic phase, whose steps are usable: a real-time iteration then returns the
+        penalized step (``MAX_ITERATIONS``, :attr:`~quadrotor_lib.solver.SQPResult.elastic_penalty` set).
         """
         return self not in (SQPStatus.QP_INFEASIBLE, SQPStatus.QP_FAILED, SQPStatus.NONFINITE)
 
