@@ -274,10 +274,10 @@ def _bound_arrays(problem: OptimalControlProblem) -> tuple[tuple[np.ndarray, np.
 def _hessian_structure(N: int, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
     """CSC indices and pointers of the block-diagonal Hessian: N dense blocks of nx+nu, one terminal of nx."""
     ns = nx + nu
-    blk = np.arange(ns)
-    indices = [np.tile(k * ns + blk, ns) for k in range(N)] + [np.tile(N * ns + np.arange(nx), nx)]
+    stages = (np.arange(N)[:, None] * ns + np.tile(np.arange(ns), ns)[None, :]).ravel()
+    indices = np.concatenate([stages, np.tile(N * ns + np.arange(nx), nx)])
     indptr = np.concatenate([np.arange(N * ns) * ns, N * ns * ns + np.arange(nx + 1) * nx])
-    return np.concatenate(indices).astype(np.int32), indptr.astype(np.int32)
+    return indices.astype(np.int32), indptr.astype(np.int32)
 
 
 def _constraint_structure(N: int, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray, int]:
