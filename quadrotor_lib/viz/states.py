@@ -121,42 +121,11 @@ def plot_states_controls(
     with style_context(font_size):
         fig, axes = plt.subplots(4, 2, figsize=figsize, sharex=True, layout="constrained")
         handles: dict[str, Any] = {}
-        for i in range(NX):
-            ax = axes[i // 2, i % 2]
-            (h,) = ax.plot(t[:n], X[:n, i], color=COLORS[0], label=label)
-            handles.setdefault(label, h)
-            if R is not None:
-                m = min(len(R), len(t))
-                (h,) = ax.plot(t[:m], R[:m, i], **REFERENCE_STYLE, label=reference_label)
-                handles.setdefault(reference_label, h)
-            ax.set_ylabel(state_label(i))
-        for j in range(NU):
-            ax = axes[3, j]
-            for values, style, name in ((U, {"color": COLORS[0]}, label), (UR, REFERENCE_STYLE, reference_label)):
-                if values is not None and len(values):
-                    tt, vv = _steps(t, values[:, j])
-                    (h,) = ax.plot(tt, vv, drawstyle="steps-post", **style, label=name)
-                    handles.setdefault(name, h)
-            for bound in (p.u_min, p.u_max):
-                h = ax.axhline(bound, **BOUND_STYLE, label="thrust bounds")
-            handles.setdefault("thrust bounds", h)
-            span = p.u_max - p.u_min
-            ax.set_ylim(p.u_min - 0.06 * span, p.u_max + 0.06 * span)
-            ax.set_ylabel(control_label(j))
+        names = (label, reference_label)
+        _state_panels(axes, t[:n], X[:n], R, handles, names=names)
+        _thrust_panels(axes, t, (U, UR), p, handles, names=names)
         if pushes is not None:
-            W = check_time_major(pushes, len(PUSHED_PANELS), "pushes")
-            for k in np.flatnonzero(np.any(W[: n - 1] != 0.0, axis=1)):
-                for c, i in enumerate(PUSHED_PANELS):
-                    if W[k, c] != 0.0:
-                        axes[i // 2, i % 2].annotate(
-                            "", xy=(t[k + 1], X[k + 1, i]), xytext=(t[k + 1], X[k + 1, i] - W[k, c]),
-                            arrowprops={"arrowstyle": "-|>", "color": PUSH_ARROW_COLOR, "linewidth": 1.6,
-                                        "shrinkA": 0.0, "shrinkB": 0.0, "mutation_scale": 10},
-                            zorder=5,
-                        )
-            if np.any(W != 0.0):
-                handles.setdefault("push $(\\Delta v_x, \\Delta v_y, \\Delta\\omega)$",
-                                   plt.Line2D([], [], color=PUSH_ARROW_COLOR, marker="^", markersize=6, linewidth=1.6))
+            _push_arrows(axes, t[:n], X[:n], check_time_major(pushes, len(PUSHED_PANELS), "pushes"), handles)
         for ax in axes.flat:
             for k, tp in enumerate(() if push_times is None else np.ravel(push_times)):
                 h = ax.axvline(float(tp), **PUSH_STYLE, label="push" if k == 0 else None)
@@ -175,6 +144,55 @@ def plot_states_controls(
             fig.suptitle(title)
         freeze_layout(fig)
     return fig
+
+
+def _state_panels(axes: np.ndarray, t: np.ndarray, X: np.ndarray, R: np.ndarray | None, handles: dict[str, Any], *,
+                  names: tuple[str, str]) -> None:
+    """The six state panels: ``X`` over ``t`` and the reference ``R`` (dashed) over the times common with ``t``;
+    ``names``: the legend entries of the trajectory and of the reference."""
+    for i in range(NX):
+        ax = axes[i // 2, i % 2]
+        (h,) = ax.plot(t, X[:, i], color=COLORS[0], label=names[0])
+        handles.setdefault(names[0], h)
+        if R is not None:
+            m = min(len(R), len(t))
+            (h,) = ax.plot(t[:m], R[:m, i], **REFERENCE_STYLE, label=names[1])
+            handles.setdefault(names[1], h)
+        ax.set_ylabel(state_label(i))
+
+
+def _thrust_panels(axes: np.ndarray, t: np.ndarray, thrusts: tuple, p: QuadrotorParams, handles: dict[str, Any], *,
+                   names: tuple[str, str]) -> None:
+    """The two thrust panels: ``thrusts`` ``(U, U_ref)`` (either None) as held steps, and the thrust bounds."""
+    for j in range(NU):
+        ax = axes[3, j]
+        for values, style, name in zip(thrusts, ({"color": COLORS[0]}, REFERENCE_STYLE), names, strict=True):
+            if values is not None and len(values):
+                tt, vv = _steps(t, values[:, j])
+                (h,) = ax.plot(tt, vv, drawstyle="steps-post", **style, label=name)
+                handles.setdefault(name, h)
+        for bound in (p.u_min, p.u_max):
+            h = ax.axhline(bound, **BOUND_STYLE, label="thrust bounds")
+        handles.setdefault("thrust bounds", h)
+        span = p.u_max - p.u_min
+        ax.set_ylim(p.u_min - 0.06 * span, p.u_max + 0.06 * span)
+        ax.set_ylabel(control_label(j))
+
+
+def _push_arrows(axes: np.ndarray, t: np.ndarray, X: np.ndarray, W: np.ndarray, handles: dict[str, Any]) -> None:
+    """Arrows of the pushes ``W`` (rows added to ``X[k+1]``) on the pushed panels, ending at the pushed state."""
+    for k in np.flatnonzero(np.any(W[: len(X) - 1] != 0.0, axis=1)):
+        for c, i in enumerate(PUSHED_PANELS):
+            if W[k, c] != 0.0:
+                axes[i // 2, i % 2].annotate(
+                    "", xy=(t[k + 1], X[k + 1, i]), xytext=(t[k + 1], X[k + 1, i] - W[k, c]),
+                    arrowprops={"arrowstyle": "-|>", "color": PUSH_ARROW_COLOR, "linewidth": 1.6,
+                                "shrinkA": 0.0, "shrinkB": 0.0, "mutation_scale": 10},
+                    zorder=5,
+                )
+    if np.any(W != 0.0):
+        handles.setdefault("push $(\\Delta v_x, \\Delta v_y, \\Delta\\omega)$",
+                           plt.Line2D([], [], color=PUSH_ARROW_COLOR, marker="^", markersize=6, linewidth=1.6))
 
 
 def plot_plan(result: Any, problem: Any, params: QuadrotorParams | None = None, *, title: str | None = None,
