@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
-from bench_sqp_cases import Case, median_run, run_interleaved
+from bench_sqp_cases import Case, median_run, run_interleaved, violations
 from reference_solvers import IpoptOCP
 
 from quadrotor_lib import examples as systems
@@ -52,7 +52,7 @@ def run_elastic(reps: int, progress: Callable[[str], None] = print) -> list[dict
             rows.append(dict(
                 x2_min=x2_min, word=word, solver=solver, ms=ms, iterations=res.iterations, cost=float(res.cost),
                 status=res.status if solver == "IPOPT" else res.status.value,
-                violation=float(problem.state_bound_violation(res.states).max()),
+                violation=violations(problem, res.states, res.controls)[1],
                 du=None if solver == "IPOPT" else float(np.abs(res.controls - ires.controls).max()),
                 rho=None if solver == "IPOPT" else res.elastic_penalty))
     return rows
