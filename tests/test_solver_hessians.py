@@ -148,6 +148,26 @@ def test_active_set_inertia_matches_the_dense_reduced_hessian():
     assert checked > 100
 
 
+def test_the_pivot_test_of_negative_eigenvalues_agrees_with_eigvalsh():
+    """``has_negative_eigenvalue`` (LDL pivots, eigenvalues only where a pivot is near zero) answers as
+    ``eigvalsh`` does on definite, indefinite, singular semidefinite and badly scaled blocks."""
+    from quadrotor_lib.solver.convexify import has_negative_eigenvalue
+
+    rng = np.random.default_rng(11)
+    answers = set()
+    for trial in range(4000):
+        n, k = int(rng.integers(1, 9)), int(rng.integers(1, 5))
+        M = rng.normal(size=(k, n, max(1, n - trial % 3)))  # rank n - 1 and n - 2: singular blocks
+        blocks = M @ np.swapaxes(M, 1, 2) - (trial % 4 == 1) * rng.uniform(0.0, 3.0) * np.eye(n)
+        if trial % 4 == 3:
+            blocks *= rng.uniform(1e-6, 1e6)
+            blocks[:, 0, :] = blocks[:, :, 0] = 0.0
+        expected = bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
+        assert has_negative_eigenvalue(blocks) == expected, trial
+        answers.add(expected)
+    assert answers == {True, False}
+
+
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():
     """Negative curvature on a variable the active set holds at its bound does not count."""
     from quadrotor_lib.solver.convexify import ActiveSetInertia

@@ -176,12 +176,12 @@ def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
     """After ``load_kernels`` (which a controller calls at construction) no solve compiles a kernel again:
     a disturbed MPC run with soft rows and an SQP solve through the interior-point method add no signature."""
     from quadrotor_lib.solver import active_set_steps as steps
+    from quadrotor_lib.solver import convexify, riccati
     from quadrotor_lib.solver import interior_point as ip
-    from quadrotor_lib.solver import riccati
     from quadrotor_lib.solver.cascade import load_kernels
 
     load_kernels()
-    entries = [ip._mehrotra, steps.iterate, riccati.factor]  # the kernels called from Python
+    entries = [ip._mehrotra, steps.iterate, riccati.factor, convexify._pivot_signs]  # the kernels called from Python
     kernels = [getattr(riccati, name) for name in riccati.__all__] + entries
     before = [len(k.signatures) for k in kernels]
     assert all(len(k.signatures) >= 1 for k in entries)

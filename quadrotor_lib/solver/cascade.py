@@ -20,6 +20,7 @@ import numpy as np
 
 from ..ocp import OptimalControlProblem
 from .active_set import ActiveSetSolver
+from .convexify import has_negative_eigenvalue
 from .interface import QPData, QPSolution, QPSolver
 from .interior_point import InteriorPointSolver
 from .options import SQPOptions
@@ -82,8 +83,9 @@ def qp_solver_for(options: SQPOptions) -> QPSolver:
 @cache
 def load_kernels() -> None:
     """Solve a two-stage QP with hard and soft bound rows once by the active-set and the interior-point
-    methods: the numba kernels they call are loaded (compiled at their first use ever), so that no later
-    solve pays for it. A real-time controller calls it at construction; later calls return at once."""
+    methods, and test its stage blocks for a negative eigenvalue: the numba kernels they call are loaded
+    (compiled at their first use ever), so that no later solve pays for it. A real-time controller calls it
+    at construction; later calls return at once."""
     problem = OptimalControlProblem(
         horizon=2, x0=np.array([0.0, 1.0]), dynamics=lambda X, U: X + U @ np.array([[0.0, 1.0]]),
         dynamics_jacobians=lambda X, U: (np.tile(np.eye(2), (len(X), 1, 1)), np.tile([[0.0], [1.0]], (len(X), 1, 1))),
@@ -97,3 +99,4 @@ def load_kernels() -> None:
                   qp.bound_gaps(qp.pack(X, U)), 10.0, np.zeros(qp.n_bounds, dtype=bool))
     ActiveSetSolver().solve(data)
     InteriorPointSolver().solve(data)
+    has_negative_eigenvalue(problem.cost.stage_blocks())

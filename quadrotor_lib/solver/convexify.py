@@ -36,14 +36,56 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .kkt_system import KKTMatrix, kkt_positions
 
-__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify"]
+__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify", "has_negative_eigenvalue"]
 
 _NO_FIXED = np.zeros(0, dtype=np.intp)
 _FIXED_PENALTY = 1e3  # gamma of a FixedSet, times 1 + max |H_jj|
 _FIXED_TOL = 1e-6  # a held row's multiplier below -this times 1 + max |z| means the row would leave
+_CLEAR_PIVOT = 1e-8  # an LDL pivot within this share of its diagonal entry leaves the sign to the eigenvalues
+
+
+@njit(cache=True)
+def _pivot_signs(blocks: np.ndarray) -> np.ndarray:
+    """Per block: 1 when its :math:`L D L^\\top` (no pivoting) has positive pivots only, -1 at the first clearly
+    negative pivot (the leading minors' sign change: a negative eigenvalue), 0 at a pivot too small to tell."""
+    n_blocks, n = blocks.shape[0], blocks.shape[1]
+    out = np.ones(n_blocks, dtype=np.int8)
+    L = np.empty((n, n))
+    D = np.empty(n)
+    for b in range(n_blocks):
+        G = blocks[b]
+        for j in range(n):
+            d = G[j, j]
+            for m in range(j):
+                d -= L[j, m] * L[j, m] * D[m]
+            if abs(d) <= _CLEAR_PIVOT * (1.0 + abs(G[j, j])):
+                out[b] = 0
+                break
+            if d < 0.0:
+                out[b] = -1
+                break
+            D[j] = d
+            for i in range(j + 1, n):
+                s = G[i, j]
+                for m in range(j):
+                    s -= L[i, m] * L[j, m] * D[m]
+                L[i, j] = s / d
+    return out
+
+
+def has_negative_eigenvalue(blocks: np.ndarray) -> bool:
+    """Whether a symmetric block of ``blocks`` (n, m, m) has a negative eigenvalue: read from the pivots of its
+    :math:`L D L^\\top` (Sylvester's law of inertia), by ``numpy.linalg.eigvalsh`` for the blocks whose pivots
+    cannot tell (a pivot near zero)."""
+    signs = _pivot_signs(np.ascontiguousarray(blocks, dtype=float))
+    if (signs < 0).any():
+        return True
+    unclear = signs == 0
+    return bool(unclear.any() and np.linalg.eigvalsh(blocks[unclear])[:, 0].min() < 0.0)
 
 
 @dataclass

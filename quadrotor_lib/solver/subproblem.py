@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..ocp import OptimalControlProblem
-from .convexify import ActiveSetInertia, Convexified, FixedSet, convexify
+from .convexify import ActiveSetInertia, Convexified, FixedSet, convexify, has_negative_eigenvalue
 from .interface import QPData, QPSolution, QPSolver
 from .kkt_system import determined_rows
 from .linearization import Linearization
@@ -180,7 +180,7 @@ def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
         memory.skip -= 1
     elif kind != "gauss-newton":
         blocks, terminal = _shifted(lin.blocks(problem, kind), problem.cost.terminal_block(), memory.damping)
-        indefinite = bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
+        indefinite = has_negative_eigenvalue(blocks)
         plain = _Candidate(kind, qp.hessian_values(problem, blocks, terminal),
                            blocks=blocks if indefinite else None, terminal=terminal)
         yield plain
