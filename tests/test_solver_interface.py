@@ -170,6 +170,28 @@ def test_screening_solves_again_with_every_row_when_a_step_crosses_a_left_out_ro
     np.testing.assert_allclose(sol.step, full.step, atol=1e-6)
 
 
+@pytest.mark.parametrize("failure", [QPStatus.FAILED, QPStatus.INFEASIBLE])
+def test_a_screened_qp_the_backend_does_not_solve_is_solved_again_with_every_row(monkeypatch, failure):
+    """A failed screened QP goes again to the backend with every row; an infeasible one does not (the full
+    QP has more rows)."""
+    data = _qp(0.05)
+    screened = QpsolversSolver(screening=1e-12)
+    every_row = screened._solve_rows
+
+    def flaky(d, rows, kwargs):
+        if rows.size < d.qp.n_bounds:
+            return QPSolution(failure, "MaxIterations", rows=rows.size, solves=1)
+        return every_row(d, rows, kwargs)
+
+    monkeypatch.setattr(screened, "_solve_rows", flaky)
+    screened.begin()
+    sol = screened.solve(data)
+    if failure is QPStatus.FAILED:
+        assert sol.solved and sol.solves == 2 and sol.rows == data.qp.n_bounds
+    else:
+        assert sol.status is QPStatus.INFEASIBLE and sol.solves == 1
+
+
 @pytest.mark.parametrize("build", [systems.acrobot, systems.unicycle], ids=["acrobot", "unicycle"])
 def test_complex_step_jacobians_match_central_differences(build):
     problem = build()

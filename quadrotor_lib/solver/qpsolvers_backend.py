@@ -16,7 +16,8 @@ a :class:`~quadrotor_lib.solver.status.QPStatus`; a bad option (``ParamError``) 
 
 **Bound screening** (``screening``): only the working set and the rows whose gap is below
 ``screening`` times their scale enter the QP; a step that keeps the left-out rows satisfied solves
-the full QP, and one that crosses them is solved again with every row (``crossed`` says which).
+the full QP, and one that crosses them is solved again with every row (``crossed`` says which), as is a
+screened QP the backend does not solve (an infeasible one is not: the full QP has more rows).
 """
 
 from __future__ import annotations
@@ -85,9 +86,9 @@ class QpsolversSolver(QPSolver):
         rows = np.arange(data.qp.n_bounds) if every else np.flatnonzero(
             data.working_set | (data.gaps <= self.screening * data.qp.bound_scale))
         solution = self._solve_rows(data, rows, kwargs)
-        if solution.solved and rows.size < data.qp.n_bounds:
-            crossed = _crossed(data, rows, solution.step)
-            if crossed.any():
+        if rows.size < data.qp.n_bounds and solution.status is not QPStatus.INFEASIBLE:  # (the full QP is too)
+            crossed = _crossed(data, rows, solution.step) if solution.solved else None
+            if crossed is None or crossed.any():  # a left-out row crossed, or the screened QP not solved
                 self._every_row = True
                 solution = self._solve_rows(data, np.arange(data.qp.n_bounds), kwargs).after(solution)
                 solution.crossed = crossed
