@@ -113,8 +113,19 @@ def test_the_price_rises_while_each_raise_halves_the_violation(van_der_pol):
 
 
 def test_the_phases_share_the_iteration_budget(van_der_pol):
-    result, solve = _recover(van_der_pol, [(0.0, SQPStatus.CONVERGED, 4)], max_iterations=10)
-    assert solve.budgets == [10, 6] and result.iterations == 5
+    """Each price gets a share of what is left for the prices to come; the hard phase gets the rest."""
+    result, solve = _recover(van_der_pol, [(0.0, SQPStatus.CONVERGED, 4)], max_iterations=100)
+    assert solve.budgets == [100 // (elastic.MAX_RAISES + 1), 96] and result.iterations == 5
+    ok = SQPStatus.CONVERGED
+    _, solve = _recover(van_der_pol, [(1.0, ok, 10), (0.4, ok, 10), (0.0, ok, 10)], max_iterations=100)
+    assert solve.budgets == [20, 90 // 4, 80 // 3, 70]
+
+
+def test_a_penalized_solve_that_spends_its_share_still_meets_the_stall_test(van_der_pol):
+    """A penalized solve that cycles spends its share, not the budget: the next price decides."""
+    spent = SQPStatus.MAX_ITERATIONS
+    result, solve = _recover(van_der_pol, [(1.0, spent, 20), (0.9, spent, 20)], max_iterations=100)
+    assert result.status is SQPStatus.QP_INFEASIBLE and result.iterations == 40 and len(solve.prices) == 2
 
 
 def test_a_stalled_violation_ends_infeasible_at_the_least_violating_point(van_der_pol):

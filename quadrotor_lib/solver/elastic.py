@@ -16,8 +16,10 @@ solution is returned). The solve stops ``QP_INFEASIBLE`` at the least violating 
 when a raise does not halve the violation or the raises run out (no feasible point near); a penalized
 solve that fails keeps its status, and a budget that runs out outside the bounds gives
 ``MAX_ITERATIONS`` or ``TIME_LIMIT``: a success status always means a point within the bounds. The
-phases share the options' iteration and time budgets; the result's cost and primal infeasibility are
-the hard problem's (the violation of the bounds included).
+phases share the options' iteration and time budgets: each price gets an equal share of the iterations
+left for the prices still to come (a penalized solve that cycles cannot spend the stall test's budget),
+the hard phase the rest. The result's cost and primal infeasibility are the hard problem's (the
+violation of the bounds included).
 """
 
 from __future__ import annotations
@@ -79,7 +81,7 @@ def recover(problem: OptimalControlProblem, failed: SQPResult, options: SQPOptio
     for _ in range(MAX_RAISES + 1):
         priced = replace(problem, state_bound_penalty=rho)
         soft_qp = soft_qp or OCPQP(priced)
-        budget = _remaining(options, parts, t0)
+        budget = _remaining(options, parts, t0, shares=MAX_RAISES + 1 - len(penalized))
         if budget is None:
             return _out_of_budget(problem, parts, penalized, t0, options)
         soft = solve(priced, parts[-1].states, parts[-1].controls, budget, costate_guess=parts[-1].costates,
@@ -96,10 +98,11 @@ def recover(problem: OptimalControlProblem, failed: SQPResult, options: SQPOptio
             return _combined(problem, parts if hard is None else parts + [hard], penalized[-1], t0, soft.status,
                              f"{soft.message} (the penalized solution, within the bounds"
                              f"{'' if hard is None else ': the hard problem from it ended ' + hard.status.value})")
-        if soft.status in (SQPStatus.MAX_ITERATIONS, SQPStatus.TIME_LIMIT):
+        spent = soft.status in (SQPStatus.MAX_ITERATIONS, SQPStatus.TIME_LIMIT)  # its share, or the whole budget
+        if spent and _remaining(options, parts, t0) is None:
             return _combined(problem, parts, penalized[-1], t0, soft.status,
                              f"{soft.message} in the elastic phase, {reached:.3g} outside the state bounds")
-        if not soft.success:
+        if not (soft.success or spent):
             return _combined(problem, parts, penalized[-1], t0, soft.status, f"{soft.message} in the elastic phase")
         if len(penalized) > 1 and reached > 0.5 * penalized[-2][0]:
             break
@@ -122,13 +125,14 @@ def _out_of_budget(problem: OptimalControlProblem, parts: list[SQPResult], penal
                      f"the {what} ended the elastic phase {penalized[-1][0]:.3g} outside the state bounds")
 
 
-def _remaining(options: SQPOptions, parts: list[SQPResult], t0: float) -> SQPOptions | None:
-    """The options of the next phase: what is left of the iteration and time budgets (None: nothing)."""
+def _remaining(options: SQPOptions, parts: list[SQPResult], t0: float, shares: int = 1) -> SQPOptions | None:
+    """The options of the next phase: what is left of the time budget and a ``shares``-th of what is left of
+    the iteration budget (at least one iteration; None: nothing left)."""
     left = options.max_iterations - sum(p.iterations for p in parts)
     time_left = None if options.max_time is None else options.max_time - (time.perf_counter() - t0)
     if left < 1 or (time_left is not None and time_left <= 0.0):
         return None
-    return replace(options, max_iterations=left, max_time=time_left)
+    return replace(options, max_iterations=max(1, left // shares), max_time=time_left)
 
 
 def _combined(problem: OptimalControlProblem, parts: list[SQPResult], chosen: tuple | None, t0: float,
