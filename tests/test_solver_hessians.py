@@ -59,7 +59,7 @@ def recovery_runs():
 def test_auto_matches_the_hand_written_hessian_on_the_cartpole(recovery_runs):
     exact, auto = recovery_runs["exact"], recovery_runs["auto"]
     assert exact.converged and auto.converged, (exact.message, auto.message)
-    assert {h.hessian for h in auto.history} <= {"finite-difference", "gauss-newton"}
+    assert {h.hessian for h in auto.history} <= {"finite-difference", "gauss-newton", "positive-curvature"}
     assert "finite-difference" in {h.hessian for h in auto.history}
     np.testing.assert_allclose(auto.controls, exact.controls, atol=1e-5)
     assert auto.cost == pytest.approx(exact.cost, rel=1e-9)
@@ -166,6 +166,40 @@ def test_the_pivot_test_of_negative_eigenvalues_agrees_with_eigvalsh():
         assert has_negative_eigenvalue(blocks) == expected, trial
         answers.add(expected)
     assert answers == {True, False}
+
+
+def test_the_positive_curvature_fallback_is_convex_and_keeps_the_positive_part():
+    """Gauss-Newton plus the positive part of the dynamics' curvature: positive semidefinite, at least the
+    Gauss-Newton blocks, and the Lagrangian blocks themselves where their curvature term is positive semidefinite."""
+    from quadrotor_lib.solver.hessian import with_positive_curvature
+
+    rng = np.random.default_rng(5)
+    cost = np.broadcast_to(np.diag([2.0, 0.0, 0.2]), (6, 3, 3)).copy()
+    M = rng.normal(size=(6, 3, 3))
+    curvature = 0.5 * (M + np.swapaxes(M, 1, 2))  # indefinite
+    fallback = with_positive_curvature(cost, cost + curvature)
+    assert np.linalg.eigvalsh(fallback).min() > -1e-12
+    assert np.linalg.eigvalsh(fallback - cost).min() > -1e-12
+    psd = M @ np.swapaxes(M, 1, 2)
+    np.testing.assert_allclose(with_positive_curvature(cost, cost + psd), cost + psd, atol=1e-12)
+
+
+def test_the_fallback_keeps_positive_curvature_only_after_a_full_step():
+    """On the unicycle (whose Lagrangian blocks are indefinite at every knot) the fallback after a full step is
+    ``positive-curvature``; after a short step, or while the Lagrangian is skipped, Gauss-Newton."""
+    from quadrotor_lib import examples
+
+    problem = examples.unicycle()
+    U0 = np.zeros((problem.horizon, problem.nu))
+    result = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(hessian="auto"))
+    assert result.converged
+    kinds = [h.hessian for h in result.history]
+    assert "positive-curvature" in kinds
+    for before, h in zip(result.history[:-1], result.history[1:], strict=True):
+        if h.hessian == "positive-curvature":
+            assert before.step_length == 1.0 and h.hessian_fallback
+        if h.hessian == "gauss-newton" and not before.hessian_fallback:
+            assert before.step_length < 1.0  # a fallback right after a Lagrangian step: a short one
 
 
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():

@@ -33,14 +33,21 @@ added to the dynamics, the second-order condition of that solution;
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
 
 from .kkt_system import KKTMatrix, kkt_positions
 
-__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify", "has_negative_eigenvalue"]
+if TYPE_CHECKING:
+    from .options import SQPOptions
+    from .subproblem import HessianMemory
+
+__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify", "has_negative_eigenvalue", "inertia_correction",
+           "shifted"]
 
 _NO_FIXED = np.zeros(0, dtype=np.intp)
 _FIXED_PENALTY = 1e3  # gamma of a FixedSet, times 1 + max |H_jj|
@@ -143,6 +150,28 @@ def convexify(
         P_all[k] = P
     shift = np.einsum("kji,kjl,kl->ki", AB, P_all[1:], b_dyn)
     return Convexified(out, np.zeros((nx, nx)), P_all, shift)
+
+
+def shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Stage and terminal blocks plus :math:`\\delta I` (the same arrays when :math:`\\delta = 0`)."""
+    if delta == 0.0:
+        return blocks, terminal
+    return blocks + delta * np.eye(blocks.shape[1]), terminal + delta * np.eye(terminal.shape[0])
+
+
+def inertia_correction(trial: Callable[[float], Any], opts: SQPOptions, memory: HessianMemory) -> tuple[float, Any]:
+    """IPOPT's inertia correction: :math:`\\delta` from ``inertia_delta_init`` (or a third of the last one,
+    ``memory.delta``) times ``inertia_delta_growth`` up to ``inertia_delta_max``, until ``trial(delta)`` is
+    truthy; returns ``(delta, trial(delta))`` and keeps ``delta`` in ``memory``, or ``(0, None)`` past the cap."""
+    delta = max(opts.inertia_delta_init, memory.delta / 3.0)
+    while delta <= opts.inertia_delta_max:
+        outcome = trial(delta)
+        if outcome:
+            memory.delta = delta
+            return delta, outcome
+        delta *= opts.inertia_delta_growth
+    memory.delta = 0.0
+    return 0.0, None
 
 
 @dataclass(frozen=True)

@@ -161,7 +161,7 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
             message = (f"no step along the QP step at iteration {it} acceptable to the {test}; "
                        "kept the last accepted point")
             break
-        run.ctx.memory.stepped(alpha, opts, step.hessian != "gauss-newton")
+        run.ctx.memory.stepped(alpha, opts, step.lagrangian)
         point = trial
         if sol.active is not None:
             run.start = sol.active
@@ -246,12 +246,12 @@ def _record(run: _Run, lin: Linearization, step: Step, relaxation: float, earlie
         primal_infeasibility=kkt.primal,
         stationarity=kkt.stationarity, complementarity=kkt.complementarity, kkt_residual=kkt.residual,
         step_norm=np.nan, step_length=0.0, penalty=penalty, qp_status=sol.reason, qp_solves=sol.solves + earlier[0],
-        qp_rows=sol.rows, hessian_fallback=kind != "gauss-newton" and step.hessian == "gauss-newton",
+        qp_rows=sol.rows, hessian_fallback=kind != "gauss-newton" and not step.lagrangian,
         qp_time=sol.time + earlier[1], assembly_time=preparation + step.assembly_time, line_search_time=0.0,
         hessian=step.hessian, inertia_delta=step.delta, convexified=step.convexified, dual_scale=kkt.dual_scale,
         complementarity_scale=kkt.complementarity_scale, qp_warnings=sol.warnings,
         kkt_solves=sol.kkt_solves + earlier[2], active_set=sol.solved and sol.method == "active-set",
-        damping=run.ctx.memory.damping if step.hessian != "gauss-newton" else 0.0, relaxation=relaxation,
+        damping=run.ctx.memory.damping if step.lagrangian else 0.0, relaxation=relaxation,
     )
 
 

@@ -9,7 +9,9 @@ multipliers :math:`\lambda_{k+1}`, the Lagrangian Hessian is block diagonal by s
           - \nabla^2_{(x,u)} \big(\lambda_{k+1}^\top F\big)(x_k, u_k),
     \qquad H_N = 2 Q_N,
 
-and the Gauss-Newton Hessian keeps the first (cost) term only.
+and the Gauss-Newton Hessian keeps the first (cost) term only; :func:`with_positive_curvature` adds to it
+the positive part of the second (``"positive-curvature"``, a fallback of
+:mod:`~quadrotor_lib.solver.subproblem`).
 
 **Finite differences** (``hessian="finite-difference"``, what ``"auto"`` uses without a
 ``dynamics_hessian``). The second term is the Jacobian of
@@ -37,9 +39,10 @@ import numpy as np
 from ..ocp import OptimalControlProblem
 from .errors import InvalidOptionError
 
-__all__ = ["cost_blocks", "lagrangian_blocks", "resolve_hessian"]
+__all__ = ["FALLBACKS", "cost_blocks", "lagrangian_blocks", "resolve_hessian", "with_positive_curvature"]
 
 _FD_STEP = 1e-5  # relative step of the Hessian differences (see the module docstring)
+FALLBACKS = ("gauss-newton", "positive-curvature")  # the convex Hessians that stand in for a failed Lagrangian
 
 
 def resolve_hessian(requested: str, problem: OptimalControlProblem) -> str:
@@ -57,6 +60,14 @@ def resolve_hessian(requested: str, problem: OptimalControlProblem) -> str:
 def cost_blocks(problem: OptimalControlProblem) -> np.ndarray:
     """Gauss-Newton stage blocks (N, nx+nu, nx+nu): :math:`\\mathrm{blkdiag}(2Q, 2R)` at every stage."""
     return problem.cost.stage_blocks()
+
+
+def with_positive_curvature(cost: np.ndarray, lagrangian: np.ndarray) -> np.ndarray:
+    r"""The Gauss-Newton blocks ``cost`` plus the positive part of the dynamics' curvature, :math:`\nabla^2 J_k +
+    [H_k - \nabla^2 J_k]_+` with :math:`H_k` the ``lagrangian`` blocks and :math:`[M]_+` the eigenvalues of
+    :math:`M` clipped at zero: positive semidefinite like Gauss-Newton, and curved at least as much."""
+    w, V = np.linalg.eigh(lagrangian - cost)
+    return cost + (V * np.maximum(w, 0.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
 
 
 def _multiplier_gradient(A: np.ndarray, B: np.ndarray, lam: np.ndarray) -> np.ndarray:

@@ -43,9 +43,11 @@ class SQPIteration:
     active_set : bool
         True when the accepted step came from the active-set path (no backend call).
     hessian : str
-        Hessian of the accepted step: ``"exact"``, ``"finite-difference"`` or ``"gauss-newton"``.
+        Hessian of the accepted step: ``"exact"``, ``"finite-difference"``, ``"gauss-newton"`` or
+        ``"positive-curvature"`` (Gauss-Newton plus the positive part of the dynamics' curvature).
     hessian_fallback : bool
-        True when the Lagrangian Hessian was asked for but the Gauss-Newton one was used.
+        True when the Lagrangian Hessian was asked for but a fallback (Gauss-Newton or
+        positive-curvature, :mod:`~quadrotor_lib.solver.subproblem`) was used.
     inertia_delta : float
         Regularization :math:`\delta` of the accepted step's Hessian :math:`H + \delta I`
         (0 when none was needed).

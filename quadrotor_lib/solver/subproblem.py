@@ -17,9 +17,13 @@ convex where it matters. The candidates, in order, until one gives an accepted s
    corrected multipliers are non-negative (a KKT point of the plain QP);
 3. the convexified QP (:mod:`~quadrotor_lib.solver.convexify`: same step, positive semidefinite
    blocks), after the same inertia correction on the dynamics alone where needed;
-4. the Gauss-Newton Hessian :math:`\nabla^2 J` (convex by construction). When the correction exceeds
-   its cap, the Lagrangian Hessian is skipped for the next 1, 2, 4, ... iterations, at most ``MAX_SKIP``
-   (so that superlinear convergence resumes within that many iterations of the Lagrangian passing again).
+4. a convex fallback: when the multipliers are the last QP's own (the last step was full) the Gauss-Newton
+   Hessian plus the positive part of the dynamics' curvature (``"positive-curvature"``,
+   :func:`~quadrotor_lib.solver.hessian.with_positive_curvature`), otherwise the Gauss-Newton Hessian
+   :math:`\nabla^2 J` alone (a blend of multipliers after a short step is no curvature estimate to keep).
+   When the correction exceeds its cap, the Lagrangian Hessian is skipped (Gauss-Newton) for the next 1, 2,
+   4, ... iterations, at most ``MAX_SKIP`` (so that superlinear convergence resumes within that many
+   iterations of the Lagrangian passing again).
 
 **Damping**: after a step shorter than 1/5 a Levenberg-Marquardt term :math:`\mu I` is added to the
 Lagrangian Hessian, from ``damping_init`` and growing by ``inertia_delta_growth`` while steps stay
@@ -37,7 +41,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..ocp import OptimalControlProblem
-from .convexify import ActiveSetInertia, Convexified, FixedSet, convexify, has_negative_eigenvalue
+from .convexify import (
+    ActiveSetInertia,
+    Convexified,
+    FixedSet,
+    convexify,
+    has_negative_eigenvalue,
+    inertia_correction,
+    shifted,
+)
+from .hessian import FALLBACKS, with_positive_curvature
 from .interface import QPData, QPSolution, QPSolver
 from .kkt_system import determined_rows
 from .linearization import Linearization
@@ -62,9 +75,11 @@ class HessianMemory:
     skip: int = 0  # iterations left that go straight to Gauss-Newton
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction (up to MAX_SKIP)
     damping: float = 0.0  # Levenberg-Marquardt term on a Lagrangian Hessian
+    full_step: bool = True  # the last step was full: the multipliers are its QP's
 
     def stepped(self, alpha: float, opts: SQPOptions, lagrangian: bool) -> None:
         """Adapt :attr:`damping` to the step length ``alpha`` of a ``lagrangian`` step (module docstring)."""
+        self.full_step = alpha == 1.0
         if opts.damping_init == 0.0 or not lagrangian:
             return
         if alpha < _SHORT_STEP:
@@ -109,6 +124,11 @@ class Step:
     def ok(self) -> bool:
         return self.solution.solved
 
+    @property
+    def lagrangian(self) -> bool:
+        """Whether the step's Hessian is the Lagrangian one (not a fallback)."""
+        return self.hessian not in FALLBACKS
+
 
 @dataclass
 class _Candidate:
@@ -127,28 +147,6 @@ class _Candidate:
         if self.inertia is None:
             self.inertia = ActiveSetInertia(self.blocks, self.terminal, A, B)
         return self.inertia
-
-
-def _shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Stage and terminal blocks plus :math:`\\delta I` (the same arrays when :math:`\\delta = 0`)."""
-    if delta == 0.0:
-        return blocks, terminal
-    return blocks + delta * np.eye(blocks.shape[1]), terminal + delta * np.eye(terminal.shape[0])
-
-
-def _correction(trial, opts: SQPOptions, memory: HessianMemory):
-    """IPOPT's sequence: :math:`\\delta` from ``inertia_delta_init`` (or a third of the last one) times
-    ``inertia_delta_growth`` up to ``inertia_delta_max``, until ``trial(delta)`` is truthy; returns
-    ``(delta, trial(delta))``, or ``(0, None)`` past the cap."""
-    delta = max(opts.inertia_delta_init, memory.delta / 3.0)
-    while delta <= opts.inertia_delta_max:
-        outcome = trial(delta)
-        if outcome:
-            memory.delta = delta
-            return delta, outcome
-        delta *= opts.inertia_delta_growth
-    memory.delta = 0.0
-    return 0.0, None
 
 
 def _fixed_set(lin: Linearization, ctx: SubproblemContext, plain: _Candidate, b_dyn: np.ndarray,
@@ -174,12 +172,14 @@ def _fixed_set(lin: Linearization, ctx: SubproblemContext, plain: _Candidate, b_
 def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
                 working_set: np.ndarray) -> Iterator[_Candidate]:
     """The Hessians to try, in order: plain Lagrangian, (with a global method alone) fixed-set convexified,
-    convexified (with inertia correction), Gauss-Newton."""
+    convexified (with inertia correction), the convex fallback."""
     problem, qp, memory, kind = ctx.problem, ctx.qp, ctx.memory, ctx.kind
+    lagrangian = None
     if kind != "gauss-newton" and memory.lagrangian_skipped:
         memory.skip -= 1
     elif kind != "gauss-newton":
-        blocks, terminal = _shifted(lin.blocks(problem, kind), problem.cost.terminal_block(), memory.damping)
+        lagrangian = lin.blocks(problem, kind)
+        blocks, terminal = shifted(lagrangian, problem.cost.terminal_block(), memory.damping)
         indefinite = has_negative_eigenvalue(blocks)
         plain = _Candidate(kind, qp.hessian_values(problem, blocks, terminal),
                            blocks=blocks if indefinite else None, terminal=terminal)
@@ -193,11 +193,11 @@ def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
 
             def trial(dl: float) -> Convexified | None:
                 # the pivot test first (one factorization); the convexifying sweep only where it passes
-                return convexify(*_shifted(blocks, terminal, dl), lin.A, lin.B, b_dyn) if test.positive(dl) else None
+                return convexify(*shifted(blocks, terminal, dl), lin.A, lin.B, b_dyn) if test.positive(dl) else None
 
             convex, delta = trial(0.0), 0.0
             if convex is None:  # inertia correction: H + delta I, delta growing geometrically
-                delta, convex = _correction(trial, ctx.opts, memory)
+                delta, convex = inertia_correction(trial, ctx.opts, memory)
             else:
                 memory.delta = 0.0
             if convex is None:
@@ -205,7 +205,11 @@ def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
             else:
                 yield _Candidate(kind, qp.hessian_values(problem, convex.blocks, terminal=convex.terminal),
                                  qp.stage_vector(convex.gradient_shift), convex, delta)
-    yield _Candidate("gauss-newton", qp.hessian_values(problem, lin.blocks(problem, "gauss-newton")))
+    cost = lin.blocks(problem, "gauss-newton")
+    if lagrangian is None or not memory.full_step:
+        yield _Candidate("gauss-newton", qp.hessian_values(problem, cost))
+    else:
+        yield _Candidate("positive-curvature", qp.hessian_values(problem, with_positive_curvature(cost, lagrangian)))
 
 
 def _set_inertia(cand: _Candidate, lin: Linearization, qp: OCPQP, guess: QPSolution) -> ActiveSetInertia:
@@ -226,9 +230,9 @@ def _local(cand: _Candidate, data: QPData, lin: Linearization, ctx: SubproblemCo
         return guess, cand, True
     reason = ("active set converged (rejected: reduced Hessian indefinite on its active set)" if guess.solved
               else "active set not settled on the indefinite QP")
-    delta, passed = _correction(test.positive, ctx.opts, ctx.memory)
+    delta, passed = inertia_correction(test.positive, ctx.opts, ctx.memory)
     if passed:
-        blocks, terminal = _shifted(cand.blocks, cand.terminal, delta)
+        blocks, terminal = shifted(cand.blocks, cand.terminal, delta)
         corrected = _Candidate(cand.hessian, ctx.qp.hessian_values(ctx.problem, blocks, terminal), delta=delta,
                                blocks=blocks, terminal=terminal, inertia=cand.inertia.shifted(delta))
         second = local.solve(replace(data, hessian=corrected.values, working_set=guess.active,
@@ -271,7 +275,7 @@ def solve_subproblem(lin: Linearization, ctx: SubproblemContext, defects: np.nda
     tally = QPSolution(QPStatus.FAILED, "not solved")
     for cand in _candidates(lin, ctx, -defects[1:], working_set):
         q = lin.gradient if cand.q_shift is None else lin.gradient + cand.q_shift
-        plain = cand.hessian != "gauss-newton" and cand.convex is None
+        plain = cand.hessian not in FALLBACKS and cand.convex is None
         data = QPData(ctx.qp, cand.values, lin.C, q, b, lin.gaps, lin.rho, working_set,
                       curvature_threshold=ctx.opts.curvature_threshold if plain else None,
                       kkt_residual=lin.kkt.residual, time_limit=time_limit)
