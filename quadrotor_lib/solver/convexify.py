@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from .kkt_system import KKTMatrix, kkt_positions
+from .riccati import ldl
 
 if TYPE_CHECKING:
     from .options import SQPOptions
@@ -57,30 +58,13 @@ _CLEAR_PIVOT = 1e-8  # an LDL pivot within this share of its diagonal entry leav
 
 @njit(cache=True)
 def _pivot_signs(blocks: np.ndarray) -> np.ndarray:
-    """Per block: 1 when its :math:`L D L^\\top` (no pivoting) has positive pivots only, -1 at the first clearly
-    negative pivot (the leading minors' sign change: a negative eigenvalue), 0 at a pivot too small to tell."""
-    n_blocks, n = blocks.shape[0], blocks.shape[1]
-    out = np.ones(n_blocks, dtype=np.int8)
-    L = np.empty((n, n))
-    D = np.empty(n)
-    for b in range(n_blocks):
-        G = blocks[b]
-        for j in range(n):
-            d = G[j, j]
-            for m in range(j):
-                d -= L[j, m] * L[j, m] * D[m]
-            if abs(d) <= _CLEAR_PIVOT * (1.0 + abs(G[j, j])):
-                out[b] = 0
-                break
-            if d < 0.0:
-                out[b] = -1
-                break
-            D[j] = d
-            for i in range(j + 1, n):
-                s = G[i, j]
-                for m in range(j):
-                    s -= L[i, m] * L[j, m] * D[m]
-                L[i, j] = s / d
+    """Per block: the number of negative pivots of its :math:`L D L^\\top` (no pivoting; by Sylvester's law of
+    inertia, of negative eigenvalues), or -1 at a pivot within ``_CLEAR_PIVOT`` of zero (too small to tell)."""
+    n = blocks.shape[1]
+    out = np.empty(blocks.shape[0], dtype=np.int64)
+    L, D = np.empty((n, n)), np.empty(n)
+    for b in range(blocks.shape[0]):
+        out[b] = ldl(blocks[b], L, D, _CLEAR_PIVOT)
     return out
 
 
@@ -88,10 +72,10 @@ def has_negative_eigenvalue(blocks: np.ndarray) -> bool:
     """Whether a symmetric block of ``blocks`` (n, m, m) has a negative eigenvalue: read from the pivots of its
     :math:`L D L^\\top` (Sylvester's law of inertia), by ``numpy.linalg.eigvalsh`` for the blocks whose pivots
     cannot tell (a pivot near zero)."""
-    signs = _pivot_signs(np.ascontiguousarray(blocks, dtype=float))
-    if (signs < 0).any():
+    negative = _pivot_signs(np.ascontiguousarray(blocks, dtype=float))
+    if (negative > 0).any():
         return True
-    unclear = signs == 0
+    unclear = negative < 0
     return bool(unclear.any() and np.linalg.eigvalsh(blocks[unclear])[:, 0].min() < 0.0)
 
 

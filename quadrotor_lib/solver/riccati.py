@@ -27,20 +27,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["add_diagonal", "factor", "matvec", "penalty_solve", "solve", "solve_kkt"]
+__all__ = ["add_diagonal", "factor", "ldl", "matvec", "penalty_solve", "solve", "solve_kkt"]
 
 
 @njit(cache=True)
-def _ldl(G: np.ndarray, L: np.ndarray, D: np.ndarray) -> int:
+def ldl(G: np.ndarray, L: np.ndarray, D: np.ndarray, tol: float = 1e-13) -> int:
     """:math:`G = L D L^\\top` (unit lower :math:`L`, in place into ``L`` and ``D``); returns the number of
-    negative pivots, or -1 when a pivot vanishes (to 1e-13 of its diagonal entry)."""
+    negative pivots, or -1 when a pivot vanishes (to ``tol`` of its diagonal entry)."""
     n = G.shape[0]
     negative = 0
     for j in range(n):
         d = G[j, j]
         for m in range(j):
             d -= L[j, m] * L[j, m] * D[m]
-        if abs(d) <= 1e-13 * (1.0 + abs(G[j, j])):
+        if abs(d) <= tol * (1.0 + abs(G[j, j])):
             return -1
         D[j] = d
         if d < 0.0:
@@ -112,7 +112,7 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
                 for m in range(nx):
                     s += Bk[m, i] * PA[m, j]
                 S[k, i, j] = s
-        count = _ldl(G, L[k], D[k])
+        count = ldl(G, L[k], D[k])
         if count < 0:
             return (P, S, L, D), -1
         negative += count
