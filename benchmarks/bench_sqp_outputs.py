@@ -99,7 +99,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
             r = find(rows, "sqp", N, "clarabel", hess)
             h_rows.append([N, hess, r["iterations"], r["qp_solves"], r["kkt_solves"], r["hessian_fallbacks"],
                            bc.fmt(r["time_ms"]), status_text(r), bc.fmt(r["cost"], 7)])
-    md += [bc.markdown_table(["N", "Hessian", "iterations", "backend QPs", "KKT solves", "GN fallbacks", "time [ms]",
+    md += [bc.markdown_table(["N", "Hessian", "iterations", "backend QPs", "KKT solves", "fallbacks", "time [ms]",
                               "status", "cost"], h_rows), ""]
     if jac_rows:
         md += ["## Systems without a hand-written Hessian", "",
@@ -111,7 +111,8 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
                "the hand-written Hessian too (where the system has one); *ms / it.*: time per iteration; "
                "IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
-               "iterations with H + delta I; *GN fallbacks*: iterations that used Gauss-Newton instead. Median "
+               "iterations with H + delta I; *fallbacks*: iterations that used a convex fallback instead (Gauss-Newton, "
+               "or after a full step Gauss-Newton plus the positive part of the dynamics' curvature). Median "
                f"of {data['jacobian_reps']} interleaved rounds; *per-round x IPOPT*: the quartiles of the ratio "
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]

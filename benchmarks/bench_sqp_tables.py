@@ -87,7 +87,7 @@ _JAC_COLUMNS = {
     "time": bc.Column("time [ms]", "time_ms"),
     "per_it": bc.Column("ms / it.", lambda r: r["time_ms"] / max(r["iterations"], 1)),
     "ratio": bc.Column("x IPOPT", "time_over_ipopt"),
-    "fallbacks": bc.Column("GN fallbacks", _ROW, text=lambda r: str(r.get("hessian_fallbacks", "")),
+    "fallbacks": bc.Column("fallbacks", _ROW, text=lambda r: str(r.get("hessian_fallbacks", "")),
                            tex=lambda r: str(r.get("hessian_fallbacks", "--")) if r["solver"] != "ipopt" else "--"),
     "cost": bc.Column("cost", _ROW, text=lambda r: bc.fmt(r["cost"], 7),
                       tex=lambda r: bc.tex_num(r["cost"], 7) + ("" if r["converged"] else " (not converged)")),
@@ -105,7 +105,7 @@ JACOBIAN_TABLE = bc.Table(
        bc.Column("status", status_text, text=str), _JAC_COLUMNS["cost"],
        bc.Column("max abs(u - u_IPOPT)", "max_du_ipopt", text=_fmt2)],
     tex_columns=[_JAC_COLUMNS[k] for k in ("name", "iterations", "time", "per_it", "ratio", "fallbacks", "cost")],
-    tex_header=[["Solver", "Iter.", "Time", "Per it.", "Time", "GN", "Cost"],
+    tex_header=[["Solver", "Iter.", "Time", "Per it.", "Time", "Fallb.", "Cost"],
                 ["", "", "[ms]", "[ms]", "/\\,IPOPT", "iter.", ""]],
     tabcolsep="4pt",
 )
