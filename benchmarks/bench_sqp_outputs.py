@@ -111,8 +111,9 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                "Jacobians only (auto: forward differences of the Jacobians for the Lagrangian Hessian), *exact* "
                "the hand-written Hessian too (where the system has one); *ms / it.*: time per iteration; "
                "IPOPT (tol 1e-8) the CasADi copy of the dynamics. *Inertia corr.*: "
-               "iterations with H + delta I; *fallbacks*: iterations that used a convex fallback instead (Gauss-Newton, "
-               "or after a full step Gauss-Newton plus the positive part of the dynamics' curvature). Median "
+               "iterations with H + delta I; *fallbacks*: iterations that used a convex fallback instead "
+               "(Gauss-Newton, or after a full step Gauss-Newton plus the positive part of the dynamics' "
+               "curvature). Median "
                f"of {data['jacobian_reps']} interleaved rounds; *per-round x IPOPT*: the quartiles of the ratio "
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]
