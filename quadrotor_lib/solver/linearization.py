@@ -13,6 +13,7 @@ bound gaps and the KKT measures of :mod:`~quadrotor_lib.solver.kkt` with the dua
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,9 +36,9 @@ class Point:
     cost: float
     violation: np.ndarray  # of the hard bound rows
 
-    @property
+    @cached_property
     def theta(self) -> float:
-        """:math:`\\theta(w)`: L1 norm of the dynamics defects and of the hard-bound violation."""
+        """:math:`\\theta(w)`: L1 norm of the dynamics defects and of the hard-bound violation (computed once)."""
         return float(np.abs(self.defects).sum() + self.violation.sum())
 
     def merit(self, penalty: float) -> float:
