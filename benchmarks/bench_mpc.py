@@ -14,7 +14,8 @@ Run from the repository root::
    the first step does not carry import or cache costs. Solve time is the wall time of the
    whole controller call. The run is flown ``ROUNDS`` times, round-robin over the controllers,
    so that a burst of load on the shared machine hits every controller alike; each row is the
-   round whose median step time is the median of its rounds (the spread is in the CSV).
+   round whose median step time is the median of its rounds, with each step's time the least of
+   its repetitions (the spread of the rounds' medians is in the CSV).
 
 The many-seed studies are in :mod:`bench_robustness`.
 """
@@ -189,14 +190,10 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
     m = loop_metrics(z, reference_states[: STEPS + 1])
     return {
         "key": entry["key"], "label": entry["label"], "main": entry["main"], "own_plan": bool(entry.get("own_plan")),
-        "median_ms": 1e3 * float(np.median(times)),
-        "p99_ms": 1e3 * float(np.percentile(times, 99)),
-        "max_ms": 1e3 * float(times.max()),
-        "mean_ms": 1e3 * float(times.mean()),
+        **_step_times(times),
         "prep_median_ms": 1e3 * float(np.median(prep)),
         "feedback_median_ms": 1e3 * float(np.median(feed)),
         "feedback_p99_ms": 1e3 * float(np.percentile(feed, 99)),
-        "steps_over_period": int((times > QuadrotorParams().dt).sum()),
         "equality_only_share": no_rows,
         "backend_step_share": backend_share,
         "mean_kkt_solves": mean_kkt,
@@ -210,8 +207,15 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "min_altitude": m.min_altitude,
         "u_min": float(u.min()), "u_max": float(u.max()),
         "wall_s": wall,
-        "times": times, "u": u, "z": z,
+        "u": u, "z": z,
     }
+
+
+def _step_times(times: np.ndarray) -> dict:
+    """The statistics of the per-step solve times ``times`` (s)."""
+    return {"median_ms": 1e3 * float(np.median(times)), "p99_ms": 1e3 * float(np.percentile(times, 99)),
+            "max_ms": 1e3 * float(times.max()), "mean_ms": 1e3 * float(times.mean()),
+            "steps_over_period": int((times > QuadrotorParams().dt).sum()), "times": times}
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -232,10 +236,13 @@ def summary(runs: list[dict], out: Path) -> str:
 
 
 def median_round(rounds: list[dict]) -> dict:
-    """The round whose median step time is the median of the rounds, with every round's median step time."""
+    """The round whose median step time is the median of the rounds, with each step's time the least of its
+    repetitions over the rounds (the timeit convention: the closed loops repeat the same steps, so a burst of load
+    in one round does not count; a time-budgeted SQP's steps may differ between rounds), and every round's own
+    median step time."""
     chosen = dict(sorted(rounds, key=lambda r: r["median_ms"])[len(rounds) // 2])
-    chosen["rounds"] = len(rounds)
     chosen["median_ms_rounds"] = " ".join(f"{r['median_ms']:.3f}" for r in rounds)
+    chosen.update(_step_times(np.min([r["times"] for r in rounds], axis=0)), rounds=len(rounds))
     return chosen
 
 

@@ -133,7 +133,8 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         f"{by['rti_clarabel']['median_ms'] / by['ipopt_warm']['median_ms']:.3g}).", "",
         f"Plan: Part-1 SQP, {plan_info['iterations']} iterations, {plan_info['status']}.", "",
         f"Each run was flown {runs[0]['rounds']} times, round-robin over the controllers; every row is the round whose "
-        "median step time is the median of its rounds (all rounds' medians: column `median_ms_rounds` of the CSV).",
+        "median step time is the median of its rounds, each step's time the least of its repetitions over the rounds "
+        "(the closed loops repeat the same steps; all rounds' own medians: column `median_ms_rounds` of the CSV).",
         "",
         "Per-step times: `mpc_solve_times.csv` (ms), figure `mpc_solve_times.pdf`/`.png`.", "",
         "## Machine", "", bc.machine_markdown(info), "",
@@ -179,7 +180,7 @@ def plot_times(series: dict, out: Path) -> None:
 
 def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
     by = {r["key"]: r for r in runs}
-    macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt)}
+    macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt), "MpcRounds": str(runs[0]["rounds"])}
     for key, prefix in (("rti_clarabel", "Rti"), ("sqp_clarabel", "SqpMpc"), ("ipopt", "IpoptMpc"),
                         ("ipopt_warm", "IpoptMpcWarm"), ("rti_osqp", "OsqpRti"), ("rti_piqp", "PiqpRti"),
                         ("rti_proxqp", "ProxqpRti"), ("rti_bonus", "BonusRti"),
