@@ -121,6 +121,13 @@ def test_the_phases_share_the_iteration_budget(van_der_pol):
     assert solve.budgets == [20, 90 // 4, 80 // 3, 70]
 
 
+def test_below_the_least_share_the_phase_gets_the_whole_budget(van_der_pol):
+    """With too few iterations for a share of MIN_SHARE, a spent penalized solve is no evidence of infeasibility."""
+    spent = SQPStatus.MAX_ITERATIONS
+    result, solve = _recover(van_der_pol, [(1.0, spent, 4)], max_iterations=4)
+    assert solve.budgets == [4] and result.status is SQPStatus.MAX_ITERATIONS
+
+
 def test_a_penalized_solve_that_spends_its_share_still_meets_the_stall_test(van_der_pol):
     """A penalized solve that cycles spends its share, not the budget: the next price decides."""
     spent = SQPStatus.MAX_ITERATIONS

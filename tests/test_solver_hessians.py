@@ -150,7 +150,8 @@ def test_active_set_inertia_matches_the_dense_reduced_hessian():
 
 def test_the_pivot_test_of_negative_eigenvalues_agrees_with_eigvalsh():
     """``has_negative_eigenvalue`` (LDL pivots, eigenvalues only where a pivot is near zero) answers as
-    ``eigvalsh`` does on definite, indefinite, singular semidefinite and badly scaled blocks."""
+    ``eigvalsh`` does on definite, indefinite, singular semidefinite and badly scaled blocks, wherever the smallest
+    eigenvalue is not within rounding of zero."""
     from quadrotor_lib.solver.convexify import has_negative_eigenvalue
 
     rng = np.random.default_rng(11)
@@ -162,8 +163,14 @@ def test_the_pivot_test_of_negative_eigenvalues_agrees_with_eigvalsh():
         if trial % 4 == 3:
             blocks *= rng.uniform(1e-6, 1e6)
             blocks[:, 0, :] = blocks[:, :, 0] = 0.0
-        expected = bool(np.linalg.eigvalsh(blocks)[:, 0].min() < 0.0)
-        assert has_negative_eigenvalue(blocks) == expected, trial
+        if trial % 8 == 2:  # badly scaled: a diagonal congruence keeps the inertia
+            scale = 10.0 ** rng.uniform(-4, 4, size=(k, n))
+            blocks = scale[:, :, None] * blocks * scale[:, None, :]
+        eigenvalues = np.linalg.eigvalsh(blocks)
+        rounding = 1e-13 * np.abs(eigenvalues).max(initial=1.0)
+        expected = bool(eigenvalues[:, 0].min() < 0.0)
+        if abs(eigenvalues[:, 0].min()) > rounding:  # eigvalsh's own sign is rounding noise within this
+            assert has_negative_eigenvalue(blocks) == expected, trial
         answers.add(expected)
     assert answers == {True, False}
 
@@ -182,11 +189,12 @@ def test_the_positive_curvature_fallback_is_convex_and_keeps_the_positive_part()
     assert np.linalg.eigvalsh(fallback - cost).min() > -1e-12
     psd = M @ np.swapaxes(M, 1, 2)
     np.testing.assert_allclose(with_positive_curvature(cost, cost + psd), cost + psd, atol=1e-12)
+    np.testing.assert_allclose(with_positive_curvature(cost, cost - psd), cost, atol=1e-12)  # clipped, not mirrored
 
 
 def test_the_fallback_keeps_positive_curvature_only_after_a_full_step():
     """On the unicycle (whose Lagrangian blocks are indefinite at every knot) the fallback after a full step is
-    ``positive-curvature``; after a short step, or while the Lagrangian is skipped, Gauss-Newton."""
+    ``positive-curvature``, after a short step Gauss-Newton."""
     from quadrotor_lib import examples
 
     problem = examples.unicycle()
@@ -198,8 +206,8 @@ def test_the_fallback_keeps_positive_curvature_only_after_a_full_step():
     for before, h in zip(result.history[:-1], result.history[1:], strict=True):
         if h.hessian == "positive-curvature":
             assert before.step_length == 1.0 and h.hessian_fallback
-        if h.hessian == "gauss-newton" and not before.hessian_fallback:
-            assert before.step_length < 1.0  # a fallback right after a Lagrangian step: a short one
+        if h.hessian_fallback and before.step_length < 1.0:
+            assert h.hessian == "gauss-newton"
 
 
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():

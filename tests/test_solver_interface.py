@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -170,10 +171,10 @@ def test_screening_solves_again_with_every_row_when_a_step_crosses_a_left_out_ro
     np.testing.assert_allclose(sol.step, full.step, atol=1e-6)
 
 
-@pytest.mark.parametrize("failure", [QPStatus.FAILED, QPStatus.INFEASIBLE])
+@pytest.mark.parametrize("failure", [QPStatus.FAILED, QPStatus.INFEASIBLE, QPStatus.REJECTED])
 def test_a_screened_qp_the_backend_does_not_solve_is_solved_again_with_every_row(monkeypatch, failure):
     """A failed screened QP goes again to the backend with every row; an infeasible one does not (the full
-    QP has more rows)."""
+    QP has more rows), nor a rejected one (the same Hessian would be rejected again)."""
     data = _qp(0.05)
     screened = QpsolversSolver(screening=1e-12)
     every_row = screened._solve_rows
@@ -187,9 +188,31 @@ def test_a_screened_qp_the_backend_does_not_solve_is_solved_again_with_every_row
     screened.begin()
     sol = screened.solve(data)
     if failure is QPStatus.FAILED:
-        assert sol.solved and sol.solves == 2 and sol.rows == data.qp.n_bounds
+        assert sol.solved and sol.solves == 2 and sol.rows == data.qp.n_bounds and sol.crossed is None
     else:
-        assert sol.status is QPStatus.INFEASIBLE and sol.solves == 1
+        assert sol.status is failure and sol.solves == 1
+
+
+def test_the_every_row_solve_after_a_screened_one_gets_what_is_left_of_the_time_limit(monkeypatch):
+    data = replace(_qp(0.05), time_limit=0.5)
+    screened = QpsolversSolver(screening=1e-12)
+    every_row, limits = screened._solve_rows, []
+
+    def slow(d, rows, kwargs):
+        limits.append(kwargs["time_limit"])
+        if rows.size < d.qp.n_bounds:
+            time.sleep(0.1)
+            return QPSolution(QPStatus.FAILED, "MaxIterations", rows=rows.size, solves=1)
+        return every_row(d, rows, kwargs)
+
+    monkeypatch.setattr(screened, "_solve_rows", slow)
+    screened.begin()
+    assert screened.solve(data).solved
+    assert limits[0] == 0.5 and limits[1] <= 0.4
+    data = replace(data, time_limit=0.05)  # the screened solve spent it all: no second solve
+    limits.clear()
+    screened.begin()
+    assert screened.solve(data).status is QPStatus.FAILED and len(limits) == 1
 
 
 @pytest.mark.parametrize("build", [systems.acrobot, systems.unicycle], ids=["acrobot", "unicycle"])

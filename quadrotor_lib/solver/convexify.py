@@ -71,8 +71,10 @@ def _pivot_signs(blocks: np.ndarray) -> np.ndarray:
 def has_negative_eigenvalue(blocks: np.ndarray) -> bool:
     """Whether a symmetric block of ``blocks`` (n, m, m) has a negative eigenvalue: read from the pivots of its
     :math:`L D L^\\top` (Sylvester's law of inertia), by ``numpy.linalg.eigvalsh`` for the blocks whose pivots
-    cannot tell (a pivot near zero)."""
-    negative = _pivot_signs(np.ascontiguousarray(blocks, dtype=float))
+    cannot tell (a pivot near zero). Where the two differ, ``eigvalsh``'s answer is an eigenvalue within rounding
+    of zero."""
+    blocks = np.ascontiguousarray(blocks, dtype=float)
+    negative = _pivot_signs(blocks)
     if (negative > 0).any():
         return True
     unclear = negative < 0

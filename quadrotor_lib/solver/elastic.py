@@ -17,9 +17,9 @@ when a raise does not halve the violation or the raises run out (no feasible poi
 solve that fails keeps its status, and a budget that runs out outside the bounds gives
 ``MAX_ITERATIONS`` or ``TIME_LIMIT``: a success status always means a point within the bounds. The
 phases share the options' iteration and time budgets: each price gets an equal share of the iterations
-left for the prices still to come (a penalized solve that cycles cannot spend the stall test's budget),
-the hard phase the rest. The result's cost and primal infeasibility are the hard problem's (the
-violation of the bounds included).
+left for the prices still to come (a penalized solve that cycles cannot spend the stall test's budget;
+all that is left when a share would be below ``MIN_SHARE``), the hard phase the rest. The result's cost
+and primal infeasibility are the hard problem's (the violation of the bounds included).
 """
 
 from __future__ import annotations
@@ -36,10 +36,11 @@ from .qp import OCPQP
 from .results import SQPResult
 from .status import SQPStatus
 
-__all__ = ["MAX_RAISES", "RAISE", "applies", "recover"]
+__all__ = ["MAX_RAISES", "MIN_SHARE", "RAISE", "applies", "recover"]
 
 RAISE = 10.0  # factor of each raise of the price
 MAX_RAISES = 4  # raises of the price before the violation counts as the problem's
+MIN_SHARE = 10  # fewer iterations a price are no evidence for the stall test: the phase then gets all that is left
 
 
 def applies(problem: OptimalControlProblem, result: SQPResult) -> bool:
@@ -127,12 +128,13 @@ def _out_of_budget(problem: OptimalControlProblem, parts: list[SQPResult], penal
 
 def _remaining(options: SQPOptions, parts: list[SQPResult], t0: float, shares: int = 1) -> SQPOptions | None:
     """The options of the next phase: what is left of the time budget and a ``shares``-th of what is left of
-    the iteration budget (at least one iteration; None: nothing left)."""
+    the iteration budget (all of it when a share would be below ``MIN_SHARE``; None: nothing left)."""
     left = options.max_iterations - sum(p.iterations for p in parts)
     time_left = None if options.max_time is None else options.max_time - (time.perf_counter() - t0)
     if left < 1 or (time_left is not None and time_left <= 0.0):
         return None
-    return replace(options, max_iterations=max(1, left // shares), max_time=time_left)
+    share = left // shares if left // shares >= MIN_SHARE else left
+    return replace(options, max_iterations=share, max_time=time_left)
 
 
 def _combined(problem: OptimalControlProblem, parts: list[SQPResult], chosen: tuple | None, t0: float,

@@ -109,8 +109,9 @@ class SQPOptions:
         :math:`H + \delta I` with :math:`\delta` starting at ``inertia_delta_init`` (or a third of
         the last successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
         inertia test passes (IPOPT's :math:`\bar\delta_w^0 = 10^{-4}`, :math:`\kappa_w^+ = 8`);
-        above ``inertia_delta_max`` the iteration uses the Gauss-Newton Hessian (a large
-        :math:`\delta` passes the test but damps the steps).
+        above ``inertia_delta_max`` the iteration uses a convex fallback, Gauss-Newton or (after a full
+        step) Gauss-Newton plus the positive part of the dynamics' curvature (a large :math:`\delta`
+        passes the test but damps the steps).
     damping_init : float
         First Levenberg-Marquardt damping of a Lagrangian Hessian after a short step (see
         :mod:`~quadrotor_lib.solver.subproblem`); 0 turns the damping off.

@@ -16,8 +16,8 @@ a :class:`~quadrotor_lib.solver.status.QPStatus`; a bad option (``ParamError``) 
 
 **Bound screening** (``screening``): only the working set and the rows whose gap is below
 ``screening`` times their scale enter the QP; a step that keeps the left-out rows satisfied solves
-the full QP, and one that crosses them is solved again with every row (``crossed`` says which), as is a
-screened QP the backend does not solve (an infeasible one is not: the full QP has more rows).
+the full QP; one that crosses them, or that the backend fails on (not an infeasible or rejected one), is
+solved again with every row (``crossed`` says which) within what is left of the QP's time limit.
 """
 
 from __future__ import annotations
@@ -86,23 +86,24 @@ class QpsolversSolver(QPSolver):
         rows = np.arange(data.qp.n_bounds) if every else np.flatnonzero(
             data.working_set | (data.gaps <= self.screening * data.qp.bound_scale))
         solution = self._solve_rows(data, rows, kwargs)
-        if rows.size < data.qp.n_bounds and solution.status is not QPStatus.INFEASIBLE:  # (the full QP is too)
-            crossed = _crossed(data, rows, solution.step) if solution.solved else None
-            if crossed is None or crossed.any():  # a left-out row crossed, or the screened QP not solved
-                self._every_row = True
-                solution = self._solve_rows(data, np.arange(data.qp.n_bounds), kwargs).after(solution)
+        if rows.size < data.qp.n_bounds and solution.status in (QPStatus.SOLVED, QPStatus.FAILED):
+            crossed, spent = _crossed(data, rows, solution.step) if solution.solved else None, time.perf_counter() - t0
+            if (crossed is None or crossed.any()) and (data.time_limit is None or spent < data.time_limit):
+                self._every_row = True  # (a left-out row crossed, or the screened QP not solved)
+                every_row = np.arange(data.qp.n_bounds)
+                solution = self._solve_rows(data, every_row, self._kwargs(data, spent)).after(solution)
                 solution.crossed = crossed
         solution.time = time.perf_counter() - t0
         return solution
 
-    def _kwargs(self, data: QPData) -> dict:
+    def _kwargs(self, data: QPData, spent: float = 0.0) -> dict:
         kwargs = dict(self.options)
         if self.adaptive:  # the regularization two orders below the accuracy asked (at most Clarabel's default)
             tol, reg = (float(np.clip(c * data.kkt_residual, lo, 1e-8)) for c, lo in ((1e-2, 1e-10), (1e-4, 1e-12)))
             adapted = {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}
             kwargs = {**adapted, "static_regularization_constant": reg, **kwargs}
         if data.time_limit is not None and self.name == "clarabel":
-            kwargs["time_limit"] = min(float(kwargs.get("time_limit", np.inf)), max(data.time_limit, 1e-6))
+            kwargs["time_limit"] = min(float(kwargs.get("time_limit", np.inf)), max(data.time_limit - spent, 1e-6))
         return kwargs
 
     def _solve_rows(self, data: QPData, rows: np.ndarray, kwargs: dict) -> QPSolution:

@@ -17,10 +17,11 @@ convex where it matters. The candidates, in order, until one gives an accepted s
    corrected multipliers are non-negative (a KKT point of the plain QP);
 3. the convexified QP (:mod:`~quadrotor_lib.solver.convexify`: same step, positive semidefinite
    blocks), after the same inertia correction on the dynamics alone where needed;
-4. a convex fallback: when the multipliers are the last QP's own (the last step was full) the Gauss-Newton
-   Hessian plus the positive part of the dynamics' curvature (``"positive-curvature"``,
-   :func:`~quadrotor_lib.solver.hessian.with_positive_curvature`), otherwise the Gauss-Newton Hessian
-   :math:`\nabla^2 J` alone (a blend of multipliers after a short step is no curvature estimate to keep).
+4. a convex fallback: when the multipliers are the last QP's own (the last step was full; at the first
+   iteration, the guess) and not all zero, the Gauss-Newton Hessian plus the positive part of the dynamics'
+   curvature (``"positive-curvature"``, :func:`~quadrotor_lib.solver.hessian.with_positive_curvature`),
+   otherwise the Gauss-Newton Hessian :math:`\nabla^2 J` alone (a blend of multipliers after a short step is
+   no curvature estimate to keep).
    When the correction exceeds its cap, the Lagrangian Hessian is skipped (Gauss-Newton) for the next 1, 2,
    4, ... iterations, at most ``MAX_SKIP`` (so that superlinear convergence resumes within that many
    iterations of the Lagrangian passing again).
@@ -75,10 +76,11 @@ class HessianMemory:
     skip: int = 0  # iterations left that go straight to Gauss-Newton
     backoff: int = 1  # length of the next skip, doubled at each failure of the correction (up to MAX_SKIP)
     damping: float = 0.0  # Levenberg-Marquardt term on a Lagrangian Hessian
-    full_step: bool = True  # the last step was full: the multipliers are its QP's
+    full_step: bool = True  # the last step was full (the multipliers are its QP's), or there was none yet
 
     def stepped(self, alpha: float, opts: SQPOptions, lagrangian: bool) -> None:
-        """Adapt :attr:`damping` to the step length ``alpha`` of a ``lagrangian`` step (module docstring)."""
+        """Record whether the step of length ``alpha`` was full (:attr:`full_step`) and adapt :attr:`damping`
+        to it after a ``lagrangian`` step (module docstring)."""
         self.full_step = alpha == 1.0
         if opts.damping_init == 0.0 or not lagrangian:
             return
@@ -206,7 +208,7 @@ def _candidates(lin: Linearization, ctx: SubproblemContext, b_dyn: np.ndarray,
                 yield _Candidate(kind, qp.hessian_values(problem, convex.blocks, terminal=convex.terminal),
                                  qp.stage_vector(convex.gradient_shift), convex, delta)
     cost = lin.blocks(problem, "gauss-newton")
-    if lagrangian is None or not memory.full_step:
+    if lagrangian is None or not memory.full_step or not lin.lam[1:].any():
         yield _Candidate("gauss-newton", qp.hessian_values(problem, cost))
     else:
         yield _Candidate("positive-curvature", qp.hessian_values(problem, with_positive_curvature(cost, lagrangian)))
