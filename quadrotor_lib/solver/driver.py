@@ -152,9 +152,7 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
                       merit=phi0, line_search_time=time.perf_counter() - t_ls)
         run.history.append(SQPIteration(**record))
         if opts.verbose:
-            print(f"it {it:3d}  cost {point.cost:12.6e}  primal {kkt.primal:8.2e}  stat {kkt.stationarity:8.2e}  "
-                  f"|d| {np.abs(sol.step).max():8.2e}  alpha {alpha:6.4f}  rows {sol.rows:4d}  "
-                  f"qp {1e3 * sol.time:6.2f} ms")
+            _print(run.history[-1])
         if alpha < opts.min_step_length:
             test = "filter or the merit function" if opts.globalization == "filter" else "merit function"
             status = SQPStatus.LINE_SEARCH_FAILED
@@ -170,6 +168,13 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
     if kkt is not None and status is SQPStatus.LINE_SEARCH_FAILED and kkt.acceptable(opts):
         status, message = SQPStatus.ACCEPTABLE, f"acceptable tolerances met where the line search stalled ({message})"
     return _result(run, point, (lam, z), kkt, status, message)
+
+
+def _print(h: SQPIteration) -> None:
+    """One line of ``verbose`` output for the iteration ``h``."""
+    print(f"it {h.iteration:3d}  cost {h.cost:12.6e}  primal {h.primal_infeasibility:8.2e}  "
+          f"stat {h.stationarity:8.2e}  |d| {h.step_norm:8.2e}  alpha {h.step_length:6.4f}  rows {h.qp_rows:4d}  "
+          f"qp {1e3 * h.qp_time:6.2f} ms")
 
 
 def _start(problem, options, qp, working_set, guesses) -> tuple[_Run, Point, np.ndarray]:
