@@ -19,6 +19,8 @@ $(VENV)/.installed: environment.txt pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r environment.txt
 	$(PY) -m pip install --quiet --no-deps -e .
+	@echo "Compiling the QP solver's numba kernels (about a minute, once; cached in quadrotor_lib/solver/__pycache__)"
+	$(PY) -c "from quadrotor_lib.solver.cascade import load_kernels; load_kernels()"
 	touch $@
 
 setup: $(VENV)/.installed
@@ -42,11 +44,10 @@ report: tex
 lint: setup
 	$(VENV)/bin/ruff check quadrotor_lib tests benchmarks tools notebooks
 
+# The report's checks, pytest and nbval, writing nothing tracked (the notebooks' outputs go to a
+# temporary folder); fails when the run changed the working tree (tools/run_tests.sh).
 test: setup tex lint
-	$(VENV)/bin/pytest tests -q
-	$(VENV)/bin/pytest --nbval --nbval-sanitize-with notebooks/sanitize.cfg -p no:cacheprovider $(NOTEBOOKS) -q
-	$(PY) tools/check_numbers.py report/report.tex
-	$(PY) tools/report.py check
+	VENV=$(VENV) bash tools/run_tests.sh
 
 # Benchmarks (not part of the tests): timings and the 1000-seed closed-loop studies -> benchmarks/results/
 benchmark: setup

@@ -23,7 +23,6 @@
 
 # %% tags=["nbval-ignore-output"]
 # %matplotlib inline
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -32,8 +31,7 @@ import quadrotor_lib as ql
 from quadrotor_lib import viz
 from quadrotor_lib.robustness import robustness_study
 
-FIG = Path("../figures")
-FIG.mkdir(exist_ok=True)
+FIG = viz.figures_dir()  # ../figures, or $QUADROTOR_FIGURES (make test writes to a temporary folder)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
 MID_LOOP = round((ql.LoopingDesign().t_start + ql.LoopingDesign().duration / 2) / params.dt)  # mid-loop step
 print(params)

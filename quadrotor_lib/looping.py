@@ -108,7 +108,8 @@ def looping_reference(
     d = design or LoopingDesign()
     t = np.arange(horizon + 1) * p.dt
     tau = np.clip((t - d.t_start) / d.duration, 0.0, 1.0)
-    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    tau2 = tau * tau  # products, not tau**3: numpy's power runs another kernel on CPUs with AVX-512
+    s = tau2 * tau * (10 - 15 * tau + 6 * tau2)
     ds = 30 * tau**2 * (1 - tau) ** 2 / d.duration  # zero outside the loop (tau clipped to 0 or 1)
     phi = 2 * np.pi * s
     dphi = 2 * np.pi * ds

@@ -2,6 +2,7 @@ r"""Settings of the quadrotor MPC: :class:`MPCWeights`, :class:`RecoveryMode`, :
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -15,6 +16,20 @@ from .solver import SQPOptions
 __all__ = ["SQP_TIME_BUDGET", "MPCSettings", "MPCWeights", "RecoveryMode"]
 
 SQP_TIME_BUDGET = 0.008  # s per control step in mode="sqp" (benchmarks/bench_mpc.py measures what it gives)
+#: Decimal digits kept of the LQR terminal weight, relative to its largest entry: LAPACK's last bits depend on
+#: the BLAS kernels the CPU selects (they differ by about 5e-15 of the largest entry) and a closed loop follows
+#: them; quantized, every CPU flies the same controller.
+TERMINAL_DIGITS = 10
+
+
+def _quantized(values: np.ndarray, digits: int) -> np.ndarray:
+    """``values`` on the grid :math:`10^{-d}\\,2^e`, :math:`2^e` the power of two just above :math:`\\max|v|`
+    (exact, so the grid is the same for any last bits): the rounding noise below it goes."""
+    largest = float(np.abs(values).max())
+    if largest == 0.0:
+        return values
+    scale = math.ldexp(1.0, math.frexp(largest)[1])
+    return np.round(values / scale, digits) * scale + 0.0  # + 0.0: no signed zeros
 
 
 @dataclass(frozen=True)
@@ -60,7 +75,7 @@ class MPCWeights:
         p = check_params(params)
         A, B = dynamics_jacobians(np.zeros(NX), np.full(NU, hover_thrust(p)), p)
         P = solve_discrete_are(A, B, self.Q, self.R)
-        return 0.5 * (P + P.T)
+        return _quantized(0.5 * (P + P.T), TERMINAL_DIGITS)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,9 @@ def map_chunks(
     ``executor``, or a local process pool of ``processes`` workers, or inline for one.
     """
     chunk_size = check_positive_int(chunk_size, "chunk_size")
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise TypeError("executor must be a concurrent.futures.Executor (e.g. ProcessPoolExecutor() or "
+                        f"distributed.Client(...).get_executor()) or None, got {type(executor).__name__}")
     plans = plan_arrays(plan)
     items = list(items)
     chunks = [tuple(items[k : k + chunk_size]) for k in range(0, len(items), chunk_size)]

@@ -7,6 +7,8 @@ build their problems here.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .model import NU, NX, PY, THETA, QuadrotorParams, check_params, dynamics_hessian, dynamics_jacobians, next_state
@@ -61,7 +63,7 @@ def flat_trajectory(
     ext = np.concatenate([pos, np.repeat(pos[-1:], 4, axis=0)])
     vel = np.diff(ext, axis=0) / p.dt  # n+4
     acc = np.diff(vel, axis=0) / p.dt  # n+3
-    theta = np.unwrap(np.arctan2(-acc[:, 0], acc[:, 1] + p.gravity))
+    theta = np.unwrap(_atan2(-acc[:, 0], acc[:, 1] + p.gravity))
     theta += 2 * np.pi * np.round((theta0 - theta[0]) / (2 * np.pi))
     thrust = p.mass * np.hypot(acc[:, 0], acc[:, 1] + p.gravity)
     omega = np.diff(theta) / p.dt  # n+2
@@ -70,6 +72,12 @@ def flat_trajectory(
     diff = torque[:n] / p.arm
     controls = np.column_stack([0.5 * (thrust[:n] + diff), 0.5 * (thrust[:n] - diff)])
     return states, np.clip(controls, p.u_min, p.u_max)
+
+
+def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``atan2`` element by element through the C library (:func:`math.atan2`): ``numpy.arctan2`` runs
+    another kernel on CPUs with AVX-512 (its last bits differ), which would make every plan CPU-dependent."""
+    return np.fromiter(map(math.atan2, y.tolist(), x.tolist()), dtype=float, count=len(y))
 
 
 def quadrotor_ocp(

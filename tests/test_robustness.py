@@ -77,6 +77,9 @@ def test_bad_studies_raise(plan):
         run_study(plan, short([0]), chunk_size=0)
     with pytest.raises(ValueError):
         summarize([])
+    for executor in ("pool", 4):  # a typo or a worker count is an error naming the argument, not a crash inside
+        with pytest.raises(TypeError, match="executor must be a concurrent.futures.Executor"):
+            sweep(plan, [0], executor=executor)
 
 
 @pytest.mark.skipif(not HAS_DASK, reason="dask[distributed] not installed")

@@ -189,3 +189,10 @@ def test_push_arrows_on_the_velocity_panels():
     plt.close(fig)
     with pytest.raises(ValueError):
         viz.plot_states_controls(t, x, u, pushes=np.zeros((5, 2)))
+
+
+def test_figures_dir_follows_the_environment(tmp_path, monkeypatch):
+    monkeypatch.delenv(viz.save.FIGURES_ENV, raising=False)
+    assert viz.figures_dir(tmp_path / "default") == tmp_path / "default" and (tmp_path / "default").is_dir()
+    monkeypatch.setenv(viz.save.FIGURES_ENV, str(tmp_path / "redirected"))  # what `make test` sets
+    assert viz.figures_dir(tmp_path / "default") == tmp_path / "redirected" and (tmp_path / "redirected").is_dir()

@@ -269,7 +269,7 @@ def _qp_failure(run: _Run, step: Step, it: int) -> tuple[SQPStatus, str]:
 
 def _slope(lin: Linearization, sol, problem: OptimalControlProblem) -> float:
     """Directional derivative of the objective along the step (the soft rows' penalty included)."""
-    slope = float(lin.gradient @ sol.step)
+    slope = float((lin.gradient * sol.step).sum())  # not a BLAS dot, whose kernel depends on the CPU
     if lin.rho:
         slope += lin.rho * (sol.slack.sum() - problem.state_bound_violation(lin.point.X).sum())
     return slope

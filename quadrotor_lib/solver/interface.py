@@ -66,8 +66,8 @@ class QPData:
         """The reason to reject the step ``d`` by the curvature test, or None when it passes (or is not asked)."""
         if self.curvature_threshold is None:
             return None
-        value = float(d @ (self.hessian_csc @ d))
-        return None if value >= self.curvature_threshold * float(d @ d) else f"curvature {value:.1e}"
+        value = float((d * (self.hessian_csc @ d)).sum())  # sums, not BLAS dots (their kernels depend on the CPU)
+        return None if value >= self.curvature_threshold * float((d * d).sum()) else f"curvature {value:.1e}"
 
 
 @dataclass

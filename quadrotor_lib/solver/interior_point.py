@@ -167,7 +167,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
     scale_p = 1.0 + (np.abs(gaps).max() if m else 0.0)
     for it in range(1, max_iterations + 1):
         r, rp = _residuals(matrix, base, x, rows, (t, z, s, y))
-        mu = (np.dot(z, t) + np.dot(y, s)) / n_c
+        mu = ((z * t).sum() + (y * s).sum()) / n_c  # sums, not np.dot: BLAS's dot kernel depends on the CPU
         scale_d = max(scale_q, np.abs(x[lam_pos]).max() + 1.0, (z.max() if m else 0.0) + 1.0)
         stationarity = r.copy()
         stationarity[lam_pos] = 0.0  # the rows of C d - b, tested against the data's scale
@@ -181,7 +181,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
         iterate, signs = (t, z, s, y), (pos, sign, soft)
         dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), signs, iterate, W)
         alpha = min(1.0, _step_length(iterate, (dt, dz, ds, dy)))
-        mu_aff = (np.dot(z + alpha * dz, t + alpha * dt) + np.dot(y + alpha * dy, s + alpha * ds)) / n_c
+        mu_aff = (((z + alpha * dz) * (t + alpha * dt)).sum() + ((y + alpha * dy) * (s + alpha * ds)).sum()) / n_c
         sigma_mu = (mu_aff / mu) ** 3 * mu if mu > 0.0 else 0.0  # Mehrotra's centering times mu
         targets = (r, rp, z * t + dz * dt - sigma_mu, (y * s + dy * ds - sigma_mu) * soft)
         dx, (dt, dz, ds, dy) = _direction(parts, (A, B), targets, signs, iterate, W)

@@ -9,7 +9,7 @@ One module per job, all sharing the figure style of :mod:`.style`:
 :mod:`.convergence`       :func:`plot_convergence`: KKT measures, cost, step per SQP iteration
 :mod:`.path`              :func:`plot_path`: paths in the plane
 :mod:`.solve_times`       :func:`plot_solve_times`: controller solve times against the period
-:mod:`.save`              :func:`save_figure`: byte-reproducible PDF/PNG files
+:mod:`.save`              :func:`save_figure`: byte-reproducible PDF/PNG; :func:`figures_dir`: the output folder
 :mod:`.body`              :func:`draw_quadrotor`: the body, propellers and thrust arrows
 :mod:`.frames`            which states an animation shows (hover phases played faster)
 :mod:`.animation`         :func:`animate_robot`: a player of a trajectory, one glyph moved frame to frame
@@ -42,7 +42,7 @@ from .movie import (
     unpack_frames,
 )
 from .path import plot_path
-from .save import save_figure
+from .save import figures_dir, save_figure
 from .solve_times import plot_solve_times
 from .states import plot_plan, plot_states_controls
 from .style import COLORS, OKABE_ITO, STYLE, apply_style, control_label, freeze_layout, state_label, style_context
@@ -64,6 +64,7 @@ __all__ = [
     "plot_convergence",
     "plot_path",
     "plot_solve_times",
+    "figures_dir",
     "save_figure",
     "draw_quadrotor",
     "QuadrotorGlyph",

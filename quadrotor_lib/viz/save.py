@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,10 @@ from matplotlib.figure import Figure
 
 from .style import STYLE, freeze_layout
 
-__all__ = ["REPRODUCIBLE_METADATA", "save_figure"]
+__all__ = ["FIGURES_ENV", "REPRODUCIBLE_METADATA", "figures_dir", "save_figure"]
+
+#: The environment variable that redirects what the notebooks write (``make test`` sets it to a temporary folder).
+FIGURES_ENV = "QUADROTOR_FIGURES"
 
 #: Metadata that removes the date and software stamps, per file format.
 REPRODUCIBLE_METADATA: dict[str, dict[str, Any]] = {
@@ -21,6 +25,18 @@ REPRODUCIBLE_METADATA: dict[str, dict[str, Any]] = {
     "ps": {"CreationDate": None},
     "eps": {"CreationDate": None},
 }
+
+
+def figures_dir(default: str | Path = "../figures") -> Path:
+    """The folder the notebooks write their figures, animations, tables and macros to, created if missing.
+
+    ``$QUADROTOR_FIGURES`` (:data:`FIGURES_ENV`) when it is set and not empty, else ``default``
+    (the repository's ``figures/`` seen from ``notebooks/``). ``make test`` points it at a
+    temporary folder, so that executing the notebooks under nbval rewrites no tracked file.
+    """
+    folder = Path(os.environ.get(FIGURES_ENV) or default)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 
 def save_figure(
