@@ -31,10 +31,10 @@ from pathlib import Path
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 
-from quadrotor_lib.looping import solve_looping
-from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.mpc import MPCWeights
-from quadrotor_lib.robustness import RunSpec, run_study, summarize
+from quadrotor_lib.course.looping import solve_looping
+from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.course.mpc import MPCWeights
+from quadrotor_lib.course.robustness import RunSpec, run_study, summarize
 
 DEFAULT_Q = MPCWeights().q
 VARIANTS = (

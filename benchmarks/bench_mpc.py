@@ -40,12 +40,12 @@ from bench_mpc_outputs import (
 )
 from reference_solvers import IpoptOCP
 
-from quadrotor_lib.looping import solve_looping
-from quadrotor_lib.metrics import loop_metrics
-from quadrotor_lib.model import NU, NX, QuadrotorParams, hover_thrust
-from quadrotor_lib.mpc import MPCController
-from quadrotor_lib.simulator import Flight, simulate
-from quadrotor_lib.solver import SQPOptions
+from quadrotor_lib.course.looping import solve_looping
+from quadrotor_lib.course.metrics import loop_metrics
+from quadrotor_lib.course.model import NU, NX, QuadrotorParams, hover_thrust
+from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.simulator import Flight, simulate
+from quadrotor_lib.engine.solver import SQPOptions
 
 
 class IpoptNMPC:
@@ -53,7 +53,7 @@ class IpoptNMPC:
 
     One :class:`~reference_solvers.IpoptOCP` is built from each of ``mpc``'s problems (same horizon,
     thrust bounds, the tracking and the recovery weights), and each step solves the one ``mpc``'s weights
-    schedule picks (:meth:`RecoveryMode.next <quadrotor_lib.mpc_settings.RecoveryMode.next>`, the same
+    schedule picks (:meth:`RecoveryMode.next <quadrotor_lib.course.mpc_settings.RecoveryMode.next>`, the same
     hysteresis); the measured state and the reference window ``mpc.reference_window(i)`` are its parameters.
     The primal guess is the previous solution shifted by one step (last knot from the reference), with the
     measured state as first knot. With ``warm_multipliers`` the multipliers are shifted the

@@ -7,8 +7,8 @@ from pathlib import Path
 import bench_common as bc
 import numpy as np
 
-from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions
+from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions
 
 __all__ = ["write_closed_loop", "write_mpc_macros"]
 
@@ -103,9 +103,9 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         LOOP_TABLE.markdown(runs), "",
         "*Active set, IPM, Clarabel* (the library's default): each QP is first solved by primal-dual active-set "
         "iterations on the KKT system (Riccati recursion) from the shifted working set "
-        "(`quadrotor_lib.solver.active_set`); when its active set does not settle within "
+        "(`quadrotor_lib.engine.solver.active_set`); when its active set does not settle within "
         f"`SQPOptions.active_set_iterations` = {SQPOptions().active_set_iterations} iterations, by the "
-        "interior-point method on the same recursion (`quadrotor_lib.solver.interior_point`), and by Clarabel "
+        "interior-point method on the same recursion (`quadrotor_lib.engine.solver.interior_point`), and by Clarabel "
         "(through qpsolvers) only when that fails too; *steps calling the backend* counts the steps where that "
         "happened, *mean KKT solves* the factorizations per step. *... only*: every QP sent to that backend "
         "(`active_set_iterations=0`), which is how the backends compare.", "",

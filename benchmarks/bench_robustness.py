@@ -25,7 +25,7 @@ Run from the repository root::
    one at a time on top of the random pushes of seeds 0..2 (``--corner-seeds``).
 
 Everything runs on a local process pool (2 workers) through ``concurrent.futures``; pass a
-Dask client's executor to :func:`quadrotor_lib.robustness.run_study` for a cluster.
+Dask client's executor to :func:`quadrotor_lib.course.robustness.run_study` for a cluster.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from __future__ import annotations
 import itertools
 import time
 from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
@@ -46,10 +47,11 @@ from bench_robustness_outputs import (
     write_outputs,
 )
 
-from quadrotor_lib.disturbance import PushModel
-from quadrotor_lib.looping import solve_looping
-from quadrotor_lib.mpc import MPCController
-from quadrotor_lib.robustness import RunSpec, map_chunks, run_one, run_study, summarize
+from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.looping import solve_looping
+from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.robustness import RunSpec, run_one, run_study, summarize
+from quadrotor_lib.engine.parallel import map_chunks
 
 PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 BACKOFF_SCALES = (0.5, 0.75, 0.9, 1.0)  # the back-off derived for these shares of the push bound
@@ -131,7 +133,7 @@ def main(argv=None) -> dict:
         for key, n_seeds in (("part2", n_main), ("bonus", n_bonus)):
             t0 = time.perf_counter()
             print(f"{key}: raw and wrapped angle, {n_seeds} seeds ...", flush=True)
-            res = map_chunks(_raw_and_wrapped, arrays[key], kwargs[key], range(n_seeds), executor=pool)
+            res = map_chunks(partial(_raw_and_wrapped, arrays[key], kwargs[key]), range(n_seeds), executor=pool)
             walls[key] = time.perf_counter() - t0
             raw = [r for r, _, _ in res]
             wrapped = [w for _, w, _ in res]

@@ -11,7 +11,7 @@ import numpy as np
 from bench_robustness_macros import ALTITUDE_FLOOR, FLOOR_SCALES, _floor_label, backoff_label, study_macros  # noqa: F401
 from bench_robustness_plots import plot_bonus_altitude, plot_excursions, plot_sweep, push_only_bound
 
-from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.course.looping import solve_looping
 
 
 def tex_study(study: str) -> str:

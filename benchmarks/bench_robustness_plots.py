@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quadrotor_lib.disturbance import PushModel
-from quadrotor_lib.tightening import altitude_backoff
+from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.tightening import altitude_backoff
 
 
 def push_only_bound(scale: float) -> float:

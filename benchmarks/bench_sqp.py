@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_sqp.py            # full run -> benchmarks/results/
     python benchmarks/bench_sqp.py --quick    # smoke run (2 repetitions) -> a temporary folder
 
-Every solver starts from :func:`~quadrotor_lib.looping.looping_initial_guess`. Wall time
+Every solver starts from :func:`~quadrotor_lib.course.looping.looping_initial_guess`. Wall time
 is the median of several runs after one untimed warm-up run, the runs of all SQP variants
 and IPOPT at one horizon interleaved round-robin; IPOPT's NLP is built once
 per horizon and its build time is excluded (reported separately). SLSQP is run once, at
@@ -60,10 +60,10 @@ from bench_sqp_fallback import run_backend_alone, run_fallback_qps
 from bench_sqp_outputs import write_outputs
 from reference_solvers import IpoptOCP
 
-from quadrotor_lib import examples as systems
-from quadrotor_lib.looping import looping_initial_guess, looping_problem
-from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.solver import SQPOptions, solve_sqp
+from quadrotor_lib.course.looping import looping_initial_guess, looping_problem
+from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.engine import examples as systems
+from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
 
 
 def run(reps: int, slsqp_horizons, progress=print) -> dict:

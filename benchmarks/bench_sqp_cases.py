@@ -8,8 +8,8 @@ import time
 import numpy as np
 from reference_solvers import solve_slsqp
 
-from quadrotor_lib import examples as systems
-from quadrotor_lib.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
+from quadrotor_lib.engine import examples as systems
+from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
 
 HORIZONS = (250, 100, 50)
 SLSQP_HORIZONS = (100, 50)

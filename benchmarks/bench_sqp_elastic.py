@@ -15,8 +15,8 @@ import numpy as np
 from bench_sqp_cases import Case, median_run, run_interleaved, violations
 from reference_solvers import IpoptOCP
 
-from quadrotor_lib import examples as systems
-from quadrotor_lib.solver import SQPOptions, elastic, solve_sqp
+from quadrotor_lib.engine import examples as systems
+from quadrotor_lib.engine.solver import SQPOptions, elastic, solve_sqp
 
 __all__ = ["ELASTIC_TABLE", "elastic_macros", "elastic_markdown", "run_elastic"]
 

@@ -16,11 +16,11 @@ import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 from bench_sqp_cases import JACOBIAN_SYSTEMS
 
-from quadrotor_lib.solver import SQPOptions, solve_sqp
-from quadrotor_lib.solver.globalization import THETA_MAX
-from quadrotor_lib.solver.interior_point import InteriorPointSolver
-from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.solver.subproblem import MAX_SKIP
+from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver.globalization import THETA_MAX
+from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
+from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.engine.solver.subproblem import MAX_SKIP
 
 FALLBACK_TABLE = bc.Table([
     bc.Column("system", "system", text=str),

@@ -1,9 +1,9 @@
 """Independent reference solvers for the benchmark: IPOPT (CasADi) and SciPy's SLSQP.
 
 Both rebuild the NLP from the public attributes of an
-:class:`~quadrotor_lib.ocp.OptimalControlProblem` (horizon, x0, weights, references,
+:class:`~quadrotor_lib.engine.ocp.OptimalControlProblem` (horizon, x0, weights, references,
 bounds). The quadrotor dynamics are written again here in CasADi symbols from
-:class:`~quadrotor_lib.model.QuadrotorParams`, so IPOPT checks our model code too.
+:class:`~quadrotor_lib.course.model.QuadrotorParams`, so IPOPT checks our model code too.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
-from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.ocp import OptimalControlProblem
+from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.engine.ocp import OptimalControlProblem
 
 
 @dataclass

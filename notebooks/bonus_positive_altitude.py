@@ -29,7 +29,7 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
-from quadrotor_lib.robustness import robustness_study
+from quadrotor_lib.course.robustness import robustness_study
 
 FIG = viz.figures_dir()  # ../figures, or $QUADROTOR_FIGURES (make test writes to a temporary folder)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
@@ -88,7 +88,7 @@ viz.show_figure(fig)
 # near the ground), for the worst push the model allows: the push also adds up to 1 rad/s to $\omega$, so
 # part of the thrust (a differential $D$) must stop the rotation first, and until it has, the body may be
 # tilted by up to $\varepsilon$ from the plan's attitude, which costs vertical thrust
-# ($\cos(|\theta^\star| + \varepsilon)$ instead of $\cos\theta^\star$). `quadrotor_lib.tightening` derives
+# ($\cos(|\theta^\star| + \varepsilon)$ instead of $\cos\theta^\star$). `quadrotor_lib.course.tightening` derives
 # $a_r(l)$, picks $D$ and checks that the recovery ends before the next push; a test flies that recovery
 # from every knot near the ground under every corner of the push box and finds it within $b(m)$. In hover a
 # 1 m/s push costs $b = \Delta t\,\bar w = 4$ cm; where the plan leaves the loop near the ground, tilted and

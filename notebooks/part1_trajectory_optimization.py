@@ -32,7 +32,7 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
-from quadrotor_lib.analysis import active_bounds
+from quadrotor_lib.course.analysis import active_bounds
 
 FIG = viz.figures_dir()  # ../figures, or $QUADROTOR_FIGURES (make test writes to a temporary folder)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
@@ -59,7 +59,8 @@ print(params)
 # \omega_{k+1} &= \omega_k + \tfrac{\Delta t\, r}{I}(u_{1,k}-u_{2,k}).
 # \end{aligned}
 # $$
-# `quadrotor_lib.model` implements $F$, its Jacobians $A_k = \partial F/\partial x$, $B_k = \partial F/\partial u$
+# `quadrotor_lib.course.model` implements $F$, its Jacobians
+# $A_k = \partial F/\partial x$, $B_k = \partial F/\partial u$
 # and its second derivatives, vectorized over the whole trajectory (the tests check them against finite differences).
 
 # %% [markdown]

@@ -28,8 +28,8 @@ import numpy as np
 
 import quadrotor_lib as ql
 from quadrotor_lib import viz
-from quadrotor_lib.analysis import riccati_gains, rti_linearization
-from quadrotor_lib.robustness import robustness_study, summarize, sweep
+from quadrotor_lib.course.analysis import riccati_gains, rti_linearization
+from quadrotor_lib.course.robustness import robustness_study, summarize, sweep
 
 FIG = viz.figures_dir()  # ../figures, or $QUADROTOR_FIGURES (make test writes to a temporary folder)
 params = ql.QuadrotorParams()  # course values: m=0.5, I=0.1, r=0.15, g=9.81, dt=0.04, 0 <= u <= 10
@@ -168,7 +168,7 @@ viz.show_figure(fig)
 # With RTI the controller solves one QP linearized at the shifted previous prediction $(\bar x, \bar u)$.
 # Where no thrust bound is active that QP is linear-quadratic, so to first order
 # $u_i = \bar u_0 + k_0 + K_0 (\hat x - \bar x_0)$, with $K_0$ from the backward Riccati recursion on the
-# linearization (`quadrotor_lib.analysis.riccati_gains`; `tests/test_analysis.py` checks it against finite
+# linearization (`quadrotor_lib.course.analysis.riccati_gains`; `tests/test_analysis.py` checks it against finite
 # differences of the controller's output), with the weights of the problem the controller solved at that step
 # (the tracking or the recovery weights). We record $K_0$ at every step of the disturbed run, in the
 # collective ($u_1+u_2$) and differential ($u_1-u_2$) thrust.

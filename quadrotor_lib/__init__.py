@@ -1,21 +1,27 @@
-"""Planar quadrotor looping: model, generic OCP, sparse SQP, MPC, simulator and plots.
+"""Planar quadrotor looping: a generic optimal-control engine, the course on top, and plots.
 
-Layout (each arrow an import direction): ``model`` → ``ocp`` (problem) → ``solver``
-→ ``quadrotor`` / ``looping`` (problem builders, the Part-1 design) → ``receding_horizon`` / ``mpc`` (controller)
-→ ``simulator`` / ``disturbance`` → ``robustness`` (studies) → ``viz`` (figures, animations, report macros).
+Two wings, each arrow an import direction (the engine imports nothing from the course):
+
+- :mod:`.engine`, generic: ``checks`` / ``cost`` → ``ocp`` (problem) → ``solver`` (SQP and QP methods)
+  → ``receding_horizon``; ``parallel`` (an ordered map on any executor); ``examples`` (other systems);
+- :mod:`.course`, the quadrotor: ``model`` → ``quadrotor`` / ``looping`` (Part 1) → ``plan`` / ``mpc_settings`` /
+  ``tightening`` / ``mpc`` (Part 2, the Bonus) → ``disturbance`` / ``simulator`` → ``metrics`` / ``robustness``
+  (studies) / ``analysis``;
+- :mod:`.viz` beside them: figures, animations, report macros.
 """
 
-from .disturbance import PushModel
-from .looping import LoopingDesign, looping_problem, looping_reference, solve_looping
-from .metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
-from .model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
-from .mpc import MPCController, MPCSettings, MPCStats, MPCWeights, RecoveryMode
-from .ocp import OptimalControlProblem
-from .quadrotor import flat_trajectory, quadrotor_ocp
-from .receding_horizon import RecedingHorizon
-from .simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
-from .solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
-from .tightening import RecoveryHeadroom, altitude_backoff, recovery_headroom
+from .course.disturbance import PushModel
+from .course.looping import LoopingDesign, looping_problem, looping_reference, solve_looping
+from .course.metrics import CLOSURE_TOL, ROTATION_TOL, LoopMetrics, loop_metrics
+from .course.model import QuadrotorParams, continuous_dynamics, dynamics_hessian, dynamics_jacobians, next_state
+from .course.mpc import MPCController, MPCSettings, MPCStats, MPCWeights, RecoveryMode
+from .course.plan import Plan
+from .course.quadrotor import flat_trajectory, quadrotor_ocp
+from .course.simulator import Flight, SimulationError, WrappedAngle, fly, push_steps, simulate, wrap_angle
+from .course.tightening import RecoveryHeadroom, altitude_backoff, recovery_headroom
+from .engine.ocp import OptimalControlProblem
+from .engine.receding_horizon import RecedingHorizon
+from .engine.solver import OCPQP, SQPIteration, SQPOptions, SQPResult, SQPStatus, solve_sqp
 
 __all__ = [
     "QuadrotorParams",
@@ -40,6 +46,7 @@ __all__ = [
     "ROTATION_TOL",
     "LoopMetrics",
     "loop_metrics",
+    "Plan",
     "MPCController",
     "MPCSettings",
     "RecedingHorizon",

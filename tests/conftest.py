@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from quadrotor_lib.looping import solve_looping
+from quadrotor_lib.course.looping import solve_looping
 
 
 @pytest.fixture(scope="session")

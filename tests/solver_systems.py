@@ -1,12 +1,12 @@
 """Test systems of the solver tests: the double integrator (here) and, re-exported, the
-example systems of :mod:`quadrotor_lib.examples` (shared with ``bench_sqp.py``)."""
+example systems of :mod:`quadrotor_lib.engine.examples` (shared with ``bench_sqp.py``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from quadrotor_lib import examples as benchmark_systems
-from quadrotor_lib.examples import (
+from quadrotor_lib.engine import examples as benchmark_systems
+from quadrotor_lib.engine.examples import (
     PD_N,
     PD_UMAX,
     cartpole,
@@ -18,7 +18,7 @@ from quadrotor_lib.examples import (
     pendulum_hessian,
     pendulum_jacobians,
 )
-from quadrotor_lib.ocp import OptimalControlProblem
+from quadrotor_lib.engine.ocp import OptimalControlProblem
 
 # Clarabel with tight tolerances: the reference QP solution of the solver tests
 TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-10}
@@ -38,7 +38,7 @@ __all__ = [
 def backend_alone_and_default(problem: OptimalControlProblem, max_iterations: int):
     """The SQP solves of ``problem`` from its zero-control rollout by the QP backend alone
     (``active_set_iterations=0``) and by the default solver, in that order."""
-    from quadrotor_lib.solver import SQPOptions, solve_sqp
+    from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
 
     U0 = np.zeros((problem.horizon, problem.nu))
     X0 = problem.rollout(U0)

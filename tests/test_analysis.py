@@ -1,4 +1,4 @@
-"""The RTI feedback gain and the active-set helper of quadrotor_lib.analysis."""
+"""The RTI feedback gain and the active-set helper of quadrotor_lib.course.analysis."""
 
 import copy
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import quadrotor_lib as ql
-from quadrotor_lib.analysis import active_bounds, riccati_gains, rti_linearization
+from quadrotor_lib.course.analysis import active_bounds, riccati_gains, rti_linearization
 
 P = ql.QuadrotorParams()
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from course_model import DT, U_MAX, U_MIN, G, M, course_euler
 
-from quadrotor_lib.looping import looping_initial_guess, looping_problem, looping_reference, solve_looping
-from quadrotor_lib.metrics import loop_metrics
-from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.simulator import wrap_angle
+from quadrotor_lib.course.looping import looping_initial_guess, looping_problem, looping_reference, solve_looping
+from quadrotor_lib.course.metrics import loop_metrics
+from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.course.simulator import wrap_angle
 
 HAS_CASADI = importlib.util.find_spec("casadi") is not None
 

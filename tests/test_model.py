@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from course_model import course_euler
 
-from quadrotor_lib.model import (
+from quadrotor_lib.course.model import (
     NU,
     NX,
     QuadrotorParams,

@@ -11,17 +11,17 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from quadrotor_lib.disturbance import PushModel
-from quadrotor_lib.looping import solve_looping
-from quadrotor_lib.metrics import loop_metrics
-from quadrotor_lib.model import QuadrotorParams, hover_thrust, next_state
-from quadrotor_lib.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
-from quadrotor_lib.robustness import RunSpec, run_one
-from quadrotor_lib.simulator import WrappedAngle, fly, simulate
-from quadrotor_lib.solver import SQPOptions
-from quadrotor_lib.solver.active_set import ActiveSetSolver
-from quadrotor_lib.solver.faults import random_qp_failures, with_faults
-from quadrotor_lib.tightening import altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
+from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.looping import solve_looping
+from quadrotor_lib.course.metrics import loop_metrics
+from quadrotor_lib.course.model import QuadrotorParams, hover_thrust, next_state
+from quadrotor_lib.course.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
+from quadrotor_lib.course.robustness import RunSpec, run_one
+from quadrotor_lib.course.simulator import WrappedAngle, fly, simulate
+from quadrotor_lib.course.tightening import altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
+from quadrotor_lib.engine.solver import SQPOptions
+from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
+from quadrotor_lib.engine.solver.faults import random_qp_failures, with_faults
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0

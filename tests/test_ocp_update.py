@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadrotor_lib.model import QuadrotorParams
-from quadrotor_lib.quadrotor import quadrotor_ocp
+from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.course.quadrotor import quadrotor_ocp
 
 N = 5
 

@@ -1,4 +1,4 @@
-"""The receding-horizon core (quadrotor_lib.receding_horizon) on a system that is not the quadrotor."""
+"""The receding-horizon core (quadrotor_lib.engine.receding_horizon) on a system that is not the quadrotor."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from solver_systems import benchmark_systems as systems
 
-from quadrotor_lib.receding_horizon import RecedingHorizon
-from quadrotor_lib.solver import SQPOptions, solve_sqp
-from quadrotor_lib.solver.faults import random_qp_failures
+from quadrotor_lib.engine.receding_horizon import RecedingHorizon
+from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver.faults import random_qp_failures
 
 HORIZON, STEPS, PERIOD = 30, 160, 25
 

@@ -8,7 +8,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from quadrotor_lib.robustness import RunRecord, RunSpec, robustness_study, run_study, summarize, sweep
+from quadrotor_lib.course.robustness import RunRecord, RunSpec, robustness_study, run_study, summarize, sweep
 
 HAS_DASK = importlib.util.find_spec("distributed") is not None
 U_MIN, U_MAX = 0.0, 10.0
@@ -95,8 +95,8 @@ def test_dask_cluster_returns_exactly_the_local_records(plan):
 
 
 def test_a_forced_push_replaces_one_draw_and_keeps_the_others(plan):
-    from quadrotor_lib.mpc import MPCController
-    from quadrotor_lib.robustness import run_one
+    from quadrotor_lib.course.mpc import MPCController
+    from quadrotor_lib.course.robustness import run_one
 
     ctrl = MPCController(plan)
     _, free = run_one(ctrl, RunSpec(3, duration=2.0))
@@ -116,3 +116,33 @@ def test_a_sweep_over_qp_failure_rates_injects_faults_reproducibly(plan):
     assert again.faults == faulty.faults and again.flat()["u_max"] == faulty.flat()["u_max"]
     with pytest.raises(ValueError, match="qp_failure_rate"):
         sweep(plan, [0], qp_failure_rate=1.5, processes=1)
+
+
+def _squares(offset: int, chunk: tuple[int, ...]) -> list[int]:
+    return [offset + k * k for k in chunk]
+
+
+def test_map_chunks_maps_any_task_in_order():
+    from functools import partial
+
+    from quadrotor_lib.engine.parallel import map_chunks
+
+    items = range(23)
+    expected = [100 + k * k for k in items]
+    assert map_chunks(partial(_squares, 100), items, processes=1, chunk_size=4) == expected
+    with ThreadPoolExecutor(3) as pool:
+        assert map_chunks(partial(_squares, 100), items, executor=pool, chunk_size=5) == expected
+
+
+def test_plan_checks_what_it_is_given(plan):
+    from quadrotor_lib import MPCController, Plan
+
+    p = Plan.of(plan)
+    assert p.states.shape == (251, 6) and p.controls.shape == (250, 2) and p.dt == 0.04
+    assert Plan.of((p.states, p.controls)).states is not p.states  # a checked copy
+    with pytest.raises(TypeError, match="plan must be a Plan"):
+        Plan.of("plan")
+    with pytest.raises(ValueError, match="controls"):
+        Plan.of((p.states, p.controls[:-1]))
+    with pytest.raises(ValueError, match="sampled every"):
+        MPCController(Plan(p.states, p.controls, 0.02))

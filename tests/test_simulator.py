@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadrotor_lib.disturbance import PUSHED_STATES, PushModel
-from quadrotor_lib.model import QuadrotorParams, next_state
-from quadrotor_lib.simulator import Flight, SimulationError, fly, push_steps, simulate, wrap_angle
+from quadrotor_lib.course.disturbance import PUSHED_STATES, PushModel
+from quadrotor_lib.course.model import QuadrotorParams, next_state
+from quadrotor_lib.course.simulator import Flight, SimulationError, fly, push_steps, simulate, wrap_angle
 
 # course values, written out here on purpose (independent of the library defaults)
 M, I_ROT, R_ARM, G, DT = 0.5, 0.1, 0.15, 9.81, 0.04

@@ -1,4 +1,4 @@
-"""The active-set path of the QP (quadrotor_lib.solver.active_set) against Clarabel.
+"""The active-set path of the QP (quadrotor_lib.engine.solver.active_set) against Clarabel.
 
 The QPs are the ones the looping MPC solves in disturbed closed loop (Part 2 and the
 robust Bonus, with soft altitude rows), captured as the controller flies; the reference is
@@ -14,17 +14,17 @@ import pytest
 import qpsolvers
 from solver_systems import TIGHT, cartpole, double_integrator
 
-import quadrotor_lib.solver.active_set as active_set
-from quadrotor_lib.disturbance import PushModel
-from quadrotor_lib.mpc import MPCController
-from quadrotor_lib.simulator import fly
-from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
-from quadrotor_lib.solver.active_set import ActiveSetSolver, active_set_solve
-from quadrotor_lib.solver.active_set_steps import fixed_solve
-from quadrotor_lib.solver.interface import QPData, QPSolution
-from quadrotor_lib.solver.kkt_system import REFINEMENTS, kkt_system
-from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.solver.status import QPStatus
+import quadrotor_lib.engine.solver.active_set as active_set
+from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.simulator import fly
+from quadrotor_lib.engine.solver import OCPQP, SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver.active_set import ActiveSetSolver, active_set_solve
+from quadrotor_lib.engine.solver.active_set_steps import fixed_solve
+from quadrotor_lib.engine.solver.interface import QPData, QPSolution
+from quadrotor_lib.engine.solver.kkt_system import REFINEMENTS, kkt_system
+from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.engine.solver.status import QPStatus
 
 
 def _captured_qps(plan, min_altitude, steps=60, seed=0):
@@ -205,7 +205,7 @@ def test_closed_loop_same_as_with_every_qp_in_clarabel(min_altitude, request):
 
 def _random_linear_ocp(seed: int, soft: bool) -> object:
     """A random linear OCP (3 states, 2 controls, N = 15) with control and state bounds."""
-    from quadrotor_lib.ocp import OptimalControlProblem
+    from quadrotor_lib.engine.ocp import OptimalControlProblem
 
     rng = np.random.default_rng(seed)
     nx, nu, N = 3, 2, 15
@@ -254,7 +254,7 @@ def test_random_linear_ocps_match_clarabel(soft):
 def test_unbounded_qp_is_not_reported_solved():
     """A QP without a minimizer (singular Hessian, gradient outside its range) gives a numerically
     singular KKT matrix whose LU LAPACK accepts: the residual test must refuse it."""
-    from quadrotor_lib.ocp import OptimalControlProblem
+    from quadrotor_lib.engine.ocp import OptimalControlProblem
 
     problem = OptimalControlProblem(
         horizon=1, x0=np.zeros(1), dynamics=lambda X, U: X,
@@ -297,7 +297,7 @@ def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_th
     convex candidate after it (here Gauss-Newton) and the next subproblems still try it, and no QP goes
     to the backend. Forced: the method fails on every indefinite QP, and the inertia test on the
     dynamics alone fails (so neither the plain QP nor a convexified one may go to the backend)."""
-    from quadrotor_lib.solver.convexify import ActiveSetInertia
+    from quadrotor_lib.engine.solver.convexify import ActiveSetInertia
 
     real_solve, real_positive = active_set.active_set_solve, ActiveSetInertia.positive
     failed = []

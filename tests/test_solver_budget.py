@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from solver_systems import double_integrator, double_integrator_with_speed_limit, pendulum
 
-from quadrotor_lib.solver import OCPQP, InvalidInputError, SQPOptions, SQPStatus, solve_sqp
+from quadrotor_lib.engine.solver import OCPQP, InvalidInputError, SQPOptions, SQPStatus, solve_sqp
 
 
 def test_time_budget_returns_the_last_accepted_iterate():

@@ -34,9 +34,9 @@ from solver_systems import (
     pendulum_jacobians,
 )
 
-from quadrotor_lib.looping import solve_looping
-from quadrotor_lib.ocp import OptimalControlProblem
-from quadrotor_lib.solver import OCPQP, InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
+from quadrotor_lib.course.looping import solve_looping
+from quadrotor_lib.engine.ocp import OptimalControlProblem
+from quadrotor_lib.engine.solver import OCPQP, InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
 
 
 def dense_double_integrator_qp():
@@ -456,7 +456,7 @@ def test_filter_and_merit_reach_the_same_optimum(hessian, pendulum_solution):
 
 
 def test_filter_rejects_dominated_trials():
-    from quadrotor_lib.solver.globalization import Filter
+    from quadrotor_lib.engine.solver.globalization import Filter
 
     filt = Filter.start(theta0=1.0)
     filt.taken(theta=1.0, f=10.0, slope=-1.0, alpha=1.0)  # an h-type step: (1, 10) enters, with its margins
@@ -474,7 +474,7 @@ def test_filter_rejects_dominated_trials():
 
 
 def test_the_filter_refuses_a_violation_above_its_envelope():
-    from quadrotor_lib.solver.globalization import THETA_MAX, Filter
+    from quadrotor_lib.engine.solver.globalization import THETA_MAX, Filter
 
     filt = Filter.start(theta0=0.0)  # a feasible start: the envelope is THETA_MAX
     assert filt.theta_max == THETA_MAX
@@ -485,7 +485,7 @@ def test_the_filter_refuses_a_violation_above_its_envelope():
 def test_an_acrobot_guess_whose_first_full_step_leaves_feasibility_far_behind_converges():
     # random torques spin the acrobot (rates near 20 rad/s); with IPOPT's envelope (1e4) the first full step
     # is taken and the solve ends with a failed line search at iteration 91
-    from quadrotor_lib.examples import acrobot
+    from quadrotor_lib.engine.examples import acrobot
 
     problem = acrobot()
     lo, hi = problem.control_bounds()
@@ -496,7 +496,7 @@ def test_an_acrobot_guess_whose_first_full_step_leaves_feasibility_far_behind_co
 
 
 def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
-    from quadrotor_lib.solver.subproblem import HessianMemory
+    from quadrotor_lib.engine.solver.subproblem import HessianMemory
 
     opts, memory = SQPOptions(), HessianMemory()
     memory.stepped(0.1, opts, lagrangian=False)  # a short Gauss-Newton step: no damping
@@ -512,7 +512,7 @@ def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
 
 
 def test_a_failed_lagrangian_hessian_is_skipped_for_doubling_runs_up_to_max_skip():
-    from quadrotor_lib.solver.subproblem import MAX_SKIP, HessianMemory
+    from quadrotor_lib.engine.solver.subproblem import MAX_SKIP, HessianMemory
 
     memory, runs = HessianMemory(), []
     for _ in range(8):

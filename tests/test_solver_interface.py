@@ -1,4 +1,4 @@
-"""The QP-solver interface (quadrotor_lib.solver.interface) and its methods: one contract, checkable by hand."""
+"""The QP-solver interface (quadrotor_lib.engine.solver.interface) and its methods: one contract, checkable by hand."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import pytest
 from solver_systems import TIGHT, backend_alone_and_default, double_integrator
 from solver_systems import benchmark_systems as systems
 
-from quadrotor_lib.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
-from quadrotor_lib.solver.active_set import ActiveSetSolver
-from quadrotor_lib.solver.cascade import QPCascade, qp_solver_for
-from quadrotor_lib.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
-from quadrotor_lib.solver.interior_point import InteriorPointSolver
-from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.engine.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
+from quadrotor_lib.engine.solver.cascade import QPCascade, qp_solver_for
+from quadrotor_lib.engine.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
+from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
+from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
 
 
 def _qp(u_max: float = 1.0, start: bool = False) -> QPData:
@@ -268,7 +268,7 @@ def test_a_fault_on_an_indefinite_qp_is_a_status_not_a_crash():
 
 
 def test_a_reused_qp_checks_the_callbacks_again_for_another_hessian():
-    from quadrotor_lib.solver import InvalidInputError
+    from quadrotor_lib.engine.solver import InvalidInputError
 
     problem = systems.cartpole()
     qp = OCPQP(problem)

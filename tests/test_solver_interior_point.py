@@ -1,4 +1,4 @@
-"""The interior-point method on the Riccati recursion (quadrotor_lib.solver.interior_point) against Clarabel.
+"""The interior-point method on the Riccati recursion (quadrotor_lib.engine.solver.interior_point) against Clarabel.
 
 The QPs: those the SQP hands to the fallback on the cart-pole recovery and the unicycle lane change
 (cold starts, state bounds active on many knots) and those of the Bonus MPC under 2.5x pushes (soft
@@ -13,17 +13,17 @@ import numpy as np
 import pytest
 from solver_systems import TIGHT, double_integrator
 
-from quadrotor_lib import examples
-from quadrotor_lib.disturbance import PushModel
-from quadrotor_lib.mpc import MPCController
-from quadrotor_lib.simulator import fly
-from quadrotor_lib.solver import OCPQP, SQPOptions, solve_sqp
-from quadrotor_lib.solver.active_set import ActiveSetSolver
-from quadrotor_lib.solver.cascade import QPCascade
-from quadrotor_lib.solver.interface import QPData
-from quadrotor_lib.solver.interior_point import InteriorPointSolver
-from quadrotor_lib.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.solver.status import QPStatus
+from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.simulator import fly
+from quadrotor_lib.engine import examples
+from quadrotor_lib.engine.solver import OCPQP, SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
+from quadrotor_lib.engine.solver.cascade import QPCascade
+from quadrotor_lib.engine.solver.interface import QPData
+from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
+from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.engine.solver.status import QPStatus
 
 
 def _fallback_qps(run) -> list[QPData]:
@@ -175,10 +175,10 @@ def test_sqp_with_and_without_the_interior_point_method_agree():
 def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
     """After ``load_kernels`` (which a controller calls at construction) no solve compiles a kernel again:
     a disturbed MPC run with soft rows and an SQP solve through the interior-point method add no signature."""
-    from quadrotor_lib.solver import active_set_steps as steps
-    from quadrotor_lib.solver import convexify, riccati
-    from quadrotor_lib.solver import interior_point as ip
-    from quadrotor_lib.solver.cascade import load_kernels
+    from quadrotor_lib.engine.solver import active_set_steps as steps
+    from quadrotor_lib.engine.solver import convexify, riccati
+    from quadrotor_lib.engine.solver import interior_point as ip
+    from quadrotor_lib.engine.solver.cascade import load_kernels
 
     load_kernels()
     entries = [ip._mehrotra, steps.iterate, riccati.factor, convexify._pivot_signs]  # the kernels called from Python

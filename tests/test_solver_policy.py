@@ -18,7 +18,7 @@ import qpsolvers
 from solver_systems import DI_N, double_integrator, pendulum
 
 from quadrotor_lib import SQPStatus
-from quadrotor_lib.solver import InvalidInputError, InvalidOptionError, SQPError, SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver import InvalidInputError, InvalidOptionError, SQPError, SQPOptions, solve_sqp
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""The structured QP of an SQP iteration (quadrotor_lib.solver.qp.OCPQP): its bound-row layout, working-set shift
+"""The structured QP of an SQP iteration (quadrotor_lib.engine.solver.qp.OCPQP): its bound-row layout, working-set shift
 and products."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from solver_systems import double_integrator_with_speed_limit
 
-from quadrotor_lib.ocp import OptimalControlProblem
-from quadrotor_lib.solver import OCPQP
+from quadrotor_lib.engine.ocp import OptimalControlProblem
+from quadrotor_lib.engine.solver import OCPQP
 
 
 def test_bound_row_layout_and_shift():

@@ -10,7 +10,7 @@ from matplotlib.patches import Ellipse, FancyArrowPatch
 from PIL import Image
 
 from quadrotor_lib import viz
-from quadrotor_lib.model import QuadrotorParams
+from quadrotor_lib.course.model import QuadrotorParams
 from quadrotor_lib.viz.filmstrip import snapshot_indices
 
 matplotlib.use("Agg")  # switching to a non-interactive backend works after pyplot is imported

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
 
-from ..model import NU, NX, PX, PY, QuadrotorParams, check_params
+from ..course.model import NU, NX, PX, PY, QuadrotorParams, check_params
 from .arrays import check_time_major, positions
 from .body import THRUST_ARROW_ARMS, QuadrotorGlyph, scene_limits
 from .frames import animation_frames, hover_mask

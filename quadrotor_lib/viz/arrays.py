@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model import NX, PX, PY
+from ..course.model import NX, PX, PY
 
 __all__ = ["check_time_major", "positions"]
 

@@ -1,7 +1,7 @@
 r"""The quadrotor glyph: body, propellers and thrust arrows at one state.
 
 The body is drawn from its state :math:`[p_x, v_x, p_y, v_y, \theta, \omega]` in the
-conventions of :mod:`quadrotor_lib.model`: the arm points along :math:`(\cos\theta,
+conventions of :mod:`quadrotor_lib.course.model`: the arm points along :math:`(\cos\theta,
 \sin\theta)`, rotor 1 sits at :math:`+r` along it and rotor 2 at :math:`-r` (so that
 :math:`I\dot\omega = r(u_1 - u_2)`), and both thrusts act along :math:`(-\sin\theta,
 \cos\theta)`. Each rotor gets a propeller raised a little along the thrust direction
@@ -20,7 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, FancyArrowPatch
 
-from ..model import NU, NX, PX, PY, THETA, QuadrotorParams, check_params
+from ..course.model import NU, NX, PX, PY, THETA, QuadrotorParams, check_params
 from .style import BODY_COLOR, THRUST_COLOR
 
 __all__ = ["THRUST_ARROW_ARMS", "QuadrotorGlyph", "draw_quadrotor", "scene_limits"]

@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from ..checks import check_real
+from ..engine.checks import check_real
 from .style import COLORS, LINESTYLES, freeze_layout, style_context
 
 __all__ = ["plot_convergence"]
@@ -25,7 +25,7 @@ def _series(result: Any) -> dict[str, np.ndarray]:
     """Per-iteration arrays of the history, with the final iterate appended when it is new.
 
     When the returned iterate is not in the history (:attr:`SQPResult.final_iterate_is_new
-    <quadrotor_lib.solver.SQPResult.final_iterate_is_new>`: the last step was taken), its KKT
+    <quadrotor_lib.engine.solver.SQPResult.final_iterate_is_new>`: the last step was taken), its KKT
     measures are appended as one more iteration (the final KKT residual is the larger of primal
     infeasibility and stationarity, as in the solver's convergence test); after a failed line
     search or QP the final iterate is the last one in the history.
@@ -61,7 +61,7 @@ def plot_convergence(
     Parameters
     ----------
     result : SQPResult
-        Needs ``history`` (a list of :class:`~quadrotor_lib.solver.SQPIteration` with
+        Needs ``history`` (a list of :class:`~quadrotor_lib.engine.solver.SQPIteration` with
         ``iteration``, ``cost``, ``primal_infeasibility``, ``stationarity``,
         ``kkt_residual`` and ``step_length``), ``status``, ``iterations`` and the final
         ``cost``, ``primal_infeasibility`` and ``stationarity``. The final values are

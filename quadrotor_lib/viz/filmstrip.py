@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.legend_handler import HandlerPatch
 from matplotlib.patches import FancyArrowPatch
 
-from ..model import NU, NX, PX, PY, QuadrotorParams, check_params
+from ..course.model import NU, NX, PX, PY, QuadrotorParams, check_params
 from .arrays import check_time_major, positions
 from .body import draw_quadrotor, scene_limits
 from .style import SCENE_REFERENCE_STYLE, THRUST_COLOR, TIME_CMAP, freeze_layout, plane_axes, style_context

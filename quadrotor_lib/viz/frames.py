@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ..model import NX, PX, PY, THETA
+from ..course.model import NX, PX, PY, THETA
 
 __all__ = ["hover_mask", "animation_frames"]
 

@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ..model import QuadrotorParams, check_params
+from ..course.model import QuadrotorParams, check_params
 from .style import COLORS, LINESTYLES, LOG_FLOOR, freeze_layout, new_axes, style_context
 
 __all__ = ["plot_solve_times"]

@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from ..model import NU, NX, QuadrotorParams, check_params
+from ..course.model import NU, NX, QuadrotorParams, check_params
 from .arrays import check_time_major
 from .style import (
     BOUND_STYLE,
@@ -83,7 +83,7 @@ def plot_states_controls(
         Legend entry of ``reference`` and ``u_ref`` (e.g. "plan" when the reference is a plan).
     pushes : ndarray, shape (T, 3), optional
         Pushes :math:`(\\Delta v_x, \\Delta v_y, \\Delta\\omega)` added to ``x[k+1]`` (e.g.
-        :attr:`~quadrotor_lib.simulator.Flight.pushes`; zero rows without a push), drawn as
+        :attr:`~quadrotor_lib.course.simulator.Flight.pushes`; zero rows without a push), drawn as
         arrows of that length on the :math:`v_x`, :math:`v_y` and :math:`\\omega` panels at
         ``t[k+1]``, ending at the pushed state.
     figsize : tuple of float
@@ -197,7 +197,7 @@ def _push_arrows(axes: np.ndarray, t: np.ndarray, X: np.ndarray, W: np.ndarray, 
 
 def plot_plan(result: Any, problem: Any, params: QuadrotorParams | None = None, *, title: str | None = None,
               label: str = "plan", reference_label: str = "geometric reference") -> Figure:
-    """:func:`plot_states_controls` of a plan (an :class:`~quadrotor_lib.solver.SQPResult`) against time, with its
+    """:func:`plot_states_controls` of a plan (an :class:`~quadrotor_lib.SQPResult`) against time, with its
     problem's state and control references."""
     p = check_params(params)
     t = np.arange(problem.horizon + 1) * p.dt

@@ -24,7 +24,7 @@ from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from ..model import CONTROL_NAMES, NU, PX, PY, STATE_NAMES, STATE_UNITS
+from ..course.model import CONTROL_NAMES, NU, PX, PY, STATE_NAMES, STATE_UNITS
 
 __all__ = [
     "plane_axes",

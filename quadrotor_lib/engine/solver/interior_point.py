@@ -1,0 +1,190 @@
+r"""A primal-dual interior-point method on the Riccati recursion: :class:`InteriorPointSolver`.
+
+For the QP of :mod:`~quadrotor_lib.engine.solver.interface`, with a slack :math:`t_r \ge 0` per bound row
+(:math:`\sigma_r d_{v_r} - s_r + t_r = g_r`, :math:`s_r = 0` on a hard row), multipliers
+:math:`z_r \ge 0` and, on a soft row, :math:`y_r = \rho - z_r \ge 0` for :math:`s_r \ge 0`, Mehrotra's
+predictor-corrector method (Nocedal & Wright, 2006, Alg. 16.4) solves the perturbed KKT conditions
+:math:`z_r t_r = y_r s_r = \mu \to 0`. Eliminating :math:`\Delta t, \Delta s, \Delta z` leaves the KKT
+system of the QP with the diagonal :math:`\Sigma_v = \sum_{r: v_r = v} W_r`,
+:math:`W_r = (t_r/z_r + s_r/y_r)^{-1}`, added to :math:`H`: bounds on single variables keep the stage
+structure, so each iteration is one Riccati factorization (:mod:`~quadrotor_lib.engine.solver.riccati`) and
+two solves, whatever the number of active rows. The whole loop is compiled with numba.
+
+It needs the QP convex on the null space of the dynamics (every :math:`G_k \succ 0`: the callers pass
+only such QPs, so a negative pivot counts as rounding; a vanishing one stops ``FAILED``), and it does not
+tell an infeasible QP from a hard one: past ``max_iterations`` it stops ``NOT_SETTLED`` and a cascade
+hands the QP to the next method. Converged means the primal residuals below ``tol`` times the data's
+scale, stationarity below ``tol`` times the multipliers' and :math:`\mu` below ``tol`` times the data's.
+The loop does not read the clock: ``time_limit`` bounds it only through ``max_iterations``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+
+from .interface import QPData, QPSolution, QPSolver
+from .kkt_system import kkt_system
+from .riccati import add_diagonal, factor, matvec, solve_kkt
+from .status import QPStatus
+
+__all__ = ["DEFAULT_ITERATIONS", "InteriorPointSolver"]
+
+DEFAULT_ITERATIONS = 50  # iterations before a cascade hands the QP on
+_STEP_TO_BOUNDARY = 0.995  # fraction of the largest step that keeps t, z, s, y positive
+_CONVERGED, _NOT_CONVERGED, _SINGULAR = 0, 1, 2
+
+
+class InteriorPointSolver(QPSolver):
+    """Mehrotra's interior-point method on the structured QP (module docstring), at most ``max_iterations``
+    iterations, to the relative tolerance ``tol``."""
+
+    name = "interior-point"
+
+    def __init__(self, max_iterations: int = DEFAULT_ITERATIONS, tol: float = 1e-11) -> None:
+        self.max_iterations, self.tol = int(max_iterations), float(tol)
+
+    def solve(self, data: QPData) -> QPSolution:
+        t0 = time.perf_counter()
+        qp = data.qp
+        if qp.bound_soft.any() and not data.soft_price > 0.0:
+            return QPSolution(QPStatus.FAILED, "interior point: soft rows need a positive price", method=self.name,
+                              rows=qp.n_bounds, time=time.perf_counter() - t0)
+        kkt = kkt_system(qp)
+        m = kkt.assemble(data.hessian, data.jacobian)
+        base = kkt.stacked(-data.gradient, data.rhs)
+        rows = (kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
+        x, (t, z, s, _), code, it = _mehrotra((m.blocks, m.terminal, m.A, m.B), base, kkt.pos_lam, rows,
+                                              float(data.soft_price), (self.tol, self.max_iterations))
+        out = QPSolution(QPStatus.SOLVED, "interior point converged", method=self.name, rows=qp.n_bounds,
+                         kkt_solves=it)
+        if code == _CONVERGED:
+            out.step, out.lam = x[kkt.pos_w], x[kkt.pos_lam].reshape(qp.N + 1, qp.nx)
+            out.z, out.slack = z, s[qp.bound_soft]
+            out.active = z > t
+            reason = data.curvature(out.step)
+            if reason is not None:
+                out.status, out.reason = QPStatus.REJECTED, f"interior point converged (rejected: {reason})"
+        elif code == _SINGULAR:
+            out.status, out.reason = QPStatus.FAILED, "interior point: singular KKT matrix"
+        else:
+            out.status, out.reason = QPStatus.NOT_SETTLED, f"interior point not converged in {it} iterations"
+            out.active = z > t
+        out.time = time.perf_counter() - t0
+        return out
+
+
+@njit(cache=True)
+def _largest_step(v, dv):
+    """The largest :math:`\\alpha` with :math:`v + \\alpha\\,dv \\ge 0` (infinite when no part decreases)."""
+    alpha = np.inf
+    for i in range(v.shape[0]):
+        if dv[i] < 0.0:
+            alpha = min(alpha, -v[i] / dv[i])
+    return alpha
+
+
+@njit(cache=True)
+def _direction(parts, dynamics, residuals, rows, iterate, W):
+    """Newton direction of the perturbed KKT conditions, on the factorization ``parts`` of :math:`K + \\Sigma`:
+    ``residuals`` ``(r, rp, rc, rcs)`` (stationarity and dynamics, bound rows, and the complementarity
+    targets of :math:`z t` and, on soft rows, :math:`y s`), ``rows`` ``(pos, sign, soft)``, ``iterate``
+    ``(t, z, s, y)``. Returns ``(dx, (dt, dz, ds, dy))``."""
+    r, rp, rc, rcs = residuals
+    pos, sign, soft = rows
+    t, z, s, y = iterate
+    m = pos.shape[0]
+    rhs = -r
+    e = np.empty(m)
+    for i in range(m):
+        e[i] = rp[i] - rc[i] / z[i] + (rcs[i] / y[i] if soft[i] else 0.0)
+        rhs[pos[i]] -= sign[i] * W[i] * e[i]
+    dx = solve_kkt(parts, dynamics[0], dynamics[1], rhs)
+    dz, dt, ds, dy = np.empty(m), np.empty(m), np.zeros(m), np.zeros(m)
+    for i in range(m):
+        dz[i] = W[i] * (sign[i] * dx[pos[i]] + e[i])
+        dt[i] = (-rc[i] - t[i] * dz[i]) / z[i]
+        if soft[i]:
+            ds[i] = (s[i] * dz[i] - rcs[i]) / y[i]
+            dy[i] = -dz[i]
+    return dx, (dt, dz, ds, dy)
+
+
+@njit(cache=True)
+def _step_length(iterate, direction):
+    """The largest :math:`\\alpha` that keeps every part of ``iterate`` non-negative along ``direction``."""
+    alpha = np.inf
+    for j in range(4):
+        alpha = min(alpha, _largest_step(iterate[j], direction[j]))
+    return alpha
+
+
+@njit(cache=True)
+def _start(gaps, soft, rho):
+    """Slacks and multipliers of the first iterate ``(t, z, s, y)``: :math:`z = 1` (at most :math:`\\rho/2`
+    on soft rows), :math:`s = 1` on soft rows, :math:`t = \\max(g + s, 1)`."""
+    m = gaps.shape[0]
+    z, t, s, y = np.ones(m), np.empty(m), np.zeros(m), np.zeros(m)
+    for i in range(m):
+        if soft[i]:
+            z[i] = min(1.0, 0.5 * rho)
+            y[i] = rho - z[i]
+            s[i] = 1.0
+        t[i] = max(gaps[i] + s[i], 1.0)
+    return t, z, s, y
+
+
+@njit(cache=True)
+def _residuals(matrix, base, x, rows, iterate):
+    """Stationarity and dynamics residual (KKT order) and bound-row residual of ``(x, iterate)``."""
+    pos, sign, gaps, _ = rows
+    t, z, s, _ = iterate
+    r = matvec(matrix[0], matrix[1], matrix[2], matrix[3], x) - base
+    rp = np.empty(pos.shape[0])
+    for i in range(pos.shape[0]):
+        r[pos[i]] += sign[i] * z[i]
+        rp[i] = sign[i] * x[pos[i]] - s[i] + t[i] - gaps[i]
+    return r, rp
+
+
+@njit(cache=True)
+def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
+    """The method of the module docstring on the KKT ``matrix`` ``(blocks, terminal, A, B)`` with right-hand
+    side ``base`` and the bound ``rows`` ``(pos, sign, gaps, soft)`` (``pos``: KKT positions of their variables;
+    ``lam_pos``: those of the multipliers :math:`\\lambda`), ``limits`` ``(tol, max_iterations)``. Returns
+    ``(x, (t, z, s, y), code, iterations)``, ``x`` in KKT order. Converged: residuals below ``tol`` times the
+    scale of the data (primal) or of the multipliers (dual), and :math:`\\mu` below ``tol`` times the data's."""
+    blocks, terminal, A, B = matrix
+    pos, sign, gaps, soft = rows
+    tol, max_iterations = limits
+    m = pos.shape[0]
+    x = np.zeros(base.shape[0])
+    t, z, s, y = _start(gaps, soft, rho)
+    n_c = max(m + int(soft.sum()), 1)
+    scale_q = 1.0 + np.abs(base).max()
+    scale_p = 1.0 + (np.abs(gaps).max() if m else 0.0)
+    for it in range(1, max_iterations + 1):
+        r, rp = _residuals(matrix, base, x, rows, (t, z, s, y))
+        mu = ((z * t).sum() + (y * s).sum()) / n_c  # sums, not np.dot: BLAS's dot kernel depends on the CPU
+        scale_d = max(scale_q, np.abs(x[lam_pos]).max() + 1.0, (z.max() if m else 0.0) + 1.0)
+        stationarity = r.copy()
+        stationarity[lam_pos] = 0.0  # the rows of C d - b, tested against the data's scale
+        if (np.abs(stationarity).max() <= tol * scale_d and np.abs(r[lam_pos]).max() <= tol * scale_q
+                and (m == 0 or np.abs(rp).max() <= tol * scale_p) and mu <= tol * scale_q):
+            return x, (t, z, s, y), _CONVERGED, it - 1
+        W = 1.0 / (t / z + np.where(soft, s / np.where(soft, y, 1.0), 0.0))
+        parts, negative = factor(*add_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
+        if negative < 0:  # a vanishing pivot (negative ones are rounding: the caller's QPs are convex)
+            return x, (t, z, s, y), _SINGULAR, it
+        iterate, signs = (t, z, s, y), (pos, sign, soft)
+        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), signs, iterate, W)
+        alpha = min(1.0, _step_length(iterate, (dt, dz, ds, dy)))
+        mu_aff = (((z + alpha * dz) * (t + alpha * dt)).sum() + ((y + alpha * dy) * (s + alpha * ds)).sum()) / n_c
+        sigma_mu = (mu_aff / mu) ** 3 * mu if mu > 0.0 else 0.0  # Mehrotra's centering times mu
+        targets = (r, rp, z * t + dz * dt - sigma_mu, (y * s + dy * ds - sigma_mu) * soft)
+        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), targets, signs, iterate, W)
+        alpha = min(1.0, _STEP_TO_BOUNDARY * _step_length(iterate, (dt, dz, ds, dy)))
+        x, t, z, s, y = x + alpha * dx, t + alpha * dt, z + alpha * dz, s + alpha * ds, y + alpha * dy
+    return x, (t, z, s, y), _NOT_CONVERGED, max_iterations
