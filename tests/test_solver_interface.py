@@ -12,10 +12,11 @@ from solver_systems import benchmark_systems as systems
 
 from quadrotor_lib.engine.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
 from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
-from quadrotor_lib.engine.solver.cascade import QPCascade, qp_solver_for
+from quadrotor_lib.engine.solver.cascade import QPCascade
 from quadrotor_lib.engine.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
 from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
 from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.engine.solver.registry import qp_solver_for
 
 
 def _qp(u_max: float = 1.0, start: bool = False) -> QPData:

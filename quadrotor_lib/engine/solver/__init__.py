@@ -40,6 +40,7 @@ from .interface import QPData, QPSolution, QPSolver
 from .options import SQPOptions
 from .qp import OCPQP
 from .qpsolvers_backend import BACKEND_DEFAULT_OPTIONS
+from .registry import QP_METHODS, make_qp_solver
 from .results import SQPIteration, SQPResult
 from .status import QPStatus, SQPStatus
 
@@ -53,6 +54,8 @@ __all__ = [
     "QPData",
     "QPSolution",
     "QPSolver",
+    "make_qp_solver",
+    "QP_METHODS",
     "QPStatus",
     "SQPError",
     "InvalidOptionError",

@@ -1,4 +1,4 @@
-r"""A first QP method, then a fallback: :class:`QPCascade`, and :func:`qp_solver_for` the options' choice.
+r"""A first QP method, then a fallback: :class:`QPCascade`; :func:`load_kernels` compiles the methods' kernels.
 
 The default solver of the SQP is ``QPCascade(ActiveSetSolver(), QPCascade(InteriorPointSolver(),
 QpsolversSolver("clarabel")))``: most QPs of an SQP run or an MPC step are close to one whose active
@@ -23,12 +23,10 @@ from .active_set import ActiveSetSolver
 from .convexify import has_negative_eigenvalue
 from .interface import QPData, QPSolution, QPSolver
 from .interior_point import InteriorPointSolver
-from .options import SQPOptions
 from .qp import OCPQP
-from .qpsolvers_backend import QpsolversSolver
 from .status import QPStatus
 
-__all__ = ["QPCascade", "load_kernels", "qp_solver_for"]
+__all__ = ["QPCascade", "load_kernels"]
 
 
 class QPCascade(QPSolver):
@@ -63,21 +61,6 @@ class QPCascade(QPSolver):
     def global_solver(self) -> QPSolver:
         # a cascade of global methods (its first one has no local method) is one itself
         return self if self.first.local_solver() is None else self.fallback.global_solver()
-
-
-def qp_solver_for(options: SQPOptions) -> QPSolver:
-    """A fresh QP solver for one SQP solve, as ``options`` choose it: the active-set method for up to
-    ``active_set_iterations`` KKT solves, then the interior-point method for up to
-    ``interior_point_iterations`` iterations (none when 0), then the backend ``qp_solver``; the backend
-    alone (with bound screening) when ``active_set_iterations`` is 0."""
-    screening = None if options.active_set_iterations else options.bound_screening
-    backend = QpsolversSolver(options.qp_solver, options.qp_options, adaptive_tolerance=options.adaptive_qp_tolerance,
-                              screening=screening, check=False)
-    if not options.active_set_iterations:
-        return backend
-    if options.interior_point_iterations:
-        backend = QPCascade(InteriorPointSolver(options.interior_point_iterations), backend)
-    return QPCascade(ActiveSetSolver(options.active_set_iterations), backend, polish=True)
 
 
 @cache

@@ -23,7 +23,6 @@ import numpy as np
 
 from ..ocp import OptimalControlProblem
 from . import elastic
-from .cascade import qp_solver_for
 from .errors import InvalidInputError
 from .faults import with_faults
 from .globalization import LineSearch
@@ -33,6 +32,7 @@ from .kkt import KKTMeasures
 from .linearization import Linearization, Point, evaluate, linearize
 from .options import SQPOptions
 from .qp import OCPQP
+from .registry import qp_solver_for
 from .results import SQPIteration, SQPResult
 from .status import QPStatus, SQPStatus
 from .subproblem import HessianMemory, Step, SubproblemContext, solve_subproblem

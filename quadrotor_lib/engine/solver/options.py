@@ -10,6 +10,7 @@ import qpsolvers
 
 from . import active_set, interior_point
 from .errors import InvalidOptionError
+from .interface import QPSolver
 from .qpsolvers_backend import check_qp_options
 
 __all__ = ["SQPOptions", "HESSIANS"]
@@ -58,12 +59,13 @@ class SQPOptions:
         differences of the user's Jacobians (see :mod:`quadrotor_lib.engine.solver.hessian`);
         ``"auto"``: exact when ``dynamics_hessian`` is given, else finite differences;
         ``"gauss-newton"``: the cost Hessian only.
-    qp_solver : str
-        qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...). The QP solver of
+    qp_solver : str or QPSolver
+        A qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...): the QP solver of
         the SQP is the active-set method, then the interior-point method, then this backend for the QPs
-        neither solves
-        (:func:`~quadrotor_lib.engine.solver.cascade.qp_solver_for`), or this backend alone when
-        ``active_set_iterations`` is 0.
+        neither solves (:func:`~quadrotor_lib.engine.solver.registry.qp_solver_for`), or this backend
+        alone when ``active_set_iterations`` is 0. Or a :class:`~.interface.QPSolver` (one of
+        :func:`~quadrotor_lib.engine.solver.registry.make_qp_solver`, or the user's own), which then
+        solves every QP with its own settings: ``qp_options`` must stay empty.
     qp_options : dict
         Extra keyword arguments for the backend; names and types are checked against
         the backend's settings (:func:`~quadrotor_lib.engine.solver.qpsolvers_backend.check_qp_options`).
@@ -132,7 +134,7 @@ class SQPOptions:
     tol_acceptable_stationarity: float = 1e-5
     acceptable_iterations: int = 15
     hessian: str = "auto"
-    qp_solver: str = "clarabel"
+    qp_solver: str | QPSolver = "clarabel"
     qp_options: dict[str, Any] = field(default_factory=dict)
     adaptive_qp_tolerance: bool = True
     line_search: bool = True
@@ -178,9 +180,14 @@ class SQPOptions:
             _check_real("bound_screening", self.bound_screening, lower=0.0, closed=True)
         if self.max_time is not None:
             _check_real("max_time", self.max_time, lower=0.0)
+        if isinstance(self.qp_solver, QPSolver):
+            if self.qp_options:
+                raise InvalidOptionError("qp_options apply to a backend named by qp_solver; a QPSolver instance "
+                                         "takes its settings itself (make_qp_solver(name, **settings))")
+            return
         if not isinstance(self.qp_solver, str) or self.qp_solver not in qpsolvers.available_solvers:
             raise InvalidOptionError(
-                f"qp_solver {self.qp_solver!r} is not an installed qpsolvers backend; "
+                f"qp_solver {self.qp_solver!r} is neither a QPSolver nor an installed qpsolvers backend; "
                 f"available: {sorted(qpsolvers.available_solvers)}"
             )
         check_qp_options(self.qp_solver, self.qp_options)
