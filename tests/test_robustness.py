@@ -144,5 +144,9 @@ def test_plan_checks_what_it_is_given(plan):
         Plan.of("plan")
     with pytest.raises(ValueError, match="controls"):
         Plan.of((p.states, p.controls[:-1]))
+    with pytest.raises(ValueError, match="controls"):  # built directly, a Plan checks itself too
+        Plan(p.states, p.controls[:-1], 0.04)
+    with pytest.raises(ValueError, match="Plan.dt"):
+        Plan(p.states, p.controls, 0.0)
     with pytest.raises(ValueError, match="sampled every"):
         MPCController(Plan(p.states, p.controls, 0.02))
