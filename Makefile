@@ -19,8 +19,8 @@ $(VENV)/.installed: environment.txt pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r environment.txt
 	$(PY) -m pip install --quiet --no-deps -e .
-	@echo "Compiling the QP solver's numba kernels (about a minute, once; cached in quadrotor_lib/engine/solver/__pycache__)"
-	$(PY) -c "from quadrotor_lib.engine.solver.cascade import load_kernels; load_kernels()"
+	@echo "Compiling the QP solver's numba kernels (about a minute, once; cached in quadrotor_lib/engine/solver/qp/__pycache__)"
+	$(PY) -c "from quadrotor_lib.engine.solver.qp import load_kernels; load_kernels()"
 	touch $@
 
 setup: $(VENV)/.installed

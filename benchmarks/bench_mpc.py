@@ -45,7 +45,7 @@ from quadrotor_lib.course.metrics import loop_metrics
 from quadrotor_lib.course.model import NU, NX, QuadrotorParams, hover_thrust
 from quadrotor_lib.course.mpc import MPCController
 from quadrotor_lib.course.simulator import Flight, simulate
-from quadrotor_lib.engine.solver import SQPOptions
+from quadrotor_lib.engine.solver import SQPOptions, make_qp_solver
 
 
 class IpoptNMPC:
@@ -134,8 +134,7 @@ def controllers(plan, reference: MPCController, bonus_plan=None) -> list[dict]:
         return MPCController(plan=plan, **kw)
 
     def only(qp_solver="clarabel", qp_options=None):  # every QP to the backend, no active-set path
-        return SQPOptions(hessian="gauss-newton", qp_solver=qp_solver, qp_options=qp_options or {},
-                          active_set_iterations=0)
+        return SQPOptions(hessian="gauss-newton", qp_solver=make_qp_solver(qp_solver, **(qp_options or {})))
 
     bonus = [] if bonus_plan is None else [
         {"key": "rti_bonus", "label": "RTI robust Bonus (active set, IPM, Clarabel)", "own_plan": True, "main": True,

@@ -8,7 +8,8 @@ import bench_common as bc
 import numpy as np
 
 from quadrotor_lib.course.model import QuadrotorParams
-from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions
+from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS
+from quadrotor_lib.engine.solver.qp.active_set import DEFAULT_ITERATIONS
 
 __all__ = ["write_closed_loop", "write_mpc_macros"]
 
@@ -103,12 +104,13 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         LOOP_TABLE.markdown(runs), "",
         "*Active set, IPM, Clarabel* (the library's default): each QP is first solved by primal-dual active-set "
         "iterations on the KKT system (Riccati recursion) from the shifted working set "
-        "(`quadrotor_lib.engine.solver.active_set`); when its active set does not settle within "
-        f"`SQPOptions.active_set_iterations` = {SQPOptions().active_set_iterations} iterations, by the "
-        "interior-point method on the same recursion (`quadrotor_lib.engine.solver.interior_point`), and by Clarabel "
-        "(through qpsolvers) only when that fails too; *steps calling the backend* counts the steps where that "
+        "(`quadrotor_lib.engine.solver.qp.active_set`); when its active set does not settle within "
+        f"`make_qp_solver(\"default\")`'s `active_set_iterations` = {DEFAULT_ITERATIONS} iterations, by the "
+        "interior-point method on the same recursion (`quadrotor_lib.engine.solver.qp.interior_point`), and by "
+        "Clarabel (through qpsolvers) only when that fails too; *steps calling the backend* counts the steps where "
+        "that "
         "happened, *mean KKT solves* the factorizations per step. *... only*: every QP sent to that backend "
-        "(`active_set_iterations=0`), which is how the backends compare.", "",
+        "(`SQPOptions(qp_solver=make_qp_solver(name, **settings))`), which is how the backends compare.", "",
         "*RTI robust Bonus*: the Bonus plan (`solve_looping(min_altitude=0.0)`) tracked by "
         "`MPCController(plan, min_altitude=0.0)` (the tightened soft altitude bound) under the same pushes; its "
         "tracking error is to its own plan, and it is not compared with the IPOPT run (another plan). Its median "
@@ -214,7 +216,7 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
     for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti"), ("sqp_clarabel", "SqpMpc")):
         macros[f"{prefix}BackendStepPct"] = f"{100 * by[key]['backend_step_share']:.0f}"
         macros[f"{prefix}MeanKktSolves"] = bc.macro_value(by[key]["mean_kkt_solves"], 2)
-    macros["ActiveSetIterations"] = str(SQPOptions().active_set_iterations)
+    macros["ActiveSetIterations"] = str(DEFAULT_ITERATIONS)
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)

@@ -78,7 +78,7 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
         ipopt = Case("IPOPT", lambda nlp=nlp, problem=problem, guess=guess: nlp.solve(
             problem.x0, problem.x_ref, problem.u_ref, *guess), reps)
         # (kind, qp_solver, qp_options, hessian, active set path, case); the backends compare with
-        # every QP sent to them (active_set_iterations=0)
+        # every QP sent to them (SQPOptions(qp_solver=make_qp_solver(name, **settings)))
         configs = [("main", "clarabel", {}, "exact", True, sqp_case(problem, guess, reps))]
         if N == 250:
             configs += [("main", q, o, "exact", False, sqp_case(problem, guess, reps, q, o, active_set=False))

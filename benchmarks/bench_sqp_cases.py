@@ -9,7 +9,7 @@ import numpy as np
 from reference_solvers import solve_slsqp
 
 from quadrotor_lib.engine import examples as systems
-from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS, SQPOptions, make_qp_solver, solve_sqp
 
 HORIZONS = (250, 100, 50)
 SLSQP_HORIZONS = (100, 50)
@@ -95,8 +95,10 @@ def ipopt_row(problem, case: Case, build: float) -> tuple[dict, object]:
 
 def sqp_case(problem, guess, reps: int, qp_solver="clarabel", qp_options=None, hessian="exact",
              active_set=True) -> Case:
-    opts = SQPOptions(qp_solver=qp_solver, qp_options=dict(qp_options or {}), hessian=hessian,
-                      **({} if active_set else {"active_set_iterations": 0}))
+    settings = dict(qp_options or {})  # the backend's; behind the structured methods, or alone
+    solver = (make_qp_solver("default", backend=qp_solver, backend_options=settings) if active_set
+              else make_qp_solver(qp_solver, **settings))
+    opts = SQPOptions(qp_solver=solver, hessian=hessian)
     return Case(f"SQP {hessian} {qp_solver}", lambda: solve_sqp(problem, *guess, options=opts), reps)
 
 

@@ -16,7 +16,8 @@ from bench_sqp_cases import Case, median_run, run_interleaved, violations
 from reference_solvers import IpoptOCP
 
 from quadrotor_lib.engine import examples as systems
-from quadrotor_lib.engine.solver import SQPOptions, elastic, solve_sqp
+from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver.sqp import elastic
 
 __all__ = ["ELASTIC_TABLE", "elastic_macros", "elastic_markdown", "run_elastic"]
 

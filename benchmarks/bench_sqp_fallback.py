@@ -2,10 +2,10 @@
 
 For every Jacobians-only system of ``bench_sqp``, one default SQP solve from the zero-control rollout
 records the QPs that reach the interior-point method (those whose active set did not settle within
-``SQPOptions.active_set_iterations``); each is then solved by the interior-point method and by
+the default method's ``active_set_iterations``); each is then solved by the interior-point method and by
 Clarabel through qpsolvers with the SQP's default options (median of ``reps`` timed solves of each),
 and the two optima are compared. Then each system is solved once with Clarabel through qpsolvers *alone*
-(``active_set_iterations=0``: every QP to the backend), from the same start, against the default solver's cost.
+(``SQPOptions(qp_solver="clarabel")``: every QP to the backend), from the same start, against the default solver's cost.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import numpy as np
 from bench_sqp_cases import JACOBIAN_SYSTEMS
 
 from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
-from quadrotor_lib.engine.solver.globalization import THETA_MAX
-from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
-from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.engine.solver.subproblem import MAX_SKIP
+from quadrotor_lib.engine.solver.qp.interior_point import InteriorPointSolver
+from quadrotor_lib.engine.solver.qp.qpsolvers_backend import QpsolversSolver
+from quadrotor_lib.engine.solver.sqp.globalization import THETA_MAX
+from quadrotor_lib.engine.solver.sqp.hessian_policy import MAX_SKIP
 
 FALLBACK_TABLE = bc.Table([
     bc.Column("system", "system", text=str),
@@ -86,7 +86,7 @@ def run_fallback_qps(reps: int, quick: bool, progress=print) -> list[dict]:
             tb, b = _timed(clarabel, data, reps)
             t_ipm.append(ta)
             t_cl.append(tb)
-            its.append(a.kkt_solves)
+            its.append(a.effort.kkt_solves)
             if a.solved and b.solved:
                 fa, fb = _objective(data, a), _objective(data, b)
                 gaps.append(abs(fa - fb) / (1.0 + abs(fb)))
@@ -115,7 +115,7 @@ def run_backend_alone(quick: bool, progress=print) -> list[dict]:
         X0 = problem.rollout(U0)
         progress(f"{name}: Clarabel alone")
         t0 = time.perf_counter()
-        alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500, active_set_iterations=0))
+        alone = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500, qp_solver="clarabel"))
         ms = 1e3 * (time.perf_counter() - t0)
         default = solve_sqp(problem, X0, U0, SQPOptions(max_iterations=500))
         rows.append(dict(system=name, status=alone.status.value, converged=alone.converged,
@@ -130,7 +130,7 @@ def fallback_markdown(rows: list[dict], reps: int, alone: list[dict] | None = No
             __doc__.split("\n\n", 1)[1].replace("``reps``", str(reps)).replace("``", "`").replace("\n", " ").strip(),
             "",
             FALLBACK_TABLE.markdown(rows), ""] + ([
-            "## Clarabel alone", "", "Every QP to Clarabel through qpsolvers (`active_set_iterations=0`), one solve "
+            "## Clarabel alone", "", "Every QP to Clarabel through qpsolvers (`qp_solver=\"clarabel\"`), one solve "
             "per system from the zero-control rollout, at most 500 iterations.", "", ALONE_TABLE.markdown(alone), ""]
             if alone else [])
 

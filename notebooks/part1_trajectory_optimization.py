@@ -100,7 +100,7 @@ print("N =", problem.horizon, " horizon length =", problem.horizon * params.dt, 
 # The QP is solved by a primal-dual active-set method on its KKT system (factored by a Riccati recursion),
 # starting from the previous QP's active bounds; a QP whose active set does not settle goes to an
 # interior-point method on the same recursion, and past it to **Clarabel through `qpsolvers`**
-# (`SQPOptions(active_set_iterations=0)` sends every QP there). Convergence is
+# (`SQPOptions(qp_solver="clarabel")` sends every QP there). Convergence is
 # declared on KKT measures: primal infeasibility $\le 10^{-8}$ and stationarity $\le 10^{-6}$. The
 # initial guess is the differentially flat trajectory of the reference path (it already loops).
 

@@ -37,13 +37,13 @@ __all__ = [
 
 def backend_alone_and_default(problem: OptimalControlProblem, max_iterations: int):
     """The SQP solves of ``problem`` from its zero-control rollout by the QP backend alone
-    (``active_set_iterations=0``) and by the default solver, in that order."""
+    (``qp_solver="clarabel"``) and by the default solver, in that order."""
     from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
 
     U0 = np.zeros((problem.horizon, problem.nu))
     X0 = problem.rollout(U0)
     return tuple(solve_sqp(problem, X0, U0, SQPOptions(max_iterations=max_iterations, **extra))
-                 for extra in ({"active_set_iterations": 0}, {}))
+                 for extra in ({"qp_solver": "clarabel"}, {}))
 
 
 # --------------------------------------------------------------------------- double integrator

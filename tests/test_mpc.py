@@ -20,15 +20,15 @@ from quadrotor_lib.course.robustness import RunSpec, run_one
 from quadrotor_lib.course.simulator import WrappedAngle, fly, simulate
 from quadrotor_lib.course.tightening import altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
 from quadrotor_lib.engine.solver import SQPOptions
-from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
-from quadrotor_lib.engine.solver.faults import random_qp_failures, with_faults
+from quadrotor_lib.engine.solver.qp.active_set import ActiveSetSolver
+from quadrotor_lib.engine.solver.qp.faults import random_qp_failures, with_faults
 
 STEPS = 250
 U_MIN, U_MAX = 0.0, 10.0
 HOVER = hover_thrust()
 # every QP to the backend, for the tests that make the backend itself fail (the active-set
 # path would otherwise solve most QPs without calling it)
-BACKEND_ONLY = SQPOptions(hessian="gauss-newton", max_iterations=20, active_set_iterations=0)
+BACKEND_ONLY = SQPOptions(hessian="gauss-newton", max_iterations=20, qp_solver="clarabel")
 
 
 def run(ctrl: MPCController, steps: int = STEPS, disturbance: bool = False, seed: int | None = None, law=None):

@@ -8,7 +8,7 @@ from solver_systems import benchmark_systems as systems
 
 from quadrotor_lib.engine.receding_horizon import RecedingHorizon
 from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
-from quadrotor_lib.engine.solver.faults import random_qp_failures
+from quadrotor_lib.engine.solver.qp.faults import random_qp_failures
 
 HORIZON, STEPS, PERIOD = 30, 160, 25
 

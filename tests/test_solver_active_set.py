@@ -1,4 +1,4 @@
-"""The active-set path of the QP (quadrotor_lib.engine.solver.active_set) against Clarabel.
+"""The active-set path of the QP (quadrotor_lib.engine.solver.qp.active_set) against Clarabel.
 
 The QPs are the ones the looping MPC solves in disturbed closed loop (Part 2 and the
 robust Bonus, with soft altitude rows), captured as the controller flies; the reference is
@@ -14,17 +14,17 @@ import pytest
 import qpsolvers
 from solver_systems import TIGHT, cartpole, double_integrator
 
-import quadrotor_lib.engine.solver.active_set as active_set
+import quadrotor_lib.engine.solver.qp.active_set as active_set
 from quadrotor_lib.course.disturbance import PushModel
 from quadrotor_lib.course.mpc import MPCController
 from quadrotor_lib.course.simulator import fly
-from quadrotor_lib.engine.solver import OCPQP, SQPOptions, solve_sqp
-from quadrotor_lib.engine.solver.active_set import ActiveSetSolver, active_set_solve
-from quadrotor_lib.engine.solver.active_set_steps import fixed_solve
-from quadrotor_lib.engine.solver.interface import QPData, QPSolution
-from quadrotor_lib.engine.solver.kkt_system import REFINEMENTS, kkt_system
-from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.engine.solver.status import QPStatus
+from quadrotor_lib.engine.solver import OCPQP, QPEffort, SQPOptions, make_qp_solver, solve_sqp
+from quadrotor_lib.engine.solver.qp import QPStatus
+from quadrotor_lib.engine.solver.qp.active_set import ActiveSetSolver, active_set_solve
+from quadrotor_lib.engine.solver.qp.active_set_steps import fixed_solve
+from quadrotor_lib.engine.solver.qp.interface import QPData, QPSolution
+from quadrotor_lib.engine.solver.qp.kkt_system import REFINEMENTS
+from quadrotor_lib.engine.solver.qp.qpsolvers_backend import QpsolversSolver
 
 
 def _captured_qps(plan, min_altitude, steps=60, seed=0):
@@ -35,7 +35,7 @@ def _captured_qps(plan, min_altitude, steps=60, seed=0):
 
     def spy(self, data):
         out = real(self, data)
-        calls.append((data, out.kkt_solves))
+        calls.append((data, out.effort.kkt_solves))
         return out
 
     with pytest.MonkeyPatch.context() as patch:
@@ -116,7 +116,7 @@ def test_kkt_solve_with_fixed_variables_matches_a_dense_solve(mpc_qps):
     (the fixed variables eliminated)."""
     data = mpc_qps[-1][0]
     qp, q, b = data.qp, data.gradient, data.rhs
-    kkt = kkt_system(qp)
+    kkt = qp.kkt
     matrix = kkt.assemble(data.hessian, data.jacobian)
     H, C = qp.hessian_csc(data.hessian).toarray(), qp.constraint_csc(data.jacobian).toarray()
     rng = np.random.default_rng(1)
@@ -138,7 +138,7 @@ def test_degenerate_fixed_set():
     """Fixing a variable the dynamics already determine: consistent values solve, others raise."""
     problem = double_integrator()
     qp = OCPQP(problem)
-    kkt = kkt_system(qp)
+    kkt = qp.kkt
     N, nx = qp.N, qp.nx
     A = np.broadcast_to(np.array([[1.0, 0.1], [0.0, 1.0]]), (N, nx, nx))
     B = np.broadcast_to(np.array([[0.0], [0.1]]), (N, nx, 1))
@@ -169,8 +169,8 @@ def test_fallback_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch, 
 
     monkeypatch.setattr(qpsolvers, "solve_problem", counting)
     cold = np.zeros((double_integrator().horizon + 1, 2)) + 0.1
-    options = SQPOptions(hessian="gauss-newton", active_set_iterations=1,
-                         interior_point_iterations=SQPOptions().interior_point_iterations if interior_point else 0)
+    options = SQPOptions(hessian="gauss-newton", qp_solver=make_qp_solver(
+        "default", active_set_iterations=1, interior_point_iterations=50 if interior_point else 0))
     one = solve_sqp(double_integrator(), cold, options=options)
     n_backend = len(calls)
     many = solve_sqp(double_integrator(), cold, options=SQPOptions(hessian="gauss-newton"))
@@ -190,12 +190,12 @@ def test_fallback_takes_over_when_the_set_does_not_settle(mpc_qps, monkeypatch, 
 def test_closed_loop_same_as_with_every_qp_in_clarabel(min_altitude, request):
     plan = request.getfixturevalue("plan" if min_altitude is None else "bonus_plan")
     runs = []
-    for iterations in (SQPOptions().active_set_iterations, 0):
+    for method in ("default", "clarabel"):
         ctrl = MPCController(plan, min_altitude=min_altitude,
-                             sqp_options=SQPOptions(hessian="gauss-newton", active_set_iterations=iterations))
+                             sqp_options=SQPOptions(hessian="gauss-newton", qp_solver=method))
         runs.append(fly(np.zeros(6), ctrl, 250, pushes=PushModel.course(), seed=3))
         stats = ctrl.stats
-        if iterations:
+        if method == "default":
             assert sum(stats.backend_solves) < 0.05 * len(stats.backend_solves)  # the backend is rarely needed
         else:
             assert np.mean(np.array(stats.backend_solves) >= 1) > 0.95 and max(stats.kkt_solves) == 0
@@ -242,7 +242,7 @@ def test_random_linear_ocps_match_clarabel(soft):
         problem = _random_linear_ocp(seed, soft)
         base = {"hessian": "gauss-newton", "max_iterations": 3}
         ours = solve_sqp(problem, options=SQPOptions(**base))
-        ref = solve_sqp(problem, options=SQPOptions(**base, active_set_iterations=0, qp_options=TIGHT))
+        ref = solve_sqp(problem, options=SQPOptions(**base, qp_solver=make_qp_solver("clarabel", **TIGHT)))
         assert ours.status == ref.status, (seed, ours.message, ref.message)
         if ref.converged:
             np.testing.assert_allclose(ours.controls, ref.controls, rtol=0, atol=1e-6, err_msg=f"seed {seed}")
@@ -274,16 +274,16 @@ def test_after_an_unsettled_set_the_backend_gets_every_row_once_per_iteration():
     """The cart-pole recovery from the zero-control rollout: its first active sets do not settle.
 
     Every subproblem tries the active-set path; a QP whose set does not settle goes to the interior-point
-    method, and none to the backend; without that method it goes to the backend with every bound row, so
-    that no iteration solves a backend QP twice (a screened QP whose step crosses a left-out row would be
-    solved again).
+    method, and none to the backend; without that method it goes to the backend with every bound row, once
+    per iteration.
     """
     problem = cartpole(jacobians_only=True, x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
     U0 = np.zeros((problem.horizon, problem.nu))
     default = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
     assert default.converged and not any(h.qp_solves for h in default.history)
     assert any(h.qp_status.startswith("interior point") for h in default.history)
-    res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200, interior_point_iterations=0))
+    res = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200, qp_solver=make_qp_solver(
+        "default", interior_point_iterations=0)))
     assert res.converged
     backend = [h for h in res.history if h.qp_solves > 0]
     assert backend, "expected some QPs to go to the backend"
@@ -297,7 +297,7 @@ def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_th
     convex candidate after it (here Gauss-Newton) and the next subproblems still try it, and no QP goes
     to the backend. Forced: the method fails on every indefinite QP, and the inertia test on the
     dynamics alone fails (so neither the plain QP nor a convexified one may go to the backend)."""
-    from quadrotor_lib.engine.solver.convexify import ActiveSetInertia
+    from quadrotor_lib.engine.solver.qp.convexification import ActiveSetInertia
 
     real_solve, real_positive = active_set.active_set_solve, ActiveSetInertia.positive
     failed = []
@@ -306,7 +306,7 @@ def test_an_unsettled_set_on_an_indefinite_qp_leaves_the_convex_candidates_on_th
         if np.linalg.eigvalsh(data.hessian_csc.toarray())[0] < -1e-9:
             failed.append(True)
             return QPSolution(QPStatus.NOT_SETTLED, "forced", active=np.zeros(data.qp.n_bounds, dtype=bool),
-                              method="active-set", kkt_solves=3)
+                              method="active-set", effort=QPEffort(kkt_solves=3))
         return real_solve(data, max_iterations)
 
     monkeypatch.setattr(active_set, "active_set_solve", unsettled_when_indefinite)

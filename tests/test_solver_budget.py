@@ -57,14 +57,12 @@ def test_working_set_is_returned_and_reused():
 
 
 def test_real_time_iteration_keeps_the_bounds_and_carries_the_working_set():
-    """Without the line search, a step that crosses left-out bound rows is solved again with
-    every row (it stays within the bounds); the crossed rows come back in the working set, so
-    the next real-time iteration holds them in its first QP and needs one QP only."""
+    """Without the line search the step of the backend (every bound row in its QP) stays within the bounds;
+    the rows it saturates come back in the working set, which the next real-time iteration starts from."""
     problem = double_integrator()
-    # the backend path (bound screening applies to it; the active-set path checks every row)
-    options = SQPOptions(hessian="gauss-newton", line_search=False, max_iterations=1, active_set_iterations=0)
+    options = SQPOptions(hessian="gauss-newton", line_search=False, max_iterations=1, qp_solver="clarabel")
     result = solve_sqp(problem, options=options)
-    assert result.iterations == 1 and result.history[0].qp_solves == 2  # screened, then every row
+    assert result.iterations == 1 and result.history[0].qp_solves == 1
     qp = OCPQP(problem)
     assert qp.bound_gaps(qp.pack(result.states, result.controls)).min() >= -1e-7
     crossed = result.working_set

@@ -36,7 +36,15 @@ from solver_systems import (
 
 from quadrotor_lib.course.looping import solve_looping
 from quadrotor_lib.engine.ocp import OptimalControlProblem
-from quadrotor_lib.engine.solver import OCPQP, InvalidOptionError, SQPIteration, SQPOptions, SQPResult, solve_sqp
+from quadrotor_lib.engine.solver import (
+    OCPQP,
+    InvalidOptionError,
+    SQPIteration,
+    SQPOptions,
+    SQPResult,
+    make_qp_solver,
+    solve_sqp,
+)
 
 
 def dense_double_integrator_qp():
@@ -133,8 +141,8 @@ def test_test_systems_derivatives(jac, hess):
 def test_convex_ocp_solved_in_one_iteration(hessian, dense_qp_solution):
     problem = double_integrator()
     X_ref, U_ref, qp_cost = dense_qp_solution
-    # with every bound row in the QP (no screening) the first QP is the whole convex problem
-    result = solve_sqp(problem, options=SQPOptions(hessian=hessian, bound_screening=None))
+    # with every bound row in the QP the first QP is the whole convex problem
+    result = solve_sqp(problem, options=SQPOptions(hessian=hessian))
     assert result.converged, result.message
     assert result.status == "converged"
     assert result.iterations == 1
@@ -286,9 +294,10 @@ def small_looping_reference():
 def test_other_qp_backends_solve_the_looping(backend, small_looping_reference):
     if backend not in qpsolvers.available_solvers:
         pytest.skip(f"qpsolvers backend {backend!r} not installed")
-    options = SQPOptions(qp_solver=backend, qp_options=BACKEND_OPTIONS[backend])
+    # the backend behind the structured methods (every QP to it: tests/test_solver_interface.py and the benchmarks)
+    options = SQPOptions(qp_solver=make_qp_solver("default", backend=backend, backend_options=BACKEND_OPTIONS[backend]))
     result = solve_looping(horizon=100, options=options)
-    assert result.qp_solver == backend
+    assert result.qp_solver.endswith(backend)
     assert result.converged, result.message
     assert result.primal_infeasibility <= 1e-8
     assert result.cost == pytest.approx(small_looping_reference.cost, rel=1e-8)
@@ -301,7 +310,8 @@ def test_other_qp_backends_solve_the_pendulum(backend, pendulum_solution):
         pytest.skip(f"qpsolvers backend {backend!r} not installed")
     problem, reference = pendulum_solution
     hessian = "gauss-newton" if backend == "osqp" else "exact"  # OSQP rejects the non-convex exact blocks
-    options = SQPOptions(qp_solver=backend, hessian=hessian, qp_options=BACKEND_OPTIONS[backend])
+    solver = make_qp_solver("default", backend=backend, backend_options=BACKEND_OPTIONS[backend])
+    options = SQPOptions(qp_solver=solver, hessian=hessian)
     result = solve_sqp(problem, options=options)
     assert result.converged, result.message
     assert_feasible_optimum(problem, result)
@@ -456,7 +466,7 @@ def test_filter_and_merit_reach_the_same_optimum(hessian, pendulum_solution):
 
 
 def test_filter_rejects_dominated_trials():
-    from quadrotor_lib.engine.solver.globalization import Filter
+    from quadrotor_lib.engine.solver.sqp.globalization import Filter
 
     filt = Filter.start(theta0=1.0)
     filt.taken(theta=1.0, f=10.0, slope=-1.0, alpha=1.0)  # an h-type step: (1, 10) enters, with its margins
@@ -474,7 +484,7 @@ def test_filter_rejects_dominated_trials():
 
 
 def test_the_filter_refuses_a_violation_above_its_envelope():
-    from quadrotor_lib.engine.solver.globalization import THETA_MAX, Filter
+    from quadrotor_lib.engine.solver.sqp.globalization import THETA_MAX, Filter
 
     filt = Filter.start(theta0=0.0)  # a feasible start: the envelope is THETA_MAX
     assert filt.theta_max == THETA_MAX
@@ -495,26 +505,33 @@ def test_an_acrobot_guess_whose_first_full_step_leaves_feasibility_far_behind_co
     assert result.converged, result.message
 
 
-def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
-    from quadrotor_lib.engine.solver.subproblem import HessianMemory
+def _policy(opts: SQPOptions):
+    """A Hessian policy of the pendulum with ``opts`` (for its memory alone)."""
+    from quadrotor_lib.engine.solver.sqp.hessian_policy import HessianPolicy
 
-    opts, memory = SQPOptions(), HessianMemory()
-    memory.stepped(0.1, opts, lagrangian=False)  # a short Gauss-Newton step: no damping
+    problem = pendulum()
+    return HessianPolicy(problem, OCPQP(problem), opts, "exact", make_qp_solver("default"))
+
+
+def test_damping_is_capped_and_left_alone_by_gauss_newton_steps():
+    opts = SQPOptions()
+    memory = _policy(opts)
+    memory.stepped(0.1, lagrangian=False)  # a short Gauss-Newton step: no damping
     assert memory.damping == 0.0
     for _ in range(40):  # short Lagrangian steps: the damping grows, to a cap
-        memory.stepped(0.1, opts, lagrangian=True)
+        memory.stepped(0.1, lagrangian=True)
     assert memory.damping == pytest.approx(1e4 * opts.damping_init)
-    memory.stepped(1.0, opts, lagrangian=True)  # a full step divides it by 3
+    memory.stepped(1.0, lagrangian=True)  # a full step divides it by 3
     assert memory.damping == pytest.approx(1e4 * opts.damping_init / 3)
-    off = HessianMemory()
-    off.stepped(0.1, SQPOptions(damping_init=0.0), lagrangian=True)
+    off = _policy(SQPOptions(damping_init=0.0))
+    off.stepped(0.1, lagrangian=True)
     assert off.damping == 0.0
 
 
 def test_a_failed_lagrangian_hessian_is_skipped_for_doubling_runs_up_to_max_skip():
-    from quadrotor_lib.engine.solver.subproblem import MAX_SKIP, HessianMemory
+    from quadrotor_lib.engine.solver.sqp.hessian_policy import MAX_SKIP
 
-    memory, runs = HessianMemory(), []
+    memory, runs = _policy(SQPOptions()), []
     for _ in range(8):
         memory.gave_up()
         runs.append(memory.skip)
@@ -549,7 +566,7 @@ def test_result_fields(pendulum_solution):
     assert result.state_bound_multipliers.shape == (N + 1, nx)
     assert result.control_bound_multipliers.shape == (N, nu)
     assert np.all(result.state_bound_multipliers == 0)  # the pendulum has no state bounds
-    assert result.qp_solver == "clarabel"
+    assert result.qp_solver == "active-set, then interior-point, then clarabel"
     assert result.message
     assert result.stationarity <= SQPOptions().tol_stationarity
     assert len(result.history) == result.iterations
@@ -611,7 +628,7 @@ def test_gauss_newton_step_with_zero_curvature_is_accepted():
     assert result.primal_infeasibility <= 1e-8
 
 
-@pytest.mark.parametrize("field", ["armijo", "penalty_margin", "curvature_threshold", "bound_screening"])
+@pytest.mark.parametrize("field", ["armijo", "penalty_margin", "curvature_threshold", "inertia_delta_init"])
 def test_sqp_options_reject_bad_values(field):
     with pytest.raises(ValueError, match=field):
         SQPOptions(**{field: -1.0})

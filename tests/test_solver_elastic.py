@@ -1,4 +1,4 @@
-"""The elastic phase: an infeasible QP of a problem with hard state bounds (quadrotor_lib.engine.solver.elastic)."""
+"""The elastic phase: an infeasible QP of a problem with hard state bounds (quadrotor_lib.engine.solver.sqp.elastic)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from solver_systems import benchmark_systems as systems
 
-from quadrotor_lib.engine.solver import SQPOptions, SQPStatus, driver, elastic, solve_sqp
+from quadrotor_lib.engine.solver import SQPOptions, SQPStatus, solve_sqp
+from quadrotor_lib.engine.solver.sqp import driver, elastic
 
 
 def _from_zero_controls(problem):

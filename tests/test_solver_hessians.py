@@ -23,9 +23,9 @@ from solver_systems import (
 )
 
 from quadrotor_lib.engine.solver import SQPOptions, SQPStatus, solve_sqp
-from quadrotor_lib.engine.solver.convexify import convexify
-from quadrotor_lib.engine.solver.hessian import finite_difference_dynamics_hessian, lagrangian_blocks
-from quadrotor_lib.engine.solver.kkt import kkt_measures
+from quadrotor_lib.engine.solver.qp.convexification import convexify
+from quadrotor_lib.engine.solver.sqp.hessian import finite_difference_dynamics_hessian, lagrangian_blocks
+from quadrotor_lib.engine.solver.sqp.kkt import kkt_measures
 
 # the cart-pole tilted 0.6 rad off upright, 0.6 m off centre: recover and re-centre in 2 s
 RECOVERY = dict(x0=np.array([0.6, np.pi - 0.6, 0.0, 0.0]), horizon=40)
@@ -89,7 +89,7 @@ def test_finite_difference_jacobians_still_converge(make, dynamics, nx):
 def test_inertia_correction_is_exercised():
     """With every QP sent to Clarabel (which needs a convex QP), the cart-pole swing-up has an
     indefinite reduced Hessian on the way: the Riccati convexification with H + delta I is used."""
-    result = _solve(cartpole(jacobians_only=True), active_set_iterations=0)
+    result = _solve(cartpole(jacobians_only=True), qp_solver="clarabel")
     assert result.converged, result.message
     deltas = result.history_array("inertia_delta")
     assert deltas.max() > 0  # H + delta I was needed and passed the inertia test
@@ -124,7 +124,7 @@ def _dense_reduced_min_eigenvalue(blocks, terminal, A, B, fixed, delta):
 def test_active_set_inertia_matches_the_dense_reduced_hessian():
     """The banded Cholesky test (Finsler) agrees with the eigenvalues of the reduced Hessian, with and
     without fixed variables, on random indefinite stage blocks."""
-    from quadrotor_lib.engine.solver.convexify import ActiveSetInertia
+    from quadrotor_lib.engine.solver.qp.convexification import ActiveSetInertia
 
     rng = np.random.default_rng(7)
     checked = 0
@@ -152,7 +152,7 @@ def test_the_pivot_test_of_negative_eigenvalues_agrees_with_eigvalsh():
     """``has_negative_eigenvalue`` (LDL pivots, eigenvalues only where a pivot is near zero) answers as
     ``eigvalsh`` does on definite, indefinite, singular semidefinite and badly scaled blocks, wherever the smallest
     eigenvalue is not within rounding of zero."""
-    from quadrotor_lib.engine.solver.convexify import has_negative_eigenvalue
+    from quadrotor_lib.engine.solver.qp.convexification import has_negative_eigenvalue
 
     rng = np.random.default_rng(11)
     answers = set()
@@ -178,7 +178,7 @@ def test_the_pivot_test_of_negative_eigenvalues_agrees_with_eigvalsh():
 def test_the_positive_curvature_fallback_is_convex_and_keeps_the_positive_part():
     """Gauss-Newton plus the positive part of the dynamics' curvature: positive semidefinite, at least the
     Gauss-Newton blocks, and the Lagrangian blocks themselves where their curvature term is positive semidefinite."""
-    from quadrotor_lib.engine.solver.hessian import with_positive_curvature
+    from quadrotor_lib.engine.solver.sqp.hessian import with_positive_curvature
 
     rng = np.random.default_rng(5)
     cost = np.broadcast_to(np.diag([2.0, 0.0, 0.2]), (6, 3, 3)).copy()
@@ -212,7 +212,7 @@ def test_the_fallback_keeps_positive_curvature_only_after_a_full_step():
 
 def test_hessian_indefinite_only_along_a_fixed_variable_passes():
     """Negative curvature on a variable the active set holds at its bound does not count."""
-    from quadrotor_lib.engine.solver.convexify import ActiveSetInertia
+    from quadrotor_lib.engine.solver.qp.convexification import ActiveSetInertia
 
     N, nx, nu = 4, 1, 1
     blocks = np.broadcast_to(np.eye(2), (N, 2, 2)).copy()
@@ -241,7 +241,7 @@ def test_without_multipliers_the_finite_difference_hessian_is_the_cost_hessian_a
 
 
 def test_the_penalty_lands_at_stage_and_terminal_variables():
-    from quadrotor_lib.engine.solver.kkt_system import KKTMatrix, kkt_positions
+    from quadrotor_lib.engine.solver.qp.kkt_system import KKTMatrix, kkt_positions
 
     N, nx, nu = 3, 2, 1
     blocks, terminal = np.zeros((N, nx + nu, nx + nu)), np.zeros((nx, nx))

@@ -1,8 +1,7 @@
-"""The QP-solver interface (quadrotor_lib.engine.solver.interface) and its methods: one contract, checkable by hand."""
+"""The QP-solver interface (quadrotor_lib.engine.solver.qp.interface) and its methods: one contract, checked by hand."""
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -10,13 +9,22 @@ import pytest
 from solver_systems import TIGHT, backend_alone_and_default, double_integrator
 from solver_systems import benchmark_systems as systems
 
-from quadrotor_lib.engine.solver import OCPQP, QPData, QPSolution, QPSolver, QPStatus, SQPOptions, solve_sqp
-from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
-from quadrotor_lib.engine.solver.cascade import QPCascade
-from quadrotor_lib.engine.solver.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
-from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
-from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.engine.solver.registry import qp_solver_for
+from quadrotor_lib.engine.solver import (
+    OCPQP,
+    QPData,
+    QPEffort,
+    QPSolution,
+    QPSolver,
+    QPStatus,
+    SQPOptions,
+    make_qp_solver,
+    solve_sqp,
+)
+from quadrotor_lib.engine.solver.qp.active_set import ActiveSetSolver
+from quadrotor_lib.engine.solver.qp.cascade import QPCascade
+from quadrotor_lib.engine.solver.qp.faults import FaultCounter, RandomQPFailures, random_qp_failures, with_faults
+from quadrotor_lib.engine.solver.qp.interior_point import InteriorPointSolver
+from quadrotor_lib.engine.solver.qp.qpsolvers_backend import QpsolversSolver
 
 
 def _qp(u_max: float = 1.0, start: bool = False) -> QPData:
@@ -63,11 +71,21 @@ def test_every_method_gives_the_same_kkt_point(u_max):
 def test_the_curvature_test_rejects_without_a_fallback():
     data = replace(_qp(), curvature_threshold=1e12)  # no step has that much curvature
     cascade = QPCascade(ActiveSetSolver(), QpsolversSolver())
-    cascade.begin()
     sol = cascade.solve(data)
-    assert sol.status is QPStatus.REJECTED and "curvature" in sol.reason and sol.solves == 0
+    assert sol.status is QPStatus.REJECTED and "curvature" in sol.reason and sol.effort.solves == 0
     backend = QpsolversSolver().solve(data)
-    assert backend.status is QPStatus.REJECTED and backend.solves == 1
+    assert backend.status is QPStatus.REJECTED and backend.effort.solves == 1
+
+
+class _Counting(QPSolver):
+    """``inner``, counting its solves."""
+
+    def __init__(self, inner: QPSolver) -> None:
+        self.inner, self.name, self.finds_kkt_points, self.calls = inner, inner.name, inner.finds_kkt_points, 0
+
+    def solve(self, data: QPData) -> QPSolution:
+        self.calls += 1
+        return self.inner.solve(data)
 
 
 class _Unsettled(QPSolver):
@@ -78,17 +96,17 @@ class _Unsettled(QPSolver):
 
     def solve(self, data: QPData) -> QPSolution:
         self.calls += 1
-        return QPSolution(QPStatus.NOT_SETTLED, "never settles", active=data.working_set, kkt_solves=3)
+        return QPSolution(QPStatus.NOT_SETTLED, "never settles", active=data.working_set,
+                          effort=QPEffort(kkt_solves=3))
 
 
 def test_the_cascade_tries_the_first_method_on_every_qp():
     first = _Unsettled()
     cascade = QPCascade(first, QpsolversSolver())
     for k in range(4):
-        cascade.begin()
         sol = cascade.solve(_qp())
         assert first.calls == k + 1  # no skipping after a failure
-        assert sol.solved and sol.method == "clarabel" and sol.kkt_solves == 3
+        assert sol.solved and sol.method == "clarabel" and sol.effort.kkt_solves == 3
 
 
 @pytest.mark.parametrize("fallback", [InteriorPointSolver(),
@@ -101,7 +119,8 @@ def test_from_the_fallbacks_active_set_the_active_set_method_settles_at_once(fal
     cold = ActiveSetSolver(50).solve(data)
     other = fallback.solve(data)
     warm = ActiveSetSolver().solve(replace(data, working_set=other.active))
-    assert cold.solved and warm.solved and cold.kkt_solves > ActiveSetSolver().max_iterations and warm.kkt_solves == 1
+    assert cold.solved and warm.solved and warm.effort.kkt_solves == 1
+    assert cold.effort.kkt_solves > ActiveSetSolver().max_iterations
     np.testing.assert_allclose(warm.step, other.step, atol=1e-7)
 
 
@@ -113,7 +132,7 @@ def test_faults_wrap_any_solver_and_draw_once_per_solve():
     assert 10 < counter.injected < 30
     again = FaultCounter(0.5, seed=4)
     assert [RandomQPFailures(ActiveSetSolver(), again).solve(_qp()).status for _ in range(40)] == outcomes
-    assert faulty.local_solver() is not None and faulty.global_solver().inner.__class__ is ActiveSetSolver
+    assert faulty.finds_kkt_points and not RandomQPFailures(QpsolversSolver(), counter).finds_kkt_points
     with pytest.raises(ValueError, match="rate"):
         FaultCounter(1.5)
 
@@ -127,17 +146,15 @@ def test_random_qp_failures_reach_every_solve_inside_the_block_only():
     assert solve_sqp(problem).converged
 
 
-def test_the_options_choose_the_solver_by_name():
-    default = qp_solver_for(SQPOptions())
+def test_the_registry_builds_the_default_cascade_and_its_variants():
+    default = make_qp_solver("default")
     assert isinstance(default, QPCascade) and default.first.name == "active-set" and default.polish
     interior, backend = default.fallback.first, default.fallback.fallback
     assert interior.name == "interior-point" and backend.name == "clarabel"
-    assert backend.screening is None  # after the active set, the backend gets every row
-    assert default.global_solver() is default.fallback  # a QP the active set did not settle: interior point first
-    without = qp_solver_for(SQPOptions(interior_point_iterations=0))
-    assert without.fallback.name == "clarabel" and without.global_solver() is without.fallback
-    alone = qp_solver_for(SQPOptions(active_set_iterations=0, qp_solver="piqp", bound_screening=0.1))
-    assert isinstance(alone, QpsolversSolver) and alone.name == "piqp" and alone.screening == 0.1
+    without = make_qp_solver("default", interior_point_iterations=0, backend="piqp")
+    assert isinstance(without.fallback, QpsolversSolver) and without.fallback.name == "piqp"
+    alone = make_qp_solver("piqp")
+    assert isinstance(alone, QpsolversSolver) and alone.name == "piqp"
 
 
 def test_clarabels_regularization_stays_two_orders_below_the_accuracy_asked():
@@ -162,58 +179,32 @@ def test_clarabel_alone_converges_where_its_default_regularization_stalled_the_s
     assert alone.cost == pytest.approx(default.cost, rel=1e-9)
 
 
-def test_screening_solves_again_with_every_row_when_a_step_crosses_a_left_out_row():
-    data = _qp(0.05)
-    screened = QpsolversSolver(screening=1e-12)  # no row is near its bound at the start: all left out
-    screened.begin()
-    sol = screened.solve(data)
-    full = QpsolversSolver().solve(data)
-    assert sol.solved and sol.crossed.any() and sol.solves == 2 and sol.rows == data.qp.n_bounds
-    np.testing.assert_allclose(sol.step, full.step, atol=1e-6)
+def test_an_indefinite_qp_goes_only_to_the_method_that_finds_kkt_points():
+    first, data = _Unsettled(), _qp()
+    cascade = QPCascade(first, QpsolversSolver())
+    assert not cascade.finds_kkt_points  # neither _Unsettled nor a backend states it
+    kkt_first = QPCascade(ActiveSetSolver(), QPCascade(InteriorPointSolver(), QpsolversSolver()), polish=True)
+    assert kkt_first.finds_kkt_points
+    sol = kkt_first.solve(replace(data, indefinite=True))
+    assert sol.method == "active-set" and sol.effort.solves == 0
 
 
-@pytest.mark.parametrize("failure", [QPStatus.FAILED, QPStatus.INFEASIBLE, QPStatus.REJECTED])
-def test_a_screened_qp_the_backend_does_not_solve_is_solved_again_with_every_row(monkeypatch, failure):
-    """A failed screened QP goes again to the backend with every row; an infeasible one does not (the full
-    QP has more rows), nor a rejected one (the same Hessian would be rejected again)."""
-    data = _qp(0.05)
-    screened = QpsolversSolver(screening=1e-12)
-    every_row = screened._solve_rows
-
-    def flaky(d, rows, kwargs):
-        if rows.size < d.qp.n_bounds:
-            return QPSolution(failure, "MaxIterations", rows=rows.size, solves=1)
-        return every_row(d, rows, kwargs)
-
-    monkeypatch.setattr(screened, "_solve_rows", flaky)
-    screened.begin()
-    sol = screened.solve(data)
-    if failure is QPStatus.FAILED:
-        assert sol.solved and sol.solves == 2 and sol.rows == data.qp.n_bounds and sol.crossed is None
-    else:
-        assert sol.status is failure and sol.solves == 1
+def test_after_the_local_method_had_its_turn_the_cascade_neither_retries_nor_polishes_with_it():
+    counted = _Counting(ActiveSetSolver())
+    cascade = QPCascade(counted, QPCascade(InteriorPointSolver(), QpsolversSolver()), polish=True)
+    sol = cascade.solve(replace(_qp(0.05), local_tried=True))
+    assert sol.solved and sol.method == "interior-point" and counted.calls == 0
+    cascade.solve(_qp(0.05))
+    assert counted.calls >= 1
 
 
-def test_the_every_row_solve_after_a_screened_one_gets_what_is_left_of_the_time_limit(monkeypatch):
-    data = replace(_qp(0.05), time_limit=0.5)
-    screened = QpsolversSolver(screening=1e-12)
-    every_row, limits = screened._solve_rows, []
-
-    def slow(d, rows, kwargs):
-        limits.append(kwargs["time_limit"])
-        if rows.size < d.qp.n_bounds:
-            time.sleep(0.1)
-            return QPSolution(QPStatus.FAILED, "MaxIterations", rows=rows.size, solves=1)
-        return every_row(d, rows, kwargs)
-
-    monkeypatch.setattr(screened, "_solve_rows", slow)
-    screened.begin()
-    assert screened.solve(data).solved
-    assert limits[0] == 0.5 and limits[1] <= 0.4
-    data = replace(data, time_limit=0.05)  # the screened solve spent it all: no second solve
-    limits.clear()
-    screened.begin()
-    assert screened.solve(data).status is QPStatus.FAILED and len(limits) == 1
+def test_qp_solutions_are_frozen_and_efforts_add_up():
+    sol = QpsolversSolver().solve(_qp())
+    with pytest.raises(AttributeError):
+        sol.status = QPStatus.FAILED
+    total = sol.after(sol)
+    assert total.effort.solves == 2 and total.effort.time == pytest.approx(2 * sol.effort.time)
+    assert QPEffort(1, 2, 0.5) + QPEffort(3, 4, 0.25) == QPEffort(4, 6, 0.75)
 
 
 @pytest.mark.parametrize("build", [systems.acrobot, systems.unicycle], ids=["acrobot", "unicycle"])

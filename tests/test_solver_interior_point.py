@@ -1,4 +1,4 @@
-"""The interior-point method on the Riccati recursion (quadrotor_lib.engine.solver.interior_point) against Clarabel.
+"""The interior-point method on the Riccati recursion (quadrotor_lib.engine.solver.qp.interior_point) against Clarabel.
 
 The QPs: those the SQP hands to the fallback on the cart-pole recovery and the unicycle lane change
 (cold starts, state bounds active on many knots) and those of the Bonus MPC under 2.5x pushes (soft
@@ -17,13 +17,13 @@ from quadrotor_lib.course.disturbance import PushModel
 from quadrotor_lib.course.mpc import MPCController
 from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine import examples
-from quadrotor_lib.engine.solver import OCPQP, SQPOptions, solve_sqp
-from quadrotor_lib.engine.solver.active_set import ActiveSetSolver
-from quadrotor_lib.engine.solver.cascade import QPCascade
-from quadrotor_lib.engine.solver.interface import QPData
-from quadrotor_lib.engine.solver.interior_point import InteriorPointSolver
-from quadrotor_lib.engine.solver.qpsolvers_backend import QpsolversSolver
-from quadrotor_lib.engine.solver.status import QPStatus
+from quadrotor_lib.engine.solver import OCPQP, SQPOptions, make_qp_solver, solve_sqp
+from quadrotor_lib.engine.solver.qp import QPStatus
+from quadrotor_lib.engine.solver.qp.active_set import ActiveSetSolver
+from quadrotor_lib.engine.solver.qp.cascade import QPCascade
+from quadrotor_lib.engine.solver.qp.interface import QPData
+from quadrotor_lib.engine.solver.qp.interior_point import InteriorPointSolver
+from quadrotor_lib.engine.solver.qp.qpsolvers_backend import QpsolversSolver
 
 
 def _fallback_qps(run) -> list[QPData]:
@@ -92,7 +92,7 @@ def test_interior_point_solution_is_the_qp_solution(hard_qps):
         lam = sol.lam.ravel()
         stationarity = data.hessian_csc @ d + data.gradient + data.jacobian_csc.T @ lam + qp.bound_multipliers(sol.z)
         assert np.abs(stationarity).max() <= 1e-7 * (1.0 + np.abs(data.gradient).max() + np.abs(lam).max())
-        assert 0 < sol.kkt_solves <= 50 and sol.method == "interior-point"
+        assert 0 < sol.effort.kkt_solves <= 50 and sol.method == "interior-point"
 
 
 def test_the_active_set_method_polishes_the_interior_point_solution(hard_qps):
@@ -119,7 +119,7 @@ def test_interior_point_iterations_do_not_grow_with_the_active_rows(hard_qps):
         sol = InteriorPointSolver().solve(data)
         free = InteriorPointSolver().solve(replace(data, gaps=data.gaps + 1e3 * (1.0 + data.qp.bound_scale)))
         assert sol.solved and free.solved and sol.active.sum() > 0 and not free.active.any()
-        assert sol.kkt_solves <= free.kkt_solves + 25
+        assert sol.effort.kkt_solves <= free.effort.kkt_solves + 25
 
 
 def test_a_qp_without_bound_rows_takes_one_newton_step():
@@ -134,7 +134,7 @@ def test_a_qp_without_bound_rows_takes_one_newton_step():
     rhs[:nx] = [1.0, -0.5]
     data = QPData(qp, H, qp.constraint_values(A, B), np.ones(qp.n_w), rhs, np.zeros(0), 0.0, np.zeros(0, bool))
     sol = InteriorPointSolver().solve(data)
-    assert sol.solved and sol.kkt_solves == 1
+    assert sol.solved and sol.effort.kkt_solves == 1
     ref = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False).solve(data)
     np.testing.assert_allclose(sol.step, ref.step, atol=1e-8)
 
@@ -165,7 +165,8 @@ def test_sqp_with_and_without_the_interior_point_method_agree():
     problem = examples.unicycle()
     U0 = np.zeros((problem.horizon, problem.nu))
     with_ipm = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200))
-    without = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200, interior_point_iterations=0))
+    without = solve_sqp(problem, problem.rollout(U0), U0, SQPOptions(max_iterations=200, qp_solver=make_qp_solver(
+        "default", interior_point_iterations=0)))
     assert with_ipm.converged and without.converged
     assert not any(h.qp_solves for h in with_ipm.history)  # no QP left for Clarabel
     assert with_ipm.cost == pytest.approx(without.cost, rel=1e-8)
@@ -175,13 +176,13 @@ def test_sqp_with_and_without_the_interior_point_method_agree():
 def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
     """After ``load_kernels`` (which a controller calls at construction) no solve compiles a kernel again:
     a disturbed MPC run with soft rows and an SQP solve through the interior-point method add no signature."""
-    from quadrotor_lib.engine.solver import active_set_steps as steps
-    from quadrotor_lib.engine.solver import convexify, riccati
-    from quadrotor_lib.engine.solver import interior_point as ip
-    from quadrotor_lib.engine.solver.cascade import load_kernels
+    from quadrotor_lib.engine.solver.qp import active_set_steps as steps
+    from quadrotor_lib.engine.solver.qp import convexification, load_kernels, riccati
+    from quadrotor_lib.engine.solver.qp import interior_point as ip
 
     load_kernels()
-    entries = [ip._mehrotra, steps.iterate, riccati.factor, convexify._pivot_signs]  # the kernels called from Python
+    # the kernels called from Python
+    entries = [ip._mehrotra, steps.iterate, riccati.factor, convexification._pivot_signs]
     kernels = [getattr(riccati, name) for name in riccati.__all__] + entries
     before = [len(k.signatures) for k in kernels]
     assert all(len(k.signatures) >= 1 for k in entries)

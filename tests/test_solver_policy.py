@@ -18,7 +18,14 @@ import qpsolvers
 from solver_systems import DI_N, double_integrator, pendulum
 
 from quadrotor_lib import SQPStatus
-from quadrotor_lib.engine.solver import InvalidInputError, InvalidOptionError, SQPError, SQPOptions, solve_sqp
+from quadrotor_lib.engine.solver import (
+    InvalidInputError,
+    InvalidOptionError,
+    SQPError,
+    SQPOptions,
+    make_qp_solver,
+    solve_sqp,
+)
 
 
 @pytest.mark.parametrize(
@@ -34,7 +41,7 @@ def test_misspelt_qp_option_raises_at_construction(backend, options, key):
     if backend not in qpsolvers.available_solvers:
         pytest.skip(f"qpsolvers backend {backend!r} not installed")
     with pytest.raises(InvalidOptionError, match=key):
-        SQPOptions(qp_solver=backend, qp_options=options)
+        make_qp_solver(backend, **options)
 
 
 @pytest.mark.parametrize("backend", ["clarabel", "osqp", "piqp", "proxqp"])
@@ -42,13 +49,14 @@ def test_qp_option_of_wrong_type_raises(backend):
     if backend not in qpsolvers.available_solvers:
         pytest.skip(f"qpsolvers backend {backend!r} not installed")
     with pytest.raises(InvalidOptionError, match="max_iter"):
-        SQPOptions(qp_solver=backend, qp_options={"max_iter": "many"})
+        make_qp_solver(backend, max_iter="many")
 
 
 def test_valid_qp_options_are_accepted():
-    SQPOptions(qp_options={"max_iter": 50, "tol_feas": 1e-9, "presolve_enable": False, "verbose": False})
-    with pytest.raises(InvalidOptionError, match="qp_options must be a dict"):
-        SQPOptions(qp_options=[("max_iter", 50)])
+    make_qp_solver("clarabel", max_iter=50, tol_feas=1e-9, presolve_enable=False, verbose=False)
+    make_qp_solver("default", backend_options={"max_iter": 50})
+    with pytest.raises(InvalidOptionError, match="settings must be a dict"):
+        make_qp_solver("default", backend_options=[("max_iter", 50)])
 
 
 def test_option_errors_are_value_errors_of_the_solver():
@@ -56,7 +64,7 @@ def test_option_errors_are_value_errors_of_the_solver():
     assert issubclass(InvalidInputError, ValueError) and issubclass(InvalidInputError, SQPError)
     for bad in ({"max_time": 0.0}, {"max_time": "1"}, {"line_search": "yes"}, {"hessian": "newton"},
                 {"inertia_delta_growth": 1.0}, {"acceptable_iterations": 0}, {"multiplier_scale": -1.0},
-                {"active_set_iterations": -1}, {"active_set_iterations": 2.5}):
+                {"qp_solver": "clarabell"}, {"qp_solver": 3}):
         with pytest.raises(InvalidOptionError, match=next(iter(bad))):
             SQPOptions(**bad)
 
@@ -67,7 +75,7 @@ def _off_guess():
 
 # every QP to the backend: these tests make the backend fail (the active-set path would
 # solve the double integrator's QPs without calling it)
-BACKEND = SQPOptions(active_set_iterations=0)
+BACKEND = SQPOptions(qp_solver="clarabel")
 
 
 @pytest.mark.parametrize("error", [qpsolvers.SolverError("injected"), qpsolvers.ProblemError("injected")])
@@ -109,7 +117,7 @@ def test_error_in_user_callback_propagates():
 
     problem = double_integrator(dynamics_jacobians=jacobians, Q_terminal=np.diag([1e4, 1e4]))
     with pytest.raises(ZeroDivisionError, match="user bug"):
-        solve_sqp(problem, options=SQPOptions(adaptive_qp_tolerance=True))
+        solve_sqp(problem, options=SQPOptions())
 
 
 def test_backend_warnings_are_recorded(monkeypatch):

@@ -7,7 +7,7 @@ import pytest
 
 import quadrotor_lib as ql
 from quadrotor_lib.engine.solver import InvalidOptionError, QPData, QPSolution, QPSolver, make_qp_solver
-from quadrotor_lib.engine.solver.registry import QP_METHODS, qp_method_names
+from quadrotor_lib.engine.solver.qp.registry import QP_METHODS, qp_method_names
 
 
 class CountingSolver(QPSolver):
@@ -46,7 +46,7 @@ def test_the_registry_names_and_its_errors():
         make_qp_solver("clarabell")
     with pytest.raises(InvalidOptionError, match="active-set"):
         make_qp_solver("active-set", iterations=3)
-    with pytest.raises(InvalidOptionError, match="qp_options"):
-        ql.SQPOptions(qp_solver=make_qp_solver("clarabel"), qp_options={"tol_gap_abs": 1e-9})
+    with pytest.raises(InvalidOptionError, match="tol_gap_abz"):
+        make_qp_solver("clarabel", tol_gap_abz=1e-9)
     with pytest.raises(InvalidOptionError, match="neither a QPSolver"):
         ql.SQPOptions(qp_solver=42)

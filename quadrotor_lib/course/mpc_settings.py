@@ -142,11 +142,10 @@ class MPCSettings:
     slack_penalty : float
         L1 weight :math:`\\rho` of the soft altitude bound (it outbids the tracking cost of the
         rotation error at the loop exit).
-    qp_solver : str or None
-        qpsolvers backend for the QPs whose active set does not settle (overrides ``sqp_options``).
     sqp_options : SQPOptions or None
-        SQP settings (default: Gauss-Newton Hessian; in ``"sqp"`` mode at most 20 iterations within
-        the time budget); ``"rti"`` forces one iteration, full steps, no budget, no final KKT measures.
+        SQP settings, the QP method among them (default: Gauss-Newton Hessian, the default QP method; in
+        ``"sqp"`` mode at most 20 iterations within the time budget); ``"rti"`` forces one iteration, full
+        steps, no budget, no final KKT measures.
     lift_angle : bool
         Lift the measured angle to the reference branch (``False`` is for comparison only).
     """
@@ -159,7 +158,6 @@ class MPCSettings:
     weights: MPCWeights = MPCWeights()
     recovery_mode: RecoveryMode | None = RecoveryMode()
     slack_penalty: float = 1e5
-    qp_solver: str | None = None
     sqp_options: SQPOptions | None = None
     lift_angle: bool = True
 
@@ -185,8 +183,6 @@ class MPCSettings:
     def solver_options(self) -> SQPOptions:
         """The SQP settings of a step in this mode (class docstring)."""
         base = self.sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
-        if self.qp_solver is not None:
-            base = replace(base, qp_solver=self.qp_solver)
         # RTI: one QP and no time budget, so a run does not depend on the machine's load
         rti = replace(base, max_iterations=1, line_search=False, max_time=None, final_kkt_measures=False)
         return rti if self.mode == "rti" else base

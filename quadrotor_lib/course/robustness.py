@@ -21,7 +21,7 @@ import numpy as np
 from ..engine.checks import check_positive_int, check_real
 from ..engine.parallel import map_chunks
 from ..engine.solver import SQPResult
-from ..engine.solver.faults import random_qp_failures
+from ..engine.solver.qp import random_qp_failures
 from .disturbance import PushModel
 from .metrics import CLOSURE_TOL, LoopMetrics, PushExcursion, loop_metrics, push_excursion
 from .model import NX
@@ -57,7 +57,7 @@ class RunSpec:
         instead of a random draw (e.g. a corner of the push box, ``c`` in {-1, 1}³); the other
         pushes are those of ``seed``.
     qp_failure_rate : float
-        Share of the QP solves that fail (:func:`~quadrotor_lib.engine.solver.faults.random_qp_failures`,
+        Share of the QP solves that fail (:func:`~quadrotor_lib.engine.solver.qp.faults.random_qp_failures`,
         seeded ``FAULT_SEED_OFFSET + seed``); 0: none.
     """
 

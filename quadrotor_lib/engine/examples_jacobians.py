@@ -3,7 +3,7 @@ r"""Example systems with Jacobians only (complex steps): the acrobot, the unicyc
 Re-exported by :mod:`~quadrotor_lib.engine.examples`. The acrobot swings up by its elbow torque, the unicycle changes
 lanes under a speed limit and the lane's edge (state bounds active on many knots), and the driven Van der Pol
 oscillator comes to rest under a hard bound that the rollout of zero controls violates (its first QP is
-infeasible: the elastic phase of :mod:`~quadrotor_lib.engine.solver.elastic`).
+infeasible: the elastic phase of :mod:`~quadrotor_lib.engine.solver.sqp.elastic`).
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ import numpy as np
 
 from .ocp import OptimalControlProblem
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
-from .solver.cascade import load_kernels
+from .solver.qp import load_kernels
 
 __all__ = ["MPCStats", "RecedingHorizon", "StepRecord"]
 

@@ -4,10 +4,10 @@ Every method is a :class:`~.interface.QPSolver` (``solve(QPData) -> QPSolution``
 belong to it, given here as keywords:
 
 ==================  ==========================================================================
-``"default"``       the SQP's cascade (:mod:`.cascade`): the active-set method, then the
-                    interior-point method, then a qpsolvers ``backend``; settings
-                    ``active_set_iterations``, ``interior_point_iterations``, ``backend``,
-                    ``backend_options``, ``adaptive_tolerance``
+``"default"``       the SQP's cascade (:mod:`.cascade`): the active-set method (at most
+                    ``active_set_iterations`` KKT solves), then the interior-point method (at most
+                    ``interior_point_iterations``; 0 leaves it out), then the qpsolvers ``backend``
+                    with ``backend_options`` and ``adaptive_tolerance``
 ``"active-set"``    the primal-dual active-set method alone (:mod:`.active_set`); ``max_iterations``
 ``"interior-point"``  Mehrotra's method alone (:mod:`.interior_point`); ``max_iterations``, ``tol``
 any qpsolvers name  that backend alone (``"clarabel"``, ``"piqp"``, ``"osqp"``, ``"proxqp"``, ...:
@@ -25,26 +25,21 @@ from typing import Any
 
 import qpsolvers
 
+from ..errors import InvalidOptionError
 from . import active_set, interior_point
 from .active_set import ActiveSetSolver
 from .cascade import QPCascade
-from .errors import InvalidOptionError
 from .interface import QPSolver
 from .interior_point import InteriorPointSolver
-from .options import SQPOptions
 from .qpsolvers_backend import QpsolversSolver
 
-__all__ = ["QP_METHODS", "make_qp_solver", "qp_method_names", "qp_solver_for"]
+__all__ = ["QP_METHODS", "make_qp_solver", "qp_method_names"]
 
 
 def _default(*, active_set_iterations: int = active_set.DEFAULT_ITERATIONS,
              interior_point_iterations: int = interior_point.DEFAULT_ITERATIONS, backend: str = "clarabel",
-             backend_options: dict[str, Any] | None = None, adaptive_tolerance: bool = True,
-             screening: float | None = None, check: bool = True) -> QPSolver:
-    last = QpsolversSolver(backend, backend_options, adaptive_tolerance=adaptive_tolerance, screening=screening,
-                           check=check)
-    if not active_set_iterations:
-        return last
+             backend_options: dict[str, Any] | None = None, adaptive_tolerance: bool = True) -> QPSolver:
+    last = QpsolversSolver(backend, backend_options, adaptive_tolerance=adaptive_tolerance)
     if interior_point_iterations:
         last = QPCascade(InteriorPointSolver(interior_point_iterations), last)
     return QPCascade(ActiveSetSolver(active_set_iterations), last, polish=True)
@@ -82,18 +77,3 @@ def make_qp_solver(name: str, **settings: Any) -> QPSolver:
     if name in qpsolvers.available_solvers:
         return QpsolversSolver(name, settings)
     raise InvalidOptionError(f"no QP method {name!r}; available: {qp_method_names()}")
-
-
-def qp_solver_for(options: SQPOptions) -> QPSolver:
-    """The QP solver of one SQP solve: ``options.qp_solver`` itself when it is a :class:`QPSolver`, else a
-    fresh :func:`make_qp_solver` ``("default")`` with the options' settings: the active-set method
-    for up to ``active_set_iterations`` KKT solves, then the interior-point method for up to
-    ``interior_point_iterations`` iterations (none when 0), then the backend ``qp_solver``; the backend
-    alone (with bound screening) when ``active_set_iterations`` is 0."""
-    if isinstance(options.qp_solver, QPSolver):
-        return options.qp_solver
-    return make_qp_solver(
-        "default", active_set_iterations=options.active_set_iterations,
-        interior_point_iterations=options.interior_point_iterations, backend=options.qp_solver,
-        backend_options=options.qp_options, adaptive_tolerance=options.adaptive_qp_tolerance,
-        screening=None if options.active_set_iterations else options.bound_screening, check=False)  # checked

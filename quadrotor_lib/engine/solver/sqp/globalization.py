@@ -96,7 +96,7 @@ class Filter:
 class LineSearch:
     """The globalization of one SQP solve: the filter and the merit penalty, kept from one iteration to the next.
 
-    :meth:`search` backtracks along a step from a :class:`~quadrotor_lib.engine.solver.linearization.Point` with
+    :meth:`search` backtracks along a step from a :class:`~quadrotor_lib.engine.solver.sqp.linearization.Point` with
     the filter's test, then the merit function's (``globalization="filter"``), or the merit function's
     alone; ``evaluate(w)`` gives the trial point at ``w``.
     """

@@ -6,13 +6,13 @@ The KKT matrix
 
     K = \begin{bmatrix} H & C^\top \\ C & 0 \end{bmatrix}
 
-of :mod:`~quadrotor_lib.engine.solver.qp` is kept as its stage blocks :math:`H_k`, :math:`H_N` and the
+of :mod:`~quadrotor_lib.engine.solver.qp.ocp_qp` is kept as its stage blocks :math:`H_k`, :math:`H_N` and the
 dynamics Jacobians :math:`A_k, B_k` (:class:`KKTMatrix`), and factored by the Riccati recursion of
-:mod:`~quadrotor_lib.engine.solver.riccati` in :math:`O(N (n_x + n_u)^3)`. Vectors are in KKT order, stage by
+:mod:`~quadrotor_lib.engine.solver.qp.riccati` in :math:`O(N (n_x + n_u)^3)`. Vectors are in KKT order, stage by
 stage :math:`[\lambda_k, x_k, u_k]`. Variables held at a value (the active bound rows of
-:mod:`~quadrotor_lib.engine.solver.active_set`) get a penalty :math:`\delta (w_j - t_j)^2/2`,
+:mod:`~quadrotor_lib.engine.solver.qp.active_set`) get a penalty :math:`\delta (w_j - t_j)^2/2`,
 :math:`\delta = 10^6 (1 + \max_j |H_{jj}|)`, whose targets :math:`t_j` are corrected until :math:`w_j`
-meets its value (the method of multipliers, :func:`~quadrotor_lib.engine.solver.active_set_steps.fixed_solve`):
+meets its value (the method of multipliers, :func:`~quadrotor_lib.engine.solver.qp.active_set_steps.fixed_solve`):
 the structure is kept, and a degenerate but consistent fixed set stays regular.
 """
 
@@ -23,10 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import riccati
-from .qp import OCPQP
 
-__all__ = ["FIX_PENALTY", "REFINEMENTS", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows", "kkt_positions",
-           "kkt_system"]
+__all__ = ["FIX_PENALTY", "REFINEMENTS", "KKTFactor", "KKTMatrix", "KKTSystem", "determined_rows",
+           "kkt_positions"]
 
 FIX_PENALTY = 1e6  # fixed variables are held by this times 1 + max |H_jj| (also the inertia test's weight)
 REFINEMENTS = 6  # corrections of the penalty targets before a fixed set counts as inconsistent
@@ -77,13 +76,13 @@ class KKTMatrix:
 
 
 class KKTSystem:
-    """The KKT layout of an :class:`~quadrotor_lib.engine.solver.qp.OCPQP` (module docstring).
+    """The KKT layout of an :class:`~quadrotor_lib.engine.solver.qp.ocp_qp.OCPQP` (module docstring).
 
     Built once per QP structure; :meth:`assemble` reads the stage blocks from the value arrays of the Hessian
     and of the equality Jacobian, :meth:`stacked` puts a right-hand side in KKT order.
     """
 
-    def __init__(self, qp: OCPQP) -> None:
+    def __init__(self, qp) -> None:  # an OCPQP, which builds it (OCPQP.kkt): this module does not import it
         N, nx, nu = qp.N, qp.nx, qp.nu
         block = 2 * nx + nu
         self.N, self.nx, self.nu = N, nx, nu
@@ -94,8 +93,8 @@ class KKTSystem:
         self._sizes = (qp.hessian_nnz, qp.constraint_values(np.zeros((N, nx, nx)), np.zeros((N, nx, nu))).size)
 
     def assemble(self, H: np.ndarray, C: np.ndarray) -> KKTMatrix:
-        """The :class:`KKTMatrix` of the value arrays of :meth:`~quadrotor_lib.engine.solver.qp.OCPQP.hessian_values`
-        and :meth:`~quadrotor_lib.engine.solver.qp.OCPQP.constraint_values`."""
+        """The :class:`KKTMatrix` of the value arrays of :meth:`~.ocp_qp.OCPQP.hessian_values`
+        and :meth:`~.ocp_qp.OCPQP.constraint_values`."""
         if np.shape(H) != (self._sizes[0],) or np.shape(C) != (self._sizes[1],):
             raise ValueError(f"H and C must be value arrays of OCPQP's structure, shapes ({self._sizes[0]},) and "
                              f"({self._sizes[1]},), got {np.shape(H)} and {np.shape(C)}")
@@ -117,15 +116,7 @@ class KKTSystem:
         return base
 
 
-def kkt_system(qp: OCPQP) -> KKTSystem:
-    """The :class:`KKTSystem` of ``qp``, built at the first call and kept on it."""
-    kkt = getattr(qp, "_kkt_system", None)
-    if kkt is None:
-        kkt = qp._kkt_system = KKTSystem(qp)
-    return kkt
-
-
-def determined_rows(qp: OCPQP, C: np.ndarray) -> np.ndarray:
+def determined_rows(qp, C: np.ndarray) -> np.ndarray:
     """Bound rows on a component of :math:`x_1` that :math:`u_0` does not reach (a zero row of :math:`B_0`,
     read from the Jacobian values ``C``): :math:`x_0` fixes them, so they are never active. Bool, (n_bounds,)."""
     entries, components = qp.b0_entries

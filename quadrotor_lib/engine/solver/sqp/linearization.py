@@ -6,7 +6,7 @@ violation, so that the violation :math:`\theta(w) = \|c(w)\|_1 + \|\text{hard bo
 of the line search is read, not recomputed. A :class:`Linearization` adds, with the multipliers
 :math:`(\lambda, z)`, the Jacobians :math:`A_k, B_k`, the values of the equality Jacobian
 :math:`C` in :class:`~quadrotor_lib.engine.solver.qp.OCPQP`'s structure, the gradient :math:`\nabla J`, the
-bound gaps and the KKT measures of :mod:`~quadrotor_lib.engine.solver.kkt` with the dual residual
+bound gaps and the KKT measures of :mod:`~quadrotor_lib.engine.solver.sqp.kkt` with the dual residual
 :math:`\nabla J + C^\top \lambda + \sum_r \sigma_r z_r e_{v_r}`.
 """
 
@@ -17,10 +17,10 @@ from functools import cached_property
 
 import numpy as np
 
-from ..ocp import OptimalControlProblem
+from ...ocp import OptimalControlProblem
+from ..qp import OCPQP
 from .hessian import jacobians_with_differences, lagrangian_blocks
 from .kkt import KKTMeasures, kkt_measures
-from .qp import OCPQP
 
 __all__ = ["Linearization", "Point", "evaluate", "linearize"]
 

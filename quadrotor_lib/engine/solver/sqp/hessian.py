@@ -11,7 +11,7 @@ multipliers :math:`\lambda_{k+1}`, the Lagrangian Hessian is block diagonal by s
 
 and the Gauss-Newton Hessian keeps the first (cost) term only; :func:`with_positive_curvature` adds to it
 the positive part of the second (``"positive-curvature"``, a fallback of
-:mod:`~quadrotor_lib.engine.solver.subproblem`).
+:mod:`~quadrotor_lib.engine.solver.sqp.hessian_policy`).
 
 **Finite differences** (``hessian="finite-difference"``, what ``"auto"`` uses without a
 ``dynamics_hessian``). The second term is the Jacobian of
@@ -36,8 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OptimalControlProblem
-from .errors import InvalidOptionError
+from ...ocp import OptimalControlProblem
+from ..errors import InvalidOptionError
 
 __all__ = ["FALLBACKS", "cost_blocks", "lagrangian_blocks", "resolve_hessian", "with_positive_curvature"]
 

@@ -200,7 +200,7 @@ def solve(parts, A, B, rx, ru, c):
 @njit(cache=True)
 def solve_kkt(parts, A, B, rhs):
     """:func:`solve` for a right-hand side in the KKT order of
-    :class:`~quadrotor_lib.engine.solver.kkt_system.KKTSystem` (stage blocks :math:`[\\lambda_k, x_k, u_k]`, then
+    :class:`~quadrotor_lib.engine.solver.qp.kkt_system.KKTSystem` (stage blocks :math:`[\\lambda_k, x_k, u_k]`, then
     :math:`[\\lambda_N, x_N]`); returns the solution in that order."""
     N, nx, nu = A.shape[0], A.shape[1], B.shape[2]
     block = 2 * nx + nu

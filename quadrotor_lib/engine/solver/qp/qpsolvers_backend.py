@@ -1,8 +1,8 @@
-r"""Any qpsolvers backend as a :class:`~quadrotor_lib.engine.solver.interface.QPSolver` (Clarabel by default).
+r"""Any qpsolvers backend as a :class:`~quadrotor_lib.engine.solver.qp.interface.QPSolver` (Clarabel by default).
 
 All the project knows of the backends is here: defaults accurate enough for the SQP
 (:data:`BACKEND_DEFAULT_OPTIONS`), Clarabel's tolerances and regularization adapted to the SQP's KKT
-residual, failed solves (:data:`BACKEND_FAILURES`), the checks of ``qp_options`` (:func:`check_qp_options`).
+residual, failed solves (:data:`BACKEND_FAILURES`), the checks of its settings (:func:`check_qp_options`).
 Every QP goes through :func:`qpsolvers.solve_problem` as
 
 .. math::
@@ -12,12 +12,7 @@ Every QP goes through :func:`qpsolvers.solve_problem` as
 
 one row of :math:`G` per bound row in the QP, one slack per soft row. A failed solve (a qpsolvers
 ``SolverError`` or ``ProblemError``, a documented backend failure, a non-finite or inaccurate step) is
-a :class:`~quadrotor_lib.engine.solver.status.QPStatus`; a bad option (``ParamError``) or a bug propagates.
-
-**Bound screening** (``screening``): only the working set and the rows whose gap is below
-``screening`` times their scale enter the QP; a step that keeps the left-out rows satisfied solves
-the full QP; one that crosses them, or that the backend fails on (not an infeasible or rejected one), is
-solved again with every row (``crossed`` says which) within what is left of the QP's time limit.
+a :class:`~quadrotor_lib.engine.solver.qp.status.QPStatus`; a bad option (``ParamError``) or a bug propagates.
 """
 
 from __future__ import annotations
@@ -29,14 +24,15 @@ import re
 import time
 import warnings
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from .errors import InvalidOptionError
-from .interface import QPData, QPSolution, QPSolver
+from ..errors import InvalidOptionError
+from .interface import QPData, QPEffort, QPSolution, QPSolver
 from .status import QPStatus
 
 __all__ = ["BACKEND_DEFAULT_OPTIONS", "BACKEND_FAILURES", "QpsolversSolver", "check_qp_options", "pad_columns"]
@@ -60,104 +56,70 @@ class QpsolversSolver(QPSolver):
 
     ``adaptive_tolerance`` (Clarabel): gap and feasibility tolerances
     :math:`\\mathrm{clip}(10^{-2}\\,\\mathrm{kkt}, 10^{-10}, 10^{-8})`, tight near the SQP's solution, and the
-    static regularization :math:`\\mathrm{clip}(10^{-4}\\,\\mathrm{kkt}, 10^{-12}, 10^{-8})`;
-    ``screening``: see the module docstring (None: every row); ``check=False`` skips the option checks
-    (for options an :class:`~quadrotor_lib.engine.solver.SQPOptions` has checked).
+    static regularization :math:`\\mathrm{clip}(10^{-4}\\,\\mathrm{kkt}, 10^{-12}, 10^{-8})`.
+    Every bound row enters the QP.
     """
 
     def __init__(self, name: str = "clarabel", options: Mapping[str, Any] | None = None, *,
-                 adaptive_tolerance: bool = True, screening: float | None = None, check: bool = True) -> None:
+                 adaptive_tolerance: bool = True) -> None:
+        check_qp_options(name, {} if options is None else options)
         options = dict(options or {})
-        if check:  # SQPOptions checked them already
-            check_qp_options(name, options)
         for key, value in BACKEND_DEFAULT_OPTIONS.get(name, {}).items():
             options.setdefault(key, value)
-        self.name, self.options, self.screening = name, options, screening
+        self.name, self.options = name, options
         self.adaptive = adaptive_tolerance and name == "clarabel"
-        self._every_row = False
-
-    def begin(self) -> None:
-        self._every_row = False  # a step that crossed left-out rows sends the rest of the subproblem to every row
 
     def solve(self, data: QPData) -> QPSolution:
         t0 = time.perf_counter()
-        kwargs = self._kwargs(data)
-        every = self.screening is None or self._every_row
-        rows = np.arange(data.qp.n_bounds) if every else np.flatnonzero(
-            data.working_set | (data.gaps <= self.screening * data.qp.bound_scale))
-        solution = self._solve_rows(data, rows, kwargs)
-        if rows.size < data.qp.n_bounds and solution.status in (QPStatus.SOLVED, QPStatus.FAILED):
-            crossed, spent = _crossed(data, rows, solution.step) if solution.solved else None, time.perf_counter() - t0
-            if (crossed is None or crossed.any()) and (data.time_limit is None or spent < data.time_limit):
-                self._every_row = True  # (a left-out row crossed, or the screened QP not solved)
-                every_row = np.arange(data.qp.n_bounds)
-                solution = self._solve_rows(data, every_row, self._kwargs(data, spent)).after(solution)
-                solution.crossed = crossed
-        solution.time = time.perf_counter() - t0
-        return solution
+        return self._solve_rows(data, self._kwargs(data)).timed(time.perf_counter() - t0)
 
-    def _kwargs(self, data: QPData, spent: float = 0.0) -> dict:
+    def _kwargs(self, data: QPData) -> dict:
         kwargs = dict(self.options)
         if self.adaptive:  # the regularization two orders below the accuracy asked (at most Clarabel's default)
             tol, reg = (float(np.clip(c * data.kkt_residual, lo, 1e-8)) for c, lo in ((1e-2, 1e-10), (1e-4, 1e-12)))
             adapted = {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "tol_ktratio": 1e-6}
             kwargs = {**adapted, "static_regularization_constant": reg, **kwargs}
         if data.time_limit is not None and self.name == "clarabel":
-            kwargs["time_limit"] = min(float(kwargs.get("time_limit", np.inf)), max(data.time_limit - spent, 1e-6))
+            kwargs["time_limit"] = min(float(kwargs.get("time_limit", np.inf)), max(data.time_limit, 1e-6))
         return kwargs
 
-    def _solve_rows(self, data: QPData, rows: np.ndarray, kwargs: dict) -> QPSolution:
+    def _solve_rows(self, data: QPData, kwargs: dict) -> QPSolution:
         qp = data.qp
-        G, h, q_s = _inequalities(data, rows)
+        G, h, q_s = _inequalities(data)
         n_s = q_s.size
         problem = qpsolvers.Problem(pad_columns(data.hessian_csc, n_s, square=True),
                                     np.concatenate([data.gradient, q_s]), G, h, pad_columns(data.jacobian_csc, n_s),
                                     data.rhs)
         sol, status, messages = _guarded_call(self.name, problem, kwargs)
-        out = QPSolution(QPStatus.FAILED, status, method=self.name, rows=rows.size, solves=1, warnings=messages)
+        out = QPSolution(QPStatus.FAILED, status, method=self.name, rows=qp.n_bounds, effort=QPEffort(solves=1),
+                         warnings=tuple(messages))
         if sol is None:
-            if _primal_infeasible(status):
-                out.status = QPStatus.INFEASIBLE
-            return out
+            return replace(out, status=QPStatus.INFEASIBLE) if _primal_infeasible(status) else out
         d = sol.x[: qp.n_w]
         eq_res = np.abs(data.jacobian_csc @ d - data.rhs).max(initial=0.0)
         curvature = data.curvature(d)
         if eq_res > _EQUALITY_TOL * (1.0 + np.abs(data.rhs).max(initial=0.0)) or curvature is not None:
-            out.status, out.reason = QPStatus.REJECTED, f"{status} (rejected: equality residual {eq_res:.1e}" + (
-                f", {curvature})" if curvature else ")")
-            return out
-        z = np.zeros(qp.n_bounds)
+            return replace(out, status=QPStatus.REJECTED, reason=f"{status} (rejected: equality residual "
+                           f"{eq_res:.1e}" + (f", {curvature})" if curvature else ")"))
         z_sol = np.asarray(sol.z, dtype=float) if sol.z is not None else np.zeros(0)
-        if z_sol.size:
-            z[rows] = np.maximum(z_sol[: rows.size], 0.0)
-        out.status, out.step, out.z, out.slack = QPStatus.SOLVED, d, z, sol.x[qp.n_w :]
-        out.lam = np.asarray(sol.y, dtype=float).reshape(qp.N + 1, qp.nx)
-        out.active = z > 1e-6 * max(1.0, float(z.max(initial=0.0)))
-        return out
+        z = np.maximum(z_sol[: qp.n_bounds], 0.0) if z_sol.size else np.zeros(qp.n_bounds)
+        return replace(out, status=QPStatus.SOLVED, step=d, z=z, slack=sol.x[qp.n_w :],
+                       lam=np.asarray(sol.y, dtype=float).reshape(qp.N + 1, qp.nx),
+                       active=z > 1e-6 * max(1.0, float(z.max(initial=0.0))))
 
 
-def _crossed(data: QPData, rows: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Rows left out of the QP (not in ``rows``) that the step ``d`` crosses, as a mask."""
-    qp = data.qp
-    out = np.setdiff1d(np.arange(qp.n_bounds), rows)
-    move = qp.bound_sign[out] * d[qp.bound_var[out]]  # decrease of the gap per unit step
-    crossed = np.zeros(qp.n_bounds, dtype=bool)
-    crossed[out[move > data.gaps[out] + 1e-9 * (1.0 + qp.bound_scale[out])]] = True
-    return crossed
-
-
-def _inequalities(data: QPData, rows: np.ndarray):
-    """``G [d; s] <= h`` for the bound rows ``rows``, one slack per soft row priced ``rho``: ``(G, h, q_slack)``."""
-    qp, n_r = data.qp, rows.size
+def _inequalities(data: QPData):
+    """``G [d; s] <= h`` for every bound row, one slack per soft row priced ``rho``: ``(G, h, q_slack)``."""
+    qp, n_r = data.qp, data.qp.n_bounds
     if n_r == 0:
         return None, None, np.empty(0)
-    soft_rows = np.flatnonzero(qp.bound_soft[rows])
+    soft_rows = np.flatnonzero(qp.bound_soft)
     n_s = soft_rows.size
     r = [np.arange(n_r), soft_rows, n_r + np.arange(n_s)]
-    c = [qp.bound_var[rows], qp.n_w + np.arange(n_s), qp.n_w + np.arange(n_s)]
-    v = [qp.bound_sign[rows], -np.ones(n_s), -np.ones(n_s)]
+    c = [qp.bound_var, qp.n_w + np.arange(n_s), qp.n_w + np.arange(n_s)]
+    v = [qp.bound_sign, -np.ones(n_s), -np.ones(n_s)]
     G = sp.csc_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(n_r + n_s, qp.n_w + n_s))
-    return G, np.concatenate([data.gaps[rows], np.zeros(n_s)]), np.full(n_s, data.soft_price)
+    return G, np.concatenate([data.gaps, np.zeros(n_s)]), np.full(n_s, data.soft_price)
 
 
 def pad_columns(M: sp.csc_matrix, n_extra: int, square: bool = False) -> sp.csc_matrix:
@@ -238,10 +200,10 @@ def _check_by_setattr(solver: str, settings: object, options: Mapping[str, Any],
         try:
             setattr(settings, key, value)
         except AttributeError as exn:
-            raise InvalidOptionError(f"qp_options key {key!r} is not a {solver} setting") from exn
+            raise InvalidOptionError(f"{key!r} is not a {solver} setting") from exn
         except (TypeError, ValueError, OverflowError) as exn:
             raise InvalidOptionError(
-                f"qp_options[{key!r}] = {value!r} has the wrong type for {solver}: {str(exn).splitlines()[0]}"
+                f"{solver} setting {key!r} = {value!r} has the wrong type: {str(exn).splitlines()[0]}"
             ) from exn
 
 
@@ -259,15 +221,15 @@ def _check_proxqp(options: Mapping[str, Any]) -> None:
         if key in _GENERIC_KEYS | {"backend"}:
             continue
         if key not in params:
-            raise InvalidOptionError(f"qp_options key {key!r} is not a proxqp setting; known: {sorted(params)}")
+            raise InvalidOptionError(f"{key!r} is not a proxqp setting; known: {sorted(params)}")
         kind = params[key].split(" |")[0]
         numeric = {"float": (int, float), "int": (int,), "bool": (bool,)}.get(kind)
         if numeric and (not isinstance(value, numeric) or (kind != "bool" and isinstance(value, bool))):
-            raise InvalidOptionError(f"qp_options[{key!r}] = {value!r} must be a {kind} for proxqp")
+            raise InvalidOptionError(f"proxqp setting {key!r} = {value!r} must be a {kind}")
 
 
 def check_qp_options(solver: str, options: Mapping[str, Any]) -> None:
-    """Check ``qp_options`` for the backend ``solver``; :class:`InvalidOptionError` naming the key.
+    """Check the settings ``options`` of the backend ``solver``; :class:`InvalidOptionError` naming the key.
 
     Clarabel, PIQP, OSQP: each key is assigned to a fresh settings object of the backend (an unknown
     name or a wrong type raises here, not at the first solve; PIQP would ignore an unknown name);
@@ -275,12 +237,12 @@ def check_qp_options(solver: str, options: Mapping[str, Any]) -> None:
     backend: names against its qpsolvers function when that takes no ``**kwargs``.
     """
     if not isinstance(options, Mapping):
-        raise InvalidOptionError(f"qp_options must be a dict, got {type(options).__name__}")
+        raise InvalidOptionError(f"the {solver} settings must be a dict, got {type(options).__name__}")
     for key, value in options.items():
         if not isinstance(key, str):
-            raise InvalidOptionError(f"qp_options keys must be strings, got {key!r}")
+            raise InvalidOptionError(f"the {solver} settings' names must be strings, got {key!r}")
         if isinstance(value, float) and math.isnan(value):
-            raise InvalidOptionError(f"qp_options[{key!r}] is NaN")
+            raise InvalidOptionError(f"{solver} setting {key!r} is NaN")
     found = _settings_object(solver)
     if found is not None:
         settings, skip = found
@@ -297,4 +259,4 @@ def check_qp_options(solver: str, options: Mapping[str, Any]) -> None:
         return
     for key in options:
         if key not in params or key == "problem":
-            raise InvalidOptionError(f"qp_options key {key!r} is not accepted by the {solver} backend")
+            raise InvalidOptionError(f"{key!r} is not a setting of the {solver} backend")

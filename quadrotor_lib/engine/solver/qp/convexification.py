@@ -27,15 +27,13 @@ that of the original QP; the dynamics multipliers map back by
 **Inertia tests** (:class:`ActiveSetInertia`): the pivots of the compiled Riccati factorization answer
 the same question before this recursion runs, and, with the bound rows a QP solution holds active
 added to the dynamics, the second-order condition of that solution;
-:mod:`~quadrotor_lib.engine.solver.subproblem` uses them for IPOPT's inertia correction :math:`H + \delta I`.
+:mod:`~quadrotor_lib.engine.solver.sqp.hessian_policy` uses them for IPOPT's inertia correction :math:`H + \delta I`.
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
@@ -43,16 +41,9 @@ from numba import njit
 from .kkt_system import KKTMatrix, kkt_positions
 from .riccati import ldl
 
-if TYPE_CHECKING:
-    from .options import SQPOptions
-    from .subproblem import HessianMemory
-
-__all__ = ["ActiveSetInertia", "Convexified", "FixedSet", "convexify", "has_negative_eigenvalue", "inertia_correction",
-           "shifted"]
+__all__ = ["ActiveSetInertia", "Convexified", "convexify", "has_negative_eigenvalue", "shifted"]
 
 _NO_FIXED = np.zeros(0, dtype=np.intp)
-_FIXED_PENALTY = 1e3  # gamma of a FixedSet, times 1 + max |H_jj|
-_FIXED_TOL = 1e-6  # a held row's multiplier below -this times 1 + max |z| means the row would leave
 _CLEAR_PIVOT = 1e-8  # an LDL pivot within this share of its diagonal entry leaves the sign to the eigenvalues
 
 
@@ -145,72 +136,16 @@ def shifted(blocks: np.ndarray, terminal: np.ndarray, delta: float) -> tuple[np.
     return blocks + delta * np.eye(blocks.shape[1]), terminal + delta * np.eye(terminal.shape[0])
 
 
-def inertia_correction(trial: Callable[[float], Any], opts: SQPOptions, memory: HessianMemory) -> tuple[float, Any]:
-    """IPOPT's inertia correction: :math:`\\delta` from ``inertia_delta_init`` (or a third of the last one,
-    ``memory.delta``) times ``inertia_delta_growth`` up to ``inertia_delta_max``, until ``trial(delta)`` is
-    truthy; returns ``(delta, trial(delta))`` and keeps ``delta`` in ``memory``, or ``(0, None)`` past the cap."""
-    delta = max(opts.inertia_delta_init, memory.delta / 3.0)
-    while delta <= opts.inertia_delta_max:
-        outcome = trial(delta)
-        if outcome:
-            memory.delta = delta
-            return delta, outcome
-        delta *= opts.inertia_delta_growth
-    memory.delta = 0.0
-    return 0.0, None
-
-
-@dataclass(frozen=True)
-class FixedSet:
-    r"""Bound rows :math:`\sigma_r d_{v_r} \le g_r` held at their bound :math:`t_{v_r} = \sigma_r g_r` by the
-    penalty :math:`\tfrac\gamma2 (d_v - t_v)^2`: on the QP's solutions that keep the rows active the penalty and
-    its gradient vanish, so :meth:`convexify` changes the QP only off that active set (the *fixed-set
-    convexification* of :mod:`~quadrotor_lib.engine.solver.subproblem`). :meth:`of` sets
-    :math:`\gamma = 10^3 (1 + \max_j |H_{jj}|)`."""
-
-    rows: np.ndarray  # indices of the bound rows
-    var: np.ndarray  # their variables (indices in w)
-    sign: np.ndarray  # sigma_r
-    gaps: np.ndarray  # g_r
-    penalty: float
-
-    @classmethod
-    def of(cls, rows: np.ndarray, var: np.ndarray, sign: np.ndarray, gaps: np.ndarray, blocks: np.ndarray,
-           terminal: np.ndarray) -> FixedSet:
-        """The rows ``rows`` with the penalty scaled to the stage ``blocks`` and the ``terminal`` block."""
-        scale = max(np.abs(np.diagonal(blocks, axis1=1, axis2=2)).max(), np.abs(np.diagonal(terminal)).max())
-        return cls(rows, var, sign, gaps, _FIXED_PENALTY * (1.0 + scale))
-
-    def convexify(self, blocks: np.ndarray, terminal: np.ndarray, A: np.ndarray, B: np.ndarray,
-                  b_dyn: np.ndarray) -> Convexified | None:
-        r""":func:`convexify` of :math:`H + \gamma \sum_r e_{v_r} e_{v_r}^\top`."""
-        matrix = KKTMatrix(*(np.ascontiguousarray(a) for a in (blocks, terminal, A, B)))
-        m = matrix.with_penalty(kkt_positions(self.var, A.shape[1], B.shape[2]), self.penalty)
-        return convexify(m.blocks, m.terminal, A, B, b_dyn)
-
-    def linear_term(self) -> np.ndarray:
-        r"""The penalty's gradient term :math:`-\gamma t_v` at :attr:`var`."""
-        return -self.penalty * self.sign * self.gaps
-
-    def multipliers(self, z: np.ndarray, d: np.ndarray) -> np.ndarray | None:
-        r"""The held rows' multipliers in the plain QP, :math:`z_r + \gamma(\sigma_r d_{v_r} - g_r)`, at a solution
-        ``d`` with multipliers ``z`` (all rows); None when one is negative (the row would leave the set)."""
-        held = z[self.rows] + self.penalty * (self.sign * d[self.var] - self.gaps)
-        if held.size and held.min() < -_FIXED_TOL * (1.0 + np.abs(z).max()):
-            return None
-        return np.maximum(held, 0.0)
-
-
 class ActiveSetInertia:
     r"""Inertia test of :math:`H + \delta I` on the null space of the dynamics *and* of the fixed variables.
 
     The second-order condition of a QP solution (a strict local minimizer) asks for a positive
     definite Hessian only on the directions that keep the active bound rows at their bounds,
     :math:`\{d : C d = 0,\ d_j = 0\ (j \in \mathcal F)\}`. The Riccati recursion of
-    :mod:`~quadrotor_lib.engine.solver.riccati` eliminates the dynamics stage by stage; its pivots :math:`G_k`
+    :mod:`~quadrotor_lib.engine.solver.qp.riccati` eliminates the dynamics stage by stage; its pivots :math:`G_k`
     are all positive exactly when the Hessian is positive definite on their null space. The fixed
     variables enter with the penalty :math:`\sigma = 10^6 (1 + \max_j |H_{jj}|)` on the diagonal, the
-    scale with which :mod:`~quadrotor_lib.engine.solver.kkt_system` fixes variables, which restricts the test to
+    scale with which :mod:`~quadrotor_lib.engine.solver.qp.kkt_system` fixes variables, which restricts the test to
     the directions with :math:`d_j = 0` (a direction of negative curvature there keeps its sign for any
     :math:`\sigma`).
 

@@ -2,16 +2,12 @@ r"""Settings of the SQP solver, checked once at construction."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
-import qpsolvers
 
-from . import active_set, interior_point
-from .errors import InvalidOptionError
-from .interface import QPSolver
-from .qpsolvers_backend import check_qp_options
+from ..errors import InvalidOptionError
+from ..qp import QPSolver, qp_method_names
 
 __all__ = ["SQPOptions", "HESSIANS"]
 
@@ -56,43 +52,22 @@ class SQPOptions:
     hessian : {"auto", "exact", "finite-difference", "gauss-newton"}
         Hessian of the QP. ``"exact"``: the Lagrangian Hessian from
         ``problem.dynamics_hessian``; ``"finite-difference"``: the same from forward
-        differences of the user's Jacobians (see :mod:`quadrotor_lib.engine.solver.hessian`);
+        differences of the user's Jacobians (see :mod:`quadrotor_lib.engine.solver.sqp.hessian`);
         ``"auto"``: exact when ``dynamics_hessian`` is given, else finite differences;
         ``"gauss-newton"``: the cost Hessian only.
     qp_solver : str or QPSolver
-        A qpsolvers backend name (``"clarabel"``, ``"osqp"``, ``"piqp"``, ``"proxqp"``...): the QP solver of
-        the SQP is the active-set method, then the interior-point method, then this backend for the QPs
-        neither solves (:func:`~quadrotor_lib.engine.solver.registry.qp_solver_for`), or this backend
-        alone when ``active_set_iterations`` is 0. Or a :class:`~.interface.QPSolver` (one of
-        :func:`~quadrotor_lib.engine.solver.registry.make_qp_solver`, or the user's own), which then
-        solves every QP with its own settings: ``qp_options`` must stay empty.
-    qp_options : dict
-        Extra keyword arguments for the backend; names and types are checked against
-        the backend's settings (:func:`~quadrotor_lib.engine.solver.qpsolvers_backend.check_qp_options`).
-    adaptive_qp_tolerance : bool
-        For Clarabel: loose QP tolerances far from the solution, tight near it.
+        The QP method: a name of :func:`~quadrotor_lib.engine.solver.qp.make_qp_solver` (``"default"``: the
+        active-set method, then the interior-point method, then Clarabel; ``"active-set"``,
+        ``"interior-point"``, or any installed qpsolvers backend alone, e.g. ``"clarabel"``, ``"piqp"``,
+        ``"osqp"``, ``"proxqp"``), built with its default settings for each solve; or a
+        :class:`~quadrotor_lib.engine.solver.qp.QPSolver` (``make_qp_solver(name, **settings)``, or the
+        user's own), which then solves every QP.
     line_search : bool
         Backtracking line search (see ``globalization``); ``False`` takes full steps (real-time iteration).
     armijo, backtracking, min_step_length : float
         Sufficient-decrease constant, step shrink factor, smallest step tried.
     penalty_margin : float
         Merit penalty is kept at least ``penalty_margin`` times the largest multiplier.
-    bound_screening : float or None
-        Bound rows whose gap exceeds this fraction of their scale are left out of the QP
-        (unless in the working set); ``None`` keeps every row. A step that crosses left-out rows
-        is solved again with every row (:mod:`~quadrotor_lib.engine.solver.qpsolvers_backend`). It applies
-        to the backend alone (``active_set_iterations=0``): the active-set method checks every row,
-        and after it the backend gets every row.
-    active_set_iterations : int
-        Primal-dual active-set iterations (one KKT solve each, see
-        :mod:`~quadrotor_lib.engine.solver.active_set`) tried on each QP, from the working set,
-        before it goes to the interior-point method (then ``qp_solver``); a QP whose active set
-        settles within them is solved exactly without either. ``0`` sends every QP to the backend.
-    interior_point_iterations : int
-        Iterations of the interior-point method on the Riccati recursion
-        (:mod:`~quadrotor_lib.engine.solver.interior_point`) for a QP whose active set did not settle, before
-        it goes to ``qp_solver``; ``0`` leaves the method out. It applies with the active-set method
-        only (``active_set_iterations > 0``).
     final_kkt_measures : bool
         Evaluate the KKT measures at the returned iterate when the solve stops at
         ``max_iterations`` (Jacobians, gradient, multiplier residuals). ``False`` skips that
@@ -104,10 +79,10 @@ class SQPOptions:
         A step of a Lagrangian Hessian whose blocks are positive semidefinite needs
         :math:`d^\top H d \ge` this times :math:`\|d\|^2`, and so does a backend step of indefinite
         blocks; an active-set step of indefinite blocks must pass the inertia test on its active set
-        instead (see :mod:`~quadrotor_lib.engine.solver.subproblem`).
+        instead (see :mod:`~quadrotor_lib.engine.solver.sqp.hessian_policy`).
     inertia_delta_init, inertia_delta_growth, inertia_delta_max : float
         Inertia correction of a Lagrangian Hessian whose reduced Hessian is indefinite
-        (see :mod:`~quadrotor_lib.engine.solver.subproblem` and :mod:`~quadrotor_lib.engine.solver.convexify`):
+        (see :mod:`~.hessian_policy` and :mod:`~quadrotor_lib.engine.solver.qp.convexification`):
         :math:`H + \delta I` with :math:`\delta` starting at ``inertia_delta_init`` (or a third of
         the last successful :math:`\delta`) and multiplied by ``inertia_delta_growth`` until the
         inertia test passes (IPOPT's :math:`\bar\delta_w^0 = 10^{-4}`, :math:`\kappa_w^+ = 8`);
@@ -116,9 +91,9 @@ class SQPOptions:
         passes the test but damps the steps).
     damping_init : float
         First Levenberg-Marquardt damping of a Lagrangian Hessian after a short step (see
-        :mod:`~quadrotor_lib.engine.solver.subproblem`); 0 turns the damping off.
+        :mod:`~quadrotor_lib.engine.solver.sqp.hessian_policy`); 0 turns the damping off.
     globalization : {"filter", "merit"}
-        Line search acceptance (:mod:`~quadrotor_lib.engine.solver.globalization`): IPOPT's filter, with the
+        Line search acceptance (:mod:`~quadrotor_lib.engine.solver.sqp.globalization`): IPOPT's filter, with the
         L1 merit function as a fall-back (default), or the L1 merit function alone.
     verbose : bool
         Print one line per iteration.
@@ -134,18 +109,13 @@ class SQPOptions:
     tol_acceptable_stationarity: float = 1e-5
     acceptable_iterations: int = 15
     hessian: str = "auto"
-    qp_solver: str | QPSolver = "clarabel"
-    qp_options: dict[str, Any] = field(default_factory=dict)
-    adaptive_qp_tolerance: bool = True
+    qp_solver: str | QPSolver = "default"
     line_search: bool = True
     globalization: str = "filter"
     armijo: float = 1e-4
     backtracking: float = 0.5
     min_step_length: float = 1e-8
     penalty_margin: float = 2.0
-    bound_screening: float | None = 0.05
-    active_set_iterations: int = active_set.DEFAULT_ITERATIONS
-    interior_point_iterations: int = interior_point.DEFAULT_ITERATIONS
     final_kkt_measures: bool = True
     curvature_threshold: float = 1e-8
     inertia_delta_init: float = 1e-4
@@ -159,9 +129,7 @@ class SQPOptions:
         _check_choice("globalization", self.globalization, GLOBALIZATIONS)
         for name in ("max_iterations", "acceptable_iterations"):
             _check_int(name, getattr(self, name), minimum=1)
-        _check_int("active_set_iterations", self.active_set_iterations, minimum=0)
-        _check_int("interior_point_iterations", self.interior_point_iterations, minimum=0)
-        for name in ("adaptive_qp_tolerance", "line_search", "verbose", "final_kkt_measures"):
+        for name in ("line_search", "verbose", "final_kkt_measures"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidOptionError(f"{name} must be True or False, got {getattr(self, name)!r}")
         positive = (
@@ -176,21 +144,11 @@ class SQPOptions:
         _check_real("penalty_margin", self.penalty_margin, lower=1.0, closed=True)
         _check_real("curvature_threshold", self.curvature_threshold, lower=0.0, closed=True)
         _check_real("inertia_delta_growth", self.inertia_delta_growth, lower=1.0)
-        if self.bound_screening is not None:
-            _check_real("bound_screening", self.bound_screening, lower=0.0, closed=True)
         if self.max_time is not None:
             _check_real("max_time", self.max_time, lower=0.0)
-        if isinstance(self.qp_solver, QPSolver):
-            if self.qp_options:
-                raise InvalidOptionError("qp_options apply to a backend named by qp_solver; a QPSolver instance "
-                                         "takes its settings itself (make_qp_solver(name, **settings))")
-            return
-        if not isinstance(self.qp_solver, str) or self.qp_solver not in qpsolvers.available_solvers:
-            raise InvalidOptionError(
-                f"qp_solver {self.qp_solver!r} is neither a QPSolver nor an installed qpsolvers backend; "
-                f"available: {sorted(qpsolvers.available_solvers)}"
-            )
-        check_qp_options(self.qp_solver, self.qp_options)
+        if not isinstance(self.qp_solver, QPSolver) and self.qp_solver not in qp_method_names():
+            raise InvalidOptionError(f"qp_solver {self.qp_solver!r} is neither a QPSolver nor a QP method's name; "
+                                     f"available: {qp_method_names()}")
 
 
 def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:

@@ -33,7 +33,8 @@ import functools
 import numpy as np
 import scipy.sparse as sp
 
-from ..ocp import OptimalControlProblem
+from ...ocp import OptimalControlProblem
+from .kkt_system import KKTSystem
 
 __all__ = ["OCPQP"]
 
@@ -242,6 +243,11 @@ class OCPQP:
         out = np.zeros(self.n_w)
         np.add.at(out, self.bound_var, self.bound_sign * z)
         return out
+
+    @functools.cached_property
+    def kkt(self) -> KKTSystem:
+        """The KKT algebra of this structure (:class:`~.kkt_system.KKTSystem`), built at the first use."""
+        return KKTSystem(self)
 
     @functools.cached_property
     def hessian_nnz(self) -> int:

@@ -1,10 +1,10 @@
-"""Statuses: :class:`SQPStatus` (why the SQP stopped) and :class:`QPStatus` (what became of one QP)."""
+"""Why the SQP stopped: :class:`SQPStatus`."""
 
 from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["QPStatus", "SQPStatus"]
+__all__ = ["SQPStatus"]
 
 
 class SQPStatus(StrEnum):
@@ -25,7 +25,7 @@ class SQPStatus(StrEnum):
     ``LINE_SEARCH_FAILED``        no step along the QP step acceptable to the line search
     ``QP_INFEASIBLE``             the backend reports the QP subproblem infeasible (with
                                   hard state bounds: after the elastic phase found no
-                                  point within them, :mod:`~quadrotor_lib.engine.solver.elastic`)
+                                  point within them, :mod:`~quadrotor_lib.engine.solver.sqp.elastic`)
     ``QP_FAILED``                 the backend failed otherwise (raised a solver error,
                                   did not converge, returned a non-finite step)
     ``NONFINITE``                 the dynamics or the cost returned NaN/inf
@@ -58,19 +58,3 @@ class SQPStatus(StrEnum):
         penalized step (``MAX_ITERATIONS``, :attr:`~quadrotor_lib.engine.solver.SQPResult.elastic_penalty` set).
         """
         return self not in (SQPStatus.QP_INFEASIBLE, SQPStatus.QP_FAILED, SQPStatus.NONFINITE)
-
-
-class QPStatus(StrEnum):
-    """What a :class:`~quadrotor_lib.engine.solver.interface.QPSolver` made of one QP.
-
-    ``SOLVED``: a solution that passed the solver's checks; ``NOT_SETTLED``: an iterative method
-    (the active set) stopped before it found the solution; ``REJECTED``: a solution that failed a
-    check the QP data asks for (equality residual, curvature); ``INFEASIBLE``: the QP has no feasible
-    point; ``FAILED``: any other failure (a backend error, an iteration or time limit, an injected fault).
-    """
-
-    SOLVED = "solved"
-    NOT_SETTLED = "not_settled"
-    REJECTED = "rejected"
-    INFEASIBLE = "infeasible"
-    FAILED = "failed"

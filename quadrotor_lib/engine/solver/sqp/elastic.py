@@ -30,9 +30,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..ocp import OptimalControlProblem
+from ...ocp import OptimalControlProblem
+from ..qp import OCPQP
 from .options import SQPOptions
-from .qp import OCPQP
 from .results import SQPResult
 from .status import SQPStatus
 

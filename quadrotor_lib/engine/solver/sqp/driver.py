@@ -1,14 +1,14 @@
 r"""The SQP loop :func:`solve_sqp`.
 
-Each iteration linearizes the problem at :math:`(w, \lambda, z)` (:mod:`~quadrotor_lib.engine.solver.linearization`),
-tests for termination (:mod:`~quadrotor_lib.engine.solver.kkt`), solves the QP subproblem with the Hessian
-safeguards (:mod:`~quadrotor_lib.engine.solver.subproblem`, through the QP solver the options choose,
-:mod:`~quadrotor_lib.engine.solver.cascade`) and takes a step :math:`w \leftarrow w + \alpha d`,
+Each iteration linearizes the problem at :math:`(w, \lambda, z)` (:mod:`~.linearization`),
+tests for termination (:mod:`~quadrotor_lib.engine.solver.sqp.kkt`), solves the QP subproblem with the Hessian
+safeguards (:mod:`~quadrotor_lib.engine.solver.sqp.hessian_policy`, through the QP method the options choose,
+:func:`~quadrotor_lib.engine.solver.qp.make_qp_solver`) and takes a step :math:`w \leftarrow w + \alpha d`,
 :math:`(\lambda, z) \leftarrow (\lambda, z) + \alpha\,(\lambda_{QP} - \lambda, z_{QP} - z)` with
-:math:`\alpha` from the line search (:mod:`~quadrotor_lib.engine.solver.globalization`). When the linearized
+:math:`\alpha` from the line search (:mod:`~quadrotor_lib.engine.solver.sqp.globalization`). When the linearized
 constraints are inconsistent (an infeasible QP) at an iterate within the bounds, the QP asks for only
 a share of the defects, :math:`C d = \tau b`, :math:`\tau = 1/2, 1/4, \dots` (Powell, 1978); a QP that
-stays infeasible, with hard state bounds, starts the elastic phase (:mod:`~quadrotor_lib.engine.solver.elastic`).
+stays infeasible, with hard state bounds, starts the elastic phase (:mod:`~quadrotor_lib.engine.solver.sqp.elastic`).
 
 Timing (as acados reports it): per iteration, *preparation* (``assembly_time``: dynamics,
 Jacobians, Hessian, KKT measures, QP data) and *feedback* (``qp_time``: the QP solves).
@@ -21,21 +21,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..ocp import OptimalControlProblem
+from ...ocp import OptimalControlProblem
+from ..errors import InvalidInputError
+from ..qp import OCPQP, QPEffort, QPSolver, QPStatus, make_qp_solver, with_faults
 from . import elastic
-from .errors import InvalidInputError
-from .faults import with_faults
 from .globalization import LineSearch
 from .hessian import resolve_hessian
+from .hessian_policy import HessianPolicy, Step
 from .inputs import check_callbacks, initial_guess
 from .kkt import KKTMeasures
 from .linearization import Linearization, Point, evaluate, linearize
 from .options import SQPOptions
-from .qp import OCPQP
-from .registry import qp_solver_for
 from .results import SQPIteration, SQPResult
-from .status import QPStatus, SQPStatus
-from .subproblem import HessianMemory, Step, SubproblemContext, solve_subproblem
+from .status import SQPStatus
 
 __all__ = ["solve_sqp"]
 
@@ -47,15 +45,14 @@ _BOUND_TOL = 1e-9  # a hard-bound violation below this (times 1 + the bound's sc
 class _Run:
     """One solve's fixed context and the state that is not the iterate."""
 
-    ctx: SubproblemContext
+    policy: HessianPolicy
     t_start: float
     start: np.ndarray  # rows the next QP starts from: the caller's, then the last QP's active rows
-    crossed: np.ndarray  # rows a screened step crossed (kept in every later QP)
     history: list[SQPIteration] = field(default_factory=list)
 
     @property
     def opts(self) -> SQPOptions:
-        return self.ctx.opts
+        return self.policy.opts
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.t_start
@@ -97,7 +94,7 @@ def solve_sqp(
     -------
     SQPResult
         Never raises on a solver failure: the status says what happened (after the elastic phase of
-        :mod:`~quadrotor_lib.engine.solver.elastic` when a QP was infeasible). Raises
+        :mod:`~quadrotor_lib.engine.solver.sqp.elastic` when a QP was infeasible). Raises
         :class:`~quadrotor_lib.engine.solver.InvalidInputError` on bad guesses or callback shapes; errors
         inside the user's callbacks propagate unchanged.
     """
@@ -112,8 +109,9 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
            options: SQPOptions | None, *, costate_guess: np.ndarray | None = None, qp: OCPQP | None = None,
            working_set: np.ndarray | None = None) -> SQPResult:
     """One SQP solve (the loop of the module docstring), without the elastic phase."""
-    run, point, lam = _start(problem, options, qp, working_set, (x_guess, u_guess, costate_guess))
-    opts, qp = run.opts, run.ctx.qp
+    run, point, lam = _start(problem, options, qp, working_set, x_guess=x_guess, u_guess=u_guess,
+                             costate_guess=costate_guess)
+    opts, qp, policy = run.opts, run.policy.qp, run.policy
     z = np.zeros(qp.n_bounds)
     search = LineSearch(opts, point)
     status, message = SQPStatus.MAX_ITERATIONS, f"stopped after {opts.max_iterations} iterations"
@@ -127,7 +125,7 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
             kkt = None  # not evaluated at the returned iterate (real-time iteration)
             break
         lin = linearize(problem, qp, point, lam, z, multiplier_scale=opts.multiplier_scale, differences=(
-            run.ctx.kind == "finite-difference" and not run.ctx.memory.lagrangian_skipped and lam[1:].any()))
+            policy.kind == "finite-difference" and not policy.lagrangian_skipped and lam[1:].any()))
         kkt = lin.kkt
         n_acceptable = n_acceptable + 1 if kkt.acceptable(opts) else 0
         stop = _termination(run, kkt, n_acceptable, it)
@@ -138,19 +136,19 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
             break
         t_qp = time.perf_counter()
         step, relaxation, earlier = _qp_step(run, lin)
-        record = _record(run, lin, step, relaxation, earlier, penalty=search.penalty, preparation=t_qp - t_asm)
-        sol = step.solution
+        sol, timing = step.solution, {"preparation": t_qp - t_asm, "line_search": 0.0}
         if not step.ok:
-            run.history.append(SQPIteration(**record))
+            run.history.append(_record(run, lin, step, relaxation=relaxation, earlier=earlier, search=search,
+                                       timing=timing))
             status, message = _qp_failure(run, step, it)
             break
         t_ls = time.perf_counter()
         search.raise_penalty(max(np.abs(sol.lam).max(), np.abs(sol.z[~qp.bound_soft]).max(initial=0.0)))
         alpha, trial, phi0 = search.search(point, sol.step, _slope(lin, sol, problem), relaxation,
                                            lambda w_: evaluate(problem, qp, w_))
-        record.update(step_norm=float(np.abs(sol.step).max()), step_length=alpha, penalty=search.penalty,
-                      merit=phi0, line_search_time=time.perf_counter() - t_ls)
-        run.history.append(SQPIteration(**record))
+        timing["line_search"] = time.perf_counter() - t_ls
+        run.history.append(_record(run, lin, step, relaxation=relaxation, earlier=earlier, search=search, timing=timing,
+                                   alpha=alpha, merit=phi0))
         if opts.verbose:
             _print(run.history[-1])
         if alpha < opts.min_step_length:
@@ -159,7 +157,7 @@ def _solve(problem: OptimalControlProblem, x_guess: np.ndarray | None, u_guess: 
             message = (f"no step along the QP step at iteration {it} acceptable to the {test}; "
                        "kept the last accepted point")
             break
-        run.ctx.memory.stepped(alpha, opts, step.lagrangian)
+        policy.stepped(alpha, step.lagrangian)
         point = trial
         if sol.active is not None:
             run.start = sol.active
@@ -177,7 +175,7 @@ def _print(h: SQPIteration) -> None:
           f"qp {1e3 * h.qp_time:6.2f} ms")
 
 
-def _start(problem, options, qp, working_set, guesses) -> tuple[_Run, Point, np.ndarray]:
+def _start(problem, options, qp, working_set, **guesses) -> tuple[_Run, Point, np.ndarray]:
     """Check the arguments; the run, the first point and the first multipliers."""
     t_start = time.perf_counter()
     opts = options or SQPOptions()
@@ -193,13 +191,13 @@ def _start(problem, options, qp, working_set, guesses) -> tuple[_Run, Point, np.
     carried = np.zeros(qp.n_bounds, dtype=bool) if working_set is None else np.array(working_set, dtype=bool)
     if carried.shape != (qp.n_bounds,):
         raise InvalidInputError(f"working_set must have shape ({qp.n_bounds},), got {carried.shape}")
-    X, U, lam = initial_guess(problem, *guesses)
+    X, U, lam = initial_guess(problem, guesses["x_guess"], guesses["u_guess"], guesses["costate_guess"])
     key = (id(problem), problem.dynamics, problem.dynamics_jacobians, problem.dynamics_hessian, kind == "exact")
     if qp.checked_callbacks != key:  # once per problem, callbacks and Hessian kind when an MPC reuses its qp
         check_callbacks(problem, X, U, kind == "exact")
         qp.checked_callbacks = key
-    ctx = SubproblemContext(problem, qp, opts, kind, with_faults(qp_solver_for(opts)), HessianMemory())
-    run = _Run(ctx, t_start, carried, np.zeros(qp.n_bounds, dtype=bool))
+    solver = opts.qp_solver if isinstance(opts.qp_solver, QPSolver) else make_qp_solver(opts.qp_solver)
+    run = _Run(HessianPolicy(problem, qp, opts, kind, with_faults(solver)), t_start, carried)
     return run, evaluate(problem, qp, qp.pack(X, U)), lam
 
 
@@ -219,44 +217,43 @@ def _termination(run: _Run, kkt: KKTMeasures, n_acceptable: int, it: int) -> tup
     return None
 
 
-def _qp_step(run: _Run, lin: Linearization) -> tuple[Step, float, tuple[int, float, int]]:
+def _qp_step(run: _Run, lin: Linearization) -> tuple[Step, float, QPEffort]:
     """The subproblem's step; when its QP is infeasible at an iterate within the bounds, the QP asking for
-    :math:`\\tau = 1/2, 1/4, \\dots` of the defects. Returns the step, :math:`\\tau` and the counts (backend
-    solves, QP time, KKT solves) of the attempts before it."""
-    opts, qp = run.opts, run.ctx.qp
+    :math:`\\tau = 1/2, 1/4, \\dots` of the defects. Returns the step, :math:`\\tau` and the effort of the
+    attempts before it."""
+    opts, qp = run.opts, run.policy.qp
     left = None if opts.max_time is None else opts.max_time - run.elapsed()
-    step = solve_subproblem(lin, run.ctx, lin.defects, working_set=run.start | run.crossed, time_limit=left)
-    relaxation, earlier = 1.0, (0, 0.0, 0)
+    step = run.policy.step(lin, lin.defects, working_set=run.start, time_limit=left)
+    relaxation, earlier = 1.0, QPEffort()
     within_bounds = np.all(lin.point.violation <= _BOUND_TOL * (1.0 + qp.bound_scale[~qp.bound_soft]))
     while step.solution.status is QPStatus.INFEASIBLE and relaxation > _MIN_RELAXATION and within_bounds:
         if run.out_of_time():
             break
-        sol = step.solution
-        earlier = (earlier[0] + sol.solves, earlier[1] + sol.time, earlier[2] + sol.kkt_solves)
+        earlier += step.solution.effort
         relaxation *= 0.5
         left = None if opts.max_time is None else max(opts.max_time - run.elapsed(), 0.0)
-        step = solve_subproblem(lin, run.ctx, relaxation * lin.defects, working_set=run.start | run.crossed,
-                                time_limit=left)
-    if step.solution.crossed is not None:
-        run.crossed |= step.solution.crossed
+        step = run.policy.step(lin, relaxation * lin.defects, working_set=run.start, time_limit=left)
     return step, relaxation, earlier
 
 
-def _record(run: _Run, lin: Linearization, step: Step, relaxation: float, earlier: tuple, *, penalty: float,
-            preparation: float) -> dict:
-    """The :class:`SQPIteration` fields of this iteration before the line search."""
-    kkt, sol, kind = lin.kkt, step.solution, run.ctx.kind
-    return dict(
-        iteration=len(run.history), cost=lin.point.cost, merit=lin.point.merit(penalty),
-        primal_infeasibility=kkt.primal,
+def _record(run: _Run, lin: Linearization, step: Step, *, relaxation: float, earlier: QPEffort, search: LineSearch,
+            timing: dict, alpha: float = 0.0, merit: float | None = None) -> SQPIteration:
+    """This iteration's record, built once the line search is done: its step length ``alpha`` and the ``merit``
+    at its start (None after a failed QP, which has no step)."""
+    kkt, sol, policy = lin.kkt, step.solution, run.policy
+    effort = earlier + sol.effort
+    return SQPIteration(
+        iteration=len(run.history), cost=lin.point.cost,
+        merit=lin.point.merit(search.penalty) if merit is None else merit, primal_infeasibility=kkt.primal,
         stationarity=kkt.stationarity, complementarity=kkt.complementarity, kkt_residual=kkt.residual,
-        step_norm=np.nan, step_length=0.0, penalty=penalty, qp_status=sol.reason, qp_solves=sol.solves + earlier[0],
-        qp_rows=sol.rows, hessian_fallback=kind != "gauss-newton" and not step.lagrangian,
-        qp_time=sol.time + earlier[1], assembly_time=preparation + step.assembly_time, line_search_time=0.0,
+        step_norm=float(np.abs(sol.step).max()) if merit is not None else np.nan, step_length=alpha,
+        penalty=search.penalty, qp_status=sol.reason, qp_solves=effort.solves, qp_rows=sol.rows,
+        hessian_fallback=policy.kind != "gauss-newton" and not step.lagrangian, qp_time=effort.time,
+        assembly_time=timing["preparation"] + step.assembly_time, line_search_time=timing["line_search"],
         hessian=step.hessian, inertia_delta=step.delta, convexified=step.convexified, dual_scale=kkt.dual_scale,
-        complementarity_scale=kkt.complementarity_scale, qp_warnings=sol.warnings,
-        kkt_solves=sol.kkt_solves + earlier[2], active_set=sol.solved and sol.method == "active-set",
-        damping=run.ctx.memory.damping if step.lagrangian else 0.0, relaxation=relaxation,
+        complementarity_scale=kkt.complementarity_scale, qp_warnings=list(sol.warnings),
+        kkt_solves=effort.kkt_solves, active_set=sol.solved and sol.method == "active-set",
+        damping=policy.damping if step.lagrangian else 0.0, relaxation=relaxation,
     )
 
 
@@ -264,7 +261,7 @@ def _qp_failure(run: _Run, step: Step, it: int) -> tuple[SQPStatus, str]:
     if run.out_of_time():
         return SQPStatus.TIME_LIMIT, f"time budget of {run.opts.max_time:g} s used in the QP at {it}"
     status = SQPStatus.QP_INFEASIBLE if step.solution.status is QPStatus.INFEASIBLE else SQPStatus.QP_FAILED
-    return status, f"QP subproblem at iteration {it} not solved by {run.opts.qp_solver}: {step.solution.reason}"
+    return status, f"QP subproblem at iteration {it} not solved by {run.policy.solver.name}: {step.solution.reason}"
 
 
 def _slope(lin: Linearization, sol, problem: OptimalControlProblem) -> float:
@@ -277,7 +274,7 @@ def _slope(lin: Linearization, sol, problem: OptimalControlProblem) -> float:
 
 def _result(run: _Run, point: Point, multipliers, kkt: KKTMeasures | None, status: SQPStatus,
             message: str) -> SQPResult:
-    qp, (lam, z) = run.ctx.qp, multipliers
+    qp, (lam, z) = run.policy.qp, multipliers
     gaps = qp.bound_gaps(point.w)
     active = (z > 1e-6 * max(1.0, float(z.max(initial=0.0)))) | (gaps <= 1e-6 * qp.bound_scale)
     bm = qp.bound_multipliers(z)
@@ -292,7 +289,7 @@ def _result(run: _Run, point: Point, multipliers, kkt: KKTMeasures | None, statu
         primal_infeasibility=float(primal) if np.isfinite(primal) else float(np.abs(point.defects).max()),
         kkt_residual=kkt.residual if kkt is not None else unknown, **measure, costates=lam.copy(),
         state_bound_multipliers=bm[qp.x_idx], control_bound_multipliers=bm[qp.u_idx], history=run.history,
-        solve_time=run.elapsed(), qp_solver=run.opts.qp_solver, working_set=active | run.crossed,
+        solve_time=run.elapsed(), qp_solver=run.policy.solver.name, working_set=active,
         dual_scale=kkt.dual_scale if kkt is not None else 1.0,
         complementarity_scale=kkt.complementarity_scale if kkt is not None else 1.0,
         final_iterate_is_new=not run.history or run.history[-1].step_length >= run.opts.min_step_length,

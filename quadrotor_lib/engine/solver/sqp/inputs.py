@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OptimalControlProblem
-from .errors import InvalidInputError
+from ...ocp import OptimalControlProblem
+from ..errors import InvalidInputError
 
 __all__ = ["initial_guess", "check_callbacks"]
 

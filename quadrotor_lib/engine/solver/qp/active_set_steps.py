@@ -1,13 +1,13 @@
-r"""The steps of the active-set method of :mod:`~quadrotor_lib.engine.solver.active_set`, compiled with numba.
+r"""The steps of the active-set method of :mod:`~quadrotor_lib.engine.solver.qp.active_set`, compiled with numba.
 
 A bound row is ``INACTIVE``, ``ACTIVE`` (its variable fixed at the bound) or ``SATURATED`` (a soft row
 priced at :math:`\rho`, its slack free). One iteration is :func:`solve_set` (the KKT solve of the set on
-the Riccati recursion of :mod:`~quadrotor_lib.engine.solver.riccati`, with the penalty targets of
-:mod:`~quadrotor_lib.engine.solver.kkt_system`, and its residual test), :func:`propose` (the multipliers and the
+the Riccati recursion of :mod:`~quadrotor_lib.engine.solver.qp.riccati`, with the penalty targets of
+:mod:`~quadrotor_lib.engine.solver.qp.kkt_system`, and its residual test), :func:`propose` (the multipliers and the
 changes they ask for) and :func:`advance` (the next set, with the cycle and stall safeguards);
 :func:`iterate` runs them from a start set. The QP travels as four tuples:
 
-- ``matrix``: ``(blocks, terminal, A, B)`` of :class:`~quadrotor_lib.engine.solver.kkt_system.KKTMatrix`;
+- ``matrix``: ``(blocks, terminal, A, B)`` of :class:`~quadrotor_lib.engine.solver.qp.kkt_system.KKTMatrix`;
 - ``vectors``: ``(base, gradient, rhs, pos_w, pos_lam)``: the right-hand side in KKT order, :math:`q`,
   :math:`b` and the KKT positions of :math:`w` and of :math:`\lambda`;
 - ``rows``: ``(pos, var, sign, soft, gaps, tol_primal, bound_scale, determined)``, one entry per bound row;
@@ -35,7 +35,7 @@ def _largest_abs(v):
 @njit(cache=True)
 def fixed_solve(matrix, b, pos, values, offset, limits):
     """The KKT solve of ``matrix`` for the right-hand side ``b`` (KKT order) with the KKT positions ``pos`` held
-    at ``values`` by the penalty of :mod:`~quadrotor_lib.engine.solver.kkt_system` (``limits``: ``(penalty,
+    at ``values`` by the penalty of :mod:`~quadrotor_lib.engine.solver.qp.kkt_system` (``limits``: ``(penalty,
     refinements)``); ``offset`` carries the penalty-target corrections from one solve to the next (updated in
     place). Returns ``(ok, x)``: not ``ok`` when the matrix is singular or the values are inconsistent with
     the dynamics (a degenerate set)."""

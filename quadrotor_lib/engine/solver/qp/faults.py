@@ -58,18 +58,9 @@ class RandomQPFailures(QPSolver):
             return QPSolution(QPStatus.FAILED, "injected failure", method=self.name)
         return self.inner.solve(data)
 
-    def begin(self) -> None:
-        self.inner.begin()
-
-    def local_solver(self) -> QPSolver | None:
-        local = self.inner.local_solver()
-        return None if local is None else RandomQPFailures(local, self.counter)
-
-    def global_solver(self) -> QPSolver:
-        return RandomQPFailures(self.inner.global_solver(), self.counter)
-
-    def accepted(self, solution: QPSolution) -> None:
-        self.inner.accepted(solution)
+    @property
+    def finds_kkt_points(self) -> bool:  # type: ignore[override]
+        return self.inner.finds_kkt_points
 
 
 _ACTIVE: ContextVar[FaultCounter | None] = ContextVar("quadrotor_lib_qp_faults", default=None)

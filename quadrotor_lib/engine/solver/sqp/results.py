@@ -39,7 +39,7 @@ class SQPIteration:
         the rows at their bound in the active-set solution.
     kkt_solves : int
         KKT factorizations of the active-set and interior-point methods
-        (:mod:`~quadrotor_lib.engine.solver.active_set`, :mod:`~quadrotor_lib.engine.solver.interior_point`).
+        (:mod:`~quadrotor_lib.engine.solver.qp.active_set`, :mod:`~quadrotor_lib.engine.solver.qp.interior_point`).
     active_set : bool
         True when the accepted step came from the active-set path (no backend call).
     hessian : str
@@ -47,13 +47,13 @@ class SQPIteration:
         ``"positive-curvature"`` (Gauss-Newton plus the positive part of the dynamics' curvature).
     hessian_fallback : bool
         True when the Lagrangian Hessian was asked for but a fallback (Gauss-Newton or
-        positive-curvature, :mod:`~quadrotor_lib.engine.solver.subproblem`) was used.
+        positive-curvature, :mod:`~quadrotor_lib.engine.solver.sqp.hessian_policy`) was used.
     inertia_delta : float
         Regularization :math:`\delta` of the accepted step's Hessian :math:`H + \delta I`
         (0 when none was needed).
     convexified : bool
         True when the QP was sent in the convexified form of
-        :mod:`~quadrotor_lib.engine.solver.convexify` (same step, positive semidefinite blocks).
+        :mod:`~quadrotor_lib.engine.solver.qp.convexification` (same step, positive semidefinite blocks).
     qp_warnings : list of str
         Warnings the backend emitted during this iteration's QP solves.
     qp_time : float
@@ -145,7 +145,7 @@ class SQPResult:
         history does not hold.
     elastic_penalty : float or None
         The price :math:`\rho` of the elastic phase's penalized solve the result comes from (or, after the
-        hard phase, started from; :mod:`~quadrotor_lib.engine.solver.elastic`); None when the elastic phase did not
+        hard phase, started from; :mod:`~quadrotor_lib.engine.solver.sqp.elastic`); None when the elastic phase did not
         run. :attr:`history` then holds every phase's iterations, and :attr:`cost` and
         :attr:`primal_infeasibility` are those of the user's problem (the bound violation included).
     """

@@ -1,13 +1,13 @@
 r"""A primal-dual interior-point method on the Riccati recursion: :class:`InteriorPointSolver`.
 
-For the QP of :mod:`~quadrotor_lib.engine.solver.interface`, with a slack :math:`t_r \ge 0` per bound row
+For the QP of :mod:`~quadrotor_lib.engine.solver.qp.interface`, with a slack :math:`t_r \ge 0` per bound row
 (:math:`\sigma_r d_{v_r} - s_r + t_r = g_r`, :math:`s_r = 0` on a hard row), multipliers
 :math:`z_r \ge 0` and, on a soft row, :math:`y_r = \rho - z_r \ge 0` for :math:`s_r \ge 0`, Mehrotra's
 predictor-corrector method (Nocedal & Wright, 2006, Alg. 16.4) solves the perturbed KKT conditions
 :math:`z_r t_r = y_r s_r = \mu \to 0`. Eliminating :math:`\Delta t, \Delta s, \Delta z` leaves the KKT
 system of the QP with the diagonal :math:`\Sigma_v = \sum_{r: v_r = v} W_r`,
 :math:`W_r = (t_r/z_r + s_r/y_r)^{-1}`, added to :math:`H`: bounds on single variables keep the stage
-structure, so each iteration is one Riccati factorization (:mod:`~quadrotor_lib.engine.solver.riccati`) and
+structure, so each iteration is one Riccati factorization (:mod:`~quadrotor_lib.engine.solver.qp.riccati`) and
 two solves, whatever the number of active rows. The whole loop is compiled with numba.
 
 It needs the QP convex on the null space of the dynamics (every :math:`G_k \succ 0`: the callers pass
@@ -21,12 +21,12 @@ The loop does not read the clock: ``time_limit`` bounds it only through ``max_it
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 from numba import njit
 
-from .interface import QPData, QPSolution, QPSolver
-from .kkt_system import kkt_system
+from .interface import QPData, QPEffort, QPSolution, QPSolver
 from .riccati import add_diagonal, factor, matvec, solve_kkt
 from .status import QPStatus
 
@@ -51,29 +51,27 @@ class InteriorPointSolver(QPSolver):
         qp = data.qp
         if qp.bound_soft.any() and not data.soft_price > 0.0:
             return QPSolution(QPStatus.FAILED, "interior point: soft rows need a positive price", method=self.name,
-                              rows=qp.n_bounds, time=time.perf_counter() - t0)
-        kkt = kkt_system(qp)
+                              rows=qp.n_bounds).timed(time.perf_counter() - t0)
+        kkt = qp.kkt
         m = kkt.assemble(data.hessian, data.jacobian)
         base = kkt.stacked(-data.gradient, data.rhs)
         rows = (kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
         x, (t, z, s, _), code, it = _mehrotra((m.blocks, m.terminal, m.A, m.B), base, kkt.pos_lam, rows,
                                               float(data.soft_price), (self.tol, self.max_iterations))
         out = QPSolution(QPStatus.SOLVED, "interior point converged", method=self.name, rows=qp.n_bounds,
-                         kkt_solves=it)
+                         effort=QPEffort(kkt_solves=it))
         if code == _CONVERGED:
-            out.step, out.lam = x[kkt.pos_w], x[kkt.pos_lam].reshape(qp.N + 1, qp.nx)
-            out.z, out.slack = z, s[qp.bound_soft]
-            out.active = z > t
+            out = replace(out, step=x[kkt.pos_w], lam=x[kkt.pos_lam].reshape(qp.N + 1, qp.nx), z=z,
+                          slack=s[qp.bound_soft], active=z > t)
             reason = data.curvature(out.step)
             if reason is not None:
-                out.status, out.reason = QPStatus.REJECTED, f"interior point converged (rejected: {reason})"
+                out = out.rejected(f"interior point converged (rejected: {reason})")
         elif code == _SINGULAR:
-            out.status, out.reason = QPStatus.FAILED, "interior point: singular KKT matrix"
+            out = replace(out, status=QPStatus.FAILED, reason="interior point: singular KKT matrix")
         else:
-            out.status, out.reason = QPStatus.NOT_SETTLED, f"interior point not converged in {it} iterations"
-            out.active = z > t
-        out.time = time.perf_counter() - t0
-        return out
+            out = replace(out, status=QPStatus.NOT_SETTLED, reason=f"interior point not converged in {it} iterations",
+                          active=z > t)
+        return out.timed(time.perf_counter() - t0)
 
 
 @njit(cache=True)

@@ -18,12 +18,12 @@ from functools import cache
 
 import numpy as np
 
-from ..ocp import OptimalControlProblem
+from ...ocp import OptimalControlProblem
 from .active_set import ActiveSetSolver
-from .convexify import has_negative_eigenvalue
+from .convexification import has_negative_eigenvalue
 from .interface import QPData, QPSolution, QPSolver
 from .interior_point import InteriorPointSolver
-from .qp import OCPQP
+from .ocp_qp import OCPQP
 from .status import QPStatus
 
 __all__ = ["QPCascade", "load_kernels"]
@@ -37,11 +37,15 @@ class QPCascade(QPSolver):
         self.first, self.fallback, self.polish = first, fallback, polish
         self.name = f"{first.name}, then {fallback.name}"
 
-    def begin(self) -> None:
-        self.first.begin()
-        self.fallback.begin()
+    @property
+    def finds_kkt_points(self) -> bool:  # type: ignore[override]
+        return self.first.finds_kkt_points or self.fallback.finds_kkt_points
 
     def solve(self, data: QPData) -> QPSolution:
+        if data.indefinite:  # a KKT point with its active set: only a method that finds one
+            return (self.first if self.first.finds_kkt_points else self.fallback).solve(data)
+        if data.local_tried and self.first.finds_kkt_points:  # it had its turn: neither a turn nor a polish
+            return self.fallback.solve(data)
         first = self.first.solve(data)
         if first.status in (QPStatus.SOLVED, QPStatus.REJECTED):
             return first  # a rejected solution says nothing against the method: the caller tries another QP
@@ -49,18 +53,10 @@ class QPCascade(QPSolver):
         if self.polish and solution.solved:
             polished = self.first.solve(replace(data, working_set=solution.active))
             if polished.solved:
-                polished.method, polished.rows = solution.method, solution.rows
-                polished.reason = f"{solution.reason}, polished by {self.first.name}"
-                return polished.after(solution)
-            solution.after(polished)
+                return replace(polished, method=solution.method, rows=solution.rows,
+                               reason=f"{solution.reason}, polished by {self.first.name}").after(solution)
+            solution = solution.after(polished)
         return solution
-
-    def local_solver(self) -> QPSolver | None:
-        return self.first.local_solver()
-
-    def global_solver(self) -> QPSolver:
-        # a cascade of global methods (its first one has no local method) is one itself
-        return self if self.first.local_solver() is None else self.fallback.global_solver()
 
 
 @cache

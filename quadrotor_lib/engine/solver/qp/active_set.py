@@ -1,11 +1,11 @@
 r"""The primal-dual active-set method on the structured KKT system: :class:`ActiveSetSolver`.
 
 The primal-dual active-set method (Hintermüller, Ito & Kunisch 2003, for bound constraints), from
-the working set of :class:`~quadrotor_lib.engine.solver.interface.QPData`:
+the working set of :class:`~quadrotor_lib.engine.solver.qp.interface.QPData`:
 
 1. **solve the set**: with the active rows fixed at their bound (:math:`\sigma_r d_{v_r} = g_r`) and
    the saturated soft rows priced at :math:`\rho`, solve the equality-constrained KKT system
-   :math:`[H, C^\top; C, 0][d; \lambda] = [-q; b]` (:mod:`~quadrotor_lib.engine.solver.kkt_system`); the
+   :math:`[H, C^\top; C, 0][d; \lambda] = [-q; b]` (:mod:`~quadrotor_lib.engine.solver.qp.kkt_system`); the
    multiplier of an active row is :math:`z_r = -\sigma_r (H d + q + C^\top\lambda)_{v_r}`;
 2. **propose changes**: rows the step violates enter, active rows with :math:`z_r < 0` leave, soft
    active rows with :math:`z_r > \rho` saturate (:math:`s_r > 0`, :math:`z_r = \rho`), saturated rows
@@ -19,7 +19,7 @@ when the rows an iteration adds make the matrix singular (a degenerate set), onl
 half enters (a single such row is blocked); after a cycle, one change per iteration; and when
 ``STALL_LIMIT`` iterations bring no new fewest number of changes, the method stops
 (``NOT_SETTLED``), as it does after ``max_iterations`` solves. The steps are compiled with numba
-(:mod:`~quadrotor_lib.engine.solver.active_set_steps`); this module sets them up and reads their result.
+(:mod:`~quadrotor_lib.engine.solver.qp.active_set_steps`); this module sets them up and reads their result.
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ import time
 import numpy as np
 
 from .active_set_steps import ACTIVE, INACTIVE, SATURATED, SETTLED, iterate
-from .interface import QPData, QPSolution, QPSolver
-from .kkt_system import REFINEMENTS, determined_rows, kkt_system
+from .interface import QPData, QPEffort, QPSolution, QPSolver
+from .kkt_system import REFINEMENTS, determined_rows
 from .status import QPStatus
 
 __all__ = ["DEFAULT_ITERATIONS", "STALL_LIMIT", "ActiveSetSolver", "active_set_solve"]
@@ -40,9 +40,10 @@ DEFAULT_ITERATIONS = 8  # KKT solves before a cascade hands the QP on (to the in
 
 
 class ActiveSetSolver(QPSolver):
-    """The active-set method as a :class:`~quadrotor_lib.engine.solver.interface.QPSolver` (module docstring)."""
+    """The active-set method as a :class:`~quadrotor_lib.engine.solver.qp.interface.QPSolver` (module docstring)."""
 
     name = "active-set"
+    finds_kkt_points = True
 
     def __init__(self, max_iterations: int = DEFAULT_ITERATIONS) -> None:
         self.max_iterations = _budget(max_iterations)
@@ -50,15 +51,10 @@ class ActiveSetSolver(QPSolver):
     def solve(self, data: QPData) -> QPSolution:
         t0 = time.perf_counter()
         solution = active_set_solve(data, self.max_iterations)
-        if solution.solved:
-            reason = data.curvature(solution.step)
-            if reason is not None:
-                solution.status, solution.reason = QPStatus.REJECTED, f"active set converged (rejected: {reason})"
-        solution.time = time.perf_counter() - t0
-        return solution
-
-    def local_solver(self) -> QPSolver:
-        return self
+        reason = data.curvature(solution.step) if solution.solved else None
+        if reason is not None:
+            solution = solution.rejected(f"active set converged (rejected: {reason})")
+        return solution.timed(time.perf_counter() - t0)
 
 
 def _budget(max_iterations: int) -> int:
@@ -79,7 +75,7 @@ def _start_state(data: QPData, determined: np.ndarray) -> np.ndarray:
 def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
     """Primal-dual active-set iterations on the QP ``data`` from its working set (module docstring), at most
     ``max_iterations`` KKT solves. ``SOLVED`` or ``NOT_SETTLED``; never raises on a singular set."""
-    qp, kkt = data.qp, kkt_system(data.qp)
+    qp, kkt = data.qp, data.qp.kkt
     max_iterations = _budget(max_iterations)
     m = kkt.assemble(data.hessian, data.jacobian)
     determined = determined_rows(qp, data.jacobian)
@@ -94,11 +90,11 @@ def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
                                                   _start_state(data, determined))
     if code != SETTLED:
         return QPSolution(QPStatus.NOT_SETTLED, "active set not settled", active=held, method="active-set",
-                          rows=int(held.sum()), kkt_solves=it)
+                          rows=int(held.sum()), effort=QPEffort(kkt_solves=it))
     soft, rho = qp.bound_soft, data.soft_price
     z = np.where(soft, np.clip(z, 0.0, rho), np.maximum(z, 0.0))
     slack = np.where(state == SATURATED, np.maximum(excess, 0.0), 0.0)[soft] if soft.any() else np.zeros(0)
     active = state != INACTIVE
     return QPSolution(QPStatus.SOLVED, "active set converged", x[kkt.pos_w], x[kkt.pos_lam].reshape(qp.N + 1, qp.nx),
                       z, slack, active=active, fixed=state == ACTIVE, method="active-set", rows=int(active.sum()),
-                      kkt_solves=it)
+                      effort=QPEffort(kkt_solves=it))
