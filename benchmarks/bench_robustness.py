@@ -40,6 +40,7 @@ import numpy as np
 from bench_robustness_outputs import (
     ALTITUDE_FLOOR,
     FLOOR_SCALES,
+    StudyResults,
     _floor_label,
     backoff_label,
     plan_lowest,
@@ -99,11 +100,103 @@ def _row(label: str, records, extra: dict | None = None) -> dict:
     return row
 
 
+class _Collect:
+    """The summary rows and the per-run rows of the studies, in the order they run."""
+
+    def __init__(self) -> None:
+        self.rows, self.per_run = [], []
+
+    def add(self, label: str, records, extra: dict | None = None, study: str | None = None,
+            summary: bool = True) -> None:
+        if summary:
+            self.rows.append(_row(label, records, extra))
+        self.per_run += [{"study": study or label, **r.flat()} for r in records]
+
+
+def _seed_counts(args) -> dict:
+    """The seed counts of the studies from the command line (quick: a smoke run)."""
+    n_main = args.seeds or (2 if args.quick else 1000)
+    n_bonus = args.bonus_seeds or n_main
+    return {"main": n_main, "bonus": n_bonus, "sweep": args.sweep_seeds or (1 if args.quick else 150),
+            "fault": args.fault_seeds or (1 if args.quick else 200),
+            "guarantee": max(args.guarantee_seeds or (3 if args.quick else 5000), n_bonus),
+            "corner": args.corner_seeds or (1 if args.quick else 3)}
+
+
+def _main_studies(pool, arrays, kwargs, n: dict, out: _Collect) -> tuple[dict, dict]:
+    """Part 2 and Bonus, raw and wrapped angle: the records of the raw runs and the wall times."""
+    main_records, walls = {}, {}
+    for key, n_seeds in (("part2", n["main"]), ("bonus", n["bonus"])):
+        t0 = time.perf_counter()
+        print(f"{key}: raw and wrapped angle, {n_seeds} seeds ...", flush=True)
+        res = map_chunks(partial(_raw_and_wrapped, arrays[key], kwargs[key]), range(n_seeds), executor=pool)
+        walls[key] = time.perf_counter() - t0
+        raw, wrapped, du = [r for r, _, _ in res], [w for _, w, _ in res], max(d for _, _, d in res)
+        main_records[key] = raw
+        out.add(key, raw, {"max_du_wrapped_N": du})
+        out.add(f"{key} wrapped", wrapped, {"max_du_wrapped_N": du})
+    return main_records, walls
+
+
+def _bonus_studies(pool, bonus, n: dict, main_bonus: list, out: _Collect) -> None:
+    """The Bonus altitude guarantee (more seeds, corner pushes) and its margins."""
+    print(f"bonus altitude guarantee: {n['guarantee']} seeds, corner pushes on {n['corner']} ...", flush=True)
+    more = run_study(bonus, [RunSpec(s) for s in range(n["bonus"], n["guarantee"])], executor=pool,
+                     min_altitude=0.0) if n["guarantee"] > n["bonus"] else []
+    out.rows.append(_row("bonus guarantee", main_bonus + more))
+    out.add("bonus guarantee", more, summary=False)
+    pushes_per_run = len(PushModel.course().push_steps(250))
+    corners = [RunSpec(s, forced_push=(k, c)) for s in range(n["corner"]) for k in range(pushes_per_run)
+               for c in itertools.product((-1.0, 1.0), repeat=3)]
+    out.add("bonus corner pushes", run_study(bonus, corners, executor=pool, min_altitude=0.0))
+    print(f"bonus margins, {n['sweep']} seeds ...", flush=True)
+    margin_specs = [RunSpec(s) for s in range(MARGIN_FIRST_SEED, MARGIN_FIRST_SEED + n["sweep"])]
+    margins = [("bonus nominal bound (no back-off)", PushModel(bound=(0, 0, 0)))]
+    margins += [(backoff_label(a), PushModel.course().scaled(a)) for a in BACKOFF_SCALES]
+    for label, pushes in margins:
+        out.add(label, run_study(bonus, margin_specs, executor=pool, min_altitude=0.0, pushes=pushes))
+
+
+def _part2_sweeps(pool, part2, n_sweep: int, main_part2: list, out: _Collect) -> list:
+    """Part 2 under harder pushes, other horizons, without the angle lift and with an altitude floor; the sweep
+    rows (push scale, horizon)."""
+    print(f"push scales and horizons, {n_sweep} seeds ...", flush=True)
+    base = {(1.0, 50): [r for r in main_part2 if r.seed < n_sweep]}
+    specs = [RunSpec(s, push_scale=a) for a in PUSH_SCALES[1:] for s in range(n_sweep)]
+    specs += [RunSpec(s, horizon=h) for h in HORIZONS if h != 50 for s in range(n_sweep)]
+    recs = run_study(part2, specs, executor=pool)
+    for r in recs:
+        base.setdefault((r.push_scale, r.horizon), []).append(r)
+    sweep_rows = [_row(f"part2 push x{a:g}, N={h}", group, {"push_scale": a, "horizon": h})
+                  for (a, h), group in sorted(base.items())]
+    out.add("sweep", recs, summary=False)
+    for a in PUSH_SCALES[2:]:  # the same hard pushes without lifting the measured angle: what the lifting buys
+        unlifted = run_study(part2, [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
+                             lift_angle=False)
+        out.add(f"part2 push x{a:g}, angle not lifted", unlifted, study=f"push x{a:g} unlifted")
+    print(f"altitude floor {ALTITUDE_FLOOR:g} m, {n_sweep} seeds ...", flush=True)
+    for a in FLOOR_SCALES:
+        out.add(_floor_label(a), run_study(part2, [RunSpec(s, push_scale=a) for s in range(n_sweep)],
+                                           executor=pool, min_altitude=ALTITUDE_FLOOR))
+    return sweep_rows
+
+
+def _fault_studies(pool, arrays, kwargs, n_fault: int, out: _Collect) -> None:
+    """Part 2 and Bonus with a share ``FAULT_RATE`` of the QP solves failing."""
+    print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
+    for key in ("part2", "bonus"):
+        recs = run_study(arrays[key], [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n_fault)],
+                         executor=pool, **kwargs[key])
+        counts = {"injected_failures": sum(r.faults["injected"] for r in recs),
+                  "qp_calls": sum(r.faults["calls"] for r in recs)}
+        out.add(f"{key} with {FAULT_RATE:.0%} QP failures", recs, counts, study=f"{key} faults")
+
+
 def main(argv=None) -> dict:
     def seeds(help_text: str) -> dict:
         return {"type": int, "default": None, "help": help_text}
 
-    args, out = bc.command_line(
+    args, out_dir = bc.command_line(
         __doc__, argv, "bench_robustness", "smoke run: a few seeds, output to a temporary folder",
         ("--seeds", seeds("seeds of the main studies (default 1000, quick 2)")),
         ("--bonus-seeds", seeds("seeds of the Bonus main study (default: --seeds)")),
@@ -114,90 +207,22 @@ def main(argv=None) -> dict:
         ("--processes", {"type": int, "default": 2}),
         ("--replot", {"action": "store_true",
                       "help": "only rewrite tables, figures and macros from the CSV files of --output-dir"}))
-    n_main = args.seeds or (2 if args.quick else 1000)
-    n_bonus = args.bonus_seeds or n_main
-    n_sweep = args.sweep_seeds or (1 if args.quick else 150)
-    n_fault = args.fault_seeds or (1 if args.quick else 200)
-    n_guarantee = max(args.guarantee_seeds or (3 if args.quick else 5000), n_bonus)
-    n_corner = args.corner_seeds or (1 if args.quick else 3)
     if args.replot:
-        replot(out)
-        return {"output_dir": out}
-    info = bc.machine_info()
+        replot(out_dir)
+        return {"output_dir": out_dir}
+    n, info = _seed_counts(args), bc.machine_info()
     plans = {"part2": solve_looping(), "bonus": solve_looping(min_altitude=0.0)}
     arrays = {k: (p.states, p.controls) for k, p in plans.items()}
     kwargs = {"part2": {}, "bonus": {"min_altitude": 0.0}}
-    rows, per_run, walls = [], [], {}
+    out = _Collect()
     with ProcessPoolExecutor(max_workers=args.processes) as pool:
-        main_records = {}
-        for key, n_seeds in (("part2", n_main), ("bonus", n_bonus)):
-            t0 = time.perf_counter()
-            print(f"{key}: raw and wrapped angle, {n_seeds} seeds ...", flush=True)
-            res = map_chunks(partial(_raw_and_wrapped, arrays[key], kwargs[key]), range(n_seeds), executor=pool)
-            walls[key] = time.perf_counter() - t0
-            raw = [r for r, _, _ in res]
-            wrapped = [w for _, w, _ in res]
-            du = max(d for _, _, d in res)
-            main_records[key] = raw
-            rows.append(_row(f"{key}", raw, {"max_du_wrapped_N": du}))
-            rows.append(_row(f"{key} wrapped", wrapped, {"max_du_wrapped_N": du}))
-            per_run += [{"study": key, **r.flat()} for r in raw] + [{"study": f"{key} wrapped", **r.flat()}
-                                                                      for r in wrapped]
-        print(f"bonus altitude guarantee: {n_guarantee} seeds, corner pushes on {n_corner} ...", flush=True)
-        more = run_study(arrays["bonus"], [RunSpec(s) for s in range(n_bonus, n_guarantee)], executor=pool,
-                         **kwargs["bonus"]) if n_guarantee > n_bonus else []
-        rows.append(_row("bonus guarantee", main_records["bonus"] + more))
-        per_run += [{"study": "bonus guarantee", **r.flat()} for r in more]
-        pushes_per_run = len(PushModel.course().push_steps(250))
-        corners = [RunSpec(s, forced_push=(n, c)) for s in range(n_corner) for n in range(pushes_per_run)
-                   for c in itertools.product((-1.0, 1.0), repeat=3)]
-        recs = run_study(arrays["bonus"], corners, executor=pool, **kwargs["bonus"])
-        rows.append(_row("bonus corner pushes", recs))
-        per_run += [{"study": "bonus corner pushes", **r.flat()} for r in recs]
-        print(f"bonus margins, {n_sweep} seeds ...", flush=True)
-        margin_specs = [RunSpec(s) for s in range(MARGIN_FIRST_SEED, MARGIN_FIRST_SEED + n_sweep)]
-        margins = [("bonus nominal bound (no back-off)", PushModel(bound=(0, 0, 0)))]
-        margins += [(backoff_label(a), PushModel.course().scaled(a)) for a in BACKOFF_SCALES]
-        for label, pushes in margins:
-            recs = run_study(arrays["bonus"], margin_specs, executor=pool, min_altitude=0.0, pushes=pushes)
-            rows.append(_row(label, recs))
-            per_run += [{"study": label, **r.flat()} for r in recs]
-        print(f"push scales and horizons, {n_sweep} seeds ...", flush=True)
-        sweep_rows = []
-        base = {(1.0, 50): [r for r in main_records["part2"] if r.seed < n_sweep]}
-        specs = [RunSpec(s, push_scale=a) for a in PUSH_SCALES[1:] for s in range(n_sweep)]
-        specs += [RunSpec(s, horizon=n) for n in HORIZONS if n != 50 for s in range(n_sweep)]
-        recs = run_study(arrays["part2"], specs, executor=pool)
-        for r in recs:
-            base.setdefault((r.push_scale, r.horizon), []).append(r)
-        for (a, n), group in sorted(base.items()):
-            sweep_rows.append(_row(f"part2 push x{a:g}, N={n}", group, {"push_scale": a, "horizon": n}))
-        per_run += [{"study": "sweep", **r.flat()} for r in recs]
-        # the same hard pushes without lifting the measured angle: what the lifting buys
-        for a in PUSH_SCALES[2:]:
-            unlifted = run_study(arrays["part2"], [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
-                                 lift_angle=False)
-            rows.append(_row(f"part2 push x{a:g}, angle not lifted", unlifted))
-            per_run += [{"study": f"push x{a:g} unlifted", **r.flat()} for r in unlifted]
-        print(f"altitude floor {ALTITUDE_FLOOR:g} m, {n_sweep} seeds ...", flush=True)
-        for a in FLOOR_SCALES:
-            floor = run_study(arrays["part2"], [RunSpec(s, push_scale=a) for s in range(n_sweep)], executor=pool,
-                              min_altitude=ALTITUDE_FLOOR)
-            rows.append(_row(_floor_label(a), floor))
-            per_run += [{"study": _floor_label(a), **r.flat()} for r in floor]
-        print(f"random QP failures ({FAULT_RATE:.0%}), {n_fault} seeds ...", flush=True)
-        for key in ("part2", "bonus"):
-            recs = run_study(arrays[key], [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n_fault)],
-                             executor=pool, **kwargs[key])
-            injected = sum(r.faults["injected"] for r in recs)
-            calls = sum(r.faults["calls"] for r in recs)
-            rows.append(_row(f"{key} with {FAULT_RATE:.0%} QP failures", recs,
-                             {"injected_failures": injected, "qp_calls": calls}))
-            per_run += [{"study": f"{key} faults", **r.flat()} for r in recs]
-
-    write_outputs(out, rows, sweep_rows, per_run, info, walls, (n_main, n_bonus), n_sweep, n_fault,
-                  plan_lowest(plans["part2"].states))
-    return {"rows": rows, "sweep": sweep_rows, "output_dir": out}
+        main_records, walls = _main_studies(pool, arrays, kwargs, n, out)
+        _bonus_studies(pool, arrays["bonus"], n, main_records["bonus"], out)
+        sweep_rows = _part2_sweeps(pool, arrays["part2"], n["sweep"], main_records["part2"], out)
+        _fault_studies(pool, arrays, kwargs, n["fault"], out)
+    write_outputs(out_dir, StudyResults(out.rows, sweep_rows, out.per_run, info, walls, (n["main"], n["bonus"]),
+                                        n["sweep"], n["fault"], plan_lowest(plans["part2"].states)))
+    return {"rows": out.rows, "sweep": sweep_rows, "output_dir": out_dir}
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import bench_common as bc
@@ -132,10 +133,28 @@ EXCURSION_TABLE = bc.Table(_columns([
 ]))
 
 
-def write_outputs(out: Path, rows, sweep_rows, per_run, info, walls, n_main, n_sweep, n_fault, lowest: float,
-                  csvs=True) -> None:
-    """Every output file; ``lowest`` is :func:`plan_lowest` of the Part-2 plan; ``csvs=False``
-    (``--replot``) leaves the measured CSV files and the run record alone."""
+@dataclass
+class StudyResults:
+    """What the studies measured: summary ``rows`` (main and variants) and ``sweep_rows``, one ``per_run`` row
+    each, the machine ``info``, the main studies' ``walls`` (s), the seed counts (``seeds`` of the Part-2 and
+    Bonus main studies, ``sweep_seeds``, ``fault_seeds``) and :func:`plan_lowest` of the Part-2 plan."""
+
+    rows: list
+    sweep_rows: list
+    per_run: list
+    info: dict
+    walls: dict
+    seeds: tuple[int, int]
+    sweep_seeds: int
+    fault_seeds: int
+    lowest: float
+
+
+def write_outputs(out: Path, results: StudyResults, csvs: bool = True) -> None:
+    """Every output file; ``csvs=False`` (``--replot``) leaves the measured CSV files and the run record alone."""
+    rows, sweep_rows, per_run, info, walls = (results.rows, results.sweep_rows, results.per_run, results.info,
+                                              results.walls)
+    n_main, n_sweep, n_fault, lowest = results.seeds, results.sweep_seeds, results.fault_seeds, results.lowest
     if csvs:
         bc.write_csv(out / "robustness.csv", per_run)
         bc.write_csv(out / "robustness_summary.csv", rows + sweep_rows)
@@ -216,5 +235,6 @@ def replot(out: Path) -> None:
     main_rows = [r for r in summary if r.get("push_scale") in (None, "")]
     per_run = [num(r) for r in rows("robustness.csv")]
     run = json.loads((out / "robustness_run.json").read_text())
-    write_outputs(out, main_rows, sweep_rows, per_run, run["machine"], run["walls_s"], tuple(run["seeds"]),
-                  run["sweep_seeds"], run["fault_seeds"], plan_lowest(solve_looping().states), csvs=False)
+    write_outputs(out, StudyResults(main_rows, sweep_rows, per_run, run["machine"], run["walls_s"],
+                                    tuple(run["seeds"]), run["sweep_seeds"], run["fault_seeds"],
+                                    plan_lowest(solve_looping().states)), csvs=False)

@@ -90,6 +90,20 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
            "(set-up, Hessian blocks, packing). Total is the solver's own `solve_time`.", ""]
     md += [BREAKDOWN_TABLE.markdown(_breakdown_rows(rows)), ""]
 
+    md += _hessian_markdown(rows) + _jacobian_markdown(data, jac_rows)
+    if data.get("fallback_rows") or data.get("alone_rows"):
+        md += fallback_markdown(data.get("fallback_rows", []), data["reps"], data.get("alone_rows"))
+    if data.get("elastic_rows"):
+        md += elastic_markdown(data["elastic_rows"], data["jacobian_reps"])
+    md += ["## Machine", "", bc.machine_markdown(info), "",
+           f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
+           "absolute timings are noisy; the ratios are measured in one run.", ""]
+    (out / "sqp_benchmark.md").write_text("\n".join(md))
+
+
+def _hessian_markdown(rows: list[dict]) -> list[str]:
+    """The section comparing the exact and the Gauss-Newton Hessian."""
+    md = []
     md += ["## Hessian: exact vs Gauss-Newton (active set, IPM, Clarabel)", "",
            "*Backend QPs*: QPs sent to Clarabel; *KKT solves*: Riccati factorizations of the active-set and "
            "interior-point (IPM) methods.", ""]
@@ -101,6 +115,12 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                            bc.fmt(r["time_ms"]), status_text(r), bc.fmt(r["cost"], 7)])
     md += [bc.markdown_table(["N", "Hessian", "iterations", "backend QPs", "KKT solves", "fallbacks", "time [ms]",
                               "status", "cost"], h_rows), ""]
+    return md
+
+
+def _jacobian_markdown(data: dict, jac_rows: list[dict]) -> list[str]:
+    """The section of the systems without a hand-written Hessian (none without rows)."""
+    md = []
     if jac_rows:
         md += ["## Systems without a hand-written Hessian", "",
                "Pendulum (N=80), cart-pole (N=80 and N=60 swing-ups, N=40 recovery from 0.6 rad, 0.6 m), "
@@ -118,14 +138,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
                "of the SQP's time to IPOPT's in the same round (how much it varies between the rounds of one run).",
                ""]
         md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
-    if data.get("fallback_rows") or data.get("alone_rows"):
-        md += fallback_markdown(data.get("fallback_rows", []), data["reps"], data.get("alone_rows"))
-    if data.get("elastic_rows"):
-        md += elastic_markdown(data["elastic_rows"], data["jacobian_reps"])
-    md += ["## Machine", "", bc.machine_markdown(info), "",
-           f"Benchmark wall time: {wall:.1f} s. The machine is shared with other work while this runs, so "
-           "absolute timings are noisy; the ratios are measured in one run.", ""]
-    (out / "sqp_benchmark.md").write_text("\n".join(md))
+    return md
 
 
 def write_tex(out: Path, data: dict) -> None:
@@ -153,6 +166,52 @@ def _auto_ratio_range(jac_rows: list[dict], na: str) -> dict[str, str]:
     ratios = [r["time_over_ipopt"] for r in jac_rows if r["solver"] != "ipopt" and r["variant"] == "auto"]
     return {"JacAutoRatioMin": bc.macro_value(min(ratios), 3) if ratios else na,
             "JacAutoRatioMax": bc.macro_value(max(ratios), 3) if ratios else na}
+
+
+def _horizon_macros(data: dict, rows: list[dict], na: str) -> dict[str, str]:
+    """SQP, IPOPT and SLSQP at N = 100 and N = 50."""
+    macros = {}
+    for N, word in ((100, "NHundred"), (50, "NFifty")):
+        m, ip = data["main"][N][0], data["ipopt"][N]
+        sl = find(rows, "slsqp", N)
+        macros.update({
+            f"SqpTime{word}Ms": bc.macro_value(m["time_ms"]),
+            f"IpoptTime{word}Ms": bc.macro_value(ip["time_ms"]),
+            f"SqpIpoptRatio{word}": bc.macro_value(m["time_ms"] / ip["time_ms"], 2),
+            f"SqpIterations{word}": str(m["iterations"]),
+            f"IpoptIterations{word}": str(ip["iterations"]),
+            f"SlsqpTime{word}Ms": bc.macro_value(sl["time_ms"]) if sl else na,
+            f"SlsqpTime{word}S": bc.macro_value(sl["time_ms"] / 1e3) if sl else na,
+            f"SlsqpIterations{word}": str(sl["iterations"]) if sl else na,
+            f"SlsqpMaxDu{word}": bc.macro_value(sl["max_du_ipopt"], 2) if sl else na,
+            f"SlsqpIpoptRatio{word}": bc.macro_value(sl["time_ms"] / ip["time_ms"]) if sl else na,
+            f"SlsqpSqpRatio{word}": bc.macro_value(sl["time_ms"] / m["time_ms"]) if sl else na,
+        })
+    return macros
+
+
+def _jacobian_macros(jac_rows: list[dict], na: str) -> dict[str, str]:
+    """Per Jacobians-only system and variant: iterations, times and ratios to IPOPT."""
+    macros = {}
+    for sys_name, key in JACOBIAN_MACRO_KEYS.items():
+        by = {("ipopt" if r["solver"] == "ipopt" else r["variant"]): r for r in jac_rows if r["system"] == sys_name}
+        for v, word in (("ipopt", "Ipopt"), *((v[0], v[4]) for v in JACOBIAN_VARIANTS)):
+            r = by.get(v)
+            macros[f"Jac{key}{word}Iterations"] = str(r["iterations"]) if r else na
+            macros[f"Jac{key}{word}Ms"] = bc.macro_value(r["time_ms"]) if r else na
+            macros[f"Jac{key}{word}MsPerIteration"] = (bc.macro_value(r["time_ms"] / r["iterations"])
+                                                       if r and r["iterations"] else na)
+            if v != "ipopt":
+                macros[f"Jac{key}{word}Ratio"] = bc.macro_value(r["time_over_ipopt"], 3) if r else na
+                macros[f"Jac{key}{word}RatioLow"] = bc.macro_value(r["ratio_round_q1"], 3) if r else na
+                macros[f"Jac{key}{word}RatioHigh"] = bc.macro_value(r["ratio_round_q3"], 3) if r else na
+        auto, exact = by.get("auto"), by.get("exact")
+        macros[f"Jac{key}AutoTargetVerdict"] = target_verdict(auto) if auto else na
+        macros[f"Jac{key}AutoKktPerIteration"] = (bc.macro_value(auto["kkt_solves"] / auto["iterations"], 2)
+                                                  if auto and auto["iterations"] else na)
+        macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
+                                            if auto and exact else na)
+    return macros
 
 
 def write_macros(out: Path, data: dict) -> dict[str, str]:
@@ -197,41 +256,9 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
         cap = q.capitalize()
         macros[f"{cap}SqpTimeMs"] = bc.macro_value(r["time_ms"]) if r["converged"] else "failed"
         macros[f"{cap}SqpIterations"] = str(r["iterations"])
-    for N, word in ((100, "NHundred"), (50, "NFifty")):
-        m, ip = data["main"][N][0], data["ipopt"][N]
-        sl = find(rows, "slsqp", N)
-        macros.update({
-            f"SqpTime{word}Ms": bc.macro_value(m["time_ms"]),
-            f"IpoptTime{word}Ms": bc.macro_value(ip["time_ms"]),
-            f"SqpIpoptRatio{word}": bc.macro_value(m["time_ms"] / ip["time_ms"], 2),
-            f"SqpIterations{word}": str(m["iterations"]),
-            f"IpoptIterations{word}": str(ip["iterations"]),
-            f"SlsqpTime{word}Ms": bc.macro_value(sl["time_ms"]) if sl else na,
-            f"SlsqpTime{word}S": bc.macro_value(sl["time_ms"] / 1e3) if sl else na,
-            f"SlsqpIterations{word}": str(sl["iterations"]) if sl else na,
-            f"SlsqpMaxDu{word}": bc.macro_value(sl["max_du_ipopt"], 2) if sl else na,
-            f"SlsqpIpoptRatio{word}": bc.macro_value(sl["time_ms"] / ip["time_ms"]) if sl else na,
-            f"SlsqpSqpRatio{word}": bc.macro_value(sl["time_ms"] / m["time_ms"]) if sl else na,
-        })
+    macros.update(_horizon_macros(data, rows, na))
     macros["SlsqpSqpRatio"] = macros["SlsqpSqpRatioNHundred"]
-    for sys_name, key in JACOBIAN_MACRO_KEYS.items():
-        by = {("ipopt" if r["solver"] == "ipopt" else r["variant"]): r for r in jac_rows if r["system"] == sys_name}
-        for v, word in (("ipopt", "Ipopt"), *((v[0], v[4]) for v in JACOBIAN_VARIANTS)):
-            r = by.get(v)
-            macros[f"Jac{key}{word}Iterations"] = str(r["iterations"]) if r else na
-            macros[f"Jac{key}{word}Ms"] = bc.macro_value(r["time_ms"]) if r else na
-            macros[f"Jac{key}{word}MsPerIteration"] = (bc.macro_value(r["time_ms"] / r["iterations"])
-                                                       if r and r["iterations"] else na)
-            if v != "ipopt":
-                macros[f"Jac{key}{word}Ratio"] = bc.macro_value(r["time_over_ipopt"], 3) if r else na
-                macros[f"Jac{key}{word}RatioLow"] = bc.macro_value(r["ratio_round_q1"], 3) if r else na
-                macros[f"Jac{key}{word}RatioHigh"] = bc.macro_value(r["ratio_round_q3"], 3) if r else na
-        auto, exact = by.get("auto"), by.get("exact")
-        macros[f"Jac{key}AutoTargetVerdict"] = target_verdict(auto) if auto else na
-        macros[f"Jac{key}AutoKktPerIteration"] = (bc.macro_value(auto["kkt_solves"] / auto["iterations"], 2)
-                                                  if auto and auto["iterations"] else na)
-        macros[f"Jac{key}AutoOverExact"] = (bc.macro_value(auto["iterations"] / exact["iterations"], 3)
-                                            if auto and exact else na)
+    macros.update(_jacobian_macros(jac_rows, na))
     macros.update(_auto_ratio_range(jac_rows, na))
     macros.update(fallback_macros(data.get("fallback_rows", []), data.get("alone_rows")))
     macros.update(elastic_macros(data.get("elastic_rows", [])))

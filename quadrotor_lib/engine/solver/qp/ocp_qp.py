@@ -137,12 +137,10 @@ class OCPQP:
     def shift_working_set(self, working_set: np.ndarray, shift: int) -> np.ndarray:
         """Move a bound-row mask ``shift`` stages towards the start of the horizon.
 
-        Row :math:`(k, \\text{bound})` of the result takes the value of row
-        :math:`(k + \\text{shift}, \\text{bound})` of ``working_set``; stages past the end
-        repeat the last non-terminal stage that has that bound, as the MPC warm start repeats
-        its last knot, and the terminal stage :math:`N` keeps its own rows (its active bounds
-        come from the terminal cost, the same from one step to the next). ``shift = 0``
-        returns a copy.
+        Row :math:`(k, \\text{bound})` of the result takes the value of row :math:`(k + \\text{shift},
+        \\text{bound})` of ``working_set``; stages past the end repeat the last non-terminal stage that has
+        that bound, as the MPC warm start repeats its last knot, and the terminal stage :math:`N` keeps its
+        own rows (its active bounds come from the terminal cost). ``shift = 0`` returns a copy.
 
         Parameters
         ----------
@@ -161,8 +159,6 @@ class OCPQP:
         if isinstance(shift, bool) or not isinstance(shift, int | np.integer) or shift < 0:
             raise ValueError(f"shift must be a non-negative integer, got {shift!r}")
         last = self._last_stage()[self.bound_key]
-        # the terminal stage keeps its own rows (its cost differs); the others take the rows of
-        # stage k + shift, at most the last non-terminal stage
         terminal = self.bound_stage == self.N
         source_stage = np.where(terminal, self.N, np.minimum(self.bound_stage + shift, np.minimum(last, self.N - 1)))
         source = self._row_of[self.bound_key, source_stage]
@@ -189,11 +185,9 @@ class OCPQP:
         return sp.csc_matrix((values.copy(), self._h_indices.copy(), self._h_indptr.copy()),
                              shape=(self.n_w, self.n_w))
 
-    def hessian_matrix(
-        self, problem: OptimalControlProblem, blocks: np.ndarray, terminal: np.ndarray | None = None
-    ) -> sp.csc_matrix:
-        """Sparse block-diagonal Hessian (n_w, n_w) from the stage blocks and the terminal
-        block (default :math:`2 Q_N`)."""
+    def hessian_matrix(self, problem: OptimalControlProblem, blocks: np.ndarray,
+                       terminal: np.ndarray | None = None) -> sp.csc_matrix:
+        """Sparse block-diagonal Hessian (n_w, n_w) from the stage blocks and the terminal block (:math:`2 Q_N`)."""
         return self.hessian_csc(self.hessian_values(problem, blocks, terminal))
 
     def constraint_values(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:

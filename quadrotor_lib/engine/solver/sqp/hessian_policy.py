@@ -23,8 +23,7 @@ convex where it matters. The candidates, in order, until one gives an accepted s
    otherwise the Gauss-Newton Hessian :math:`\nabla^2 J` alone (a blend of multipliers after a short step is
    no curvature estimate to keep).
    When the correction exceeds its cap, the Lagrangian Hessian is skipped (Gauss-Newton) for the next 1, 2,
-   4, ... iterations, at most ``MAX_SKIP`` (so that superlinear convergence resumes within that many
-   iterations of the Lagrangian passing again).
+   4, ... iterations, at most ``MAX_SKIP``.
 
 **Damping**: after a step shorter than 1/5 a Levenberg-Marquardt term :math:`\mu I` is added to the
 Lagrangian Hessian, from ``damping_init`` and growing by ``inertia_delta_growth`` while steps stay
@@ -107,8 +106,7 @@ class _Candidate:
         return self.inertia
 
     def on_rows_of(self, qp: OCPQP, guess: QPSolution, A: np.ndarray, B: np.ndarray) -> ActiveSetInertia:
-        """The inertia test on the fixed rows of the KKT point ``guess`` (its last iterate's when it did not
-        settle)."""
+        """The inertia test on the rows the KKT point ``guess`` holds (its last iterate's when not settled)."""
         fixed = guess.fixed if guess.fixed is not None else guess.active & ~qp.bound_soft
         return self.inertia_test(A, B).on(qp.bound_var[fixed])
 
@@ -136,12 +134,11 @@ class HessianPolicy:
 
     @property
     def lagrangian_skipped(self) -> bool:
-        """True while a failed Lagrangian Hessian is skipped (this iteration goes straight to Gauss-Newton)."""
+        """True while a failed Lagrangian Hessian is skipped (the iteration goes straight to Gauss-Newton)."""
         return self.skip > 0
 
     def stepped(self, alpha: float, lagrangian: bool) -> None:
-        """Record whether the step of length ``alpha`` was full and adapt the damping to it after a
-        ``lagrangian`` step (module docstring)."""
+        """Record whether the step of length ``alpha`` was full; adapt the damping after a ``lagrangian`` step."""
         opts = self.opts
         self.full_step = alpha == 1.0
         if opts.damping_init == 0.0 or not lagrangian:
@@ -153,8 +150,7 @@ class HessianPolicy:
             self.damping = self.damping / 3.0 if self.damping > _DAMPING_FLOOR * opts.damping_init else 0.0
 
     def gave_up(self) -> None:
-        """The Lagrangian Hessian failed (correction above its cap): skip it for the next ``backoff`` iterations,
-        and double the next skip (up to ``MAX_SKIP``)."""
+        """The correction passed its cap: skip the Lagrangian Hessian ``backoff`` iterations, then twice as long."""
         self.skip, self.backoff = self.backoff, min(2 * self.backoff, MAX_SKIP)
 
     def inertia_correction(self, trial: Callable[[float], Any]) -> tuple[float, Any]:
