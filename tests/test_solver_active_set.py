@@ -21,7 +21,7 @@ from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine.solver import OCPQP, QPEffort, SQPOptions, make_qp_solver, solve_sqp
 from quadrotor_lib.engine.solver.qp import QPStatus
 from quadrotor_lib.engine.solver.qp.active_set import ActiveSetSolver, active_set_solve
-from quadrotor_lib.engine.solver.qp.active_set_steps import fixed_solve
+from quadrotor_lib.engine.solver.qp.active_set_steps import Penalty, fixed_solve
 from quadrotor_lib.engine.solver.qp.interface import QPData, QPSolution
 from quadrotor_lib.engine.solver.qp.kkt_system import REFINEMENTS
 from quadrotor_lib.engine.solver.qp.qpsolvers_backend import QpsolversSolver
@@ -106,8 +106,8 @@ def _fixed_solve(kkt, matrix, base, fixed, values):
     """``(d, lambda, negative pivots)`` of the KKT solve with the variables ``fixed`` at ``values``; None when the
     fixed set is degenerate and inconsistent."""
     pos = kkt.pos_w[fixed]
-    ok, x = fixed_solve((matrix.blocks, matrix.terminal, matrix.A, matrix.B), base, pos, np.asarray(values, float),
-                        np.zeros(kkt.n), (matrix.penalty(), REFINEMENTS))
+    ok, x = fixed_solve(matrix, base, pos, np.asarray(values, float), np.zeros(kkt.n),
+                        Penalty(matrix.penalty(), REFINEMENTS))
     return (x[kkt.pos_w], x[kkt.pos_lam], matrix.factor(pos, matrix.penalty()).negative) if ok else None
 
 

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from .active_set_steps import ACTIVE, INACTIVE, SATURATED, SETTLED, iterate
+from .active_set_steps import ACTIVE, INACTIVE, SATURATED, SETTLED, BoundRows, Settings, Vectors, iterate
 from .interface import QPData, QPEffort, QPSolution, QPSolver
 from .kkt_system import REFINEMENTS, determined_rows
 from .status import QPStatus
@@ -81,13 +81,12 @@ def active_set_solve(data: QPData, max_iterations: int) -> QPSolution:
     determined = determined_rows(qp, data.jacobian)
     rhs_scale = np.abs(data.rhs).max(initial=0.0)
     gradient, rhs, gaps = (np.ascontiguousarray(v, dtype=float) for v in (data.gradient, data.rhs, data.gaps))
-    vectors = (kkt.stacked(-gradient, rhs), gradient, rhs, kkt.pos_w, kkt.pos_lam)
-    rows = (kkt.pos_w[qp.bound_var], qp.bound_var, np.asarray(qp.bound_sign, dtype=float), qp.bound_soft, gaps,
-            1e-9 * (1.0 + qp.bound_scale), np.asarray(qp.bound_scale, dtype=float), determined)
-    scalars = (m.penalty(), 1.0 + np.abs(data.gradient).max(initial=0.0) + rhs_scale, float(data.soft_price),
-               REFINEMENTS, max_iterations, STALL_LIMIT)
-    code, it, state, x, z, excess, held = iterate((m.blocks, m.terminal, m.A, m.B), vectors, rows, scalars,
-                                                  _start_state(data, determined))
+    vectors = Vectors(kkt.stacked(-gradient, rhs), gradient, rhs, kkt.pos_w, kkt.pos_lam)
+    rows = BoundRows(kkt.pos_w[qp.bound_var], qp.bound_var, np.asarray(qp.bound_sign, dtype=float), qp.bound_soft,
+                     gaps, 1e-9 * (1.0 + qp.bound_scale), np.asarray(qp.bound_scale, dtype=float), determined)
+    scalars = Settings(m.penalty(), 1.0 + np.abs(data.gradient).max(initial=0.0) + rhs_scale,
+                       float(data.soft_price), REFINEMENTS, max_iterations, STALL_LIMIT)
+    code, it, state, x, z, excess, held = iterate(m, vectors, rows, scalars, _start_state(data, determined))
     if code != SETTLED:
         return QPSolution(QPStatus.NOT_SETTLED, "active set not settled", active=held, method="active-set",
                           rows=int(held.sum()), effort=QPEffort(kkt_solves=it))

@@ -5,23 +5,82 @@ priced at :math:`\rho`, its slack free). One iteration is :func:`solve_set` (the
 the Riccati recursion of :mod:`~quadrotor_lib.engine.solver.qp.riccati`, with the penalty targets of
 :mod:`~quadrotor_lib.engine.solver.qp.kkt_system`, and its residual test), :func:`propose` (the multipliers and the
 changes they ask for) and :func:`advance` (the next set, with the cycle and stall safeguards);
-:func:`iterate` runs them from a start set. The QP travels as four tuples:
-
-- ``matrix``: ``(blocks, terminal, A, B)`` of :class:`~quadrotor_lib.engine.solver.qp.kkt_system.KKTMatrix`;
-- ``vectors``: ``(base, gradient, rhs, pos_w, pos_lam)``: the right-hand side in KKT order, :math:`q`,
-  :math:`b` and the KKT positions of :math:`w` and of :math:`\lambda`;
-- ``rows``: ``(pos, var, sign, soft, gaps, tol_primal, bound_scale, determined)``, one entry per bound row;
-- ``scalars``: ``(penalty, q_scale, rho, refinements, max_iterations, stall_limit)``.
+:func:`iterate` runs them from a start set. The QP travels as four named tuples: the ``matrix``
+(:class:`~quadrotor_lib.engine.solver.qp.kkt_system.KKTMatrix`), :class:`Vectors`, :class:`BoundRows` and
+:class:`Settings`; a step's proposal is a :class:`Changes`, the search's memory a :class:`Walk`.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from .riccati import add_diagonal, factor, matvec, penalty_solve
 
-__all__ = ["ACTIVE", "INACTIVE", "SATURATED", "SETTLED", "fixed_solve", "iterate"]
+__all__ = ["ACTIVE", "INACTIVE", "SATURATED", "SETTLED", "BoundRows", "Changes", "Penalty", "Settings", "Vectors",
+           "Walk", "fixed_solve", "iterate"]
+
+
+class Vectors(NamedTuple):
+    """The right-hand side in KKT order, :math:`q`, :math:`b`, the KKT positions of :math:`w` and :math:`\\lambda`."""
+
+    base: np.ndarray
+    gradient: np.ndarray
+    rhs: np.ndarray
+    pos_w: np.ndarray
+    pos_lam: np.ndarray
+
+
+class BoundRows(NamedTuple):
+    """One entry per bound row: KKT position and index of its variable, sign, soft flag, gap, primal tolerance,
+    scale, and whether :math:`x_0` determines it."""
+
+    pos: np.ndarray
+    var: np.ndarray
+    sign: np.ndarray
+    soft: np.ndarray
+    gaps: np.ndarray
+    tol_primal: np.ndarray
+    bound_scale: np.ndarray
+    determined: np.ndarray
+
+
+class Settings(NamedTuple):
+    """The fixing penalty, the gradient's scale, the soft rows' price, refinements and the iteration limits."""
+
+    penalty: float
+    q_scale: float
+    rho: float
+    refinements: int
+    max_iterations: int
+    stall_limit: int
+
+
+class Penalty(NamedTuple):
+    """The fixing penalty and the number of refinements of :func:`fixed_solve`."""
+
+    penalty: float
+    refinements: int
+
+
+class Changes(NamedTuple):
+    """The rows a set's solution asks to leave, saturate, relax and enter."""
+
+    leave: np.ndarray
+    saturate: np.ndarray
+    relax: np.ndarray
+    enter: np.ndarray
+
+
+class Walk(NamedTuple):
+    """The sets solved so far (rows of ``seen``), ``counts`` ``[seen sets, single, fewest changes, stalled
+    iterations]`` (updated in place) and the rows whose activation made the matrix singular."""
+
+    seen: np.ndarray
+    counts: np.ndarray
+    blocked: np.ndarray
 
 INACTIVE, ACTIVE, SATURATED = 0, 1, 2
 SETTLED, NOT_SETTLED = 0, 1
@@ -35,12 +94,12 @@ def _largest_abs(v):
 @njit(cache=True)
 def fixed_solve(matrix, b, pos, values, offset, limits):
     """The KKT solve of ``matrix`` for the right-hand side ``b`` (KKT order) with the KKT positions ``pos`` held
-    at ``values`` by the penalty of :mod:`~quadrotor_lib.engine.solver.qp.kkt_system` (``limits``: ``(penalty,
-    refinements)``); ``offset`` carries the penalty-target corrections from one solve to the next (updated in
+    at ``values`` by the penalty of :mod:`~quadrotor_lib.engine.solver.qp.kkt_system` (``limits``: a
+    :class:`Penalty`); ``offset`` carries the penalty-target corrections from one solve to the next (updated in
     place). Returns ``(ok, x)``: not ``ok`` when the matrix is singular or the values are inconsistent with
     the dynamics (a degenerate set)."""
-    blocks, terminal, A, B = matrix
-    penalty, refinements = limits
+    blocks, terminal, A, B = matrix.blocks, matrix.terminal, matrix.A, matrix.B
+    penalty, refinements = limits.penalty, limits.refinements
     if pos.size:
         blocks, terminal = add_diagonal(blocks, terminal, pos, np.full(pos.size, penalty), A.shape[1], B.shape[2])
     parts, negative = factor(blocks, terminal, A, B)
@@ -61,9 +120,9 @@ def solve_set(matrix, vectors, rows, scalars, state, offset):
     """Step 1: the KKT solve of the set ``state`` and its residual test (dynamics rows and stationarity of the
     free variables to 1e-9 of the data's scale). Returns ``(ok, x, residual at the fixed variables, the
     active rows)``; not ``ok`` when the set is singular or the solve inaccurate."""
-    base, gradient, rhs, pos_w, pos_lam = vectors
-    pos_all, var, sign, soft, gaps = rows[0], rows[1], rows[2], rows[3], rows[4]
-    penalty, scale, rho, refinements = scalars[0], scalars[1], scalars[2], scalars[3]
+    base, gradient, rhs, pos_w, pos_lam = vectors.base, vectors.gradient, vectors.rhs, vectors.pos_w, vectors.pos_lam
+    pos_all, var, sign, soft, gaps = rows.pos, rows.var, rows.sign, rows.soft, rows.gaps
+    scale, rho = scalars.q_scale, scalars.rho
     on = np.flatnonzero(state == ACTIVE)
     pos = pos_all[on]
     b, q_fixed = base, np.empty(0)
@@ -79,10 +138,10 @@ def solve_set(matrix, vectors, rows, scalars, state, offset):
         b[pos_w] = -q_it
         q_fixed = gradient[var[on]]
     values = sign[on] * gaps[on]
-    ok, x = fixed_solve(matrix, b, pos, values, offset, (penalty, refinements))
+    ok, x = fixed_solve(matrix, b, pos, values, offset, Penalty(scalars.penalty, scalars.refinements))
     if not ok or not np.isfinite(x).all():
         return False, x, values, on
-    Mx = matvec(matrix[0], matrix[1], matrix[2], matrix[3], x)
+    Mx = matvec(matrix.blocks, matrix.terminal, matrix.A, matrix.B, x)
     residual = Mx - b  # H d + C^T lambda + q at the variables, C d - b at the dynamics rows
     at_fixed = Mx[pos] + q_fixed if priced else residual[pos]
     residual[pos] = 0.0
@@ -94,10 +153,11 @@ def solve_set(matrix, vectors, rows, scalars, state, offset):
 
 @njit(cache=True)
 def propose(rows, rho, state, x, residual, on):
-    """Step 2: the multipliers of the set's solution and the changes they ask for. Returns ``(ok, (leave,
-    saturate, relax, enter), z, excess)``: rows leaving (most negative multiplier first), saturating, relaxed
-    and entering (most violated first); not ``ok`` when a hard row :math:`x_0` determines is violated."""
-    pos, var, sign, soft, gaps, tol_primal, bound_scale, determined = rows
+    """Step 2: the multipliers of the set's solution and the changes they ask for. Returns ``(ok, changes, z,
+    excess)``: rows leaving (most negative multiplier first), saturating, relaxed and entering (most violated
+    first); not ``ok`` when a hard row :math:`x_0` determines is violated."""
+    pos, sign, soft, gaps = rows.pos, rows.sign, rows.soft, rows.gaps
+    tol_primal, bound_scale, determined = rows.tol_primal, rows.bound_scale, rows.determined
     z = np.zeros(state.size)
     z_active = -sign[on] * residual
     z[on] = z_active
@@ -118,22 +178,22 @@ def propose(rows, rho, state, x, residual, on):
         tol_dual = 1e-9 * (1.0 + _largest_abs(z_active))
         inactive = ~active
     if (violated & determined & ~soft).any():  # a hard bound x_0 already violates: the backend's case
-        return False, (none, none, none, none), z, excess
+        return False, Changes(none, none, none, none), z, excess
     leave = on[z_active < -tol_dual]
     enter = np.flatnonzero(violated & inactive)
     if enter.size > 1:  # stable sorts: ties in row order, the same on every machine
         enter = enter[np.argsort(-excess[enter] / (1.0 + bound_scale[enter]), kind="mergesort")]
     if leave.size > 1:
         leave = leave[np.argsort(z[leave], kind="mergesort")]
-    return True, (leave, saturate, relax, enter), z, excess
+    return True, Changes(leave, saturate, relax, enter), z, excess
 
 
 @njit(cache=True)
 def next_state(state, changes, determined, blocked, single, limit):
-    """All the ``changes`` ``(leave, saturate, relax, enter)`` asked of ``state`` (at most ``limit`` rows
+    """All the ``changes`` asked of ``state`` (at most ``limit`` rows
     entering, the most violated first; ``limit`` < 0: no limit), or one after a cycle (``single``): the most
     violated row enters, else the most negative multiplier leaves. Returns ``(found, next set)``."""
-    leave, saturate, relax, enter = changes
+    leave, saturate, relax, enter = changes.leave, changes.saturate, changes.relax, changes.enter
     new = state.copy()
     enter = enter[~blocked[enter]]
     if limit >= 0:
@@ -183,15 +243,13 @@ def _remember(seen, count, state):
 
 @njit(cache=True)
 def advance(walk, state, changes, determined, stall_limit):
-    """The next set after ``state`` asked for ``changes`` (step 2), with the stall and cycle safeguards.
-    ``walk`` ``(seen, counts, blocked)``: the sets solved so far (rows of ``seen``), ``counts`` ``[seen sets,
-    single, fewest changes, stalled iterations]`` (updated in place) and the rows whose activation made the
-    matrix singular. Returns ``(found, next set, walk)``."""
-    seen, counts, blocked = walk
-    seen = _remember(seen, counts[0], state)
+    """The next set after ``state`` asked for ``changes`` (step 2), with the stall and cycle safeguards of the
+    :class:`Walk` ``walk``. Returns ``(found, next set, walk)``."""
+    counts, blocked = walk.counts, walk.blocked
+    seen = _remember(walk.seen, counts[0], state)
     counts[0] += 1
-    walk = (seen, counts, blocked)
-    n_changes = changes[0].size + changes[1].size + changes[2].size + changes[3].size
+    walk = Walk(seen, counts, blocked)
+    n_changes = changes.leave.size + changes.saturate.size + changes.relax.size + changes.enter.size
     if n_changes < counts[2]:
         counts[2], counts[3] = n_changes, 0
     else:
@@ -210,7 +268,7 @@ def after_singular(walk, last, state, determined):
     """The next set after the singular set ``state``: none active if no set was solved yet (``last`` is
     ``(has_last, last state, its changes)``), else the last set plus the more violated half of the rows it
     asked to enter (a single conflicting row is blocked). Returns ``(found, next set)``."""
-    seen, counts, blocked = walk
+    seen, counts, blocked = walk.seen, walk.counts, walk.blocked
     has_last, last_state, changes = last
     if not has_last:
         return (state != INACTIVE).any(), np.zeros_like(state)
@@ -228,15 +286,15 @@ def iterate(matrix, vectors, rows, scalars, start):
     solution of ``state``) or ``NOT_SETTLED``, ``rows held`` then the rows to hand on: those of the last solved
     set and the violated ones, or after a singular set those of the last solved set, or at the iteration
     limit those of the next set."""
-    max_iterations, stall_limit = scalars[4], scalars[5]
-    determined, tol_primal = rows[7], rows[5]
+    max_iterations, stall_limit = scalars.max_iterations, scalars.stall_limit
+    determined, tol_primal = rows.determined, rows.tol_primal
     m = start.size
-    walk = (np.empty((min(max_iterations, 16), m), dtype=np.int8), np.array([0, 0, m + 1, 0]),
-            np.zeros(m, dtype=np.bool_))
+    walk = Walk(np.empty((min(max_iterations, 16), m), dtype=np.int8), np.array([0, 0, m + 1, 0]),
+                np.zeros(m, dtype=np.bool_))
     none = np.zeros(0, dtype=np.int64)
-    last = (False, start, (none, none, none, none))
-    offset = np.zeros(vectors[0].size)
-    state, x, z, excess = start, vectors[0], np.zeros(m), np.zeros(m)
+    last = (False, start, Changes(none, none, none, none))
+    offset = np.zeros(vectors.base.size)
+    state, x, z, excess = start, vectors.base, np.zeros(m), np.zeros(m)
     for it in range(1, max_iterations + 1):
         ok, x, residual, on = solve_set(matrix, vectors, rows, scalars, state, offset)
         if not ok:
@@ -245,11 +303,11 @@ def iterate(matrix, vectors, rows, scalars, start):
                 return NOT_SETTLED, it, state, x, z, excess, (last[1] if last[0] else state) != INACTIVE
             state = nxt
             continue
-        ok, changes, z, excess = propose(rows, scalars[2], state, x, residual, on)
+        ok, changes, z, excess = propose(rows, scalars.rho, state, x, residual, on)
         held = (state != INACTIVE) | (excess > tol_primal)
         if not ok:
             return NOT_SETTLED, it, state, x, z, excess, held
-        if not (changes[0].size or changes[1].size or changes[2].size or changes[3].size):
+        if not (changes.leave.size or changes.saturate.size or changes.relax.size or changes.enter.size):
             return SETTLED, it, state, x, z, excess, held
         last = (True, state, changes)
         found, nxt, walk = advance(walk, state, changes, determined, stall_limit)

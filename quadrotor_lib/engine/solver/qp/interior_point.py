@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -30,11 +31,27 @@ from .interface import QPData, QPEffort, QPSolution, QPSolver
 from .riccati import add_diagonal, factor, matvec, solve_kkt
 from .status import QPStatus
 
-__all__ = ["DEFAULT_ITERATIONS", "InteriorPointSolver"]
+__all__ = ["DEFAULT_ITERATIONS", "InteriorPointSolver", "Limits", "Rows"]
 
 DEFAULT_ITERATIONS = 50  # iterations before a cascade hands the QP on
 _STEP_TO_BOUNDARY = 0.995  # fraction of the largest step that keeps t, z, s, y positive
 _CONVERGED, _NOT_CONVERGED, _SINGULAR = 0, 1, 2
+
+
+class Rows(NamedTuple):
+    """The bound rows: KKT positions of their variables, signs, gaps and soft flags."""
+
+    pos: np.ndarray
+    sign: np.ndarray
+    gaps: np.ndarray
+    soft: np.ndarray
+
+
+class Limits(NamedTuple):
+    """The relative tolerance and the iteration limit."""
+
+    tol: float
+    max_iterations: int
 
 
 class InteriorPointSolver(QPSolver):
@@ -55,9 +72,9 @@ class InteriorPointSolver(QPSolver):
         kkt = qp.kkt
         m = kkt.assemble(data.hessian, data.jacobian)
         base = kkt.stacked(-data.gradient, data.rhs)
-        rows = (kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
-        x, (t, z, s, _), code, it = _mehrotra((m.blocks, m.terminal, m.A, m.B), base, kkt.pos_lam, rows,
-                                              float(data.soft_price), (self.tol, self.max_iterations))
+        rows = Rows(kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
+        x, (t, z, s, _), code, it = _mehrotra(m, base, kkt.pos_lam, rows, float(data.soft_price),
+                                              Limits(self.tol, self.max_iterations))
         out = QPSolution(QPStatus.SOLVED, "interior point converged", method=self.name, rows=qp.n_bounds,
                          effort=QPEffort(kkt_solves=it))
         if code == _CONVERGED:
@@ -88,10 +105,10 @@ def _largest_step(v, dv):
 def _direction(parts, dynamics, residuals, rows, iterate, W):
     """Newton direction of the perturbed KKT conditions, on the factorization ``parts`` of :math:`K + \\Sigma`:
     ``residuals`` ``(r, rp, rc, rcs)`` (stationarity and dynamics, bound rows, and the complementarity
-    targets of :math:`z t` and, on soft rows, :math:`y s`), ``rows`` ``(pos, sign, soft)``, ``iterate``
+    targets of :math:`z t` and, on soft rows, :math:`y s`), the bound :class:`Rows` ``rows``, ``iterate``
     ``(t, z, s, y)``. Returns ``(dx, (dt, dz, ds, dy))``."""
     r, rp, rc, rcs = residuals
-    pos, sign, soft = rows
+    pos, sign, soft = rows.pos, rows.sign, rows.soft
     t, z, s, y = iterate
     m = pos.shape[0]
     rhs = -r
@@ -137,9 +154,9 @@ def _start(gaps, soft, rho):
 @njit(cache=True)
 def _residuals(matrix, base, x, rows, iterate):
     """Stationarity and dynamics residual (KKT order) and bound-row residual of ``(x, iterate)``."""
-    pos, sign, gaps, _ = rows
+    pos, sign, gaps = rows.pos, rows.sign, rows.gaps
     t, z, s, _ = iterate
-    r = matvec(matrix[0], matrix[1], matrix[2], matrix[3], x) - base
+    r = matvec(matrix.blocks, matrix.terminal, matrix.A, matrix.B, x) - base
     rp = np.empty(pos.shape[0])
     for i in range(pos.shape[0]):
         r[pos[i]] += sign[i] * z[i]
@@ -149,14 +166,14 @@ def _residuals(matrix, base, x, rows, iterate):
 
 @njit(cache=True)
 def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
-    """The method of the module docstring on the KKT ``matrix`` ``(blocks, terminal, A, B)`` with right-hand
-    side ``base`` and the bound ``rows`` ``(pos, sign, gaps, soft)`` (``pos``: KKT positions of their variables;
-    ``lam_pos``: those of the multipliers :math:`\\lambda`), ``limits`` ``(tol, max_iterations)``. Returns
+    """The method of the module docstring on the :class:`~.kkt_system.KKTMatrix` ``matrix`` with right-hand
+    side ``base`` and the bound :class:`Rows` ``rows`` (``lam_pos``: the KKT positions of the multipliers
+    :math:`\\lambda`), the :class:`Limits` ``limits``. Returns
     ``(x, (t, z, s, y), code, iterations)``, ``x`` in KKT order. Converged: residuals below ``tol`` times the
     scale of the data (primal) or of the multipliers (dual), and :math:`\\mu` below ``tol`` times the data's."""
-    blocks, terminal, A, B = matrix
-    pos, sign, gaps, soft = rows
-    tol, max_iterations = limits
+    blocks, terminal, A, B = matrix.blocks, matrix.terminal, matrix.A, matrix.B
+    pos, gaps, soft = rows.pos, rows.gaps, rows.soft
+    tol, max_iterations = limits.tol, limits.max_iterations
     m = pos.shape[0]
     x = np.zeros(base.shape[0])
     t, z, s, y = _start(gaps, soft, rho)
@@ -176,13 +193,13 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
         parts, negative = factor(*add_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
         if negative < 0:  # a vanishing pivot (negative ones are rounding: the caller's QPs are convex)
             return x, (t, z, s, y), _SINGULAR, it
-        iterate, signs = (t, z, s, y), (pos, sign, soft)
-        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), signs, iterate, W)
+        iterate = (t, z, s, y)
+        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), rows, iterate, W)
         alpha = min(1.0, _step_length(iterate, (dt, dz, ds, dy)))
         mu_aff = (((z + alpha * dz) * (t + alpha * dt)).sum() + ((y + alpha * dy) * (s + alpha * ds)).sum()) / n_c
         sigma_mu = (mu_aff / mu) ** 3 * mu if mu > 0.0 else 0.0  # Mehrotra's centering times mu
         targets = (r, rp, z * t + dz * dt - sigma_mu, (y * s + dy * ds - sigma_mu) * soft)
-        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), targets, signs, iterate, W)
+        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), targets, rows, iterate, W)
         alpha = min(1.0, _STEP_TO_BOUNDARY * _step_length(iterate, (dt, dz, ds, dy)))
         x, t, z, s, y = x + alpha * dx, t + alpha * dt, z + alpha * dz, s + alpha * ds, y + alpha * dy
     return x, (t, z, s, y), _NOT_CONVERGED, max_iterations

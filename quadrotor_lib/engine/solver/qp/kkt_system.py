@@ -19,6 +19,7 @@ the structure is kept, and a degenerate but consistent fixed set stays regular.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,9 +47,9 @@ class KKTFactor:
     negative: int  # negative eigenvalues of the reduced Hessian (riccati.factor's inertia count; -1: singular)
 
 
-@dataclass
-class KKTMatrix:
-    """The KKT matrix as its stage blocks (N, nx+nu, nx+nu), terminal block and dynamics Jacobians."""
+class KKTMatrix(NamedTuple):
+    """The KKT matrix as its stage blocks (N, nx+nu, nx+nu), terminal block and dynamics Jacobians (a named tuple,
+    which the numba kernels take as it is)."""
 
     blocks: np.ndarray
     terminal: np.ndarray
