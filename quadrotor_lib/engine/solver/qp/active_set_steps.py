@@ -12,7 +12,7 @@ changes they ask for) and :func:`advance` (the next set, with the cycle and stal
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -23,64 +23,20 @@ __all__ = ["ACTIVE", "INACTIVE", "SATURATED", "SETTLED", "BoundRows", "Changes",
            "Walk", "fixed_solve", "iterate"]
 
 
-class Vectors(NamedTuple):
-    """The right-hand side in KKT order, :math:`q`, :math:`b`, the KKT positions of :math:`w` and :math:`\\lambda`."""
-
-    base: np.ndarray
-    gradient: np.ndarray
-    rhs: np.ndarray
-    pos_w: np.ndarray
-    pos_lam: np.ndarray
-
-
-class BoundRows(NamedTuple):
-    """One entry per bound row: KKT position and index of its variable, sign, soft flag, gap, primal tolerance,
-    scale, and whether :math:`x_0` determines it."""
-
-    pos: np.ndarray
-    var: np.ndarray
-    sign: np.ndarray
-    soft: np.ndarray
-    gaps: np.ndarray
-    tol_primal: np.ndarray
-    bound_scale: np.ndarray
-    determined: np.ndarray
-
-
-class Settings(NamedTuple):
-    """The fixing penalty, the gradient's scale, the soft rows' price, refinements and the iteration limits."""
-
-    penalty: float
-    q_scale: float
-    rho: float
-    refinements: int
-    max_iterations: int
-    stall_limit: int
-
-
-class Penalty(NamedTuple):
-    """The fixing penalty and the number of refinements of :func:`fixed_solve`."""
-
-    penalty: float
-    refinements: int
-
-
-class Changes(NamedTuple):
-    """The rows a set's solution asks to leave, saturate, relax and enter."""
-
-    leave: np.ndarray
-    saturate: np.ndarray
-    relax: np.ndarray
-    enter: np.ndarray
-
-
-class Walk(NamedTuple):
-    """The sets solved so far (rows of ``seen``), ``counts`` ``[seen sets, single, fewest changes, stalled
-    iterations]`` (updated in place) and the rows whose activation made the matrix singular."""
-
-    seen: np.ndarray
-    counts: np.ndarray
-    blocked: np.ndarray
+#: The right-hand side in KKT order, :math:`q`, :math:`b`, the KKT positions of :math:`w` and of :math:`\lambda`.
+Vectors = namedtuple("Vectors", "base gradient rhs pos_w pos_lam")
+#: Per bound row: KKT position and index of its variable, sign, soft flag, gap, primal tolerance, scale, and
+#: whether :math:`x_0` determines it.
+BoundRows = namedtuple("BoundRows", "pos var sign soft gaps tol_primal bound_scale determined")
+#: The fixing penalty, the gradient's scale, the soft rows' price, refinements and the iteration limits.
+Settings = namedtuple("Settings", "penalty q_scale rho refinements max_iterations stall_limit")
+#: The fixing penalty and the number of refinements of :func:`fixed_solve`.
+Penalty = namedtuple("Penalty", "penalty refinements")
+#: The rows a set's solution asks to leave, saturate, relax and enter.
+Changes = namedtuple("Changes", "leave saturate relax enter")
+#: The sets solved so far (rows of ``seen``), ``counts`` ``[seen sets, single, fewest changes, stalled
+#: iterations]`` (updated in place), and the rows whose activation made the matrix singular.
+Walk = namedtuple("Walk", "seen counts blocked")
 
 INACTIVE, ACTIVE, SATURATED = 0, 1, 2
 SETTLED, NOT_SETTLED = 0, 1
