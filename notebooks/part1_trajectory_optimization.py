@@ -1,18 +1,3 @@
-# ---
-# jupyter:
-#   jupytext:
-#     formats: ipynb,py:percent
-#     text_representation:
-#       extension: .py
-#       format_name: percent
-#       format_version: '1.3'
-#       jupytext_version: 1.19.6
-#   kernelspec:
-#     display_name: Python 3 (ipykernel)
-#     language: python
-#     name: python3
-# ---
-
 # %% [markdown]
 # # Part 1 — Trajectory optimization of a looping with our own SQP
 #
@@ -27,11 +12,11 @@
 # %matplotlib inline
 from dataclasses import replace
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 import quadrotor_lib as ql
-from quadrotor_lib import viz
+from quadrotor_lib import report, viz
+from quadrotor_lib.course import experiments
 from quadrotor_lib.course.analysis import active_bounds
 
 FIG = viz.figures_dir()  # ../figures, or $QUADROTOR_FIGURES (make test writes to a temporary folder)
@@ -59,9 +44,9 @@ print(params)
 # \omega_{k+1} &= \omega_k + \tfrac{\Delta t\, r}{I}(u_{1,k}-u_{2,k}).
 # \end{aligned}
 # $$
-# `quadrotor_lib.course.model` implements $F$, its Jacobians
-# $A_k = \partial F/\partial x$, $B_k = \partial F/\partial u$
-# and its second derivatives, vectorized over the whole trajectory (the tests check them against finite differences).
+# `quadrotor_lib.course.model` implements $F$, its Jacobians $A_k = \partial F/\partial x$,
+# $B_k = \partial F/\partial u$ and second derivatives, vectorized over the trajectory (tested against finite
+# differences).
 
 # %% [markdown]
 # ## Cost design
@@ -94,15 +79,12 @@ print("N =", problem.horizon, " horizon length =", problem.horizon * params.dt, 
 # %% [markdown]
 # ## SQP solve
 #
-# Each SQP iteration solves a sparse QP (exact Lagrangian Hessian, accepted when the step is a local
-# minimizer of its QP, with an inertia correction otherwise; linearized dynamics, thrust bounds), then a
-# backtracking line search with IPOPT's filter (the exact L1 merit function when the filter finds no step).
-# The QP is solved by a primal-dual active-set method on its KKT system (factored by a Riccati recursion),
-# starting from the previous QP's active bounds; a QP whose active set does not settle goes to an
-# interior-point method on the same recursion, and past it to **Clarabel through `qpsolvers`**
-# (`SQPOptions(qp_solver="clarabel")` sends every QP there). Convergence is
-# declared on KKT measures: primal infeasibility $\le 10^{-8}$ and stationarity $\le 10^{-6}$. The
-# initial guess is the differentially flat trajectory of the reference path (it already loops).
+# Each SQP iteration solves a sparse QP (exact Lagrangian Hessian with an inertia correction where needed,
+# linearized dynamics, thrust bounds), then a line search with IPOPT's filter. The QP goes to a primal-dual
+# active-set method on its KKT system (a Riccati recursion) from the previous QP's active bounds, then to an
+# interior-point method on the same recursion, then to **Clarabel through `qpsolvers`**
+# (`SQPOptions(qp_solver="clarabel")` sends every QP there). Converged: primal infeasibility $\le 10^{-8}$,
+# scaled stationarity $\le 10^{-6}$. Initial guess: the differentially flat trajectory of the reference path.
 
 # %%
 result = ql.solve_looping(params, horizon=250, design=design)
@@ -123,30 +105,25 @@ print({k: f"{1e3 * v:.1f} ms" for k, v in timed.time_breakdown().items()})
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_convergence(result, title="SQP convergence ($N = 250$)")
-viz.save_figure(fig, "part1_convergence", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part1_convergence", FIG)
 
 # %% [markdown]
 # ## States and controls against time
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_plan(result, problem, params, title="Part 1: optimal looping", label="plan (SQP optimum)")
-viz.save_figure(fig, "part1_states_controls", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part1_states_controls", FIG)
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_path({"SQP optimum": result.states}, reference=problem.x_ref,
                     reference_label="geometric reference", title="Path in the plane")
-viz.save_figure(fig, "part1_path", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part1_path", FIG)
 
 # %% [markdown]
 # ## Animation and filmstrip
-
-# %% [markdown]
-# The animation plays in real time while the quadrotor flies the loop and four times faster during the
-# final hover (the time label says so). It is saved to `figures/` and shown from there, so the notebook
-# does not carry a second copy of it.
+#
+# The animation plays in real time around the loop and four times faster in the final hover (the time label
+# says so); it is saved to `figures/` and shown from there.
 
 # %%
 # the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
@@ -162,8 +139,7 @@ report_frames = viz.save_animations(result.states, result.controls, FIG / "part1
 fig = viz.filmstrip(result.states, result.controls, params=params, reference=problem.x_ref,
                     reference_label="geometric reference",
                     title="Part 1: snapshots of the looping")
-viz.save_figure(fig, "part1_filmstrip", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part1_filmstrip", FIG)
 
 # %% [markdown]
 # ## Loop metrics
@@ -182,53 +158,18 @@ print("loop completed:", m.completed)
 # %% [markdown]
 # ## Why these weights: an ablation
 #
-# Each row changes one weight of the design above and solves again from the same initial guess. The
-# position weight makes the circle the main objective; the angle weight $q_\theta$ keeps the body aligned
-# with the thrust direction the circle needs (without it the optimum still rotates through $2\pi$, because
-# only a turning body can produce the centripetal force, but it follows the reference attitude more loosely);
-# the rate weight $q_\omega$ and the velocity weight $q_v$ damp the motion; the thrust weight $R$ trades
-# tracking against effort; the terminal weight matters little here because the last 6.5 s are a hover on the
-# reference, and it is kept so that a shorter horizon still ends at the origin. The table below is what the
-# report quotes.
+# Each row changes one weight and solves again. The position weight makes the circle the objective; $q_\theta$
+# keeps the body aligned with the thrust direction the circle needs (without it the body still turns $2\pi$,
+# the only way to produce the centripetal force, but follows the reference attitude loosely); $q_\omega$ and
+# $q_v$ damp the motion; $R$ trades tracking against effort; $Q_N$ matters little after a 6.5 s hover but
+# keeps a shorter horizon ending at the origin.
 
 # %%
-variants = {
-    "nominal design": design,
-    "$q_\\theta = 0$": replace(design, q_angle=0.0),
-    "$q_v = 0$": replace(design, q_velocity=0.0),
-    "$q_\\omega = 0$": replace(design, q_rate=0.0),
-    "$Q_N = 0$": replace(design, q_terminal=0.0),
-    "$R \\times 10$": replace(design, r_thrust=10 * design.r_thrust),
-    "$R / 10$": replace(design, r_thrust=design.r_thrust / 10),
-    "$q_p / 10$": replace(design, q_position=design.q_position / 10),
-}
-rows, summary = [], []
-for name, d in variants.items():
-    r = ql.solve_looping(params, horizon=250, design=d)
-    x_ref = ql.looping_problem(params, horizon=250, design=d).x_ref
-    mv = ql.loop_metrics(r.states, x_ref)
-    angle_err = np.abs(r.states[:, 4] - x_ref[:, 4]).max()
-    rows.append((name, r.iterations, mv.rotation, mv.max_tracking_error, angle_err, mv.final_position_error,
-                 r.controls.min(), r.controls.max(), mv.min_altitude))
-    summary.append(f"{name:24s} {r.status}, {r.iterations} it, rotation {mv.rotation:.4f} rad, "
-                   f"max error {mv.max_tracking_error:.3f} m, max angle error {angle_err:.3f} rad, "
-                   f"final error {viz.format_bound(mv.final_position_error, 1e-6)} m, "
-                   f"u in [{r.controls.min():.2f}, {r.controls.max():.2f}] N")
-print("\n".join(summary))  # one print: the output does not split with the solve times
-def num(spec):
-    return lambda x: f"\\num{{{x:{spec}}}}"
-
-
-ablation = viz.Table([  # the LaTeX table of the rows above (variant, iterations, rotation, errors, thrusts, altitude)
-    viz.Column("variant", 0, tex=str), viz.Column("iter.", 1, tex=str),
-    viz.Column(r"rotation [\si{rad}]", 2, tex=num(".4f")),
-    viz.Column(r"$\max\|p - \bar p\|$ [\si{m}]", 3, tex=num(".3f")),
-    viz.Column(r"$\max|\theta - \bar\theta|$ [\si{rad}]", 4, tex=num(".3f")),
-    viz.Column(r"$\|p_N - p_0\|$ [\si{m}]", 5, tex=lambda x: f"\\num{{{viz.format_bound(x, 1e-6)}}}"),
-    viz.Column(r"thrust range [\si{N}]", lambda r: r[6:8], tex=lambda u: f"\\num{{{u[0]:.2f}}}--\\num{{{u[1]:.2f}}}"),
-    viz.Column(r"lowest $p_y$ [\si{m}]", 8, tex=num(".3f")),
-])
-ablation.write(rows, tex=FIG / "part1_ablation.tex")
+rows = experiments.design_ablation(params, experiments.design_variants(design))
+print("\n".join(f"{r.variant:24s} {r.status}, {r.iterations} it, rotation {r.rotation:.4f} rad, "
+                f"max error {r.max_error:.3f} m, max angle error {r.angle_error:.3f} rad, "
+                f"final error {viz.format_bound(r.final_error, 1e-6)} m, u in [{r.u_min:.2f}, {r.u_max:.2f}] N"
+                for r in rows))  # one print: the output does not split with the solve times
 
 # %% [markdown]
 # ## An aggressive looping: the thrust bounds become active
@@ -249,71 +190,14 @@ print("active upper bounds:", int((act > 0).sum()), " active lower bounds:", int
 print(f"largest bound multiplier: {np.abs(agg.control_bound_multipliers).max():.2f}")
 
 # %% tags=["nbval-ignore-output"]
-tu = np.arange(problem.horizon) * params.dt
-fig, axes = plt.subplots(2, 1, figsize=(6.3, 3.6), sharex=True, layout="constrained")
-for j, ax in enumerate(axes):
-    ax.step(tu, agg.controls[:, j], where="post", color=viz.COLORS[0], label="plan, loop in 1.6 s")
-    ax.step(tu, result.controls[:, j], where="post", color="0.6", linewidth=0.9, label="plan, loop in 2.5 s")
-    for sign, marker in ((1, "v"), (-1, "^")):
-        k = np.flatnonzero(act[:, j] == sign)
-        ax.plot(tu[k], agg.controls[k, j], marker, color=viz.COLORS[1], markersize=3.5, linestyle="",
-                label="on a bound (nonzero bound multiplier)" if (j, sign) == (0, 1) else None)
-    ax.axhline(params.u_min, color="0.3", linestyle=":", linewidth=0.8)
-    ax.axhline(params.u_max, color="0.3", linestyle=":", linewidth=0.8)
-    ax.set_ylabel(viz.control_label(j))
-    ax.set_xlim(0.8, 3.0)
-axes[-1].set_xlabel("$t$ [s]")
-fig.legend(*axes[0].get_legend_handles_labels(), loc="outside upper center", ncols=3, fontsize=8)  # off the data
-viz.save_figure(fig, "part1_aggressive", FIG)
-viz.show_figure(fig)
-
-# %% [markdown]
-# The numbers the report quotes:
+fig = viz.plot_active_thrusts(agg, result, act, params, label="plan, loop in 1.6 s",
+                              nominal_label="plan, loop in 2.5 s")
+viz.save_and_show(fig, "part1_aggressive", FIG)
 
 # %%
-_ = viz.write_macros(FIG / "part1_macros.tex", {
-    "PartOneIterations": result.iterations,
-    "PartOneCost": f"{result.cost:.2f}",
-    "PartOneRotation": f"{m.rotation:.4f}",
-    "PartOneFinalError": viz.format_bound(m.final_position_error, 1e-6),
-    "PartOneMinAltitude": f"{m.min_altitude:.3f}",
-    "PartOneMaxTrackErr": f"{m.max_tracking_error:.3f}",
-    "PartOneUmin": f"{result.controls.min():.2f}",
-    "PartOneUmax": f"{result.controls.max():.2f}",
-    "PartOneResidual": viz.format_bound(residual, 1e-9, ".0e"),
-    "PartOnePrimal": viz.format_bound(result.primal_infeasibility, 1e-9, ".0e"),
-    "PartOneClosure": viz.format_bound(m.closure_error, 1e-6),
-    "PartOneHorizon": problem.horizon,
-    **report_frames.macros("PartOne", poster_step=MID_LOOP),  # the animation; its poster: mid-loop
-    "AggDuration": f"{fast.duration:.1f}",
-    "AggIterations": agg.iterations,
-    "AggRotation": f"{ma.rotation:.4f}",
-    "AggActiveUpper": int((act > 0).sum()),
-    "AggActiveLower": int((act < 0).sum()),
-    "AggMaxMultiplier": f"{np.abs(agg.control_bound_multipliers).max():.2f}",
-    "AggMaxErr": f"{ma.max_tracking_error:.3f}",
-    "AggCost": f"{agg.cost:.2f}",
-    "DesignQPosition": f"{design.q_position:g}",
-    "DesignQVelocity": f"{design.q_velocity:g}",
-    "DesignQAngle": f"{design.q_angle:g}",
-    "DesignQRate": f"{design.q_rate:g}",
-    "DesignR": f"{design.r_thrust:g}",
-    "DesignQTerminal": f"{design.q_terminal:g}",
-    "DesignRadius": f"{design.radius:g}",
-    "DesignTStart": f"{design.t_start:g}",
-    "DesignDuration": f"{design.duration:g}",
-    "ParamMass": f"{params.mass:g}",
-    "ParamInertia": f"{params.inertia:g}",
-    "ParamArm": f"{params.arm:g}",
-    "ParamGravity": f"{params.gravity:g}",
-    "ParamDt": f"{params.dt:g}",
-    "ParamDtMs": f"{1e3 * params.dt:.0f}",
-    "ParamUMin": f"{params.u_min:g}",
-    "ParamUMax": f"{params.u_max:g}",
-    "ParamHoverThrust": f"{params.mass * params.gravity / 2:.4g}",
-    "PartOneHorizonSeconds": f"{problem.horizon * params.dt:g}",
-    "DesignHoverAfter": f"{problem.horizon * params.dt - design.t_start - design.duration:g}",
-}, header="notebooks/part1_trajectory_optimization.ipynb")
+# the numbers the report quotes (part1_macros.tex) and its ablation table (part1_ablation.tex)
+_ = report.part1_outputs(FIG, result, problem, design=design, params=params, frames=report_frames,
+                         poster_step=MID_LOOP, ablation=rows, aggressive=agg, aggressive_design=fast)
 
 # %% [markdown]
 # ## Conclusion

@@ -1,18 +1,3 @@
-# ---
-# jupyter:
-#   jupytext:
-#     formats: ipynb,py:percent
-#     text_representation:
-#       extension: .py
-#       format_name: percent
-#       format_version: '1.3'
-#       jupytext_version: 1.19.6
-#   kernelspec:
-#     display_name: Python 3 (ipykernel)
-#     language: python
-#     name: python3
-# ---
-
 # %% [markdown]
 # # Part 2 — Model predictive control of the looping under random pushes
 #
@@ -23,12 +8,11 @@
 # %% tags=["nbval-ignore-output"]
 # %matplotlib inline
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 import quadrotor_lib as ql
-from quadrotor_lib import viz
-from quadrotor_lib.course.analysis import riccati_gains, rti_linearization
+from quadrotor_lib import report, viz
+from quadrotor_lib.course import experiments
 from quadrotor_lib.course.robustness import robustness_study, summarize, sweep
 
 FIG = viz.figures_dir()  # ../figures, or $QUADROTOR_FIGURES (make test writes to a temporary folder)
@@ -49,20 +33,16 @@ print(params)
 # dynamically feasible), held at the final hover past its end, and $Q_N$ the cost-to-go of the discrete LQR
 # of the hover. The control law applies the first control $u_0$ of the solution.
 #
-# * **Angle invariance:** $\theta$ and $\theta + 2\pi n$ are the same attitude, so the measured angle is
-#   lifted to the branch nearest the reference angle before the solve. A wrapped measurement, as an attitude
-#   estimator reports it, gives the same thrusts, and the controller never turns a full extra circle.
-#
-# * **Warm start:** the previous solution (states, controls, costates) shifted by one step, and the
-#   bounds that were active: the QP's active-set solve starts from them (one KKT solve on most
-#   steps; an interior-point method takes over when the active set does not settle, Clarabel after it).
-# * **Real-time iteration (RTI):** one SQP iteration — one sparse QP — per step, with
-#   the Gauss-Newton Hessian (convex; it drops only the curvature of the dynamics). `mode="sqp"` iterates to
-#   convergence instead.
-# * **Recovery mode:** while the position error exceeds 0.5 m (back below 0.25 m), the attitude weights
-#   ($\theta$, $\omega$) are 5 times larger: attitude first, then position (below, "Hard pushes").
-# * **Fallback:** if a QP fails, the next control of the shifted previous plan is applied and counted;
-#   the returned control is always finite and inside the thrust bounds.
+# * **Angle invariance:** the measured angle is lifted to the branch ($\theta + 2\pi n$) nearest the reference
+#   angle: a wrapped measurement gives the same thrusts, and the controller never turns an extra circle.
+# * **Warm start:** the previous solution shifted by one step and its active bounds, from which the QP's
+#   active-set solve starts (one KKT solve on most steps; then interior point, then Clarabel).
+# * **Real-time iteration (RTI):** one SQP iteration (one sparse QP) per step, Gauss-Newton Hessian (convex);
+#   `mode="sqp"` iterates to convergence instead.
+# * **Recovery mode:** while the position error exceeds 0.5 m (until below 0.25 m), attitude weights 5 times
+#   larger (below, "Hard pushes").
+# * **Fallback:** after a failed QP, the next control of the shifted previous plan; the control is always finite
+#   and inside the thrust bounds.
 
 # %%
 plan = ql.solve_looping(params)          # Part-1 optimal trajectory: the plan the MPC tracks
@@ -108,14 +88,12 @@ fig = viz.plot_states_controls(t, flight.states, flight.controls, reference=mpc.
                                u_ref=mpc.reference_controls[:steps], params=params,
                                push_times=push_times, title="Part 2: MPC under random pushes (seed 0)",
                                label="MPC (RTI)", pushes=flight.pushes)
-viz.save_figure(fig, "part2_states_controls", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part2_states_controls", FIG)
 
 # %% [markdown]
-# The course simulator returns state-major arrays, `z` of shape (6, T+1) and `u` of shape (2, T); the
-# library is time-major, so they are converted once, by `Flight.from_course`. The animation plays in
-# real time around the loop and four times faster once the plan hovers again after it, where the MPC
-# only catches the pushes (the time label says so).
+# The course simulator returns state-major arrays (`z` (6, T+1), `u` (2, T)); `Flight.from_course` converts
+# them once to the library's time-major ones. The animation plays in real time around the loop and four
+# times faster in the hover after it (the time label says so).
 
 # %%
 # the GIF shown below, and the smaller copy the PDF embeds (its frames unpacked when the report is built)
@@ -131,8 +109,7 @@ report_frames = viz.save_animations(flight.states, flight.controls, FIG / "part2
 fig = viz.filmstrip(flight.states, flight.controls, params=params, reference=mpc.reference_states[: steps + 1],
                     reference_label="plan",
                     window=(0.8, 4.0), title="Part 2: MPC with pushes, $0.8 \\leq t \\leq 4$ s")
-viz.save_figure(fig, "part2_filmstrip", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part2_filmstrip", FIG)
 
 # %% [markdown]
 # ## Without pushes the MPC flies the plan
@@ -159,8 +136,7 @@ fig = viz.plot_path({"plan": plan.states, "MPC, no pushes": calm.states, "MPC, p
                     title="Feedback against pushes")
 fig.axes[0].set(xlim=(-1.6, 1.6), ylim=(-0.8, 2.6))  # the open-loop path leaves this frame
 fig.axes[0].legend(loc="upper right", fontsize=8)
-viz.save_figure(fig, "part2_overlay", FIG)
-viz.show_figure(fig)
+viz.save_and_show(fig, "part2_overlay", FIG)
 
 # %% [markdown]
 # ## The control law: a time-varying affine state feedback
@@ -168,77 +144,37 @@ viz.show_figure(fig)
 # With RTI the controller solves one QP linearized at the shifted previous prediction $(\bar x, \bar u)$.
 # Where no thrust bound is active that QP is linear-quadratic, so to first order
 # $u_i = \bar u_0 + k_0 + K_0 (\hat x - \bar x_0)$, with $K_0$ from the backward Riccati recursion on the
-# linearization (`quadrotor_lib.course.analysis.riccati_gains`; `tests/test_analysis.py` checks it against finite
-# differences of the controller's output), with the weights of the problem the controller solved at that step
-# (the tracking or the recovery weights). We record $K_0$ at every step of the disturbed run, in the
-# collective ($u_1+u_2$) and differential ($u_1-u_2$) thrust.
+# linearization and the weights solved at that step (`course.analysis.riccati_gains`, checked against finite
+# differences of the controller's output). $K_0$ at every step, in the collective ($u_1+u_2$) and
+# differential ($u_1-u_2$) thrust:
 
 # %%
-gain_mpc = ql.MPCController(plan, params)
-gains = []
-
-
-def recording(zz, k):
-    point = rti_linearization(gain_mpc, zz, k) if gain_mpc.last_result is not None else None
-    u = gain_mpc(zz, k)
-    solved = gain_mpc.problem  # the problem of this step: tracking or recovery weights
-    gains.append(np.full((2, 6), np.nan) if point is None else
-                 riccati_gains(*point, solved.Q, solved.R, solved.Q_terminal, params)[0])
-    return u
-
-
-gained = ql.fly(np.zeros(6), recording, steps, pushes=pushes, seed=SEED, params=params)
-K0 = np.array(gains)
-collective, differential = K0[:, 0] + K0[:, 1], K0[:, 0] - K0[:, 1]
-saturated = np.any((gained.controls <= params.u_min + 1e-6) | (gained.controls >= params.u_max - 1e-6), axis=1)
-print("same flight as above:", np.array_equal(gained.states, flight.states))
-print("steps with a thrust on a bound:", int(saturated.sum()), "of", steps)
+gains = experiments.record_gains(plan, params, steps, pushes=pushes, seed=SEED)
+collective, differential = gains.collective, gains.differential
+print("same flight as above:", np.array_equal(gains.flight.states, flight.states))
+print("steps with a thrust on a bound:", int(gains.saturated.sum()), "of", steps)
 for k in (10, 50, 62, 80, 200):
     print(f"t = {k * params.dt:.2f} s: collective gain on (p_y, v_y) = {np.round(collective[k, [2, 3]], 2)}, "
           f"differential gain on (p_x, theta, omega) = {np.round(differential[k, [0, 4, 5]], 2)}")
 
 # %% tags=["nbval-ignore-output"]
-tk = t[:-1]
-# one panel per unit: the gains on positions, velocities, the angle and the rate
-panels = (("position gains [N/m]",
-           ((collective, 0, "+", "p_x"), (collective, 2, "+", "p_y"), (differential, 0, "-", "p_x"))),
-          ("velocity gains [N s/m]", ((collective, 3, "+", "v_y"), (differential, 1, "-", "v_x"))),
-          ("angle gains [N/rad]", ((collective, 4, "+", "\\theta"), (differential, 4, "-", "\\theta"))),
-          ("rate gain [N s/rad]", ((differential, 5, "-", "\\omega"),)))
-fig, axes = plt.subplots(2, 2, figsize=(6.4, 4.6), sharex=True, layout="constrained")
-for ax, (ylabel, curves) in zip(axes.flat, panels, strict=True):
-    for gain, j, sign, name in curves:
-        ax.plot(tk, gain[:, j], label=f"$\\partial(u_1{sign}u_2)/\\partial {name}$")
-    ax.fill_between(tk, 0, 1, where=saturated, transform=ax.get_xaxis_transform(), color="0.85", step="post",
-                    linewidth=0)  # shaded: a thrust on a bound
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False,
-              handlelength=1.2, columnspacing=0.8)  # above the panel, off the data
-for ax in axes[1]:
-    ax.set_xlabel("time [s]")
-viz.save_figure(fig, "part2_gains", FIG)
-viz.show_figure(fig)
+fig = viz.plot_gains(t[:-1], gains)
+viz.save_and_show(fig, "part2_gains", FIG)
 
 # %% [markdown]
 # ## Thrust chatter after large pushes: mostly the cost's choice, partly the single RTI step
 #
-# Right after some pushes the thrusts jump between the bounds over consecutive steps. We count the jumps of
-# more than half the thrust range between consecutive steps, for RTI and for the SQP-mode MPC
-# (`mode="sqp"` iterated to convergence, here without its real-time budget so that the count does not depend
-# on the machine's load) on the same seed: it jumps too,
-# so most of the chatter is what the cost asks for (fast recovery, cheap thrust); the rest is the price of a
-# single QP per step.
+# Right after some pushes the thrusts jump between the bounds. Jumps of more than half the thrust range, RTI
+# against the SQP-mode MPC iterated to convergence (without its time budget, so the count does not depend on
+# the machine's load), same seed: the converged MPC jumps too, so most of the chatter is what the cost asks
+# for (fast recovery, cheap thrust); the rest is the price of a single QP per step.
 
 # %%
-def jumps(controls):
-    return int(np.sum(np.abs(np.diff(controls, axis=0)) > 0.5 * (params.u_max - params.u_min)))
-
-
 unbudgeted = ql.SQPOptions(hessian="gauss-newton", max_iterations=20)  # no max_time: deterministic
 converged = ql.fly(np.zeros(6), ql.MPCController(plan, params, mode="sqp", sqp_options=unbudgeted), steps,
                    pushes=pushes, seed=SEED, params=params)
-print("thrust jumps larger than half the range: RTI", jumps(flight.controls), "| converged SQP",
-      jumps(converged.controls))
+print("thrust jumps larger than half the range: RTI", experiments.thrust_jumps(flight.controls, params),
+      "| converged SQP", experiments.thrust_jumps(converged.controls, params))
 print(f"largest thrust difference RTI vs converged: {np.abs(flight.controls - converged.controls).max():.2f} N")
 
 # %% [markdown]
@@ -264,50 +200,29 @@ print(f"wrapped, not lifted: rotation {mu.rotation:.1f} rad ({mu.rotation / (2 *
 # %% [markdown]
 # ## Hard pushes: attitude first when far off (the recovery mode)
 #
-# The tracking weights put the position ten times above the attitude, so that the loop is flown where the
-# plan flies it. Far from the reference that cost asks for large tilts to bring the position back; the
-# thrust of a tilted body no longer holds the altitude, the differential thrust left cannot stop the
-# rotation in time, and the flight swings off by metres. The converged SQP and a horizon of 100 steps
-# do the same, so it is the optimum of this cost, not the real-time iteration. The controller therefore
-# tracks with the attitude weights 5 times larger while the position error exceeds 0.5 m, until it is
-# back below 0.25 m (`ql.RecoveryMode`; `recovery_mode=None` keeps the tracking weights at every step).
-# Under the course pushes the error seldom reaches 0.5 m. Below, pushes 2.5 times the course's, on the
-# seed whose tracking-only run dips deepest among the benchmark's 150 seeds (`benchmarks/bench_excursions.py`
-# compares the two controllers on those seeds and on 150 others).
+# The tracking weights put the position ten times above the attitude. Far from the reference that cost asks
+# for large tilts; a tilted body's thrust no longer holds the altitude, the differential thrust left cannot
+# stop the rotation in time, and the flight swings off by metres (the converged SQP and $N = 100$ do the same:
+# it is this cost's optimum). So the attitude weights are 5 times larger while the position error exceeds
+# 0.5 m, until it is back below 0.25 m (`ql.RecoveryMode`; `recovery_mode=None` switches it off). Below,
+# pushes 2.5 times the course's, on the seed whose tracking-only run dips deepest among the benchmark's 150
+# (`benchmarks/bench_excursions.py` compares the two on those seeds and on 150 others).
 
 # %%
-HARD_SEED, HARD_SCALE = 69, 2.5
-hard = ql.PushModel.course(params, HARD_SCALE)
-with_mode = ql.MPCController(plan, params)
-tracking_only = ql.MPCController(plan, params, recovery_mode=None)
-hard_rec = ql.fly(np.zeros(6), with_mode, steps, pushes=hard, seed=HARD_SEED, params=params)
-hard_trk = ql.fly(np.zeros(6), tracking_only, steps, pushes=hard, seed=HARD_SEED, params=params)
-on = np.array(with_mode.stats.recovering)
-fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(6.4, 2.6), constrained_layout=True)
-for f, label in ((hard_trk, "tracking weights only"), (hard_rec, "with the recovery mode")):
-    ax1.plot(f.t, f.states[:, 2], label=label)
-    ax2.plot(f.states[:, 0], f.states[:, 2], label=label)
-low = min(hard_trk.states[:, 2].min(), hard_rec.states[:, 2].min())
-ax1.fill_between(hard_rec.t[:-1], low, 0.0, where=on, step="post", color="C1", alpha=0.15,
-                 label="recovery mode on")
-ax1.set(xlabel="time [s]", ylabel="altitude $p_y$ [m]")
-ax2.set(xlabel="$p_x$ [m]", ylabel="$p_y$ [m]", aspect="equal")
-ax1.legend(fontsize=7.5, loc="lower left")
-viz.save_figure(fig, "part2_recovery", FIG)
-viz.show_figure(fig)
-deep_trk, deep_rec = hard_trk.states[:, 2].min(), hard_rec.states[:, 2].min()
+hard = experiments.recovery_comparison(plan, params, steps, seed=69, scale=2.5)
+fig = viz.plot_recovery(hard)
+viz.save_and_show(fig, "part2_recovery", FIG)
+deep_trk, deep_rec = hard.deepest
 print(f"deepest point: tracking weights only {deep_trk:.2f} m, with the recovery mode {deep_rec:.2f} m "
-      f"({on.sum()} of {steps} steps in recovery mode)")
+      f"({hard.recovering.sum()} of {steps} steps in recovery mode)")
 print(f"the course run above (seed {SEED}): {course_steps} steps in recovery mode")
 
 # %% [markdown]
 # ## A short robustness study
 #
-# The same disturbed 10 s run for a few seeds (the 1000-seed study is in `benchmarks/`). A loop counts
-# as **completed** when the body turns at least $2\pi - 0.3$ rad and the path comes back within 0.3 m of
-# the start afterwards: a full rotation, then back to the start. Separately, a flight is **settled** when
-# it *ends* within 0.3 m of the start and within 0.3 rad of one turn; the last push comes at 9 s, so a
-# large one can leave a completed loop unsettled at 10 s. The plan is solved once and passed to every run.
+# The same run for a few seeds (1000 in `benchmarks/`). A loop is **completed** when the body turns at least
+# $2\pi - 0.3$ rad and the path then comes back within 0.3 m of the start; a flight is **settled** when it
+# *ends* within 0.3 m of the start and 0.3 rad of one turn (a push at 9 s can leave a completed loop unsettled).
 
 # %%
 records = robustness_study(plan, range(1, 9), processes=2)
@@ -316,96 +231,30 @@ for r in records:
           f"closure {r.closure_error:.3f} m, max error {r.max_tracking_error:.3f} m, failures {r.qp_failures}")
 summary = summarize(records)
 print(f"completion rate: {summary['completion_rate']:.0%}")
-_ = viz.write_macros(FIG / "part2_macros.tex", {
-    "PartTwoSeed": SEED,
-    "PartTwoRotation": f"{m.rotation:.3f}",
-    "PartTwoMaxRotation": f"{m.max_rotation:.3f}",
-    "PartTwoClosure": f"{m.closure_error:.2g}",
-    "PartTwoMaxErr": f"{m.max_tracking_error:.3f}",
-    "PartTwoRmsErr": f"{m.rms_tracking_error:.3f}",
-    "PartTwoFinalErr": f"{m.final_position_error:.3f}",
-    "PartTwoFailures": mpc.stats.failures,
-    "PartTwoNotebookRuns": summary["runs"],
-    "PartTwoNotebookRate": f"{100 * summary['completion_rate']:.0f}",
-    "PartTwoCalmDev": viz.format_bound(calm_dev, 1e-6),
-    "PartTwoCalmDu": viz.format_bound(calm_du, 1e-6),
-    "PartTwoOpenCompleted": "yes" if mo.completed else "no",
-    "PartTwoOpenFinalErr": f"{mo.final_position_error:.2f}",
-    "PartTwoOpenMaxErr": f"{mo.max_tracking_error:.2f}",
-    "PartTwoOpenRotation": f"{mo.rotation:.2f}",
-    "PartTwoSaturatedSteps": int(saturated.sum()),
-    "PartTwoSteps": steps,
-    "PartTwoHoverGainPy": f"{collective[10, 2]:.1f}",
-    "PartTwoHoverGainTheta": f"{differential[10, 4]:.1f}",
-    "PartTwoMaxGainTheta": f"{np.nanmax(np.abs(differential[:, 4])):.1f}",
-    "PartTwoRtiJumps": jumps(flight.controls),
-    "PartTwoSqpJumps": jumps(converged.controls),
-    "PartTwoRtiSqpMaxDu": f"{np.abs(flight.controls - converged.controls).max():.2f}",
-    "PartTwoWrappedMaxDu": viz.format_bound(wrapped_du, 1e-9, ".0e"),
-    **report_frames.macros("PartTwo", poster_step=MID_LOOP),  # the animation; its poster: mid-loop
-    "PartTwoMinUsed": f"{flight.controls.min():.2f}",
-    "MpcHorizon": mpc.horizon,
-    "MpcHorizonSeconds": f"{mpc.horizon * params.dt:g}",
-    "MpcQ": ", ".join(f"{q:g}" for q in mpc.weights.q),
-    "MpcR": f"{mpc.weights.r[0]:g}",
-    "RotationTol": f"{ql.ROTATION_TOL:g}",
-    "ClosureTol": f"{ql.CLOSURE_TOL:g}",
-    "PushBound": f"{pushes.bound_array[0]:g}",
-    "PushPeriod": int(ql.push_steps(steps, params)[1] - ql.push_steps(steps, params)[0]),
-    "PartTwoSimSeconds": f"{steps * params.dt:g}",
-    "PartTwoUnliftedTurns": f"{mu.rotation / (2 * np.pi):.1f}",
-    "PartTwoUnliftedMinAlt": f"{mu.min_altitude:.2f}",
-    "PartTwoMaxUsed": f"{flight.controls.max():.2f}",
-    "PartTwoHardSeed": HARD_SEED,
-    "PartTwoHardScale": f"{HARD_SCALE:g}",
-    "PartTwoHardDeepestTracking": f"{deep_trk:.2f}",
-    "PartTwoHardDeepestRecovery": f"{deep_rec:.2f}",
-    "PartTwoHardRecoverySteps": int(on.sum()),
-    "PartTwoCourseRecoverySteps": course_steps,
-    "RecoveryEnter": f"{ql.RecoveryMode().enter:g}",
-    "RecoveryLeave": f"{ql.RecoveryMode().leave:g}",
-    "RecoveryScale": f"{ql.RecoveryMode().attitude_scale:g}",
-}, header="notebooks/part2_mpc.ipynb")
+_ = report.part2_outputs(FIG, mpc, flight, seed=SEED, plan=plan, gains=gains, hard=hard, study=records,
+                         runs={"calm": calm, "open_loop": open_loop, "converged": converged, "wrapped": wrapped,
+                               "unlifted": unlifted}, frames=report_frames, poster_step=MID_LOOP, pushes=pushes,
+                         course_recovery_steps=course_steps, params=params)  # part2_macros.tex: the report's numbers
 
 # %% [markdown]
 # ## Harder pushes
 #
-# The course push is uniform in $[-1, 1]$; `push_scale` $s$ makes it uniform in $[-s, s]$. Eight seeds per
-# scale (the benchmark uses 150): how often the loop completes and how often the flight has settled at
-# 10 s, and the deepest point below the start. For each run, `drop_after_push` is the altitude lost
-# after the push that precedes the lowest point, and `least_drop_after_push` the least *any* controller
-# could lose from the same state (upright, both rotors at full thrust at once): what lies above the
-# diagonal of the right-hand plot is the controller's share, not physics.
+# `push_scale` $s$ makes the push uniform in $[-s, s]$. Eight seeds per scale (150 in the benchmark): loops
+# completed, flights settled, the deepest point; and the altitude lost after the push before the lowest point
+# against the least *any* controller could lose from that state (upright, full thrust at once): above the
+# diagonal is the controller's share, not physics.
 
 # %% tags=["nbval-ignore-output"]
 scales = (1.0, 1.5, 2.0, 2.5)
 harder = sweep(plan, range(8), push_scale=scales, processes=2)
-rate = [np.mean([r.completed for r in harder if r.push_scale == s]) for s in scales]
-settled = [np.mean([r.settled for r in harder if r.push_scale == s]) for s in scales]
-deepest = [min(r.deepest_below_start for r in harder if r.push_scale == s) for s in scales]
-fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(9.0, 2.6), constrained_layout=True)
-ax1.plot(scales, 100 * np.array(rate), "o-", label="loop completed")
-ax1.plot(scales, 100 * np.array(settled), "s--", label="settled at 10 s")
-ax1.set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
-ax1.legend(fontsize=8)
-ax2.plot(scales, deepest, "o-")
-ax2.set(xlabel="push scale $s$", ylabel="deepest point below start [m]")
-pushed = [r for r in harder if np.isfinite(r.drop_after_push)]
-points = ax3.scatter([r.least_drop_after_push for r in pushed], [r.drop_after_push for r in pushed],
-                     c=[r.push_scale for r in pushed], s=12)
-fig.colorbar(points, ax=ax3, label="push scale $s$")
-top = max(r.least_drop_after_push for r in pushed)
-ax3.plot([0, top], [0, top], "k-", linewidth=0.8)
-ax3.set(xlabel="least possible drop [m]", ylabel="drop after the push [m]")
+fig = viz.plot_push_sweep(harder, scales)
 viz.show_figure(fig)
 
 # %% [markdown]
 # ## Conclusion
 #
-# One real-time iteration per control step is enough: tracking the Part-1 plan, the MPC completes the
-# looping through a random push every second, with thrusts always inside $[0, 10]$ N, no QP failure,
-# and solve times far below the 40 ms control period. The pushes cost tracking accuracy (tens of
-# centimetres at the worst moment), not the manoeuvre: every seed of the short study completes the
-# loop. Under pushes several times larger, the recovery mode (attitude first while the position error is
-# large) keeps the flights closer to the start than the tracking weights alone. The 1000-seed studies and
-# the comparison with an IPOPT NMPC are in `benchmarks/` and the report.
+# One real-time iteration per control step is enough: the MPC completes the looping through a push every
+# second, thrusts inside $[0, 10]$ N, no QP failure, solve times far below the 40 ms period. The pushes cost
+# tracking accuracy (tens of centimetres at the worst), not the manoeuvre. Under pushes several times larger,
+# the recovery mode keeps the flights closer to the start. The 1000-seed studies and the comparison with an
+# IPOPT NMPC are in `benchmarks/` and the report.

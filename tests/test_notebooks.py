@@ -10,6 +10,7 @@ embedded copy of the GIFs, a closing conclusion, a size under 300 KB.
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -36,7 +37,9 @@ def test_pair_agrees(path):
     py = jupytext.read(path.with_suffix(".py"))
     assert nb.metadata["jupytext"]["formats"] == "ipynb,py:percent"
     assert _cells(py) == _cells(nb), f"{path.name} and its .py differ: run `make notebooks` (or jupytext --sync)"
-    assert py.metadata["kernelspec"] == nb.metadata["kernelspec"]
+    assert "kernelspec" not in py.metadata  # the script carries no notebook metadata (pyproject.toml's filter)
+    config = tomllib.loads((NOTEBOOKS.parent / "pyproject.toml").read_text())["tool"]["jupytext"]
+    assert config == {"formats": "ipynb,py:percent", "notebook_metadata_filter": "-all"}
 
 
 @pytest.mark.parametrize("path", IPYNB, ids=lambda p: p.stem)

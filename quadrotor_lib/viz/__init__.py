@@ -16,8 +16,9 @@ One module per job, all sharing the figure style of :mod:`.style`:
 :mod:`.tables`            number formats, Markdown, CSV and booktabs tables (notebooks and benchmarks)
 :mod:`.movie`             :func:`save_gif`, :func:`save_mp4`, :func:`save_frames`, :func:`show_animation`, ...
 :mod:`.filmstrip`         :func:`filmstrip`: body snapshots coloured by time, for print
-:mod:`.display`           :func:`show_figure`: compact palette PNGs of figures in Jupyter
+:mod:`.display`           :func:`show_figure`: compact palette PNGs in Jupyter; :func:`save_and_show`
 :mod:`.macros`            :func:`write_macros`, :func:`format_bound`, ...: the report's macros
+:mod:`.studies`           the notebooks' study figures: bounds of a plan, feedback gains, recovery, pushes
 ========================  =====================================================
 
 Arrays are time-major throughout: states ``(T+1, 6)``, controls ``(T, 2)``.
@@ -27,7 +28,7 @@ from .animation import animate_robot
 from .arrays import check_time_major, positions
 from .body import QuadrotorGlyph, draw_quadrotor
 from .convergence import plot_convergence
-from .display import figure_png, show_figure
+from .display import figure_png, save_and_show, show_figure
 from .filmstrip import filmstrip
 from .frames import animation_frames, hover_mask
 from .macros import MacroClashError, format_bound, format_fixed, read_macros, write_macros
@@ -45,6 +46,7 @@ from .path import plot_path
 from .save import figures_dir, save_figure
 from .solve_times import plot_solve_times
 from .states import plot_plan, plot_states_controls
+from .studies import plot_active_thrusts, plot_altitudes, plot_gains, plot_push_sweep, plot_recovery
 from .style import COLORS, OKABE_ITO, STYLE, apply_style, control_label, freeze_layout, state_label, style_context
 from .tables import Column, Table, fmt, macro_value, markdown_table, tex_escape, tex_num, tex_tabular, write_csv
 
@@ -64,6 +66,11 @@ __all__ = [
     "plot_convergence",
     "plot_path",
     "plot_solve_times",
+    "plot_active_thrusts",
+    "plot_altitudes",
+    "plot_gains",
+    "plot_push_sweep",
+    "plot_recovery",
     "figures_dir",
     "save_figure",
     "draw_quadrotor",
@@ -91,6 +98,7 @@ __all__ = [
     "filmstrip",
     "figure_png",
     "show_figure",
+    "save_and_show",
     "MacroClashError",
     "write_macros",
     "read_macros",

@@ -10,14 +10,16 @@ a notebook does not change its outputs.
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 from PIL import Image
 
+from .save import save_figure
 from .style import freeze_layout
 
-__all__ = ["figure_png", "show_figure"]
+__all__ = ["figure_png", "save_and_show", "show_figure"]
 
 
 def figure_png(fig: Figure, dpi: float = 100, colors: int = 256) -> bytes:
@@ -77,3 +79,10 @@ def show_figure(fig: Figure, dpi: float = 100, colors: int = 256) -> None:
     image = IPImage(data=figure_png(fig, dpi=dpi, colors=colors), format="png")
     plt.close(fig)
     display(image)
+
+
+def save_and_show(fig: Figure, stem: str, directory: str | Path) -> None:
+    """:func:`~.save.save_figure` ``fig`` as ``directory/stem.pdf`` and ``.png`` (for the report), then
+    :func:`show_figure` it (for the notebook)."""
+    save_figure(fig, stem, directory)
+    show_figure(fig)
