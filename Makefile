@@ -55,6 +55,7 @@ benchmark: setup
 	$(PY) benchmarks/bench_mpc.py
 	$(PY) benchmarks/bench_robustness.py
 	$(PY) benchmarks/bench_excursions.py
+	$(PY) benchmarks/bench_safeguards.py
 
 clean:
 	rm -rf report/build .pytest_cache

@@ -31,11 +31,13 @@ def test_a_user_solver_with_only_solve_reaches_the_default_optimum(plan):
     np.testing.assert_allclose(mine.cost, plan.cost, rtol=1e-9)
 
 
-@pytest.mark.parametrize("name", ["piqp", "interior-point", "default"])
+@pytest.mark.parametrize("name", ["piqp", "clarabel", "interior-point", "default"])
 def test_a_method_by_name_alone_solves_the_looping(plan, name):
-    result = ql.solve_looping(options=ql.SQPOptions(qp_solver=make_qp_solver(name)))
-    assert result.status is ql.SQPStatus.CONVERGED
-    np.testing.assert_allclose(result.controls, plan.controls, atol=1e-5)
+    """The name in SQPOptions, or the method make_qp_solver builds from it: the same optimum."""
+    for qp_solver in (name, make_qp_solver(name)):
+        result = ql.solve_looping(options=ql.SQPOptions(qp_solver=qp_solver))
+        assert result.status is ql.SQPStatus.CONVERGED and result.qp_solver == make_qp_solver(name).name
+        np.testing.assert_allclose(result.controls, plan.controls, atol=1e-5)
 
 
 def test_the_registry_names_and_its_errors():

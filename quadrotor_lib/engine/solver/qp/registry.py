@@ -7,7 +7,8 @@ belong to it, given here as keywords:
 ``"default"``       the SQP's cascade (:mod:`.cascade`): the active-set method (at most
                     ``active_set_iterations`` KKT solves), then the interior-point method (at most
                     ``interior_point_iterations``; 0 leaves it out), then the qpsolvers ``backend``
-                    with ``backend_options`` and ``adaptive_tolerance``
+                    with ``backend_options`` and ``adaptive_tolerance``; ``polish``: the active set
+                    polishes a fallback's solution
 ``"active-set"``    the primal-dual active-set method alone (:mod:`.active_set`); ``max_iterations``
 ``"interior-point"``  Mehrotra's method alone (:mod:`.interior_point`); ``max_iterations``, ``tol``
 any qpsolvers name  that backend alone (``"clarabel"``, ``"piqp"``, ``"osqp"``, ``"proxqp"``, ...:
@@ -38,11 +39,12 @@ __all__ = ["QP_METHODS", "make_qp_solver", "qp_method_names"]
 
 def _default(*, active_set_iterations: int = active_set.DEFAULT_ITERATIONS,
              interior_point_iterations: int = interior_point.DEFAULT_ITERATIONS, backend: str = "clarabel",
-             backend_options: dict[str, Any] | None = None, adaptive_tolerance: bool = True) -> QPSolver:
+             backend_options: dict[str, Any] | None = None, adaptive_tolerance: bool = True,
+             polish: bool = True) -> QPSolver:
     last = QpsolversSolver(backend, backend_options, adaptive_tolerance=adaptive_tolerance)
     if interior_point_iterations:
         last = QPCascade(InteriorPointSolver(interior_point_iterations), last)
-    return QPCascade(ActiveSetSolver(active_set_iterations), last, polish=True)
+    return QPCascade(ActiveSetSolver(active_set_iterations), last, polish=polish)
 
 
 #: The structured methods of this package, by name (the qpsolvers backends are added by name at each call).
