@@ -85,6 +85,7 @@ _ROW_FIELDS = {
     "mean_rms_tracking_m": ("mean_rms_tracking_error", 1), "max_tracking_m": ("max_tracking_error", 1),
     "median_solve_ms": ("median_solve_time", 1e3), "p99_solve_ms": ("p99_solve_time", 1e3),
     "max_solve_ms": ("max_solve_time", 1e3), "qp_failures": ("qp_failures", 1),
+    "backend_steps_per_mille": ("backend_step_share", 1e3),
     "lowest_after_push_m": ("lowest_after_push", 1), "max_bound_multiplier": ("max_bound_multiplier", 1),
     "mean_recovery_steps": ("mean_recovery_steps", 1), "u_min": ("u_min", 1), "u_max": ("u_max", 1),
     "all_finite": ("all_finite", 1),

@@ -61,6 +61,8 @@ STUDY_TABLE = bc.Table(
         ("mean_rms_tracking_m", "mean RMS tracking error [m]", "{:.3f}"),
         ("median_solve_ms", "median step [ms]", "{:.2f}"),
         ("p99_solve_ms", "p99 step [ms]", "{:.2f}"),
+        ("max_solve_ms", "max step [ms]", "{:.1f}"),
+        ("backend_steps_per_mille", "steps calling the backend [per 1000]", "{:.2f}"),
         ("qp_failures", "QP failures", "{:d}"),
         ("runs_with_recovery_pct", "runs entering recovery mode [%]", "{:.1f}"),
         ("u_min", "min thrust [N]", "{:.2f}"),

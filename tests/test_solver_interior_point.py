@@ -189,3 +189,31 @@ def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
     _bonus_run(bonus_plan)()
     _sqp_run(examples.unicycle())()
     assert [len(k.signatures) for k in kernels] == before
+
+
+@pytest.fixture(scope="module")
+def singular_qps(bonus_plan):
+    """Bonus QPs handed on by the active-set method on which the interior-point method, asked for its tolerance
+    alone, stops at a singular KKT matrix (the soft rows' barrier terms near the solution)."""
+    qps = _fallback_qps(lambda: fly(np.zeros(6), MPCController(bonus_plan, min_altitude=0.0), 250,
+                                    pushes=PushModel.course(), seed=0))
+    strict = InteriorPointSolver(acceptable_tol=0.0)
+    found = [d for d in qps if "singular" in strict.solve(d).reason]
+    assert found, "expected Bonus QPs whose KKT matrix turns singular before the tolerance"
+    return found[:6]
+
+
+def test_a_singular_kkt_matrix_near_the_solution_ends_with_the_acceptable_iterate(singular_qps):
+    """Those QPs are solved to the acceptable tolerance (the optimum, the equality rows, the bounds), and the
+    cascade's polish then gives the exact solution of their active set: none goes to the backend."""
+    cascade = make_qp_solver("default")
+    reference = QpsolversSolver("clarabel", TIGHT, adaptive_tolerance=False)
+    for data in singular_qps:
+        sol, ref = InteriorPointSolver().solve(data), reference.solve(data)
+        assert sol.solved and "acceptable" in sol.reason and ref.solved
+        assert _objective(data, sol.step, sol.slack) == pytest.approx(_objective(data, ref.step, ref.slack),
+                                                                      rel=1e-7, abs=1e-8)
+        assert np.abs(data.jacobian_csc @ sol.step - data.rhs).max() <= 1e-8 * (1.0 + np.abs(data.rhs).max())
+        polished = cascade.solve(data)
+        assert polished.solved and polished.effort.solves == 0 and "polished by active-set" in polished.reason
+        np.testing.assert_allclose(polished.step, ref.step, rtol=0, atol=1e-6 * (1.0 + np.abs(ref.step).max()))

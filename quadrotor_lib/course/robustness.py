@@ -99,6 +99,7 @@ _FLAT = (
     ("max_solve_time", "stats", "max_solve_time"), ("median_solve_time", "stats", "median_solve_time"),
     ("p99_solve_time", "stats", "p99_solve_time"), ("qp_failures", "stats", "failures"),
     ("recovery_steps", "stats", "recovery_steps"), ("max_bound_multiplier", "stats", "max_bound_multiplier"),
+    ("steps", "stats", "steps"), ("backend_steps", "stats", "backend_steps"),
     ("lowest_after_push", "excursion", "lowest_after_push"), ("u_min", "thrust", "u_min"), ("u_max", "thrust", "u_max"),
     ("finite", "thrust", "finite"),
 )
@@ -262,7 +263,8 @@ robustness_study = sweep
 
 
 def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
-    """Aggregate figures: completion rate, worst errors and altitudes, solve times, failures, recovery mode."""
+    """Aggregate figures: completion rate, worst errors and altitudes, solve times, failures, the share of the
+    steps that called the QP backend, recovery mode."""
     if not records:
         raise ValueError("summarize needs at least one record")
     flat = [r.flat() for r in records]
@@ -285,6 +287,7 @@ def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
         "median_solve_time": float(np.median(cols["median_solve_time"])),
         "p99_solve_time": float(np.median(cols["p99_solve_time"])),
         "qp_failures": int(cols["qp_failures"].sum()),
+        "backend_step_share": float(cols["backend_steps"].sum() / max(cols["steps"].sum(), 1)),
         "runs_with_recovery": int((cols["recovery_steps"] > 0).sum()),
         "mean_recovery_steps": float(cols["recovery_steps"].mean()),
         "u_min": float(cols["u_min"].min()),

@@ -101,8 +101,8 @@ class MPCStats:
 
     def summary(self) -> dict[str, float]:
         """Median, 99th percentile and maximum step time (s), the same for its preparation (linearization,
-        QP assembly) and feedback (QP solves) parts, mean iterations, failures, steps in recovery mode, the
-        largest state-bound multiplier."""
+        QP assembly) and feedback (QP solves) parts, mean iterations, failures, steps that called the QP
+        backend, steps in recovery mode, the largest state-bound multiplier."""
         def times(values: list[float]) -> np.ndarray:
             return np.asarray(values) if values else np.zeros(1)
 
@@ -118,6 +118,7 @@ class MPCStats:
             "p99_feedback_time": float(np.percentile(feed, 99)),
             "mean_sqp_iterations": float(np.mean(self.sqp_iterations)) if self.sqp_iterations else 0.0,
             "failures": self.failures,
+            "backend_steps": int(sum(n > 0 for n in self.backend_solves)),
             "recovery_steps": int(sum(self.recovering)),
             "max_bound_multiplier": float(max(self.max_bound_multiplier, default=0.0)),
         }

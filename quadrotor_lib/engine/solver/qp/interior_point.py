@@ -15,6 +15,10 @@ only such QPs, so a negative pivot counts as rounding; a vanishing one stops ``F
 tell an infeasible QP from a hard one: past ``max_iterations`` it stops ``NOT_SETTLED`` and a cascade
 hands the QP to the next method. Converged means the primal residuals below ``tol`` times the data's
 scale, stationarity below ``tol`` times the multipliers' and :math:`\mu` below ``tol`` times the data's.
+Near the solution the barrier terms :math:`W_r` of the active rows grow without bound and can make the
+factorization singular before ``tol`` is met (the soft rows of a price :math:`\rho = 10^5` do): the method then
+returns its last iterate when it meets ``ACCEPTABLE_TOL`` in the same measures (``SOLVED``, the reason says
+"acceptable"; a cascade polishes it with the active-set method), and ``FAILED`` otherwise.
 The loop does not read the clock: ``time_limit`` bounds it only through ``max_iterations``.
 """
 
@@ -35,7 +39,8 @@ __all__ = ["DEFAULT_ITERATIONS", "InteriorPointSolver", "Limits", "Rows"]
 
 DEFAULT_ITERATIONS = 50  # iterations before a cascade hands the QP on
 _STEP_TO_BOUNDARY = 0.995  # fraction of the largest step that keeps t, z, s, y positive
-_CONVERGED, _NOT_CONVERGED, _SINGULAR = 0, 1, 2
+_CONVERGED, _NOT_CONVERGED, _SINGULAR, _ACCEPTABLE = 0, 1, 2, 3
+ACCEPTABLE_TOL = 1e-9  # a singular KKT matrix at an iterate this close ends the method with that iterate
 
 
 class Rows(NamedTuple):
@@ -48,20 +53,22 @@ class Rows(NamedTuple):
 
 
 class Limits(NamedTuple):
-    """The relative tolerance and the iteration limit."""
+    """The relative tolerance, the acceptable one (module docstring) and the iteration limit."""
 
     tol: float
+    acceptable: float
     max_iterations: int
 
 
 class InteriorPointSolver(QPSolver):
     """Mehrotra's interior-point method on the structured QP (module docstring), at most ``max_iterations``
-    iterations, to the relative tolerance ``tol``."""
+    iterations, to the relative tolerance ``tol`` (``acceptable_tol`` where the KKT matrix turns singular)."""
 
     name = "interior-point"
 
-    def __init__(self, max_iterations: int = DEFAULT_ITERATIONS, tol: float = 1e-11) -> None:
-        self.max_iterations, self.tol = int(max_iterations), float(tol)
+    def __init__(self, max_iterations: int = DEFAULT_ITERATIONS, tol: float = 1e-11,
+                 acceptable_tol: float = ACCEPTABLE_TOL) -> None:
+        self.max_iterations, self.tol, self.acceptable_tol = int(max_iterations), float(tol), float(acceptable_tol)
 
     def solve(self, data: QPData) -> QPSolution:
         t0 = time.perf_counter()
@@ -74,15 +81,17 @@ class InteriorPointSolver(QPSolver):
         base = kkt.stacked(-data.gradient, data.rhs)
         rows = Rows(kkt.pos_w[qp.bound_var], qp.bound_sign, data.gaps, qp.bound_soft)
         x, (t, z, s, _), code, it = _mehrotra(m, base, kkt.pos_lam, rows, float(data.soft_price),
-                                              Limits(self.tol, self.max_iterations))
+                                              Limits(self.tol, self.acceptable_tol, self.max_iterations))
         out = QPSolution(QPStatus.SOLVED, "interior point converged", method=self.name, rows=qp.n_bounds,
                          effort=QPEffort(kkt_solves=it))
-        if code == _CONVERGED:
+        if code in (_CONVERGED, _ACCEPTABLE):
+            if code == _ACCEPTABLE:
+                out = replace(out, reason="interior point acceptable (singular KKT matrix at the last iterate)")
             out = replace(out, step=x[kkt.pos_w], lam=x[kkt.pos_lam].reshape(qp.N + 1, qp.nx), z=z,
                           slack=s[qp.bound_soft], active=z > t)
             reason = data.curvature(out.step)
             if reason is not None:
-                out = out.rejected(f"interior point converged (rejected: {reason})")
+                out = out.rejected(f"{out.reason} (rejected: {reason})")
         elif code == _SINGULAR:
             out = replace(out, status=QPStatus.FAILED, reason="interior point: singular KKT matrix")
         else:
@@ -173,7 +182,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
     scale of the data (primal) or of the multipliers (dual), and :math:`\\mu` below ``tol`` times the data's."""
     blocks, terminal, A, B = matrix.blocks, matrix.terminal, matrix.A, matrix.B
     pos, gaps, soft = rows.pos, rows.gaps, rows.soft
-    tol, max_iterations = limits.tol, limits.max_iterations
+    tol, acceptable, max_iterations = limits.tol, limits.acceptable, limits.max_iterations
     m = pos.shape[0]
     x = np.zeros(base.shape[0])
     t, z, s, y = _start(gaps, soft, rho)
@@ -186,13 +195,16 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
         scale_d = max(scale_q, np.abs(x[lam_pos]).max() + 1.0, (z.max() if m else 0.0) + 1.0)
         stationarity = r.copy()
         stationarity[lam_pos] = 0.0  # the rows of C d - b, tested against the data's scale
-        if (np.abs(stationarity).max() <= tol * scale_d and np.abs(r[lam_pos]).max() <= tol * scale_q
-                and (m == 0 or np.abs(rp).max() <= tol * scale_p) and mu <= tol * scale_q):
+        worst = (np.abs(stationarity).max(), np.abs(r[lam_pos]).max(), np.abs(rp).max() if m else 0.0)
+        if (worst[0] <= tol * scale_d and worst[1] <= tol * scale_q and (m == 0 or worst[2] <= tol * scale_p)
+                and mu <= tol * scale_q):
             return x, (t, z, s, y), _CONVERGED, it - 1
+        near = (worst[0] <= acceptable * scale_d and worst[1] <= acceptable * scale_q
+                and (m == 0 or worst[2] <= acceptable * scale_p) and mu <= acceptable * scale_q)
         W = 1.0 / (t / z + np.where(soft, s / np.where(soft, y, 1.0), 0.0))
         parts, negative = factor(*add_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
         if negative < 0:  # a vanishing pivot (negative ones are rounding: the caller's QPs are convex)
-            return x, (t, z, s, y), _SINGULAR, it
+            return x, (t, z, s, y), _ACCEPTABLE if near else _SINGULAR, it
         iterate = (t, z, s, y)
         dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), rows, iterate, W)
         alpha = min(1.0, _step_length(iterate, (dt, dz, ds, dy)))

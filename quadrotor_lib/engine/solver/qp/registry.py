@@ -10,7 +10,8 @@ belong to it, given here as keywords:
                     with ``backend_options`` and ``adaptive_tolerance``; ``polish``: the active set
                     polishes a fallback's solution
 ``"active-set"``    the primal-dual active-set method alone (:mod:`.active_set`); ``max_iterations``
-``"interior-point"``  Mehrotra's method alone (:mod:`.interior_point`); ``max_iterations``, ``tol``
+``"interior-point"``  Mehrotra's method alone (:mod:`.interior_point`); ``max_iterations``, ``tol``,
+                    ``acceptable_tol``
 any qpsolvers name  that backend alone (``"clarabel"``, ``"piqp"``, ``"osqp"``, ``"proxqp"``, ...:
                     :class:`~.qpsolvers_backend.QpsolversSolver`); its own settings as keywords
 ==================  ==========================================================================
