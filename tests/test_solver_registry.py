@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import quadrotor_lib as ql
-from quadrotor_lib.engine.solver import InvalidOptionError, QPData, QPSolution, QPSolver, make_qp_solver
+from quadrotor_lib.engine.solver import InvalidOptionError, QPData, QPSolution, QPSolver, QPStatus, make_qp_solver
 from quadrotor_lib.engine.solver.qp.registry import QP_METHODS, qp_method_names
 
 
@@ -52,3 +52,6 @@ def test_the_registry_names_and_its_errors():
         make_qp_solver("clarabel", tol_gap_abz=1e-9)
     with pytest.raises(InvalidOptionError, match="neither a QPSolver"):
         ql.SQPOptions(qp_solver=42)
+    with pytest.raises(InvalidOptionError, match="default"):  # the cascade's first method needs a budget
+        make_qp_solver("default", active_set_iterations=0)
+    assert QPSolution(QPStatus.FAILED, "mine", warnings=["a list"]).warnings == ("a list",)

@@ -39,11 +39,11 @@ class QPCascade(QPSolver):
 
     @property
     def finds_kkt_points(self) -> bool:  # type: ignore[override]
-        return self.first.finds_kkt_points or self.fallback.finds_kkt_points
+        return self.first.finds_kkt_points  # the first method has its turn on every QP
 
     def solve(self, data: QPData) -> QPSolution:
-        if data.indefinite:  # a KKT point with its active set: only a method that finds one
-            return (self.first if self.first.finds_kkt_points else self.fallback).solve(data)
+        if data.indefinite:  # a KKT point with its active set: the first method's (it finds one)
+            return self.first.solve(data)
         if data.local_tried and self.first.finds_kkt_points:  # it had its turn: neither a turn nor a polish
             return self.fallback.solve(data)
         first = self.first.solve(data)

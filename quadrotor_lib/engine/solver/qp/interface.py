@@ -115,6 +115,9 @@ class QPSolution:
     effort: QPEffort = field(default_factory=QPEffort)
     warnings: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "warnings", tuple(self.warnings))  # a user's method may return a list
+
     @property
     def solved(self) -> bool:
         """True when ``status`` is ``SOLVED``."""

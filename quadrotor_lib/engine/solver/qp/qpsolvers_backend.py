@@ -243,6 +243,8 @@ def check_qp_options(solver: str, options: Mapping[str, Any]) -> None:
             raise InvalidOptionError(f"the {solver} settings' names must be strings, got {key!r}")
         if isinstance(value, float) and math.isnan(value):
             raise InvalidOptionError(f"{solver} setting {key!r} is NaN")
+    if not options:  # nothing to check (the default path, at every SQP solve)
+        return
     found = _settings_object(solver)
     if found is not None:
         settings, skip = found

@@ -75,7 +75,7 @@ def make_qp_solver(name: str, **settings: Any) -> QPSolver:
     if name in QP_METHODS:
         try:
             return QP_METHODS[name](**settings)
-        except TypeError as exc:
+        except (TypeError, ValueError) as exc:  # an unknown setting, or a value the method refuses
             raise InvalidOptionError(f"QP method {name!r}: {exc}") from exc
     if name in qpsolvers.available_solvers:
         return QpsolversSolver(name, settings)
