@@ -468,6 +468,36 @@ def test_altitude_bound_follows_the_push_schedule(bonus_plan):
     assert np.all(np.isneginf(short.altitude_bound(0)[11:]))
 
 
+def test_unknown_push_instants_tighten_from_the_first_knot_at_every_step(bonus_plan):
+    """known_instants=False: one push per period at a phase the controller does not know; the ramp starts at
+    knot 2 (the first a push can move) at every step, the same back-off as the schedule's (the recovery is
+    the same), and the fallback's guard expects the push at every step."""
+    unknown = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course(known_instants=False))
+    known = MPCController(bonus_plan, min_altitude=0.0)
+    np.testing.assert_array_equal(unknown.backoff, known.backoff)
+    for i in (0, 5, 12, 24, 130):
+        np.testing.assert_allclose(unknown.altitude_bound(i)[2:], unknown.backoff[1:50])
+        np.testing.assert_allclose(unknown.altitude_bound(i)[:2], 0.0)
+    assert unknown.pushes.may_push(np.arange(30)).all() and unknown.pushes.is_push_step(np.arange(30)).sum() == 2
+    with pytest.raises(TypeError, match="known_instants"):
+        PushModel(known_instants="no")
+
+
+def test_pushes_off_the_schedule_keep_the_ground_only_with_unknown_instants(bonus_plan):
+    """Pushes after steps 12, 37, 62, ...: the course-schedule controller tightens the wrong knots and goes below
+    the ground on some of four seeds; the unknown-instant one stays above it (to the QP tolerance) on all and
+    completes the loop."""
+    shifted, lows = PushModel(first_step=12), []
+    for seed in range(4):
+        schedule = MPCController(bonus_plan, min_altitude=0.0)
+        lows.append(fly(np.zeros(6), schedule, STEPS, pushes=shifted, seed=seed).states[:, 2].min())
+        unknown = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel(first_step=12, known_instants=False))
+        flight = fly(np.zeros(6), unknown, STEPS, pushes=shifted, seed=seed)
+        assert flight.states[:, 2].min() >= -1e-6
+        assert loop_metrics(flight.states, unknown.reference_states[: STEPS + 1]).completed
+    assert min(lows) < -1e-3
+
+
 def test_recovery_headroom_is_read_off_the_plan_near_the_ground(bonus_plan):
     hover = 2 * 10 / 0.5 - 9.81
     # a plan that only hovers, pushed on v_y alone: the full hover headroom, one step cancels the push

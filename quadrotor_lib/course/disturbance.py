@@ -13,7 +13,8 @@ with the bound :math:`\bar w = (1, 1, 1)` (m/s, m/s, rad/s) and the schedule
 :math:`\mathcal S = \{0, 25, 50, \dots\}` (every second at :math:`\Delta t = 0.04` s). A
 :class:`PushModel` holds :math:`\bar w` and :math:`\mathcal S`: the simulator draws the
 pushes from it and the MPC derives its constraint tightening from it, so both read the
-same numbers.
+same numbers. With ``known_instants=False`` the controller assumes only what the model bounds (at most one push
+in any window of ``period`` steps), not when they come: :meth:`PushModel.may_push` is then true at every step.
 """
 
 from __future__ import annotations
@@ -41,14 +42,19 @@ class PushModel:
         Zero everywhere means no push.
     period : int or None
         Steps between pushes (25 = every second for the course). ``None``: a push may come
-        at *any* step (the schedule is unknown to the controller).
+        at *any* step, as often as every step (no guarantee of the robust Bonus covers that).
     first_step : int
-        Step :math:`i` of the first push (it is added to :math:`z_{i+1}`).
+        Step :math:`i` of the first push (it is added to :math:`z_{i+1}`): the schedule's phase.
+    known_instants : bool
+        Whether the controller may use the schedule (``True``, the course's). ``False``: at most one push
+        per ``period`` steps, at instants the controller does not know (:meth:`may_push`); the simulator
+        still draws them on the schedule (:meth:`is_push_step`).
     """
 
     bound: tuple[float, float, float] = (1.0, 1.0, 1.0)
     period: int | None = 25
     first_step: int = 0
+    known_instants: bool = True
 
     def __post_init__(self) -> None:
         bound = check_vector(self.bound, "PushModel.bound", len(PUSHED_STATES), minimum=0.0)
@@ -56,18 +62,23 @@ class PushModel:
         if self.period is not None:
             object.__setattr__(self, "period", check_positive_int(self.period, "PushModel.period"))
         object.__setattr__(self, "first_step", check_nonnegative_int(self.first_step, "PushModel.first_step"))
+        if not isinstance(self.known_instants, bool | np.bool_):
+            raise TypeError(f"PushModel.known_instants must be True or False, got {self.known_instants!r}")
+        object.__setattr__(self, "known_instants", bool(self.known_instants))
 
     @classmethod
-    def course(cls, params: QuadrotorParams | None = None, scale: float = 1.0) -> PushModel:
-        """The course's pushes: uniform in :math:`[-s, s]` on each component, every second from step 0."""
+    def course(cls, params: QuadrotorParams | None = None, scale: float = 1.0, *,
+               known_instants: bool = True) -> PushModel:
+        """The course's pushes: uniform in :math:`[-s, s]` on each component, every second from step 0
+        (``known_instants=False``: the controller does not use the instants)."""
         p = check_params(params)
         s = check_real(scale, "push scale", minimum=0.0)
-        return cls(bound=(s, s, s), period=p.steps_per_second, first_step=0)
+        return cls(bound=(s, s, s), period=p.steps_per_second, first_step=0, known_instants=known_instants)
 
     def scaled(self, scale: float) -> PushModel:
         """The same schedule with the bound multiplied by ``scale``."""
         s = check_real(scale, "push scale", minimum=0.0)
-        return PushModel(tuple(s * b for b in self.bound), self.period, self.first_step)
+        return PushModel(tuple(s * b for b in self.bound), self.period, self.first_step, self.known_instants)
 
     @property
     def bound_array(self) -> np.ndarray:
@@ -89,6 +100,11 @@ class PushModel:
         if self.period is None:
             return after
         return after & ((i - self.first_step) % self.period == 0)
+
+    def may_push(self, steps: np.ndarray | int) -> np.ndarray:
+        """Whether the controller must expect a push after step ``i``: :meth:`is_push_step` when it knows the
+        instants, every step otherwise."""
+        return self.is_push_step(steps) if self.known_instants else np.ones(np.shape(steps), dtype=bool)
 
     def push_steps(self, horizon_length: int) -> np.ndarray:
         """Indices :math:`i < T` of the steps after which a push is added."""

@@ -197,12 +197,13 @@ class MPCController:
         :math:`-\\infty` (no bound) past the constraint horizon :math:`N_c`.
 
         Knot :math:`k` holds the state after step :math:`i+k-1`, whose velocity a push at that
-        step hits; the first such knot :math:`j` starts the back-off ramp :math:`b(k-j)`.
+        step hits; the first such knot :math:`j` starts the back-off ramp :math:`b(k-j)` (:math:`j = 1` when
+        the push instants are unknown: :math:`b` is non-decreasing, so :math:`b(k-1)` covers a push at any knot).
         """
         if self.min_altitude is None:
             raise ValueError("altitude_bound needs min_altitude")
         N = self.horizon
-        hit = self.pushes.is_push_step(i + np.arange(N))  # velocity of knot k = 1..N pushed
+        hit = self.pushes.may_push(i + np.arange(N))  # velocity of knot k = 1..N pushed (or may be)
         m = np.zeros(N + 1, dtype=int)
         if not self.pushes.is_zero and hit.any():
             j = 1 + int(np.argmax(hit))
@@ -233,7 +234,7 @@ class MPCController:
         else:
             u = U[0]
         if self.min_altitude is not None:
-            push = self.pushes.bound_array[1] if self.pushes.is_push_step(i) else 0.0
+            push = self.pushes.bound_array[1] if self.pushes.may_push(i) else 0.0
             u = altitude_guard(z, u, self.min_altitude, push, p)
         return u
 

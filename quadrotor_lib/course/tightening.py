@@ -34,10 +34,14 @@ this recovery, on top of :math:`\bar u`, with :math:`\delta u_{1,2} = (c \pm d)/
 + \min_j \bar u_{j,k} - u_{\min})]` (both rotors stay in bounds) with the smallest :math:`b(N)` among
 those whose recovery (rate stopped; velocity cancelled and :math:`b(N)` climbed back at
 :math:`\min_l a_r(l)`) ends within the push period. Knot :math:`k` of a prediction gets
-:math:`b_k = b(k - j)`, :math:`j` the first knot a push can hit (every knot when the schedule is
-unknown), :math:`b_k = 0` before it.
+:math:`b_k = b(k - j)`, :math:`j` the first knot a push can hit, :math:`b_k = 0` before it. When the
+controller does not know the instants (``PushModel(known_instants=False)``: at most one push per period,
+at any phase), :math:`j = 1` at every step: :math:`b` is non-decreasing, so :math:`b(k - 1)` bounds the
+deviation of a push at any knot :math:`j \ge 1`, and the recovery ending within the period is what makes
+one push at a time the only case.
 
-**What it guarantees.** On the Euler model, with at most one push per period, the recovery
+**What it guarantees.** On the Euler model, with at most one push per period (at the instants the
+controller assumes: the schedule, or any instant with ``known_instants=False``), the recovery
 :func:`recovery_thrust` keeps every pushed trajectory within :math:`b(m)` of the prediction at
 the knots near the ground (``tests/test_mpc.py`` checks every corner of the push box from every
 such knot of the Bonus plan). So after a push the previous prediction plus this recovery meets
