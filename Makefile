@@ -56,6 +56,7 @@ benchmark: setup
 	$(PY) benchmarks/bench_robustness.py
 	$(PY) benchmarks/bench_excursions.py
 	$(PY) benchmarks/bench_safeguards.py
+	$(PY) benchmarks/bench_push_phases.py
 
 clean:
 	rm -rf report/build .pytest_cache

@@ -1,0 +1,124 @@
+"""The robust Bonus under pushes at instants the controller does not know: every phase of the push period.
+
+``python benchmarks/bench_push_phases.py [--quick] [--seeds N] [--output-dir DIR]`` -> ``push_phases.md``,
+``push_phases.csv``.
+
+The course pushes come after steps 0, 25, 50, ...; here they come after steps p, p + 25, ... for every phase
+p = 0..24 (same push bound, one per second), flown by the Bonus MPC (`min_altitude=0.0`) with the course-schedule
+model (the default: it tightens the knots the schedule's next push can hit) and with the unknown-instant model
+(`PushModel.course(known_instants=False)`: the ramp from the first knot at every step). Per phase: ``seeds``
+random-push runs with each model, and with the unknown-instant model every corner of the push box on
+(v_x, v_y, omega) at every push of the run (on the pushes of seed 0). Then the price of not knowing the instants
+where they are the course's (phase 0): the mean RMS tracking error of both models over ``cost_seeds`` seeds.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
+
+import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
+import numpy as np
+
+from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.looping import solve_looping
+from quadrotor_lib.course.metrics import loop_metrics
+from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.simulator import fly
+from quadrotor_lib.engine.parallel import map_chunks
+
+MODELS = {"course schedule": PushModel.course(), "unknown instants": PushModel.course(known_instants=False)}
+CORNERS = tuple(itertools.product((-1.0, 1.0), repeat=3))
+TABLE = bc.Table([
+    bc.Column("model", "model", text=str), bc.Column("phase", "phase", text=str), bc.Column("runs", "runs", text=str),
+    bc.Column("corner runs", "corner_runs", text=str),
+    bc.Column("min altitude [mm]", "min_mm", text=lambda v: f"{v:.4f}"),
+    bc.Column("runs below -1e-6 m", "below", text=str), bc.Column("loop completed [%]", "completed_pct"),
+    bc.Column("mean RMS tracking error [m]", "mean_rms", text=lambda v: f"{v:.4f}"),
+])
+
+
+class _Corner:
+    """Draws as ``numpy.random.default_rng(0)``, except that push ``index`` is ``corner`` times the bound."""
+
+    def __init__(self, index: int, corner) -> None:
+        self.rng, self.index, self.corner, self.draws = np.random.default_rng(0), index, np.asarray(corner), 0
+
+    def uniform(self, low, high):
+        w = self.rng.uniform(low, high)
+        w = self.corner * np.asarray(high, dtype=float) if self.draws == self.index else w
+        self.draws += 1
+        return w
+
+
+def _fly(plan, task) -> dict:
+    """One run: ``task`` is (model name, phase, seed or None, (push index, corner) or None)."""
+    model, phase, seed, corner = task
+    mpc = MPCController(plan, min_altitude=0.0, pushes=MODELS[model])
+    rng = None if corner is None else _Corner(*corner)
+    flight = fly(np.zeros(6), mpc, 250, pushes=PushModel(first_step=phase), seed=0 if seed is None else seed, rng=rng)
+    m = loop_metrics(flight.states, mpc.reference_states[:251])
+    return dict(model=model, phase=phase, seed=-1 if seed is None else seed, corner=corner is not None,  # -1: corner
+                min_altitude=float(flight.states[:, 2].min()), completed=bool(m.completed),
+                rms=float(m.rms_tracking_error))
+
+
+def _chunk(plan, tasks) -> list[dict]:
+    return [_fly(plan, t) for t in tasks]
+
+
+def _tasks(seeds: int, phases, cost_seeds: int) -> list[tuple]:
+    tasks = [(model, p, s, None) for p in phases for model in MODELS for s in range(seeds)]
+    for p in phases:
+        pushes = len(PushModel(first_step=p).push_steps(250))
+        tasks += [("unknown instants", p, None, (n, c)) for n in range(pushes) for c in CORNERS]
+    tasks += [(model, 0, s, None) for model in MODELS for s in range(seeds, seeds + cost_seeds)]
+    return tasks
+
+
+def _summary(runs: list[dict], phases) -> list[dict]:
+    rows = []
+    for model, p in itertools.product(MODELS, phases):
+        group = [r for r in runs if r["model"] == model and r["phase"] == p]
+        if not group:
+            continue
+        random = [r for r in group if not r["corner"]]
+        low = min(r["min_altitude"] for r in group)
+        rows.append(dict(model=model, phase=p, runs=len(random), corner_runs=len(group) - len(random),
+                         min_mm=1e3 * low, below=sum(r["min_altitude"] < -1e-6 for r in group),
+                         completed_pct=100 * float(np.mean([r["completed"] for r in group])),
+                         mean_rms=float(np.mean([r["rms"] for r in random])) if random else float("nan")))
+    return rows
+
+
+def main(argv=None) -> dict:
+    args, out = bc.command_line(__doc__, argv, "bench_push_phases", "smoke run: 2 phases, 1 seed",
+                                ("--seeds", {"type": int, "default": None, "help": "per phase (default 20)"}),
+                                ("--cost-seeds", {"type": int, "default": None, "help": "phase 0 (default 200)"}))
+    seeds, cost_seeds = args.seeds or (1 if args.quick else 20), args.cost_seeds or (1 if args.quick else 200)
+    phases = (0, 12) if args.quick else tuple(range(25))
+    plan, info, t0 = solve_looping(min_altitude=0.0), bc.machine_info(), time.perf_counter()
+    tasks = _tasks(seeds, phases, cost_seeds)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        runs = map_chunks(partial(_chunk, plan), tasks, executor=pool, chunk_size=20)
+    cost = {m: float(np.mean([r["rms"] for r in runs if r["model"] == m and r["phase"] == 0 and not r["corner"]]))
+            for m in MODELS}
+    bc.write_csv(out / "push_phases.csv", runs)
+    rows = _summary(runs, phases)
+    md = ["# The robust Bonus at every phase of the push period", "", __doc__.split("\n\n", 2)[2].replace(
+        "``seeds``", str(seeds)).replace("``cost_seeds``", str(cost_seeds + seeds)).replace("``", "`").replace(
+        "\n", " ").strip(), "", TABLE.markdown(rows), "",
+          "Price of not knowing the instants, phase 0 (the course's), "
+          f"{cost_seeds + seeds} seeds: mean RMS tracking error {cost['course schedule']:.4f} m (course schedule) "
+          f"against {cost['unknown instants']:.4f} m (unknown instants), "
+          f"+{100 * (cost['unknown instants'] / cost['course schedule'] - 1):.1f} %.", "",
+          "## Machine", "", bc.machine_markdown(info), "", f"Wall time: {time.perf_counter() - t0:.0f} s.", ""]
+    (out / "push_phases.md").write_text("\n".join(md))
+    print((out / "push_phases.md").read_text())
+    return {"rows": rows, "cost": cost, "output_dir": out}
+
+
+if __name__ == "__main__":
+    main()
