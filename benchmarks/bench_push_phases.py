@@ -26,6 +26,7 @@ from quadrotor_lib.course.disturbance import PushModel
 from quadrotor_lib.course.looping import solve_looping
 from quadrotor_lib.course.metrics import loop_metrics
 from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.robustness import ForcedPushRng
 from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine.parallel import map_chunks
 
@@ -40,24 +41,11 @@ TABLE = bc.Table([
 ])
 
 
-class _Corner:
-    """Draws as ``numpy.random.default_rng(0)``, except that push ``index`` is ``corner`` times the bound."""
-
-    def __init__(self, index: int, corner) -> None:
-        self.rng, self.index, self.corner, self.draws = np.random.default_rng(0), index, np.asarray(corner), 0
-
-    def uniform(self, low, high):
-        w = self.rng.uniform(low, high)
-        w = self.corner * np.asarray(high, dtype=float) if self.draws == self.index else w
-        self.draws += 1
-        return w
-
-
 def _fly(plan, task) -> dict:
     """One run: ``task`` is (model name, phase, seed or None, (push index, corner) or None)."""
     model, phase, seed, corner = task
     mpc = MPCController(plan, min_altitude=0.0, pushes=MODELS[model])
-    rng = None if corner is None else _Corner(*corner)
+    rng = None if corner is None else ForcedPushRng(0, *corner)  # the pushes of seed 0, one at a corner
     flight = fly(np.zeros(6), mpc, 250, pushes=PushModel(first_step=phase), seed=0 if seed is None else seed, rng=rng)
     m = loop_metrics(flight.states, mpc.reference_states[:251])
     return dict(model=model, phase=phase, seed=-1 if seed is None else seed, corner=corner is not None,  # -1: corner

@@ -137,16 +137,17 @@ def mpc_rows(seeds: int, progress=print) -> list[dict]:
         progress(f"{plan_name}: {len(variants)} MPC variants, {seeds} seeds")
         base = {s: _flight(plan, floor, s, None)[0] for s in range(seeds)}
         for label, options, flags in variants:
-            times, kkt, backend, du = [], [], [], 0.0
+            times, kkt, backend_steps, steps, du = [], [], 0, 0, 0.0
             for s in range(seeds):
                 flight, stats = _flight(plan, floor, s, options, **flags)
                 times += stats.solve_time
                 kkt += stats.kkt_solves
-                backend += [n > 0 for n in stats.backend_solves]
+                summary = stats.summary()
+                backend_steps, steps = backend_steps + summary["backend_steps"], steps + summary["steps"]
                 du = max(du, float(np.abs(flight.controls - base[s].controls).max()))
             rows.append(dict(plan=plan_name, variant=label, median_ms=1e3 * float(np.median(times)),
                              p99_ms=1e3 * float(np.percentile(times, 99)), kkt=float(np.mean(kkt)),
-                             backend_pct=100 * float(np.mean(backend)), max_du=du))
+                             backend_pct=100 * backend_steps / steps, max_du=du))
     return rows
 
 

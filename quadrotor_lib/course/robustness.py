@@ -31,7 +31,7 @@ from .simulator import Flight, WrappedAngle, fly
 
 FAULT_SEED_OFFSET = 10_000  # the fault stream of run ``seed`` is seeded FAULT_SEED_OFFSET + seed
 
-__all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
+__all__ = ["ForcedPushRng", "RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ class RunSpec:
     qp_failure_rate: float = 0.0
 
 
-class _ForcedPushRng:
+class ForcedPushRng:
     """Draws as ``numpy.random.default_rng(seed)`` does, except that draw ``index`` is ``scale * high``."""
 
     def __init__(self, seed: int, index: int, scale: Sequence[float]) -> None:
@@ -147,7 +147,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     steps = int(round(spec.duration / p.dt))
     pushes = PushModel.course(p, spec.push_scale) if spec.disturbance else None
     law = WrappedAngle(controller) if spec.wrapped else controller
-    rng = _ForcedPushRng(spec.seed, *spec.forced_push) if spec.forced_push is not None else None
+    rng = ForcedPushRng(spec.seed, *spec.forced_push) if spec.forced_push is not None else None
     faults = None
     if spec.qp_failure_rate > 0:
         with random_qp_failures(spec.qp_failure_rate, seed=FAULT_SEED_OFFSET + spec.seed) as counter:

@@ -11,7 +11,7 @@ from ..course.metrics import CLOSURE_TOL, ROTATION_TOL, loop_metrics
 from ..course.mpc import MPCController
 from ..course.mpc_settings import RecoveryMode
 from ..course.robustness import summarize
-from ..course.simulator import Flight, push_steps
+from ..course.simulator import Flight
 from ..viz import format_bound, write_macros
 
 __all__ = ["part2_outputs"]
@@ -58,7 +58,7 @@ def _setting_macros(mpc: MPCController, flight: Flight, *, pushes, unlifted: Fli
         "MpcHorizonSeconds": f"{mpc.horizon * params.dt:g}", "MpcQ": ", ".join(f"{q:g}" for q in mpc.weights.q),
         "MpcR": f"{mpc.weights.r[0]:g}", "RotationTol": f"{ROTATION_TOL:g}", "ClosureTol": f"{CLOSURE_TOL:g}",
         "PushBound": f"{pushes.bound_array[0]:g}",
-        "PushPeriod": int(push_steps(steps, params)[1] - push_steps(steps, params)[0]),
+        "PushPeriod": pushes.period,
         "PartTwoSimSeconds": f"{steps * params.dt:g}", "PartTwoUnliftedTurns": f"{mu.rotation / (2 * np.pi):.1f}",
         "PartTwoUnliftedMinAlt": f"{mu.min_altitude:.2f}", "PartTwoMaxUsed": f"{flight.controls.max():.2f}",
     }
