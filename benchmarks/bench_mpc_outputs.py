@@ -8,6 +8,7 @@ import bench_common as bc
 import numpy as np
 
 from quadrotor_lib.course.model import QuadrotorParams
+from quadrotor_lib.course.mpc_settings import MPC_ACTIVE_SET_ITERATIONS
 from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS
 from quadrotor_lib.engine.solver.qp.active_set import DEFAULT_ITERATIONS
 
@@ -105,7 +106,9 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "*Active set, IPM, Clarabel* (the library's default): each QP is first solved by primal-dual active-set "
         "iterations on the KKT system (Riccati recursion) from the shifted working set "
         "(`quadrotor_lib.engine.solver.qp.active_set`); when its active set does not settle within "
-        f"`make_qp_solver(\"default\")`'s `active_set_iterations` = {DEFAULT_ITERATIONS} iterations, by the "
+        f"`MPC_ACTIVE_SET_ITERATIONS` = {MPC_ACTIVE_SET_ITERATIONS} iterations (the SQP's default "
+        f"`make_qp_solver(\"default\")` has {DEFAULT_ITERATIONS}: after a push the shifted set is far from the "
+        "new one), by the "
         "interior-point method on the same recursion (`quadrotor_lib.engine.solver.qp.interior_point`), and by "
         "Clarabel (through qpsolvers) only when that fails too; *steps calling the backend* counts the steps where "
         "that "
@@ -217,6 +220,7 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
         macros[f"{prefix}BackendStepPct"] = f"{100 * by[key]['backend_step_share']:.0f}"
         macros[f"{prefix}MeanKktSolves"] = bc.macro_value(by[key]["mean_kkt_solves"], 2)
     macros["ActiveSetIterations"] = str(DEFAULT_ITERATIONS)
+    macros["MpcActiveSetIterations"] = str(MPC_ACTIVE_SET_ITERATIONS)
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)

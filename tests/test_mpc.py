@@ -16,6 +16,7 @@ from quadrotor_lib.course.looping import solve_looping
 from quadrotor_lib.course.metrics import loop_metrics
 from quadrotor_lib.course.model import QuadrotorParams, hover_thrust, next_state
 from quadrotor_lib.course.mpc import MPCController, MPCStats, MPCWeights, RecoveryMode
+from quadrotor_lib.course.mpc_settings import MPC_ACTIVE_SET_ITERATIONS
 from quadrotor_lib.course.robustness import RunSpec, run_one
 from quadrotor_lib.course.simulator import WrappedAngle, fly, simulate
 from quadrotor_lib.course.tightening import altitude_backoff, altitude_guard, recovery_headroom, recovery_thrust
@@ -148,6 +149,16 @@ def test_robust_min_altitude_disturbed(bonus_plan, seed):
     assert ctrl.stats.failures == 0
     assert all(np.isfinite(ctrl.stats.max_slack))
     assert max(ctrl.stats.qp_rows) > 0  # the altitude rows enter the QPs
+
+
+def test_bonus_steps_after_a_push_settle_in_the_active_set(bonus_plan):
+    # the step after a push is the Bonus's longest: its QP settles in the active set within the MPC's budget
+    # (with the engine's 8 solves it went on to the interior-point method and its polish, about 25 solves)
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
+    run(ctrl, disturbance=True, seed=11)
+    kkt = np.array(ctrl.stats.kkt_solves)
+    assert np.percentile(kkt, 99) <= MPC_ACTIVE_SET_ITERATIONS, np.sort(kkt)[-5:]
+    assert sum(ctrl.stats.backend_solves) == 0
 
 
 # --------------------------------------------------------------------------- fault injection

@@ -9,13 +9,17 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from ..engine.checks import check_positive_int, check_real, check_vector
-from ..engine.solver import SQPOptions
+from ..engine.solver import SQPOptions, make_qp_solver
 from .disturbance import PushModel
 from .model import NU, NX, PX, PY, THETA, QuadrotorParams, check_params, dynamics_jacobians, hover_thrust
 
-__all__ = ["SQP_TIME_BUDGET", "MPCSettings", "MPCWeights", "RecoveryMode"]
+__all__ = ["MPC_ACTIVE_SET_ITERATIONS", "SQP_TIME_BUDGET", "MPCSettings", "MPCWeights", "RecoveryMode"]
 
 SQP_TIME_BUDGET = 0.008  # s per control step in mode="sqp" (benchmarks/bench_mpc.py measures what it gives)
+#: KKT solves the active-set method gets before the interior-point method takes a step's QP (the engine's
+#: default is 8): after a push the shifted working set is far from the new one, and the active set settles it
+#: in fewer solves than the interior-point method plus its polish take.
+MPC_ACTIVE_SET_ITERATIONS = 20
 #: Decimal digits kept of the LQR terminal weight, relative to its largest entry: LAPACK's last bits depend on
 #: the BLAS kernels the CPU selects (they differ by about 5e-15 of the largest entry) and a closed loop follows
 #: them; quantized, every CPU flies the same controller.
@@ -143,7 +147,8 @@ class MPCSettings:
         L1 weight :math:`\\rho` of the soft altitude bound (it outbids the tracking cost of the
         rotation error at the loop exit).
     sqp_options : SQPOptions or None
-        SQP settings, the QP method among them (default: Gauss-Newton Hessian, the default QP method; in
+        SQP settings, the QP method among them (default: Gauss-Newton Hessian, the default QP method with
+        ``MPC_ACTIVE_SET_ITERATIONS`` active-set solves; in
         ``"sqp"`` mode at most 20 iterations within the time budget); ``"rti"`` forces one iteration, full
         steps, no budget, no final KKT measures.
     lift_angle : bool
@@ -182,7 +187,9 @@ class MPCSettings:
 
     def solver_options(self) -> SQPOptions:
         """The SQP settings of a step in this mode (class docstring)."""
-        base = self.sqp_options or SQPOptions(hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET)
+        base = self.sqp_options or SQPOptions(
+            hessian="gauss-newton", max_iterations=20, max_time=SQP_TIME_BUDGET,
+            qp_solver=make_qp_solver("default", active_set_iterations=MPC_ACTIVE_SET_ITERATIONS))
         # RTI: one QP and no time budget, so a run does not depend on the machine's load
         rti = replace(base, max_iterations=1, line_search=False, max_time=None, final_kkt_measures=False)
         return rti if self.mode == "rti" else base
