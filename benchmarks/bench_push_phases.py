@@ -22,11 +22,10 @@ from functools import partial
 import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 
-from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.disturbance import ForcedPushRng, PushModel
 from quadrotor_lib.course.looping import solve_looping
 from quadrotor_lib.course.metrics import loop_metrics
 from quadrotor_lib.course.mpc import MPCController
-from quadrotor_lib.course.robustness import ForcedPushRng
 from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine.parallel import map_chunks
 

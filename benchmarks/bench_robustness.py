@@ -23,6 +23,10 @@ Run from the repository root::
 5. The Bonus altitude guarantee: seeds 0..4999 (``--guarantee-seeds``; the first ones are the
    main study's runs), and every corner of the push box at every push instant of the flight,
    one at a time on top of the random pushes of seeds 0..2 (``--corner-seeds``).
+6. The push model: the Bonus controller that uses the course's push schedule (``PushModel.course()``)
+   beside the default one, which does not know the instants (``PushModel.course(known_instants=False)``):
+   on the main study's seeds, under the corner pushes and with QP faults; and both under pushes after
+   steps 6, 12 and 18 mod 25 (``SHIFTED_PHASES``) instead of the course's 0, on ``--sweep-seeds`` seeds.
 
 Everything runs on a local process pool (2 workers) through ``concurrent.futures``; pass a
 Dask client's executor to :func:`quadrotor_lib.course.robustness.run_study` for a cluster.
@@ -45,6 +49,7 @@ from bench_robustness_outputs import (
     backoff_label,
     plan_lowest,
     replot,
+    shifted_label,
     write_outputs,
 )
 
@@ -58,6 +63,8 @@ PUSH_SCALES = (1.0, 1.5, 2.0, 2.5)
 BACKOFF_SCALES = (0.5, 0.75, 0.9, 1.0)  # the back-off derived for these shares of the push bound
 MARGIN_FIRST_SEED = 5000  # the margin studies' seeds: after those of the guarantee study
 HORIZONS = (10, 25, 50, 100)
+SHIFTED_PHASES = (6, 12, 18)  # pushes after these steps mod 25 instead of the course's 0
+PUSH_MODELS = {"unknown instants": PushModel.course(known_instants=False), "course schedule": PushModel.course()}
 FAULT_RATE = 0.1
 
 
@@ -153,9 +160,30 @@ def _bonus_studies(pool, bonus, n: dict, main_bonus: list, out: _Collect) -> Non
     print(f"bonus margins, {n['sweep']} seeds ...", flush=True)
     margin_specs = [RunSpec(s) for s in range(MARGIN_FIRST_SEED, MARGIN_FIRST_SEED + n["sweep"])]
     margins = [("bonus nominal bound (no back-off)", PushModel(bound=(0, 0, 0)))]
-    margins += [(backoff_label(a), PushModel.course().scaled(a)) for a in BACKOFF_SCALES]
+    margins += [(backoff_label(a), PushModel.course(known_instants=False).scaled(a)) for a in BACKOFF_SCALES]
     for label, pushes in margins:
         out.add(label, run_study(bonus, margin_specs, executor=pool, min_altitude=0.0, pushes=pushes))
+
+
+def _push_model_studies(pool, bonus, n: dict, out: _Collect) -> None:
+    """The Bonus with the course-schedule push model on the default's studies, and both models under pushes
+    at shifted instants."""
+    print(f"bonus push models: {n['bonus']} seeds, corners, faults, phases {SHIFTED_PHASES} ...", flush=True)
+    schedule = {"min_altitude": 0.0, "pushes": PUSH_MODELS["course schedule"]}
+    pushes_per_run = len(PushModel.course().push_steps(250))
+    corners = [RunSpec(s, forced_push=(k, c)) for s in range(n["corner"]) for k in range(pushes_per_run)
+               for c in itertools.product((-1.0, 1.0), repeat=3)]
+    out.add("bonus, course-schedule model", run_study(bonus, [RunSpec(s) for s in range(n["bonus"])],
+                                                      executor=pool, **schedule))
+    out.add("bonus corner pushes, course-schedule model", run_study(bonus, corners, executor=pool, **schedule))
+    out.add(f"bonus with {FAULT_RATE:.0%} QP failures, course-schedule model",
+            run_study(bonus, [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n["fault"])], executor=pool,
+                      **schedule), study="bonus faults, course-schedule model")
+    for phase in SHIFTED_PHASES:
+        specs = [RunSpec(s, push_phase=phase) for s in range(n["sweep"])]
+        for model, pushes in PUSH_MODELS.items():
+            out.add(shifted_label(phase, model), run_study(bonus, specs, executor=pool, min_altitude=0.0,
+                                                           pushes=pushes))
 
 
 def _part2_sweeps(pool, part2, n_sweep: int, main_part2: list, out: _Collect) -> list:
@@ -219,6 +247,7 @@ def main(argv=None) -> dict:
     with ProcessPoolExecutor(max_workers=args.processes) as pool:
         main_records, walls = _main_studies(pool, arrays, kwargs, n, out)
         _bonus_studies(pool, arrays["bonus"], n, main_records["bonus"], out)
+        _push_model_studies(pool, arrays["bonus"], n, out)
         sweep_rows = _part2_sweeps(pool, arrays["part2"], n["sweep"], main_records["part2"], out)
         _fault_studies(pool, arrays, kwargs, n["fault"], out)
     write_outputs(out_dir, StudyResults(out.rows, sweep_rows, out.per_run, info, walls, (n["main"], n["bonus"]),

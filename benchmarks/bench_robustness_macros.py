@@ -6,7 +6,7 @@ import numpy as np
 
 from quadrotor_lib.viz import format_bound, format_fixed
 
-__all__ = ["ALTITUDE_FLOOR", "FLOOR_SCALES", "backoff_label", "study_macros"]
+__all__ = ["ALTITUDE_FLOOR", "FLOOR_SCALES", "backoff_label", "shifted_label", "study_macros"]
 
 # An altitude floor for the Part-2 MPC (the Bonus's tightened soft bound, ``min_altitude``) below
 # the plan's own dip: what it does to the excursions the controller could avoid.
@@ -20,6 +20,10 @@ def _floor_label(scale: float) -> str:
 
 def backoff_label(share: float) -> str:
     return f"bonus back-off for {share:g} of the push bound"
+
+
+def shifted_label(phase: int, model: str) -> str:
+    return f"bonus, pushes after steps {phase} mod 25, {model} model"
 
 
 def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: list[dict], n_sweep: int,
@@ -87,6 +91,7 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyCourseMedianDeepest": f"{course['median_deepest_m']:.3f}",
     }
     macros.update(_floor_macros(by, scale_rows, per_run, n_sweep))
+    macros.update(_push_model_macros(by))
     words = {10: "Ten", 25: "TwentyFive", 50: "Fifty", 100: "Hundred"}
     for r in sweep_rows:  # the horizon sweep at the course pushes
         if r["push_scale"] == 1.0 and int(r["horizon"]) in words:
@@ -129,4 +134,31 @@ def _floor_macros(by: dict, scale_rows: dict, per_run: list[dict], n_sweep: int)
             f"StudyNoFloor{word}Settled": f"{base['settled_pct']:.1f}",
             f"StudyNoFloor{word}Rms": f"{base['mean_rms_tracking_m']:.3f}",
         })
+    return macros
+
+
+def _push_model_macros(by: dict) -> dict[str, str]:
+    """The default (unknown-instant) Bonus against the course-schedule one: cost, guarantee, shifted pushes."""
+    schedule, default = by["bonus, course-schedule model"], by["bonus"]
+    macros = {
+        "StudyScheduleRms": f"{schedule['mean_rms_tracking_m']:.4f}",
+        "StudyUnknownCostPct": f"{100 * (default['mean_rms_tracking_m'] / schedule['mean_rms_tracking_m'] - 1):.1f}",
+        "StudyScheduleMinAltitude": format_fixed(1e3 * schedule["min_altitude_m"], 1e-3),
+        "StudyScheduleCompletion": f"{schedule['completed_pct']:.1f}",
+        "StudyScheduleCornerMinAltitude": format_fixed(
+            1e3 * by["bonus corner pushes, course-schedule model"]["min_altitude_m"], 1e-3),
+        "StudyScheduleFaultMinAltitude": format_fixed(
+            1e3 * by["bonus with 10% QP failures, course-schedule model"]["min_altitude_m"], 1e-3),
+        "StudyBonusBackendPerMille": f"{default['backend_steps_per_mille']:.2f}",
+        "StudyBonusPninetyNineMs": f"{default['p99_solve_ms']:.2f}",
+        "StudyPninetyNineMs": f"{by['part2']['p99_solve_ms']:.2f}",
+        "StudyBonusMaxStepMs": f"{default['max_solve_ms']:.1f}",
+        "StudyMaxStepMs": f"{by['part2']['max_solve_ms']:.1f}",
+    }
+    shifted = [k for k in by if k.startswith("bonus, pushes after steps")]
+    for model, word in (("course schedule", "Schedule"), ("unknown instants", "Unknown")):
+        rows = [by[k] for k in shifted if k.endswith(f"{model} model")]
+        macros[f"StudyShifted{word}MinAltitude"] = format_fixed(1e3 * min(r["min_altitude_m"] for r in rows), 1e-3)
+        macros[f"StudyShifted{word}Completion"] = f"{min(r['completed_pct'] for r in rows):.1f}"
+    macros["StudyShiftedRuns"] = str(int(float(by[shifted[0]]["runs"]))) if shifted else "0"
     return macros

@@ -9,7 +9,14 @@ from pathlib import Path
 
 import bench_common as bc
 import numpy as np
-from bench_robustness_macros import ALTITUDE_FLOOR, FLOOR_SCALES, _floor_label, backoff_label, study_macros  # noqa: F401
+from bench_robustness_macros import (  # noqa: F401
+    ALTITUDE_FLOOR,
+    FLOOR_SCALES,
+    _floor_label,
+    backoff_label,
+    shifted_label,
+    study_macros,
+)
 from bench_robustness_plots import plot_bonus_altitude, plot_excursions, plot_sweep, push_only_bound
 
 from quadrotor_lib.course.looping import solve_looping

@@ -71,9 +71,15 @@ viz.save_and_show(fig, "bonus_paths", FIG)
 # that recovery from every knot near the ground under every corner of the push box. In hover a push costs
 # $b = \Delta t\,\bar w = 4$ cm; where the plan leaves the loop near the ground the ramp is longer. Below also
 # the nominal bound ($\bar w = 0$), which dips below the ground, and the back-off for half the push bound.
+#
+# The controller does not assume *when* the pushes come: at most one per second, at instants it does not know
+# (`PushModel.course(known_instants=False)`, the default), so the ramp starts at knot 2 at every step.
+# `pushes=ql.PushModel.course(params)` would tighten only the knots the course's schedule can hit: it tracks
+# the plan a little more closely when the pushes do come on the course's schedule, and goes below the ground
+# when they come at another phase (`benchmarks/bench_push_phases.py`; the report quantifies both).
 
 # %%
-mpc = ql.MPCController(bounded, params, min_altitude=0.0)   # pushes default to the course's PushModel
+mpc = ql.MPCController(bounded, params, min_altitude=0.0)   # pushes: the course's bound, instants unknown
 print("push model:", mpc.pushes)
 h = mpc.headroom
 print(f"headroom a_r(0) = {h.acceleration[0]:.2f} m/s^2, lowest {h.acceleration.min():.2f} m/s^2 "
@@ -95,11 +101,11 @@ print(f"with pushes (seed {SEED}): completed {mb.completed}, "
       f"thrusts in [{pushed.controls.min():.2f}, {pushed.controls.max():.2f}] N")
 
 # %% [markdown]
-# Near the ground the MPC flies about one back-off above the plan (the first push comes right after step 0):
+# Near the ground the MPC flies about one back-off above the plan (a push may come at any step):
 
 # %% tags=["nbval-ignore-output"]
 nominal = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel(bound=(0.0, 0.0, 0.0)))
-half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel.course(params).scaled(0.5))
+half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=mpc.pushes.scaled(0.5))
 runs = {"robust back-off": mpc, "back-off for half the pushes": half, "nominal bound (b = 0)": nominal}
 flights = {k: ql.fly(np.zeros(6), c, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
            for k, c in runs.items()}

@@ -458,7 +458,7 @@ def test_backoff_for_larger_pushes_includes_the_recovery():
 
 
 def test_altitude_bound_follows_the_push_schedule(bonus_plan):
-    ctrl = MPCController(bonus_plan, min_altitude=0.0)
+    ctrl = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course())
     b = ctrl.backoff
     assert b[1] == pytest.approx(0.04) and np.all(np.diff(b) >= 0)  # dt * w, then the recovery ramp
     # at step 0 the push after step 0 hits knot 1: knots 2.. are tightened, b(k - 1)
@@ -475,7 +475,7 @@ def test_altitude_bound_follows_the_push_schedule(bonus_plan):
     # unknown schedule: every knot that a push can reach
     anytime = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel(period=None))
     np.testing.assert_allclose(anytime.altitude_bound(7)[2:], anytime.backoff[1:50])
-    short = MPCController(bonus_plan, min_altitude=0.0, constraint_horizon=10)
+    short = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course(), constraint_horizon=10)
     assert np.all(np.isneginf(short.altitude_bound(0)[11:]))
 
 
@@ -484,7 +484,8 @@ def test_unknown_push_instants_tighten_from_the_first_knot_at_every_step(bonus_p
     knot 2 (the first a push can move) at every step, the same back-off as the schedule's (the recovery is
     the same), and the fallback's guard expects the push at every step."""
     unknown = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course(known_instants=False))
-    known = MPCController(bonus_plan, min_altitude=0.0)
+    known = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course())
+    assert MPCController(bonus_plan, min_altitude=0.0).pushes == unknown.pushes  # the default
     np.testing.assert_array_equal(unknown.backoff, known.backoff)
     for i in (0, 5, 12, 24, 130):
         np.testing.assert_allclose(unknown.altitude_bound(i)[2:], unknown.backoff[1:50])
@@ -500,7 +501,7 @@ def test_pushes_off_the_schedule_keep_the_ground_only_with_unknown_instants(bonu
     completes the loop."""
     shifted, lows = PushModel(first_step=12), []
     for seed in range(4):
-        schedule = MPCController(bonus_plan, min_altitude=0.0)
+        schedule = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course())
         lows.append(fly(np.zeros(6), schedule, STEPS, pushes=shifted, seed=seed).states[:, 2].min())
         unknown = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel(first_step=12, known_instants=False))
         flight = fly(np.zeros(6), unknown, STEPS, pushes=shifted, seed=seed)

@@ -19,6 +19,7 @@ in any window of ``period`` steps), not when they come: :meth:`PushModel.may_pus
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ import numpy as np
 from ..engine.checks import check_nonnegative_int, check_positive_int, check_real, check_vector
 from .model import QuadrotorParams, check_params
 
-__all__ = ["PushModel", "PUSHED_STATES"]
+__all__ = ["ForcedPushRng", "PushModel", "PUSHED_STATES"]
 
 PUSHED_STATES = (1, 3, 5)  # v_x, v_y, omega
 
@@ -115,3 +116,17 @@ class PushModel:
         """One push :math:`w \\sim \\mathcal U([-\\bar w, \\bar w])`, shape (3,)."""
         b = self.bound_array
         return rng.uniform(-b, b)
+
+
+class ForcedPushRng:
+    """Draws as ``numpy.random.default_rng(seed)`` does, except that draw ``index`` is ``scale * high``."""
+
+    def __init__(self, seed: int, index: int, scale: Sequence[float]) -> None:
+        self.rng, self.index, self.scale, self.draws = np.random.default_rng(seed), int(index), np.asarray(scale), 0
+
+    def uniform(self, low, high):
+        w = self.rng.uniform(low, high)
+        if self.draws == self.index:
+            w = self.scale * np.asarray(high, dtype=float)
+        self.draws += 1
+        return w

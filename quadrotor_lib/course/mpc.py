@@ -25,7 +25,10 @@ reference attitude (never a full extra circle, e.g. at hover past the plan's end
 **Robust altitude bound** (``min_altitude``): :math:`p_{y,k} \ge y_{\min} + b_k` on the
 predicted knots, the back-off :math:`b_k` derived from the push bound (on :math:`v_y` and
 :math:`\omega`), :math:`\Delta t` and the thrust and attitude headroom of the plan near the
-ground (:mod:`~quadrotor_lib.course.tightening` gives the derivation and what it guarantees).
+ground (:mod:`~quadrotor_lib.course.tightening` gives the derivation and what it guarantees). By default
+the controller assumes the course's push bound, at most one push per second, at instants it does not know
+(``PushModel.course(known_instants=False)``); ``pushes=PushModel.course()`` tightens only the knots the
+course's schedule can hit.
 The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers of the hard
 problem), so the QP is feasible after any push. A push bound of zero gives the nominal soft
 bound.
@@ -104,7 +107,7 @@ class MPCController:
         self.settings, self.params = s, p
         self.horizon, self.mode, self.min_altitude, self.lift = s.horizon, s.mode, s.min_altitude, s.lift_angle
         self.constraint_horizon = min(s.horizon if s.constraint_horizon is None else s.constraint_horizon, s.horizon)
-        self.pushes = s.pushes if s.pushes is not None else PushModel.course(p)
+        self.pushes = s.pushes if s.pushes is not None else PushModel.course(p, known_instants=False)
         self.weights, self.recovery_mode = s.weights, s.recovery_mode
         planned = Plan.of(plan, p)
         if planned.dt != p.dt:

@@ -135,8 +135,9 @@ class MPCSettings:
     min_altitude : float or None
         Lower bound :math:`y_{\\min}` on :math:`p_y`, soft and tightened against ``pushes``.
     pushes : PushModel or None
-        The disturbance the altitude bound is made robust to (default: the course's);
-        ``PushModel(bound=(0, 0, 0))`` gives the nominal bound.
+        The disturbance the altitude bound is made robust to (default: the course's bound, at most one push
+        per second at instants the controller does not know, ``PushModel.course(known_instants=False)``;
+        ``PushModel.course()`` uses the course's schedule); ``PushModel(bound=(0, 0, 0))`` gives the nominal bound.
     constraint_horizon : int or None
         The altitude bound holds on knots :math:`1..N_c` only (None: all :math:`N`).
     weights : MPCWeights

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
@@ -22,7 +22,7 @@ from ..engine.checks import check_positive_int, check_real
 from ..engine.parallel import map_chunks
 from ..engine.solver import SQPResult
 from ..engine.solver.qp import random_qp_failures
-from .disturbance import PushModel
+from .disturbance import ForcedPushRng, PushModel
 from .metrics import CLOSURE_TOL, LoopMetrics, PushExcursion, loop_metrics, push_excursion
 from .model import NX
 from .mpc import MPCController
@@ -31,7 +31,7 @@ from .simulator import Flight, WrappedAngle, fly
 
 FAULT_SEED_OFFSET = 10_000  # the fault stream of run ``seed`` is seeded FAULT_SEED_OFFSET + seed
 
-__all__ = ["ForcedPushRng", "RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
+__all__ = ["RunSpec", "RunRecord", "run_one", "run_study", "robustness_study", "sweep", "summarize"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,8 @@ class RunSpec:
         ``(n, c)``: the ``n``-th push of the run (0 = the first) is ``c`` times the push bound
         instead of a random draw (e.g. a corner of the push box, ``c`` in {-1, 1}³); the other
         pushes are those of ``seed``.
+    push_phase : int
+        Step after which the first push comes (then one every second; 0: the course's schedule).
     qp_failure_rate : float
         Share of the QP solves that fail (:func:`~quadrotor_lib.engine.solver.qp.faults.random_qp_failures`,
         seeded ``FAULT_SEED_OFFSET + seed``); 0: none.
@@ -68,27 +70,15 @@ class RunSpec:
     duration: float = 10.0
     disturbance: bool = True
     forced_push: tuple[int, tuple[float, float, float]] | None = None
+    push_phase: int = 0
     qp_failure_rate: float = 0.0
-
-
-class ForcedPushRng:
-    """Draws as ``numpy.random.default_rng(seed)`` does, except that draw ``index`` is ``scale * high``."""
-
-    def __init__(self, seed: int, index: int, scale: Sequence[float]) -> None:
-        self.rng, self.index, self.scale, self.draws = np.random.default_rng(seed), int(index), np.asarray(scale), 0
-
-    def uniform(self, low, high):
-        w = self.rng.uniform(low, high)
-        if self.draws == self.index:
-            w = self.scale * np.asarray(high, dtype=float)
-        self.draws += 1
-        return w
 
 
 # the flat record (CSV columns, in order): name -> (part, field of that part)
 _FLAT = (
     ("seed", "spec", "seed"), ("push_scale", "spec", "push_scale"), ("horizon", "spec", "horizon"),
-    ("wrapped", "spec", "wrapped"), ("completed", "loop", "completed"), ("settled", "loop", "settled"),
+    ("wrapped", "spec", "wrapped"), ("push_phase", "spec", "push_phase"), ("completed", "loop", "completed"),
+    ("settled", "loop", "settled"),
     ("rotation", "loop", "rotation"), ("final_attitude_error", "loop", "final_attitude_error"),
     ("closure_error", "loop", "closure_error"), ("final_position_error", "loop", "final_position_error"),
     ("deepest_below_start", "excursion", "deepest_below_start"), ("deepest_time", "excursion", "deepest_time"),
@@ -145,7 +135,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     p = controller.params
     controller.reset()
     steps = int(round(spec.duration / p.dt))
-    pushes = PushModel.course(p, spec.push_scale) if spec.disturbance else None
+    pushes = replace(PushModel.course(p, spec.push_scale), first_step=spec.push_phase) if spec.disturbance else None
     law = WrappedAngle(controller) if spec.wrapped else controller
     rng = ForcedPushRng(spec.seed, *spec.forced_push) if spec.forced_push is not None else None
     faults = None
@@ -162,7 +152,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     thrust = {"u_min": float(u.min()), "u_max": float(u.max()),
               "finite": bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u)))}
     spec = RunSpec(int(spec.seed), float(spec.push_scale), int(spec.horizon), bool(spec.wrapped), spec.duration,
-                   spec.disturbance, spec.forced_push, float(spec.qp_failure_rate))
+                   spec.disturbance, spec.forced_push, int(spec.push_phase), float(spec.qp_failure_rate))
     record = RunRecord(spec, m, e, s, thrust, faults)
     return record, flight
 
