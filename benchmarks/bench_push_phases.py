@@ -1,7 +1,7 @@
 """The robust Bonus under pushes at instants the controller does not know: every phase of the push period.
 
 ``python benchmarks/bench_push_phases.py [--quick] [--seeds N] [--output-dir DIR]`` -> ``push_phases.md``,
-``push_phases.csv``.
+``push_phases.csv``, ``push_phases_macros.tex`` (``--macros``: only the macros, from the CSV of ``--output-dir``).
 
 The course pushes come after steps 0, 25, 50, ...; here they come after steps p, p + 25, ... for every phase
 p = 0..24 (same push bound, one per second), flown by the Bonus MPC (`min_altitude=0.0`) with the course-schedule
@@ -14,6 +14,7 @@ where they are the course's (phase 0): the mean RMS tracking error of both model
 
 from __future__ import annotations
 
+import csv
 import itertools
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -80,10 +81,36 @@ def _summary(runs: list[dict], phases) -> list[dict]:
     return rows
 
 
+def phase_macros(runs: list[dict]) -> dict[str, str]:
+    """The report's macros: per model the phases where a run went below the ground, the lowest run, and the worst
+    unknown-instant run (phase, lowest altitude); the run counts."""
+    macros = {}
+    for model, word in (("course schedule", "Schedule"), ("unknown instants", "Unknown")):
+        group = [r for r in runs if r["model"] == model]
+        low = sorted({int(r["phase"]) for r in group if float(r["min_altitude"]) < -1e-6})
+        worst = min(group, key=lambda r: float(r["min_altitude"]))
+        phases = sorted({int(r["phase"]) for r in group})
+        macros |= {f"Phases{word}Failing": str(len(low)), f"Phases{word}Count": str(len(phases)),
+                   f"Phases{word}FailingFirst": str(low[0]) if low else "--",
+                   f"Phases{word}FailingLast": str(low[-1]) if low else "--",
+                   f"Phases{word}WorstMm": f"{1e3 * float(worst['min_altitude']):.1f}",
+                   f"Phases{word}WorstPhase": str(int(worst["phase"]))}
+    per_phase = [r for r in runs if r["model"] == "course schedule" and int(r["phase"]) == 12]
+    corners = [r for r in runs if str(r["corner"]) == "True" and int(r["phase"]) == 0]
+    macros |= {"PhasesSeeds": str(len(per_phase)), "PhasesCornerRuns": str(len(corners))}
+    return macros
+
+
 def main(argv=None) -> dict:
     args, out = bc.command_line(__doc__, argv, "bench_push_phases", "smoke run: 2 phases, 1 seed",
                                 ("--seeds", {"type": int, "default": None, "help": "per phase (default 20)"}),
-                                ("--cost-seeds", {"type": int, "default": None, "help": "phase 0 (default 200)"}))
+                                ("--cost-seeds", {"type": int, "default": None, "help": "phase 0 (default 200)"}),
+                                ("--macros", {"action": "store_true", "help": "only the macros, from the CSV"}))
+    if args.macros:
+        with open(out / "push_phases.csv", newline="") as f:
+            runs = list(csv.DictReader(f))
+        bc.write_macros(out / "push_phases_macros.tex", phase_macros(runs), "benchmarks/bench_push_phases.py")
+        return {"output_dir": out}
     seeds, cost_seeds = args.seeds or (1 if args.quick else 20), args.cost_seeds or (1 if args.quick else 200)
     phases = (0, 12) if args.quick else tuple(range(25))
     plan, info, t0 = solve_looping(min_altitude=0.0), bc.machine_info(), time.perf_counter()
@@ -93,6 +120,7 @@ def main(argv=None) -> dict:
     cost = {m: float(np.mean([r["rms"] for r in runs if r["model"] == m and r["phase"] == 0 and not r["corner"]]))
             for m in MODELS}
     bc.write_csv(out / "push_phases.csv", runs)
+    bc.write_macros(out / "push_phases_macros.tex", phase_macros(runs), "benchmarks/bench_push_phases.py")
     rows = _summary(runs, phases)
     md = ["# The robust Bonus at every phase of the push period", "", __doc__.split("\n\n", 2)[2].replace(
         "``seeds``", str(seeds)).replace("``cost_seeds``", str(cost_seeds + seeds)).replace("``", "`").replace(

@@ -12,8 +12,9 @@ Run from the repository root::
    :math:`\\theta` wrapped to :math:`[-\\pi, \\pi)` before it reaches the controller; the largest
    thrust difference between the two is recorded.
 2. The robust bound against the nominal one (zero push bound) and against the back-off derived
-   for 0.5, 0.75 and 0.9 times the push bound, Bonus, on ``--sweep-seeds`` seeds from 5000 on
-   (seeds no other study flies).
+   for 0.5, 0.75 and 0.9 times the push bound, and against a constant margin :math:`b(1) = \\Delta t\\,\\bar w`
+   on every knot (the ramp's first step only), Bonus, on ``--sweep-seeds`` seeds from 5000 on (seeds no other
+   study flies).
 3. Push scale 1.0, 1.5, 2.0, 2.5 and MPC horizon N = 10, 25, 50, 100 (Part 2), on seeds
    0..``--sweep-seeds``-1; for every run, the push before its lowest point, the altitude lost
    after it and the least any controller could lose (``robustness_excursions.*``): which part
@@ -26,7 +27,8 @@ Run from the repository root::
 6. The push model: the Bonus controller that uses the course's push schedule (``PushModel.course()``)
    beside the default one, which does not know the instants (``PushModel.course(known_instants=False)``):
    on the main study's seeds, under the corner pushes and with QP faults; and both under pushes after
-   steps 6, 12 and 18 mod 25 (``SHIFTED_PHASES``) instead of the course's 0, on ``--sweep-seeds`` seeds.
+   steps 6, 12 and 18 mod 25 (``SHIFTED_PHASES``) instead of the course's 0, on the main study's seeds
+   (default) and on ``--sweep-seeds`` seeds (course schedule).
 
 Everything runs on a local process pool (2 workers) through ``concurrent.futures``; pass a
 Dask client's executor to :func:`quadrotor_lib.course.robustness.run_study` for a cluster.
@@ -43,6 +45,7 @@ import bench_common as bc  # before NumPy: pins the BLAS threads, sets sys.path
 import numpy as np
 from bench_robustness_outputs import (
     ALTITUDE_FLOOR,
+    CONSTANT_MARGIN,
     FLOOR_SCALES,
     StudyResults,
     _floor_label,
@@ -78,6 +81,14 @@ def _raw_and_wrapped(plan, kwargs: dict, seeds: tuple[int, ...]):
         wrapped, f_wrap = run_one(ctrl, RunSpec(s, wrapped=True))
         out.append((raw, wrapped, float(np.abs(f_raw.controls - f_wrap.controls).max())))
     return out
+
+
+def _constant_margin(plan, seeds: tuple[int, ...]):
+    """The default Bonus controller with its back-off ramp replaced by the constant :math:`b(1) = \\Delta t\\,\\bar w`
+    on every knot (the recovery fallback unchanged): whether the rest of the ramp is needed."""
+    ctrl = MPCController(plan, min_altitude=0.0)
+    ctrl.backoff = np.where(np.arange(len(ctrl.backoff)) > 0, ctrl.backoff[1], 0.0)
+    return [run_one(ctrl, RunSpec(s))[0] for s in seeds]
 
 
 # ----------------------------------------------------------------------------- summaries
@@ -163,6 +174,8 @@ def _bonus_studies(pool, bonus, n: dict, main_bonus: list, out: _Collect) -> Non
     margins += [(backoff_label(a), PushModel.course(known_instants=False).scaled(a)) for a in BACKOFF_SCALES]
     for label, pushes in margins:
         out.add(label, run_study(bonus, margin_specs, executor=pool, min_altitude=0.0, pushes=pushes))
+    out.add(CONSTANT_MARGIN, map_chunks(partial(_constant_margin, bonus), [s.seed for s in margin_specs],
+                                        executor=pool))
 
 
 def _push_model_studies(pool, bonus, n: dict, out: _Collect) -> None:
@@ -179,9 +192,10 @@ def _push_model_studies(pool, bonus, n: dict, out: _Collect) -> None:
     out.add(f"bonus with {FAULT_RATE:.0%} QP failures, course-schedule model",
             run_study(bonus, [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n["fault"])], executor=pool,
                       **schedule), study="bonus faults, course-schedule model")
-    for phase in SHIFTED_PHASES:
-        specs = [RunSpec(s, push_phase=phase) for s in range(n["sweep"])]
+    for phase in SHIFTED_PHASES:  # the default on the main study's seed count, the other on the sweeps'
         for model, pushes in PUSH_MODELS.items():
+            seeds = n["bonus"] if model == "unknown instants" else n["sweep"]
+            specs = [RunSpec(s, push_phase=phase) for s in range(seeds)]
             out.add(shifted_label(phase, model), run_study(bonus, specs, executor=pool, min_altitude=0.0,
                                                            pushes=pushes))
 

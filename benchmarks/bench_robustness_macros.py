@@ -6,12 +6,13 @@ import numpy as np
 
 from quadrotor_lib.viz import format_bound, format_fixed
 
-__all__ = ["ALTITUDE_FLOOR", "FLOOR_SCALES", "backoff_label", "shifted_label", "study_macros"]
+__all__ = ["ALTITUDE_FLOOR", "CONSTANT_MARGIN", "FLOOR_SCALES", "backoff_label", "shifted_label", "study_macros"]
 
 # An altitude floor for the Part-2 MPC (the Bonus's tightened soft bound, ``min_altitude``) below
 # the plan's own dip: what it does to the excursions the controller could avoid.
 ALTITUDE_FLOOR = -0.1
 FLOOR_SCALES = (1.0, 2.5)
+CONSTANT_MARGIN = "bonus constant margin b(1) on every knot"  # the study of the ramp's first step alone
 
 
 def _floor_label(scale: float) -> str:
@@ -47,8 +48,10 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
         "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
         "StudyBonusMinAltitude": format_fixed(1e3 * by["bonus"]["min_altitude_m"], 1e-3),
-        "StudyBonusNominalMinAltitude": f"{by['bonus nominal bound (no back-off)']['min_altitude_m']:.3f}",
+        "StudyBonusNominalMinAltitude": f"{1e3 * by['bonus nominal bound (no back-off)']['min_altitude_m']:.1f}",
         **_backoff_macros(by),
+        "StudyConstantMarginMinAltitude": format_fixed(1e3 * by[CONSTANT_MARGIN]["min_altitude_m"], 1e-3),
+        "StudyConstantMarginCompletion": f"{by[CONSTANT_MARGIN]['completed_pct']:.1f}",
         "StudyBonusMedianStepMs": f"{by['bonus']['median_solve_ms']:.2f}",
         "StudyMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
         "StudyRecoveryRunsPct": f"{by['part2']['runs_with_recovery_pct']:.1f}",
@@ -160,5 +163,5 @@ def _push_model_macros(by: dict) -> dict[str, str]:
         rows = [by[k] for k in shifted if k.endswith(f"{model} model")]
         macros[f"StudyShifted{word}MinAltitude"] = format_fixed(1e3 * min(r["min_altitude_m"] for r in rows), 1e-3)
         macros[f"StudyShifted{word}Completion"] = f"{min(r['completed_pct'] for r in rows):.1f}"
-    macros["StudyShiftedRuns"] = str(int(float(by[shifted[0]]["runs"]))) if shifted else "0"
+        macros[f"StudyShifted{word}Runs"] = str(int(float(rows[0]["runs"])))
     return macros

@@ -11,6 +11,7 @@ import bench_common as bc
 import numpy as np
 from bench_robustness_macros import (  # noqa: F401
     ALTITUDE_FLOOR,
+    CONSTANT_MARGIN,
     FLOOR_SCALES,
     _floor_label,
     backoff_label,
