@@ -175,6 +175,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
     wall = time.perf_counter() - t0
     prep = feed = np.full(STEPS, np.nan)  # the split is measured by our solver only
     no_rows = backend_share = mean_kkt = float("nan")
+    breakdown = None
     if isinstance(ctrl, IpoptNMPC):
         times, iters, failures = np.array(ctrl.solve_times), np.array(ctrl.iterations), int(sum(ctrl.failed))
     else:
@@ -184,6 +185,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         no_rows = float(np.mean(np.array(st.qp_rows) == 0))
         backend_share = float(np.mean(np.array(st.backend_solves) > 0))
         mean_kkt = float(np.mean(st.kkt_solves))
+        breakdown = {**st.time_breakdown(), "mean": float(np.mean(times))}  # this round's: the parts add up
     if entry.get("own_plan"):
         reference_states = ctrl.reference_states
     m = loop_metrics(z, reference_states[: STEPS + 1])
@@ -196,6 +198,7 @@ def closed_loop(entry: dict, reference_states: np.ndarray) -> dict:
         "equality_only_share": no_rows,
         "backend_step_share": backend_share,
         "mean_kkt_solves": mean_kkt,
+        "breakdown": breakdown,
         "mean_iterations": float(iters.mean()),
         "failures": failures,
         "completed": m.completed,

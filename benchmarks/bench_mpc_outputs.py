@@ -85,6 +85,16 @@ LOOP_TABLE = bc.Table(
 )
 
 
+_PART_LABELS = {"controller": "controller", "warm_start": "warm start", "update": "update",
+                "preparation": "preparation", "feedback": "feedback", "sqp_other": "SQP other",
+                "bookkeeping": "bookkeeping"}
+
+
+def _breakdown_ms(run: dict) -> dict[str, float]:
+    """The mean time per part of a step and the mean step (ms), macro-named (``WarmStart``, ..., ``Mean``)."""
+    return {"".join(w.capitalize() for w in k.split("_")): 1e3 * v for k, v in run["breakdown"].items()}
+
+
 def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) -> None:
     by = {r["key"]: r for r in runs}
     ip = by["ipopt"]
@@ -141,6 +151,18 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "median step time is the median of its rounds, each step's time the least of its repetitions over the rounds "
         "(the closed loops repeat the same steps; all rounds' own medians: column `median_ms_rounds` of the CSV).",
         "",
+        "## Where a step's time goes", "",
+        "Mean per step over the steps of the row's round (ms); the parts add up to the mean step "
+        "(`MPCStats.time_breakdown`): *controller*: input checks, reference window, angle lift, recovery-mode "
+        "switch and altitude bound; *warm start*: the shift of the previous solution and working set; "
+        "*update*: the problem's measurement, reference and bounds; *preparation*: linearization and QP "
+        "assembly; *feedback*: the QP solves; *SQP other*: the SQP's start (input checks, cost and defects at "
+        "the warm start) and the evaluation of the new iterate (its cost and defects) with the iteration record; "
+        "*bookkeeping*: "
+        "the fallback test, the kept warm start and the statistics.", "",
+        bc.markdown_table(["controller", *[_PART_LABELS[p] for p in _PART_LABELS], "mean step"],
+                          [[by[k]["label"], *[bc.fmt(v) for v in _breakdown_ms(by[k]).values()]]
+                           for k in ("rti_clarabel", "rti_bonus")]), "",
         "Per-step times: `mpc_solve_times.csv` (ms), figure `mpc_solve_times.pdf`/`.png`.", "",
         "## Machine", "", bc.machine_markdown(info), "",
         "The machine is shared with other work while this runs, so the timings are noisy (the p99 and max "
@@ -221,6 +243,9 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
         macros[f"{prefix}MeanKktSolves"] = bc.macro_value(by[key]["mean_kkt_solves"], 2)
     macros["ActiveSetIterations"] = str(DEFAULT_ITERATIONS)
     macros["MpcActiveSetIterations"] = str(MPC_ACTIVE_SET_ITERATIONS)
+    for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti")):  # where a step's time goes
+        for part, ms in _breakdown_ms(by[key]).items():
+            macros[f"{prefix}Part{part}Ms"] = bc.macro_value(ms)
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)

@@ -79,7 +79,7 @@ def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> N
     ax.axvline(0.0, color="k", linewidth=0.8, label="$p_y = 0$")
     ax.set_yscale("log")  # the two studies have different sizes
     ax.set(xlabel="lowest altitude in the steps after the pushes [mm]", ylabel="runs (log scale)")
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=9, loc="upper left")
     _finish(fig, (ax,), out / "robustness_bonus_altitude")
 
 

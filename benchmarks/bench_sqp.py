@@ -9,7 +9,8 @@ Run from the repository root::
 Every solver starts from :func:`~quadrotor_lib.course.looping.looping_initial_guess`. Wall time
 is the median of several runs after one untimed warm-up run, the runs of all SQP variants
 and IPOPT at one horizon interleaved round-robin; IPOPT's NLP is built once
-per horizon and its build time is excluded (reported separately). SLSQP is run once, at
+per horizon and its build time is excluded (reported separately). IPOPT runs at ``tol=1e-10`` and, at
+N=250, also stopped by our SQP's test (``SQP_TOLERANCES``). SLSQP is run once, at
 N=50 and N=100 only: the same problem with a shorter horizon (the loop starts at t=1 s and
 takes 2.5 s, so N=50, i.e. 2 s, holds only part of it and N=100 ends before the exit hover),
 as a size comparison; our SQP and IPOPT are run at the same sizes so the ratios compare
@@ -65,6 +66,10 @@ from quadrotor_lib.course.model import QuadrotorParams
 from quadrotor_lib.engine import examples as systems
 from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
 
+# IPOPT stopped by our SQP's test: its scaled optimality error (eq. 5 of Waechter & Biegler, the scaling our
+# stationarity and complementarity use) at our tol_stationarity, its constraint violation at our tol_primal
+SQP_TOLERANCES = {"tol": SQPOptions().tol_stationarity, "options": {"constr_viol_tol": SQPOptions().tol_primal}}
+
 
 def run(reps: int, slsqp_horizons, progress=print) -> dict:
     params = QuadrotorParams()
@@ -77,6 +82,11 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
         build = time.perf_counter() - t0
         ipopt = Case("IPOPT", lambda nlp=nlp, problem=problem, guess=guess: nlp.solve(
             problem.x0, problem.x_ref, problem.u_ref, *guess), reps)
+        matched = None
+        if N == 250:  # IPOPT stopped where our SQP stops: scaled optimality 1e-6, constraint violation 1e-8
+            nlp_matched = IpoptOCP(problem, params, tol=SQP_TOLERANCES["tol"], options=SQP_TOLERANCES["options"])
+            matched = Case("IPOPT (our tolerances)", lambda nlp=nlp_matched, problem=problem, guess=guess: nlp.solve(
+                problem.x0, problem.x_ref, problem.u_ref, *guess), reps)
         # (kind, qp_solver, qp_options, hessian, active set path, case); the backends compare with
         # every QP sent to them (SQPOptions(qp_solver=make_qp_solver(name, **settings)))
         configs = [("main", "clarabel", {}, "exact", True, sqp_case(problem, guess, reps))]
@@ -89,7 +99,7 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
             configs += [("default", q, o, "exact", False, sqp_case(problem, guess, 1, q, o, active_set=False))
                         for q, o in DEFAULT_TOLERANCE_CHECKS]
         progress(f"N={N}: IPOPT and SQP, {reps} interleaved rounds")
-        run_interleaved([ipopt] + [c[-1] for c in configs], progress)
+        run_interleaved([ipopt] + ([matched] if matched else []) + [c[-1] for c in configs], progress)
         irow, ires = ipopt_row(problem, ipopt, build)
         ipopt_rows[N] = irow
         for kind, q, o, hess, active, case in configs:
@@ -101,6 +111,9 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
                 main[N] = (row, res)
             rows.append(row)
         rows.append(irow)
+        if matched:
+            mrow, _ = ipopt_row(problem, matched, build, label="IPOPT (MUMPS), our tolerances", u_ref=ires.controls)
+            rows.append({**mrow, "solver": "ipopt_matched"})
         if N in slsqp_horizons:
             progress(f"N={N}: SLSQP (1 run)")
             rows.append(bench_slsqp(problem, guess, ires.controls))

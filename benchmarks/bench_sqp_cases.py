@@ -84,10 +84,12 @@ def base_row(solver: str, label: str, horizon: int, times, problem, X, U, u_ipop
     }
 
 
-def ipopt_row(problem, case: Case, build: float) -> tuple[dict, object]:
+def ipopt_row(problem, case: Case, build: float, label: str = "IPOPT (MUMPS)",
+              u_ref=None) -> tuple[dict, object]:
+    """The row of an IPOPT case; ``u_ref``: the controls its ``max_du_ipopt`` compares with (default its own)."""
     res, _ = median_run(case.times, case.results)
-    row = base_row("ipopt", "IPOPT (MUMPS)", problem.horizon, case.times, problem, res.states, res.controls,
-                   res.controls)
+    row = base_row("ipopt", label, problem.horizon, case.times, problem, res.states, res.controls,
+                   res.controls if u_ref is None else u_ref)
     row.update(qp_solver="", qp_options="", hessian="exact", iterations=res.iterations, status=res.status,
                converged=res.success, build_ms=1e3 * build, internal_solve_ms=1e3 * res.solve_time)
     return row, res

@@ -56,7 +56,7 @@ class IpoptOCP:
     """
 
     def __init__(self, problem: OptimalControlProblem, params: QuadrotorParams | ca.Function, print_level: int = 0,
-                 tol: float = 1e-10, warm_start: bool = False):
+                 tol: float = 1e-10, warm_start: bool = False, options: dict | None = None):
         N, nx, nu = problem.horizon, problem.nx, problem.nu
         self.N, self.nx, self.nu = N, nx, nu
         # the quadrotor from its parameters, or any system given as a CasADi F(x, u)
@@ -88,6 +88,7 @@ class IpoptOCP:
         pvec = ca.vertcat(x0, ca.vec(xr), ca.vec(ur))
         opts = {"ipopt.print_level": print_level, "print_time": False, "ipopt.tol": tol,
                 "ipopt.linear_solver": "mumps", "ipopt.sb": "yes"}
+        opts.update({f"ipopt.{k}": v for k, v in (options or {}).items()})  # further IPOPT options
         if warm_start:
             opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
                          "ipopt.warm_start_mult_bound_push": 1e-6, "ipopt.mu_init": 1e-4})

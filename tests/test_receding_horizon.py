@@ -84,3 +84,25 @@ def test_the_core_checks_its_arguments(swing_up):
         RecedingHorizon([problem], rti, default_control=np.zeros(1))
     with pytest.raises(TypeError, match="options"):
         RecedingHorizon({"a": problem}, {"hessian": "gauss-newton"}, default_control=np.zeros(1))
+
+
+def test_the_parts_of_a_step_add_up_to_the_step(swing_up):
+    import time
+
+    from quadrotor_lib.engine.receding_horizon import TIME_PARTS
+
+    xs, us = swing_up
+    controller = _controller(xs)
+    for i in range(5):
+        started = time.perf_counter()
+        time.sleep(0.002)  # the caller's work between the measurement and the step
+        controller.step(xs[i], i, xs[i: i + HORIZON + 1], us[i: i + HORIZON], started=started)
+    stats = controller.stats
+    parts = stats.time_breakdown()
+    assert list(parts) == list(TIME_PARTS) and all(v >= 0.0 for k, v in parts.items() if k != "sqp_other")
+    assert sum(parts.values()) == pytest.approx(np.mean(stats.solve_time), rel=1e-9)
+    assert parts["controller"] >= 0.002  # counted from the caller's measurement, not from the call
+    for s in stats.steps:
+        assert s.solve_time == pytest.approx(s.controller_time + s.warm_start_time + s.update_time + s.sqp_time
+                                             + s.bookkeeping_time, rel=1e-12)
+        assert s.preparation_time + s.feedback_time <= s.sqp_time

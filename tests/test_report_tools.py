@@ -101,3 +101,25 @@ def test_report_inputs_include_the_animations_and_no_frame_is_committed():
 
 
 # ---------------------------------------------------------------- figures the report embeds
+
+
+def test_figure_fonts_checks_the_subscript_of_a_label_not_only_the_label(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    fonts = _load("figure_fonts")
+    fig, ax = plt.subplots(figsize=(4, 3))
+    ax.set_xlabel("$p_x$ [m]", fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    fig.savefig(tmp_path / "label.pdf")
+    plt.close(fig)
+    width, sizes = fonts.text_sizes(tmp_path / "label.pdf")
+    text, script = max(t for t, _ in sizes), min(s for _, s in sizes)
+    assert text == pytest.approx(9.0) and 5.5 < script < 7.0  # matplotlib's subscripts are 0.7 of the text
+    monkeypatch.setattr(fonts, "_GRAPHICS", (tmp_path,))
+    sizes_file = tmp_path / "report.figsizes"
+    sizes_file.write_text(f"label.pdf {width}pt\n")  # printed at its own size: 9 pt text, 6.3 pt subscript
+    assert fonts.check(sizes_file) == []
+    sizes_file.write_text(f"label.pdf {0.85 * width}pt\n")  # the text still passes, the subscript does not
+    problems = fonts.check(sizes_file)
+    assert len(problems) == 1 and "script glyph" in problems[0]

@@ -62,6 +62,7 @@ the worst push would take :math:`p_y` two steps ahead below the bound
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import fields, replace
 
@@ -243,6 +244,7 @@ class MPCController:
 
     def __call__(self, z: np.ndarray, i: int) -> np.ndarray:
         """Control for measured state ``z`` at time index ``i`` (always finite, within bounds)."""
+        started = time.perf_counter()  # the step's time counts from here (MPCStats.time_breakdown)
         z = np.array(z, dtype=float)
         if z.shape != (NX,):
             raise ValueError(f"z must have shape ({NX},), got {z.shape}")
@@ -257,4 +259,4 @@ class MPCController:
         if self.recovery_mode is not None:
             self.recovering = self.recovery_mode.next(z, x_ref[0], self.recovering)
         x_min = None if self.min_altitude is None else altitude_bounds(self.horizon, self.altitude_bound(i))
-        return self.core.step(z, i, x_ref, u_ref, mode=self.mode_name, x_min=x_min)
+        return self.core.step(z, i, x_ref, u_ref, mode=self.mode_name, x_min=x_min, started=started)

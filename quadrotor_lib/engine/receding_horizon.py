@@ -32,7 +32,7 @@ from .ocp import OptimalControlProblem
 from .solver import OCPQP, SQPOptions, SQPResult, solve_sqp
 from .solver.qp import load_kernels
 
-__all__ = ["MPCStats", "RecedingHorizon", "StepRecord"]
+__all__ = ["TIME_PARTS", "MPCStats", "RecedingHorizon", "StepRecord"]
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,15 @@ class StepRecord:
     kkt_solves: int
     mode: str
     max_bound_multiplier: float = 0.0
+    controller_time: float = 0.0  # the caller's work before the step (``started``), e.g. the reference window
+    warm_start_time: float = 0.0
+    update_time: float = 0.0  # the problem's new measurement, reference and bounds
+    sqp_time: float = 0.0  # the whole SQP solve: preparation, feedback and the SQP's own work
+    bookkeeping_time: float = 0.0  # the fallback test, the warm start kept, the statistics
 
+
+#: The parts of a step's time, in order; their sum is the step's ``solve_time`` (the SQP's part split in three).
+TIME_PARTS = ("controller", "warm_start", "update", "preparation", "feedback", "sqp_other", "bookkeeping")
 
 _STEP_FIELDS = frozenset(f.name for f in fields(StepRecord))
 
@@ -78,16 +86,31 @@ class MPCStats:
             return [getattr(step, name) for step in self.steps]
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
-    def record(self, result: SQPResult, solve_time: float, *, failed: bool, mode: str, max_slack: float) -> None:
-        """Append one step: its SQP ``result`` and what the controller made of it."""
+    def record(self, result: SQPResult, clock: dict[str, float], *, failed: bool, mode: str, max_slack: float) -> None:
+        """Append one step: its SQP ``result``, the times ``clock`` of its parts (s; ``controller``,
+        ``warm_start``, ``update``, ``sqp``, ``bookkeeping``) and what the controller made of it."""
         last = result.history[-1] if result.history else None
         self.steps.append(StepRecord(
-            solve_time=solve_time, preparation_time=result.preparation_time, feedback_time=result.feedback_time,
+            solve_time=sum(clock.values()), preparation_time=result.preparation_time,
+            feedback_time=result.feedback_time, controller_time=clock["controller"],
+            warm_start_time=clock["warm_start"], update_time=clock["update"], sqp_time=clock["sqp"],
+            bookkeeping_time=clock["bookkeeping"],
             sqp_iterations=result.iterations, qp_status=last.qp_status if last is not None else str(result.status),
             failed=failed, cost=result.cost, max_slack=max_slack, qp_rows=last.qp_rows if last is not None else 0,
             backend_solves=sum(h.qp_solves for h in result.history),
             kkt_solves=sum(h.kkt_solves for h in result.history), mode=mode,
             max_bound_multiplier=float(np.abs(result.state_bound_multipliers).max(initial=0.0)) if not failed else 0.0))
+
+    def time_breakdown(self) -> dict[str, float]:
+        """Mean time per step (s) of each part of :data:`TIME_PARTS`: they add up to the mean ``solve_time``
+        (``sqp_other``: the SQP's time outside preparation and feedback, e.g. its start and its result)."""
+        if not self.steps:
+            return dict.fromkeys(TIME_PARTS, 0.0)
+        parts = {"controller": self.controller_time, "warm_start": self.warm_start_time,
+                 "update": self.update_time, "preparation": self.preparation_time, "feedback": self.feedback_time,
+                 "sqp_other": [s.sqp_time - s.preparation_time - s.feedback_time for s in self.steps],
+                 "bookkeeping": self.bookkeeping_time}
+        return {name: float(np.mean(parts[name])) for name in TIME_PARTS}
 
     @property
     def recovering(self) -> list[bool]:
@@ -195,20 +218,28 @@ class RecedingHorizon:
         return X, U, lam, ws
 
     def step(self, z: np.ndarray, i: int, x_ref: np.ndarray, u_ref: np.ndarray, *, mode: str | None = None,
-             x_min: np.ndarray | None = None) -> np.ndarray:
+             x_min: np.ndarray | None = None, started: float | None = None) -> np.ndarray:
         """The control at step ``i`` for the measured state ``z`` and the reference window ``x_ref`` (N+1, nx),
         ``u_ref`` (N, nu), solving the problem ``mode`` (default: the first), with new lower state bounds
-        ``x_min`` (N+1, nx) if given."""
+        ``x_min`` (N+1, nx) if given. ``started``: the ``time.perf_counter()`` at which the caller took the
+        measurement (its work since counts as the step's ``controller`` time; default: now)."""
+        clock = {"controller": 0.0}
         t0 = time.perf_counter()
+        if started is not None:
+            clock["controller"] = t0 - started
         mode = next(iter(self.problems)) if mode is None else mode
         prob, qp = self.problems[mode], self.qps[mode]
         X, U, lam, working_set = self._warm_start(z, i, x_ref, u_ref, qp)
+        t1 = time.perf_counter()
         if x_min is None:
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref)
         else:
             prob.update(x0=z, x_ref=x_ref, u_ref=u_ref, x_min=x_min)
             qp.update_bounds(prob)
+        t2 = time.perf_counter()
         result = solve_sqp(prob, X, U, self.options, costate_guess=lam, qp=qp, working_set=working_set)
+        t3 = time.perf_counter()
+        clock.update(warm_start=t1 - t0, update=t2 - t1, sqp=t3 - t2)
         ok = bool(result.status.usable and np.all(np.isfinite(result.controls)) and np.all(np.isfinite(result.states)))
         if ok:
             self._X, self._U, self._lam = result.states, result.controls, result.costates
@@ -225,5 +256,6 @@ class RecedingHorizon:
         self.last_result = result
         soft = ok and (prob.state_bound_penalty is not None or result.elastic_penalty is not None)
         slack = float(prob.state_bound_violation(result.states).max()) if soft else 0.0
-        self.stats.record(result, time.perf_counter() - t0, failed=not ok, mode=mode, max_slack=slack)
+        clock["bookkeeping"] = time.perf_counter() - t3
+        self.stats.record(result, clock, failed=not ok, mode=mode, max_slack=slack)
         return u

@@ -27,7 +27,7 @@ def _series(result: Any) -> dict[str, np.ndarray]:
     When the returned iterate is not in the history (:attr:`SQPResult.final_iterate_is_new
     <quadrotor_lib.engine.solver.SQPResult.final_iterate_is_new>`: the last step was taken), its KKT
     measures are appended as one more iteration (the final KKT residual is the larger of primal
-    infeasibility and stationarity, as in the solver's convergence test); after a failed line
+    infeasibility, stationarity and complementarity, as in the solver's convergence test); after a failed line
     search or QP the final iterate is the last one in the history.
     """
     history = list(result.history or [])
@@ -36,14 +36,16 @@ def _series(result: Any) -> dict[str, np.ndarray]:
         "cost": np.array([h.cost for h in history], dtype=float),
         "primal": np.array([h.primal_infeasibility for h in history], dtype=float),
         "stationarity": np.array([h.stationarity for h in history], dtype=float),
+        "complementarity": np.array([h.complementarity for h in history], dtype=float),
         "kkt": np.array([h.kkt_residual for h in history], dtype=float),
         "step": np.array([h.step_length for h in history], dtype=float),
     }
     if result.final_iterate_is_new:
         primal, stat = float(result.primal_infeasibility), float(result.stationarity)
+        comp = float(result.complementarity)
         it = data["iteration"]
         final = {"iteration": it[-1] + 1 if len(it) else 0, "cost": float(result.cost), "primal": primal,
-                 "stationarity": stat, "kkt": max(primal, stat)}
+                 "stationarity": stat, "complementarity": comp, "kkt": max(primal, stat, comp)}
         for key, value in final.items():
             data[key] = np.append(data[key], value)
     return data
@@ -53,7 +55,7 @@ def plot_convergence(
     result: Any,
     title: str | None = None,
     *,
-    figsize: tuple[float, float] = (6.3, 5.6),
+    figsize: tuple[float, float] = (5.3, 4.8),
     floor: float = 1e-9,
 ) -> Figure:
     """Convergence of an SQP solve: KKT measures, cost and step length per iteration.
@@ -62,9 +64,9 @@ def plot_convergence(
     ----------
     result : SQPResult
         Needs ``history`` (a list of :class:`~quadrotor_lib.engine.solver.SQPIteration` with
-        ``iteration``, ``cost``, ``primal_infeasibility``, ``stationarity``,
+        ``iteration``, ``cost``, ``primal_infeasibility``, ``stationarity``, ``complementarity``,
         ``kkt_residual`` and ``step_length``), ``status``, ``iterations`` and the final
-        ``cost``, ``primal_infeasibility`` and ``stationarity``. The final values are
+        ``cost``, ``primal_infeasibility``, ``stationarity`` and ``complementarity``. The final values are
         appended as one more iteration when they were measured at a new iterate (status
         ``"converged"`` or ``"max_iterations"``).
     title : str, optional
@@ -80,9 +82,9 @@ def plot_convergence(
     -------
     Figure
         Three panels sharing the iteration axis: semilogy of the KKT residual (a wide
-        pale band) with its two components on top of it, primal infeasibility and
-        stationarity (values below ``floor`` drawn at ``floor``), so the component that sets the residual
-        stays visible inside the band; the cost; and the accepted step length.
+        pale band) with its three components on top of it, primal infeasibility, stationarity and
+        complementarity (values below ``floor`` drawn at ``floor``), so the component that sets the
+        residual stays visible inside the band; the cost; and the accepted step length.
     """
     d = _series(result)
     it = d["iteration"]
@@ -96,7 +98,8 @@ def plot_convergence(
                        label=f"floor {floor:.0e} (smaller values drawn on it)")
         ax_kkt.semilogy(it, np.clip(d["kkt"], floor, None), color="0.75", linewidth=6.0, alpha=0.8,
                         solid_capstyle="round", label="KKT residual", zorder=2)
-        components = (("primal infeasibility", d["primal"], "o"), ("stationarity", d["stationarity"], "s"))
+        components = (("primal infeasibility", d["primal"], "o"), ("stationarity", d["stationarity"], "s"),
+                      ("complementarity", d["complementarity"], "^"))
         for k, (name, values, marker) in enumerate(components):
             ax_kkt.semilogy(
                 it, np.clip(values, floor, None), color=COLORS[k], linestyle=LINESTYLES[k], marker=marker,

@@ -22,6 +22,9 @@ from .style import SCENE_REFERENCE_STYLE, THRUST_COLOR, TIME_CMAP, freeze_layout
 __all__ = ["filmstrip", "snapshot_indices"]
 
 
+FILMSTRIP_WIDTH = 3.7  # in: the report prints the filmstrips at this width, so their text prints at its size
+
+
 def _arclength(pos: np.ndarray) -> np.ndarray:
     seg = np.hypot(*np.diff(pos, axis=0).T) if len(pos) > 1 else np.zeros(0)
     return np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(seg), seg, 0.0))])
@@ -185,8 +188,8 @@ def filmstrip(
         if own:
             if figsize is None:
                 aspect = float(np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.4, 2.0))
-                axes_width = 4.72 - (1.35 if colorbar else 0.65)
-                figsize = (4.72, axes_width * aspect + (0.85 if title else 0.6))
+                axes_width = FILMSTRIP_WIDTH - (1.35 if colorbar else 0.65)
+                figsize = (FILMSTRIP_WIDTH, axes_width * aspect + (0.85 if title else 0.6))
             fig, ax = plt.subplots(figsize=figsize, layout="constrained")
         else:
             fig = ax.get_figure(root=True)

@@ -31,7 +31,7 @@ def plot_path(
     title: str | None = None,
     *,
     mark_start: bool = True,
-    figsize: tuple[float, float] = (4.7, 4.4),
+    figsize: tuple[float, float] = (4.3, 4.0),
     reference_label: str = "reference",
 ) -> Figure:
     """Overlay of the paths :math:`p_y` against :math:`p_x` of several trajectories.

@@ -53,7 +53,7 @@ def plot_gains(t: np.ndarray, record) -> Figure:
         ax.fill_between(t, 0, 1, where=saturated, transform=ax.get_xaxis_transform(), color="0.85", step="post",
                         linewidth=0)  # shaded: a thrust on a bound
         ax.set_ylabel(ylabel)
-        ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False,
+        ax.legend(fontsize=8.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False,
                   handlelength=1.2, columnspacing=0.8)  # above the panel, off the data
     for ax in axes[1]:
         ax.set_xlabel("time [s]")
@@ -108,5 +108,5 @@ def plot_altitudes(t: np.ndarray, plan_altitude: np.ndarray, flights: Mapping, *
         ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {format_fixed(1e3 * f.states[:, 2].min(), 0.1)} mm")
     ax.axhline(0.0, color="0.5", linewidth=0.8)
     ax.set(xlabel="time $t$ [s]", ylabel="altitude $p_y$ [m]", ylim=ylim)
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside upper center", ncols=2, fontsize=8)  # off the data
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside upper center", ncols=2, fontsize=9)  # off the data
     return fig
