@@ -8,7 +8,7 @@ import bench_common as bc
 import numpy as np
 
 from quadrotor_lib.course.model import QuadrotorParams
-from quadrotor_lib.course.mpc_settings import MPC_ACTIVE_SET_ITERATIONS
+from quadrotor_lib.course.mpc_settings import MPC_ACTIVE_SET_ITERATIONS, SQP_TIME_BUDGET
 from quadrotor_lib.engine.solver import BACKEND_DEFAULT_OPTIONS
 from quadrotor_lib.engine.solver.qp.active_set import DEFAULT_ITERATIONS
 
@@ -243,6 +243,7 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
         macros[f"{prefix}MeanKktSolves"] = bc.macro_value(by[key]["mean_kkt_solves"], 2)
     macros["ActiveSetIterations"] = str(DEFAULT_ITERATIONS)
     macros["MpcActiveSetIterations"] = str(MPC_ACTIVE_SET_ITERATIONS)
+    macros["SqpMpcBudgetMs"] = bc.fmt(1e3 * SQP_TIME_BUDGET)
     for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti")):  # where a step's time goes
         for part, ms in _breakdown_ms(by[key]).items():
             macros[f"{prefix}Part{part}Ms"] = bc.macro_value(ms)

@@ -43,6 +43,7 @@ from bench_sqp_cases import (  # noqa: F401  (JACOBIAN_SYSTEMS: the systems, for
     JACOBIAN_SYSTEMS,
     JACOBIAN_VARIANTS,
     SLSQP_HORIZONS,
+    SQP_TOLERANCES,
     Case,
     base_row,
     bench_slsqp,
@@ -65,10 +66,6 @@ from quadrotor_lib.course.looping import looping_initial_guess, looping_problem
 from quadrotor_lib.course.model import QuadrotorParams
 from quadrotor_lib.engine import examples as systems
 from quadrotor_lib.engine.solver import SQPOptions, solve_sqp
-
-# IPOPT stopped by our SQP's test: its scaled optimality error (eq. 5 of Waechter & Biegler, the scaling our
-# stationarity and complementarity use) at our tol_stationarity, its constraint violation at our tol_primal
-SQP_TOLERANCES = {"tol": SQPOptions().tol_stationarity, "options": {"constr_viol_tol": SQPOptions().tol_primal}}
 
 
 def run(reps: int, slsqp_horizons, progress=print) -> dict:

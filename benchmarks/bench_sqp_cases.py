@@ -27,6 +27,10 @@ DEFAULT_TOLERANCE_CHECKS = (("osqp", {"eps_abs": 1e-3, "eps_rel": 1e-3}), ("prox
 BACKEND_NAMES = {"clarabel": "Clarabel", "osqp": "OSQP", "piqp": "PIQP", "proxqp": "ProxQP"}
 
 
+# IPOPT stopped by our SQP's test: its scaled optimality error (eq. 5 of Waechter & Biegler, the scaling our
+# stationarity and complementarity use) at our tol_stationarity, its constraint violation at our tol_primal
+SQP_TOLERANCES = {"tol": SQPOptions().tol_stationarity, "options": {"constr_viol_tol": SQPOptions().tol_primal}}
+
 def violations(problem, X, U) -> tuple[float, float]:
     """Largest Euler defect (incl. the initial condition) and largest bound violation."""
     X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
@@ -204,7 +208,7 @@ def main_table_rows(rows):
         group = [r for r in rows if r["horizon"] == N and r["solver"] == "sqp" and r["hessian"] == "exact"
                  and not r.get("default_tolerance_check")]
         group += [r for r in rows if r["horizon"] == N and r["solver"] == "sqp" and r["hessian"] == "gauss-newton"]
-        group += [r for r in rows if r["horizon"] == N and r["solver"] in ("ipopt", "slsqp")]
+        group += [r for r in rows if r["horizon"] == N and r["solver"] in ("ipopt", "ipopt_matched", "slsqp")]
         ordered.append(group)
     return ordered
 

@@ -13,6 +13,7 @@ from bench_sqp_cases import (
     HORIZONS,
     JACOBIAN_MACRO_KEYS,
     JACOBIAN_VARIANTS,
+    SQP_TOLERANCES,
     TIME_TARGET,
     breakdown,
     find,
@@ -245,6 +246,13 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
         "SqpLineSearchShare": f"{b['line_search_share']:.0f}",
         "SqpOtherShare": f"{b['other_share']:.0f}",
     }
+    matched = next(r for r in rows if r["solver"] == "ipopt_matched")  # IPOPT stopped by our SQP's test
+    macros |= {"IpoptMatchedTimeMs": bc.macro_value(matched["time_ms"]),
+               "IpoptMatchedIterations": str(matched["iterations"]),
+               "SqpIpoptMatchedRatio": bc.macro_value(m250["time_ms"] / matched["time_ms"], 2),
+               "IpoptMatchedMaxDu": bc.macro_value(matched["max_du_ipopt"], 2),
+               "IpoptMatchedTol": f"{SQP_TOLERANCES['tol']:.0e}",
+               "IpoptMatchedConstrViolTol": f"{SQP_TOLERANCES['options']['constr_viol_tol']:.0e}"}
     only = find(rows, "sqp", 250, "clarabel", "exact", active_set=False)
     macros["ClarabelOnlySqpTimeMs"] = bc.macro_value(only["time_ms"])
     macros["ClarabelOnlySqpIpoptRatio"] = bc.macro_value(only["time_ms"] / ip250["time_ms"], 2)

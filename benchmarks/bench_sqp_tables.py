@@ -49,8 +49,8 @@ SOLVER_TABLE = bc.Table(
      bc.Column("max abs(u - u_IPOPT) [N]", _ROW, text=lambda r: _fmt2(r["max_du_ipopt"]),
                tex=lambda r: _tex_bound(1e-8)(r["max_du_ipopt"]) if r["solver"] != "ipopt" else "--"),
      bc.Column("build [ms]", lambda r: r.get("build_ms"), tex=None)],
-    tex_header=[["Solver", "$N$", "Time", "Time", "Iter.", "Cost", "Max.", "$\\max|u\\,-$"],
-                ["", "", "[ms]", "/\\,IPOPT", "", "", "viol.", "$u_{\\mathrm{IPOPT}}|$ [N]"]],
+    tex_header=[["Solver", "$N$", "Time", "Time", "Iter.", "Cost", "Viol.", "$\\max|\\Delta u|$"],
+                ["", "", "[ms]", "/\\,IPOPT", "", "", "", "[N]"]],
     tabcolsep="4pt",
 )
 
