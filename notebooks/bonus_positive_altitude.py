@@ -106,7 +106,7 @@ print(f"with pushes (seed {SEED}): completed {mb.completed}, "
 # %% tags=["nbval-ignore-output"]
 nominal = ql.MPCController(bounded, params, min_altitude=0.0, pushes=ql.PushModel(bound=(0.0, 0.0, 0.0)))
 half = ql.MPCController(bounded, params, min_altitude=0.0, pushes=mpc.pushes.scaled(0.5))
-runs = {"robust back-off": mpc, "back-off for half the pushes": half, "nominal bound (b = 0)": nominal}
+runs = {"robust back-off": mpc, "back-off for half the push bound": half, "nominal bound (b = 0)": nominal}
 flights = {k: ql.fly(np.zeros(6), c, steps, pushes=ql.PushModel.course(params), seed=SEED, params=params)
            for k, c in runs.items()}
 fig = viz.plot_altitudes(t, bounded.states[:, 2], flights, plan_label="plan (hard $p_y \\geq 0$)")

@@ -53,7 +53,7 @@ def test_states_controls_panels_and_units(trajectory, tmp_path):
                             "$\\omega$ [rad/s]", "$u_1$ [N]", "$u_2$ [N]"]
     assert [ax.get_xlabel() for ax in fig.axes[-2:]] == ["$t$ [s]", "$t$ [s]"]
     legend = [text.get_text() for text in fig.legends[0].get_texts()]
-    assert legend == ["trajectory", "reference", "thrust bounds", "push"]
+    assert legend == ["trajectory", "reference", "thrust bounds", "push instant"]
     # thrusts are steps held over each interval: the last value is held to t[-1]
     line = fig.axes[6].get_lines()[0]
     assert line.get_drawstyle() == "steps-post"
@@ -99,7 +99,7 @@ def test_path_refuses_other_widths():
         viz.plot_path({"bad": np.zeros((10, 3))})
 
 
-def test_convergence_shows_residual_and_both_components(tmp_path, plan):
+def test_convergence_shows_residual_and_its_three_components(tmp_path, plan):
     result = plan
     fig = viz.plot_convergence(result)
     assert len(fig.axes) == 3
@@ -107,12 +107,12 @@ def test_convergence_shows_residual_and_both_components(tmp_path, plan):
     assert ax_kkt.get_yscale() == "log"
     labels = [t.get_text() for t in ax_kkt.get_legend().get_texts()]
     assert labels == ["floor 1e-09 (smaller values drawn on it)", "KKT residual", "primal infeasibility",
-                      "stationarity"]
-    floor, kkt, primal, stat = (line.get_ydata() for line in ax_kkt.get_lines())
+                      "stationarity", "complementarity"]
+    floor, kkt, primal, stat, comp = (line.get_ydata() for line in ax_kkt.get_lines())
     np.testing.assert_array_equal(floor, [1e-9, 1e-9])
     # one more point than the history: the final iterate of a converged solve
     assert len(kkt) == len(result.history) + 1
-    np.testing.assert_allclose(kkt, np.maximum(primal, stat))
+    np.testing.assert_allclose(kkt, np.maximum.reduce([primal, stat, comp]))
     # below the floor only rounding is left: drawn on the floor, not at its CPU-dependent value
     assert result.primal_infeasibility < 1e-9 and primal[-1] == 1e-9 and min(kkt.min(), stat.min()) >= 1e-9
     # the residual is a wide band under the components, so neither hides the other

@@ -128,8 +128,8 @@ def plot_states_controls(
             _push_arrows(axes, t[:n], X[:n], check_time_major(pushes, len(PUSHED_PANELS), "pushes"), handles)
         for ax in axes.flat:
             for k, tp in enumerate(() if push_times is None else np.ravel(push_times)):
-                h = ax.axvline(float(tp), **PUSH_STYLE, label="push" if k == 0 else None)
-                handles.setdefault("push", h)
+                h = ax.axvline(float(tp), **PUSH_STYLE, label="push instant" if k == 0 else None)
+                handles.setdefault("push instant", h)
             ax.yaxis.set_major_locator(MaxNLocator(nbins=5))
         for ax in axes[-1]:
             ax.set_xlabel("$t$ [s]")

@@ -105,7 +105,8 @@ def plot_altitudes(t: np.ndarray, plan_altitude: np.ndarray, flights: Mapping, *
     fig, ax = plt.subplots(figsize=(6.4, 2.9), layout="constrained")
     ax.plot(t, plan_altitude, "k--", label=plan_label)
     for k, f in flights.items():
-        ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {format_fixed(1e3 * f.states[:, 2].min(), 0.1)} mm")
+        low = format_fixed(1e3 * f.states[:, 2].min(), 0.1).replace("-", "\N{MINUS SIGN}")  # typeset minus
+        ax.plot(t, f.states[:, 2], label=f"MPC, {k}: min {low} mm")
     ax.axhline(0.0, color="0.5", linewidth=0.8)
     ax.set(xlabel="time $t$ [s]", ylabel="altitude $p_y$ [m]", ylim=ylim)
     fig.legend(*ax.get_legend_handles_labels(), loc="outside upper center", ncols=2, fontsize=9)  # off the data
