@@ -66,6 +66,7 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyGuaranteeRuns": str(int(float(by["bonus guarantee"]["runs"]))),
         "StudyGuaranteeCompletion": f"{by['bonus guarantee']['completed_pct']:.1f}",
         "StudyGuaranteeMinAltitude": format_fixed(1e3 * by["bonus guarantee"]["min_altitude_m"], 1e-3),
+        "StudyGuaranteeMinAltitudeM": f"{by['bonus guarantee']['min_altitude_m']:.1e}",
         "StudyCornerRuns": str(int(float(by["bonus corner pushes"]["runs"]))),
         "StudyCornerCompletion": f"{by['bonus corner pushes']['completed_pct']:.1f}",
         "StudyCornerMinAltitude": format_fixed(1e3 * by["bonus corner pushes"]["min_altitude_m"], 1e-3),
@@ -159,6 +160,8 @@ def _push_model_macros(by: dict) -> dict[str, str]:
         "StudyMaxStepMs": f"{by['part2']['max_solve_ms']:.1f}",
     }
     shifted = [k for k in by if k.startswith("bonus, pushes after steps")]
+    phases = sorted({int(k.split()[4]) for k in shifted})
+    macros["StudyShiftedPhases"] = ", ".join(map(str, phases[:-1])) + f" and {phases[-1]}" if phases else "--"
     for model, word in (("course schedule", "Schedule"), ("unknown instants", "Unknown")):
         rows = [by[k] for k in shifted if k.endswith(f"{model} model")]
         macros[f"StudyShifted{word}MinAltitude"] = format_fixed(1e3 * min(r["min_altitude_m"] for r in rows), 1e-3)

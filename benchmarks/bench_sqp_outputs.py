@@ -24,6 +24,7 @@ from bench_sqp_cases import (
 from bench_sqp_elastic import elastic_macros, elastic_markdown
 from bench_sqp_fallback import fallback_macros, fallback_markdown
 from bench_sqp_tables import BREAKDOWN_TABLE, JACOBIAN_TABLE, SOLVER_TABLE
+from reference_solvers import IPOPT_TOL
 
 __all__ = ["write_outputs"]
 
@@ -246,6 +247,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
         "SqpLineSearchShare": f"{b['line_search_share']:.0f}",
         "SqpOtherShare": f"{b['other_share']:.0f}",
     }
+    macros["IpoptTol"] = f"{IPOPT_TOL:.0e}"
     matched = next(r for r in rows if r["solver"] == "ipopt_matched")  # IPOPT stopped by our SQP's test
     macros |= {"IpoptMatchedTimeMs": bc.macro_value(matched["time_ms"]),
                "IpoptMatchedIterations": str(matched["iterations"]),

@@ -48,6 +48,9 @@ def casadi_euler(params: QuadrotorParams):
     return ca.Function("F", [x, u], [x + p.dt * f])
 
 
+IPOPT_TOL = 1e-10  # IPOPT's tol in the reference solves (its default barrier start)
+
+
 class IpoptOCP:
     """The OCP as a CasADi SX NLP solved by IPOPT (MUMPS), built once, solved many times.
 
@@ -56,7 +59,7 @@ class IpoptOCP:
     """
 
     def __init__(self, problem: OptimalControlProblem, params: QuadrotorParams | ca.Function, print_level: int = 0,
-                 tol: float = 1e-10, warm_start: bool = False, options: dict | None = None):
+                 tol: float = IPOPT_TOL, warm_start: bool = False, options: dict | None = None):
         N, nx, nu = problem.horizon, problem.nx, problem.nu
         self.N, self.nx, self.nu = N, nx, nu
         # the quadrotor from its parameters, or any system given as a CasADi F(x, u)
