@@ -236,6 +236,7 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
     macros["BonusRtiEqualityOnlyPct"] = f"{100 * by['rti_bonus']['equality_only_share']:.0f}"
     macros["RtiEqualityOnlyPct"] = f"{100 * by['rti_clarabel']['equality_only_share']:.0f}"
     macros["BonusRtiOverRti"] = bc.macro_value(by["rti_bonus"]["median_ms"] / by["rti_clarabel"]["median_ms"], 2)
+    macros["BonusRtiPNinetyNineOverRti"] = bc.macro_value(by["rti_bonus"]["p99_ms"] / by["rti_clarabel"]["p99_ms"], 2)
     macros["BonusRtiOverRtiClarabelOnly"] = bc.macro_value(
         by["rti_bonus_clarabel_only"]["median_ms"] / by["rti_clarabel_only"]["median_ms"], 2)
     for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti"), ("sqp_clarabel", "SqpMpc")):
