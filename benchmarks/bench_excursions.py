@@ -174,15 +174,15 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
     macros = {"ExcursionSeeds": str(seeds), "ExcursionLast": str(seeds - 1), "ExcursionUnseenFirst": str(first),
               "ExcursionUnseenLast": str(first + seeds - 1)}
 
-    def put(prefix, r):
-        macros[f"{prefix}MedianDeepest"] = f"{r['median_deepest_m']:.3g}"
-        macros[f"{prefix}TenthDeepest"] = f"{r['p90_deepest_m']:.3g}"
-        macros[f"{prefix}WorstDeepest"] = f"{r['worst_deepest_m']:.3g}"
-        macros[f"{prefix}MedianFinal"] = f"{r['median_final_error_m']:.3g}"
-        macros[f"{prefix}MaxFinal"] = f"{r['max_final_error_m']:.3g}"
+    def put(prefix, r):  # bc.fmt: the precision of the table
+        macros[f"{prefix}MedianDeepest"] = bc.fmt(r['median_deepest_m'])
+        macros[f"{prefix}TenthDeepest"] = bc.fmt(r['p90_deepest_m'])
+        macros[f"{prefix}WorstDeepest"] = bc.fmt(r['worst_deepest_m'])
+        macros[f"{prefix}MedianFinal"] = bc.fmt(r['median_final_error_m'])
+        macros[f"{prefix}MaxFinal"] = bc.fmt(r['max_final_error_m'])
         macros[f"{prefix}Settled"] = f"{r['settled_pct']:.1f}"
         macros[f"{prefix}Completion"] = f"{r['completed_pct']:.1f}"
-        macros[f"{prefix}Rms"] = f"{r['mean_rms_tracking_m']:.3g}"
+        macros[f"{prefix}Rms"] = bc.fmt(r['mean_rms_tracking_m'])
         macros[f"{prefix}RecoverySteps"] = f"{r['recovery_steps_per_run']:.1f}"
 
     for prefix, _, first_seed, params, keys, scales in _groups(seeds):
