@@ -495,6 +495,22 @@ def test_unknown_push_instants_tighten_from_the_first_knot_at_every_step(bonus_p
         PushModel(known_instants="no")
 
 
+def test_unknown_instants_cover_a_push_at_every_phase_and_every_knot(bonus_plan):
+    """At every step of a push period, the unknown-instant bound is at least the course-schedule ramp of a push
+    hitting any knot j >= 1 first (b non-decreasing): whatever the phase, the knots are tightened as if the
+    controller knew it."""
+    unknown = MPCController(bonus_plan, min_altitude=0.0)  # the default: instants unknown
+    b, N = unknown.backoff, unknown.horizon
+    k = np.arange(N + 1)
+    for i in range(unknown.pushes.period):
+        bound = unknown.altitude_bound(i)
+        for j in range(1, N + 1):
+            np.testing.assert_array_less(b[np.clip(k - j, 0, N)] - 1e-15, bound)
+    # the course-schedule controller does not: between its pushes the knots before the next one are not tightened
+    known = MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course())
+    assert np.any(known.altitude_bound(5)[2:22] < b[1:21])
+
+
 def test_pushes_off_the_schedule_keep_the_ground_only_with_unknown_instants(bonus_plan):
     """Pushes after steps 12, 37, 62, ...: the course-schedule controller tightens the wrong knots and goes below
     the ground on some of four seeds; the unknown-instant one stays above it (to the QP tolerance) on all and
