@@ -158,9 +158,9 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "*update*: the problem's measurement, reference and bounds; *preparation*: linearization and QP "
         "assembly; *feedback*: the QP solves; *SQP other*: the SQP's start (input checks, cost and defects at "
         "the warm start) and the evaluation of the new iterate (its cost and defects) with the iteration record; "
-        "*bookkeeping*: "
-        "the fallback test, the kept warm start and the statistics.", "",
-        bc.markdown_table(["controller", *[_PART_LABELS[p] for p in _PART_LABELS], "mean step"],
+        "*bookkeeping*: the usability test (and the fallback control after a failure) and the kept warm start; "
+        "the statistics' own record is not timed.", "",
+        bc.markdown_table(["run", *[_PART_LABELS[p] for p in _PART_LABELS], "mean step"],
                           [[by[k]["label"], *[bc.fmt(v) for v in _breakdown_ms(by[k]).values()]]
                            for k in ("rti_clarabel", "rti_bonus")]), "",
         "Per-step times: `mpc_solve_times.csv` (ms), figure `mpc_solve_times.pdf`/`.png`.", "",
@@ -244,7 +244,7 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
         macros[f"{prefix}MeanKktSolves"] = bc.macro_value(by[key]["mean_kkt_solves"], 2)
     macros["ActiveSetIterations"] = str(DEFAULT_ITERATIONS)
     macros["MpcActiveSetIterations"] = str(MPC_ACTIVE_SET_ITERATIONS)
-    macros["SqpMpcBudgetMs"] = bc.fmt(1e3 * SQP_TIME_BUDGET)
+    macros["SqpMpcBudgetMs"] = f"{1e3 * SQP_TIME_BUDGET:g}"
     for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti")):  # where a step's time goes
         for part, ms in _breakdown_ms(by[key]).items():
             macros[f"{prefix}Part{part}Ms"] = bc.macro_value(ms)

@@ -5,11 +5,12 @@
 
 The course pushes come after steps 0, 25, 50, ...; here they come after steps p, p + 25, ... for every phase
 p = 0..24 (same push bound, one per second), flown by the Bonus MPC (`min_altitude=0.0`) with the course-schedule
-model (the default: it tightens the knots the schedule's next push can hit) and with the unknown-instant model
-(`PushModel.course(known_instants=False)`: the ramp from the first knot at every step). Per phase: ``seeds``
-random-push runs with each model, and with the unknown-instant model every corner of the push box on
-(v_x, v_y, omega) at every push of the run (on the pushes of seed 0). Then the price of not knowing the instants
-where they are the course's (phase 0): the mean RMS tracking error of both models over ``cost_seeds`` seeds.
+model (`PushModel.course()`: it tightens the knots the schedule's next push can hit) and with the unknown-instant
+model (the default, `PushModel.course(known_instants=False)`: the ramp from the first knot at every step).
+Per phase: ``seeds`` random-push runs with each model, and with the unknown-instant model every corner of the
+push box on (v_x, v_y, omega) at every push of the run (on the pushes of seed 0). Then the price of not knowing
+the instants where they are the course's (phase 0): the mean RMS tracking error of both models over
+``cost_seeds`` seeds.
 """
 
 from __future__ import annotations

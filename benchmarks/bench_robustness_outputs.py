@@ -26,9 +26,11 @@ from quadrotor_lib.course.looping import solve_looping
 def tex_study(study: str) -> str:
     """The report's name of a study: ``part2 push x2.5, N=50`` -> Part 2, pushes $\\times$2.5, $N=50$."""
     text = re.sub(r"^(part2|bonus)", lambda m: {"part2": "Part 2", "bonus": "Bonus"}[m.group(1)], study)
-    kinds = "wrapped|guarantee|corner pushes|nominal bound|back-off|with|push|altitude"
-    text = re.sub(rf" ({kinds})", r", \1", text, count=1)
-    text = bc.tex_escape(text.replace(", with ", ", "))
+    kinds = "wrapped|guarantee|corner pushes|nominal bound|back-off|constant margin|with|push|altitude"
+    text = re.sub(rf",? ({kinds})", r", \1", text, count=1)
+    text = text.replace("course schedule model", "course-schedule model").replace("unknown instants model",
+                                                                                 "unknown-instant model")
+    text = bc.tex_escape(text.replace(", with ", ", ")).replace("b(1)", "$b(1)$")
     text = re.sub(r"push x([0-9.]+)", r"pushes $\\times$\1", text)
     text = re.sub(r"N=([0-9]+)", r"$N=\1$", text)
     text = re.sub(r" (-[0-9.]+) m$", r" $\1$\\,m", text).replace("10\\%", "10\\,\\%")

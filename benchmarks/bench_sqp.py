@@ -81,7 +81,9 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
             problem.x0, problem.x_ref, problem.u_ref, *guess), reps)
         matched = None
         if N == 250:  # IPOPT stopped where our SQP stops: scaled optimality 1e-6, constraint violation 1e-8
+            t0 = time.perf_counter()
             nlp_matched = IpoptOCP(problem, params, tol=SQP_TOLERANCES["tol"], options=SQP_TOLERANCES["options"])
+            matched_build = time.perf_counter() - t0
             matched = Case("IPOPT (our tolerances)", lambda nlp=nlp_matched, problem=problem, guess=guess: nlp.solve(
                 problem.x0, problem.x_ref, problem.u_ref, *guess), reps)
         # (kind, qp_solver, qp_options, hessian, active set path, case); the backends compare with
@@ -109,7 +111,8 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
             rows.append(row)
         rows.append(irow)
         if matched:
-            mrow, _ = ipopt_row(problem, matched, build, label="IPOPT (MUMPS), our tolerances", u_ref=ires.controls)
+            mrow, _ = ipopt_row(problem, matched, matched_build, label="IPOPT (MUMPS), our tolerances",
+                                u_ref=ires.controls)
             rows.append({**mrow, "solver": "ipopt_matched"})
         if N in slsqp_horizons:
             progress(f"N={N}: SLSQP (1 run)")

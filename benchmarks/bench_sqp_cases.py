@@ -31,6 +31,7 @@ BACKEND_NAMES = {"clarabel": "Clarabel", "osqp": "OSQP", "piqp": "PIQP", "proxqp
 # stationarity and complementarity use) at our tol_stationarity, its constraint violation at our tol_primal
 SQP_TOLERANCES = {"tol": SQPOptions().tol_stationarity, "options": {"constr_viol_tol": SQPOptions().tol_primal}}
 
+
 def violations(problem, X, U) -> tuple[float, float]:
     """Largest Euler defect (incl. the initial condition) and largest bound violation."""
     X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)

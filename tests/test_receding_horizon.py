@@ -93,11 +93,15 @@ def test_the_parts_of_a_step_add_up_to_the_step(swing_up):
 
     xs, us = swing_up
     controller = _controller(xs)
+    walls = []
     for i in range(5):
         started = time.perf_counter()
         time.sleep(0.002)  # the caller's work between the measurement and the step
         controller.step(xs[i], i, xs[i: i + HORIZON + 1], us[i: i + HORIZON], started=started)
+        walls.append(time.perf_counter() - started)
     stats = controller.stats
+    # the parts cover the call: the step's time is its wall time from the measurement, less only the record
+    assert all(0.9 * w <= t <= w for t, w in zip(stats.solve_time, walls, strict=True))
     parts = stats.time_breakdown()
     assert list(parts) == list(TIME_PARTS) and all(v >= 0.0 for k, v in parts.items() if k != "sqp_other")
     assert sum(parts.values()) == pytest.approx(np.mean(stats.solve_time), rel=1e-9)

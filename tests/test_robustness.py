@@ -107,6 +107,19 @@ def test_a_forced_push_replaces_one_draw_and_keeps_the_others(plan):
     np.testing.assert_array_equal(forced.pushes[steps[2:]], free.pushes[steps[2:]])
 
 
+def test_a_push_phase_moves_the_pushes_and_is_recorded(plan):
+    from quadrotor_lib.course.mpc import MPCController
+    from quadrotor_lib.course.robustness import run_one
+
+    ctrl = MPCController(plan)
+    record, flight = run_one(ctrl, RunSpec(3, duration=2.0, push_phase=12))
+    np.testing.assert_array_equal(flight.push_steps, [12, 37])
+    assert record.push_phase == 12 and record.flat()["push_phase"] == 12
+    _, course = run_one(ctrl, RunSpec(3, duration=2.0))
+    np.testing.assert_array_equal(course.push_steps, [0, 25])
+    np.testing.assert_array_equal(flight.pushes[flight.push_steps], course.pushes[course.push_steps])  # same draws
+
+
 def test_a_sweep_over_qp_failure_rates_injects_faults_reproducibly(plan):
     records = sweep(plan, [0], qp_failure_rate=(0.0, 0.2), processes=1, duration=2.0)
     clean, faulty = records

@@ -47,7 +47,9 @@ the knots near the ground (``tests/test_mpc.py`` checks every corner of the push
 such knot of the Bonus plan). So after a push the previous prediction plus this recovery meets
 the tightened bound: the MPC's QP has a zero-slack solution, which an exact penalty
 (:math:`\rho` above the QP's multipliers) selects, and the closed loop stays above
-:math:`y_{\min}`. The same law is the controller's fallback when a QP fails. It does not hold
+:math:`y_{\min}`, as long as the MPC's prediction near the ground has the plan's headroom and attitude, from
+which :math:`a_r` is read (an assumption the closed-loop studies test, not a theorem: a flight thrown far off the
+plan can break it). The same law is the controller's fallback when a QP fails. It does not hold
 for pushes above the bound, two pushes within one recovery, or a model error.
 
 References: constraint tightening for robust MPC (Chisci, Rossiter and Zappa 2001; Mayne,

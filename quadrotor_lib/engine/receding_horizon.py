@@ -56,7 +56,7 @@ class StepRecord:
     warm_start_time: float = 0.0
     update_time: float = 0.0  # the problem's new measurement, reference and bounds
     sqp_time: float = 0.0  # the whole SQP solve: preparation, feedback and the SQP's own work
-    bookkeeping_time: float = 0.0  # the fallback test, the warm start kept, the statistics
+    bookkeeping_time: float = 0.0  # the fallback test (and control, after a failure), the warm start kept
 
 
 #: The parts of a step's time, in order; their sum is the step's ``solve_time`` (the SQP's part split in three).

@@ -36,7 +36,7 @@ def _flight_macros(mpc: MPCController, flights: dict, activity: BoundActivity) -
         "BonusActiveLoopKnots": int(activity.in_loop.sum()), "BonusActiveHoverKnots": int((~activity.in_loop).sum()),
         "BonusMaxMultiplier": f"{activity.max_multiplier:.1f}",
         "BonusSlackPenalty": f"{MPCSettings().slack_penalty:.0e}",
-        "BonusHalfPushMinAlt": _mm(flights["back-off for half the pushes"].states[:, 2].min()),
+        "BonusHalfPushMinAlt": _mm(flights["back-off for half the push bound"].states[:, 2].min()),
     }
 
 
