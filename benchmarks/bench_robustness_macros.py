@@ -66,7 +66,8 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyGuaranteeRuns": str(int(float(by["bonus guarantee"]["runs"]))),
         "StudyGuaranteeCompletion": f"{by['bonus guarantee']['completed_pct']:.1f}",
         "StudyGuaranteeMinAltitude": format_fixed(1e3 * by["bonus guarantee"]["min_altitude_m"], 1e-3),
-        "StudyGuaranteeMinAltitudeM": f"{by['bonus guarantee']['min_altitude_m']:.1e}",
+        # the default Bonus's lowest altitude over its studies, in m: rounding, which the tables print as zero
+        "StudyBonusLowestM": f"{min(r['min_altitude_m'] for r in bonus_all + [by['bonus with 10% QP failures']]):.1e}",
         "StudyCornerRuns": str(int(float(by["bonus corner pushes"]["runs"]))),
         "StudyCornerCompletion": f"{by['bonus corner pushes']['completed_pct']:.1f}",
         "StudyCornerMinAltitude": format_fixed(1e3 * by["bonus corner pushes"]["min_altitude_m"], 1e-3),
