@@ -25,6 +25,7 @@ from bench_sqp_cases import JACOBIAN_SYSTEMS
 from quadrotor_lib.course.disturbance import PushModel
 from quadrotor_lib.course.looping import looping_initial_guess, looping_problem, solve_looping
 from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.mpc_settings import MPC_ACTIVE_SET_ITERATIONS
 from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine import receding_horizon
 from quadrotor_lib.engine.solver import SQPOptions, make_qp_solver, solve_sqp
@@ -127,10 +128,11 @@ def _flight(plan, min_altitude, seed: int, options: SQPOptions | None, *, no_dri
 def mpc_rows(seeds: int, progress=print) -> list[dict]:
     """Per plan (Part 2, Bonus) and variant: step times, KKT solves, backend share, control change."""
     gn = {"hessian": "gauss-newton", "max_iterations": 20}
+    budget = {"active_set_iterations": MPC_ACTIVE_SET_ITERATIONS}  # the MPC's default, as in its "default" row
     variants = (("default", None, {}),
-                ("no polish", SQPOptions(**gn, qp_solver=make_qp_solver("default", polish=False)), {}),
+                ("no polish", SQPOptions(**gn, qp_solver=make_qp_solver("default", polish=False, **budget)), {}),
                 ("no interior-point method",
-                 SQPOptions(**gn, qp_solver=make_qp_solver("default", interior_point_iterations=0)), {}),
+                 SQPOptions(**gn, qp_solver=make_qp_solver("default", interior_point_iterations=0, **budget)), {}),
                 ("no drift rows", None, {"no_drift": True}), ("callbacks checked every step", None, {"no_cache": True}))
     rows = []
     for plan_name, plan, floor in (("Part 2", solve_looping(), None), ("Bonus", solve_looping(min_altitude=0.0), 0.0)):
