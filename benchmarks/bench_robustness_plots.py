@@ -72,12 +72,13 @@ def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> N
 
     lows = 1e3 * np.array([r["lowest_after_push"] for r in robust])
     nominal_lows = 1e3 * np.array([r["lowest_after_push"] for r in nominal])
-    fig, ax = plt.subplots(figsize=(6.3, 2.4), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(6.3, 2.1), constrained_layout=True)
     edges = np.linspace(min(lows.min(), nominal_lows.min(initial=0.0)) - 1.0, max(lows.max(), 1.0) + 1.0, 41)
     ax.hist(nominal_lows, bins=edges, color="C3", alpha=0.6, label=f"nominal bound ({len(nominal_lows)} runs)")
     ax.hist(lows, bins=edges, color="C0", alpha=0.8, label=f"robust bound ({len(lows)} runs)")
     ax.axvline(0.0, color="k", linewidth=0.8, label="$p_y = 0$")
     ax.set_yscale("log")  # the two studies have different sizes
+    ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())  # 1, 10, 100: no exponent glyphs
     ax.set(xlabel="lowest altitude in the steps after the pushes [mm]", ylabel="runs (log scale)")
     ax.legend(fontsize=9, loc="upper left")
     _finish(fig, (ax,), out / "robustness_bonus_altitude")

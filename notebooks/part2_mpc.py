@@ -132,7 +132,7 @@ print(f"open loop under the same pushes: completed {mo.completed}, rotation {mo.
 
 # %% tags=["nbval-ignore-output"]
 fig = viz.plot_path({"plan": plan.states, "MPC, no pushes": calm.states, "MPC, pushes (seed 0)": flight.states,
-                     "plan open loop, same pushes": open_loop.states}, figsize=(4.0, 4.2),
+                     "plan open loop, same pushes": open_loop.states}, figsize=(3.4, 3.5),
                     title="Feedback against pushes")
 fig.axes[0].set(xlim=(-1.6, 1.6), ylim=(-0.8, 2.6))  # the open-loop path leaves this frame
 fig.axes[0].legend(loc="upper right", fontsize=8)

@@ -52,7 +52,7 @@ def plot_states_controls(
     label: str = "trajectory",
     reference_label: str = "reference",
     pushes: np.ndarray | None = None,
-    figsize: tuple[float, float] = (10.0, 9.0),
+    figsize: tuple[float, float] = (10.0, 7.8),
     font_size: float | None = None,
 ) -> Figure:
     """Grid of the six states and the two rotor thrusts against time.

@@ -46,14 +46,14 @@ def plot_gains(t: np.ndarray, record) -> Figure:
               ("velocity gains [N s/m]", ((collective, 3, "+", "v_y"), (differential, 1, "-", "v_x"))),
               ("angle gains [N/rad]", ((collective, 4, "+", "\\theta"), (differential, 4, "-", "\\theta"))),
               ("rate gain [N s/rad]", ((differential, 5, "-", "\\omega"),)))
-    fig, axes = plt.subplots(2, 2, figsize=(6.4, 4.6), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(2, 2, figsize=(6.4, 3.9), sharex=True, layout="constrained")
     for ax, (ylabel, curves) in zip(axes.flat, panels, strict=True):
         for gain, j, sign, name in curves:
             ax.plot(t, gain[:, j], label=f"$\\partial(u_1{sign}u_2)/\\partial {name}$")
         ax.fill_between(t, 0, 1, where=saturated, transform=ax.get_xaxis_transform(), color="0.85", step="post",
                         linewidth=0)  # shaded: a thrust on a bound
         ax.set_ylabel(ylabel)
-        ax.legend(fontsize=8.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False,
+        ax.legend(fontsize=9, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False,
                   handlelength=1.2, columnspacing=0.8)  # above the panel, off the data
     for ax in axes[1]:
         ax.set_xlabel("time [s]")
@@ -102,7 +102,7 @@ def plot_push_sweep(records: Sequence, scales: Sequence[float]) -> Figure:
 def plot_altitudes(t: np.ndarray, plan_altitude: np.ndarray, flights: Mapping, *, plan_label: str,
                    ylim: tuple[float, float] = (-0.05, 0.15)) -> Figure:
     """Altitude near the ground: the plan's and each flight's (labelled with its lowest point in mm)."""
-    fig, ax = plt.subplots(figsize=(6.4, 2.9), layout="constrained")
+    fig, ax = plt.subplots(figsize=(6.4, 2.5), layout="constrained")
     ax.plot(t, plan_altitude, "k--", label=plan_label)
     for k, f in flights.items():
         low = format_fixed(1e3 * f.states[:, 2].min(), 0.1).replace("-", "\N{MINUS SIGN}")  # typeset minus
