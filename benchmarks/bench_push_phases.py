@@ -33,6 +33,7 @@ from quadrotor_lib.engine.parallel import map_chunks
 
 MODELS = {"course schedule": PushModel.course(), "unknown instants": PushModel.course(known_instants=False)}
 CORNERS = tuple(itertools.product((-1.0, 1.0), repeat=3))
+BELOW = 1e-6  # m: a run lower than -BELOW is below the ground (the QP tolerance and rounding above it)
 TABLE = bc.Table([
     bc.Column("model", "model", text=str), bc.Column("phase", "phase", text=str), bc.Column("runs", "runs", text=str),
     bc.Column("corner runs", "corner_runs", text=str),
@@ -76,7 +77,7 @@ def _summary(runs: list[dict], phases) -> list[dict]:
         random = [r for r in group if not r["corner"]]
         low = min(r["min_altitude"] for r in group)
         rows.append(dict(model=model, phase=p, runs=len(random), corner_runs=len(group) - len(random),
-                         min_mm=1e3 * low, below=sum(r["min_altitude"] < -1e-6 for r in group),
+                         min_mm=1e3 * low, below=sum(r["min_altitude"] < -BELOW for r in group),
                          completed_pct=100 * float(np.mean([r["completed"] for r in group])),
                          mean_rms=float(np.mean([r["rms"] for r in random])) if random else float("nan")))
     return rows
@@ -88,7 +89,7 @@ def phase_macros(runs: list[dict]) -> dict[str, str]:
     macros = {}
     for model, word in (("course schedule", "Schedule"), ("unknown instants", "Unknown")):
         group = [r for r in runs if r["model"] == model]
-        low = sorted({int(r["phase"]) for r in group if float(r["min_altitude"]) < -1e-6})
+        low = sorted({int(r["phase"]) for r in group if float(r["min_altitude"]) < -BELOW})
         worst = min(group, key=lambda r: float(r["min_altitude"]))
         phases = sorted({int(r["phase"]) for r in group})
         macros |= {f"Phases{word}Failing": str(len(low)), f"Phases{word}Count": str(len(phases)),
@@ -98,7 +99,8 @@ def phase_macros(runs: list[dict]) -> dict[str, str]:
                    f"Phases{word}WorstPhase": str(int(worst["phase"]))}
     per_phase = [r for r in runs if r["model"] == "course schedule" and int(r["phase"]) == 12]
     corners = [r for r in runs if str(r["corner"]) == "True" and int(r["phase"]) == 0]
-    macros |= {"PhasesSeeds": str(len(per_phase)), "PhasesCornerRuns": str(len(corners))}
+    macros |= {"PhasesSeeds": str(len(per_phase)), "PhasesCornerRuns": str(len(corners)),
+               "PhasesBelowUm": f"{1e6 * BELOW:g}"}
     return macros
 
 

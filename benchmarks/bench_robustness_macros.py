@@ -66,8 +66,9 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyGuaranteeRuns": str(int(float(by["bonus guarantee"]["runs"]))),
         "StudyGuaranteeCompletion": f"{by['bonus guarantee']['completed_pct']:.1f}",
         "StudyGuaranteeMinAltitude": format_fixed(1e3 * by["bonus guarantee"]["min_altitude_m"], 1e-3),
-        # the default Bonus's lowest altitude over its studies, in m: rounding, which the tables print as zero
-        "StudyBonusLowestM": f"{min(r['min_altitude_m'] for r in bonus_all + [by['bonus with 10% QP failures']]):.1e}",
+        # how far the default Bonus's lowest altitude over its studies lies below zero (m), above rounding only
+        "StudyBonusLowestDepthM": format_bound(-min(0.0, min(r["min_altitude_m"] for r in bonus_all + [
+            by["bonus with 10% QP failures"]])), 1e-9),
         "StudyCornerRuns": str(int(float(by["bonus corner pushes"]["runs"]))),
         "StudyCornerCompletion": f"{by['bonus corner pushes']['completed_pct']:.1f}",
         "StudyCornerMinAltitude": format_fixed(1e3 * by["bonus corner pushes"]["min_altitude_m"], 1e-3),

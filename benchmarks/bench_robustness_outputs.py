@@ -229,7 +229,7 @@ def write_outputs(out: Path, results: StudyResults, csvs: bool = True) -> None:
 def write_tex_table(out: Path, rows, sweep_rows) -> None:
     """``robustness.tex``: the main and variant studies, then the sweep (the push-model studies, whose numbers the
     report gives in its text, only in ``robustness.md``)."""
-    shown = [r for r in rows if "model" not in r["study"] and "constant margin" not in r["study"]]
+    shown = [r for r in rows if "model" not in r["study"]]
     (out / "robustness.tex").write_text(STUDY_TABLE.tabular([shown, sweep_rows]))
 
 

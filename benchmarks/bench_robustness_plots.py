@@ -78,7 +78,7 @@ def plot_bonus_altitude(out: Path, robust: list[dict], nominal: list[dict]) -> N
     ax.hist(lows, bins=edges, color="C0", alpha=0.8, label=f"robust bound ({len(lows)} runs)")
     ax.axvline(0.0, color="k", linewidth=0.8, label="$p_y = 0$")
     ax.set_yscale("log")  # the two studies have different sizes
-    ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())  # 1, 10, 100: no exponent glyphs
+    ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))  # 1, 10, 100: no exponents
     ax.set(xlabel="lowest altitude in the steps after the pushes [mm]", ylabel="runs (log scale)")
     ax.legend(fontsize=9, loc="upper left")
     _finish(fig, (ax,), out / "robustness_bonus_altitude")

@@ -12,7 +12,7 @@ and IPOPT at one horizon interleaved round-robin; IPOPT's NLP is built once
 per horizon and its build time is excluded (reported separately). IPOPT runs at ``tol=1e-10`` and, at
 N=250, also stopped by our SQP's test (``SQP_TOLERANCES``). SLSQP is run once, at
 N=50 and N=100 only: the same problem with a shorter horizon (the loop starts at t=1 s and
-takes 2.5 s, so N=50, i.e. 2 s, holds only part of it and N=100 ends before the exit hover),
+takes 2.5 s, so N=50, i.e. 2 s, holds only part of it and N=100, 4 s, ends in the exit hover),
 as a size comparison; our SQP and IPOPT are run at the same sizes so the ratios compare
 equal problems. Constraint violations and costs are recomputed from each solver's
 returned trajectory with our model (``problem.dynamics_defects``, bound violations).

@@ -3,6 +3,7 @@ and ``sqp_macros.tex`` in the results folder."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -54,7 +55,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
         "all from `looping_initial_guess`. IPOPT: CasADi SX NLP with MUMPS, built once per horizon; the build "
         "time is **excluded** from its time (column *build*). SLSQP is run at N=50 and N=100 only: the same "
         "problem at a shorter horizon (N=50 is 2 s, the loop starts at 1 s and lasts 2.5 s, so it does not fit; "
-        "N=100 ends before the exit hover): a size comparison, not the looping itself. Cost, violation "
+        "N=100, 4 s, ends in the exit hover): a size comparison, not the looping itself. Cost, violation "
         "(largest Euler defect or bound violation, recomputed with our model) and max |u - u_IPOPT| "
         "(IPOPT at the same N) are those of the returned trajectory.",
         "",
@@ -247,7 +248,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
         "SqpLineSearchShare": f"{b['line_search_share']:.0f}",
         "SqpOtherShare": f"{b['other_share']:.0f}",
     }
-    macros["IpoptTol"] = f"{IPOPT_TOL:.0e}"
+    macros["IpoptTolExponent"] = f"{math.log10(IPOPT_TOL):.0f}"  # a setting, printed as a power of ten
     matched = next(r for r in rows if r["solver"] == "ipopt_matched")  # IPOPT stopped by our SQP's test
     macros |= {"IpoptMatchedTimeMs": bc.macro_value(matched["time_ms"]),
                "IpoptMatchedIterations": str(matched["iterations"]),

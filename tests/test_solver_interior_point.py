@@ -195,7 +195,11 @@ def test_load_kernels_compiles_every_signature_the_solves_use(bonus_plan):
 def singular_qps(bonus_plan):
     """Bonus QPs handed on by the active-set method on which the interior-point method, asked for its tolerance
     alone, stops at a singular KKT matrix (the soft rows' barrier terms near the solution)."""
-    qps = _fallback_qps(lambda: fly(np.zeros(6), MPCController(bonus_plan, min_altitude=0.0), 250,
+    # the SQP's own active-set budget (8 solves, not the MPC's 20) and the course-schedule tightening: the runs that
+    # hand the most soft-row QPs on to the interior-point method
+    engine_budget = SQPOptions(hessian="gauss-newton", max_iterations=20)
+    qps = _fallback_qps(lambda: fly(np.zeros(6), MPCController(bonus_plan, min_altitude=0.0, pushes=PushModel.course(),
+                                                               sqp_options=engine_budget), 250,
                                     pushes=PushModel.course(), seed=0))
     strict = InteriorPointSolver(acceptable_tol=0.0)
     found = [d for d in qps if "singular" in strict.solve(d).reason]

@@ -21,7 +21,7 @@ def _mm(altitude: float) -> str:
 
 def _plan_macros(free, bounded, problem, activity: BoundActivity) -> dict:
     mf, mbd = loop_metrics(free.states, problem.x_ref), loop_metrics(bounded.states, problem.x_ref)
-    return {"BonusFreeMinAlt": f"{mf.min_altitude:.3f}", "BonusPlanMinAlt": _mm(mbd.min_altitude),
+    return {"BonusFreeMinAlt": _mm(mf.min_altitude), "BonusPlanMinAlt": _mm(mbd.min_altitude),
             "BonusPlanCost": f"{bounded.cost:.2f}", "BonusFreeCost": f"{free.cost:.2f}",
             "BonusPlanIterations": bounded.iterations, "BonusActiveKnots": activity.knots.size}
 
@@ -56,6 +56,7 @@ def bonus_outputs(directory: str | Path, free, bounded, problem, *, mpc: MPCCont
               "BonusArHover": f"{2 * params.u_max / params.mass - params.gravity:.1f}",
               "BonusAr": f"{mpc.recovery:.2f}",
               "BonusDifferential": f"{h.differential:.2f}", "BonusAttitudeError": f"{h.attitude_error:.2f}",
+              "BonusRecoverySteps": str(h.recovery_steps),
               "BonusBackoffFirst": f"{mpc.backoff[1]:.2f}", "BonusBackoff": f"{mpc.backoff[-1]:.3f}",
               "BonusNotebookLowest": _mm(lowest)}
     write_macros(Path(directory) / "bonus_macros.tex", macros, header="notebooks/bonus_positive_altitude.ipynb")
