@@ -47,10 +47,10 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyBonusRuns": str(int(float(by["bonus"]["runs"]))),
         "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
         "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",
-        "StudyBonusMinAltitude": format_fixed(1e3 * by["bonus"]["min_altitude_m"], 1e-3),
+        "StudyBonusMinAltitude": format_fixed(1e3 * by["bonus"]["min_altitude_m"], 0.1),
         "StudyBonusNominalMinAltitude": f"{1e3 * by['bonus nominal bound (no back-off)']['min_altitude_m']:.1f}",
         **_backoff_macros(by),
-        "StudyConstantMarginMinAltitude": format_fixed(1e3 * by[CONSTANT_MARGIN]["min_altitude_m"], 1e-3),
+        "StudyConstantMarginMinAltitude": format_fixed(1e3 * by[CONSTANT_MARGIN]["min_altitude_m"], 0.1),
         "StudyConstantMarginCompletion": f"{by[CONSTANT_MARGIN]['completed_pct']:.1f}",
         "StudyBonusMedianStepMs": f"{by['bonus']['median_solve_ms']:.2f}",
         "StudyMedianStepMs": f"{by['part2']['median_solve_ms']:.2f}",
@@ -60,18 +60,18 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyFaultCompletion": f"{by['part2 with 10% QP failures']['completed_pct']:.1f}",
         "StudyBonusFaultCompletion": f"{by['bonus with 10% QP failures']['completed_pct']:.1f}",
         "StudyBonusFaultRuns": str(int(float(by["bonus with 10% QP failures"]["runs"]))),
-        "StudyBonusFaultMinAltitude": format_fixed(1e3 * by["bonus with 10% QP failures"]["min_altitude_m"], 1e-3),
+        "StudyBonusFaultMinAltitude": format_fixed(1e3 * by["bonus with 10% QP failures"]["min_altitude_m"], 0.1),
         "StudyBonusFaultUmin": f"{by['bonus with 10% QP failures']['u_min']:.2f}",
         "StudyBonusFaultUmax": f"{by['bonus with 10% QP failures']['u_max']:.2f}",
         "StudyGuaranteeRuns": str(int(float(by["bonus guarantee"]["runs"]))),
         "StudyGuaranteeCompletion": f"{by['bonus guarantee']['completed_pct']:.1f}",
-        "StudyGuaranteeMinAltitude": format_fixed(1e3 * by["bonus guarantee"]["min_altitude_m"], 1e-3),
+        "StudyGuaranteeMinAltitude": format_fixed(1e3 * by["bonus guarantee"]["min_altitude_m"], 0.1),
         # how far the default Bonus's lowest altitude over its studies lies below zero (m), above rounding only
         "StudyBonusLowestDepthM": format_bound(-min(0.0, min(r["min_altitude_m"] for r in bonus_all + [
             by["bonus with 10% QP failures"]])), 1e-9),
         "StudyCornerRuns": str(int(float(by["bonus corner pushes"]["runs"]))),
         "StudyCornerCompletion": f"{by['bonus corner pushes']['completed_pct']:.1f}",
-        "StudyCornerMinAltitude": format_fixed(1e3 * by["bonus corner pushes"]["min_altitude_m"], 1e-3),
+        "StudyCornerMinAltitude": format_fixed(1e3 * by["bonus corner pushes"]["min_altitude_m"], 0.1),
         "StudyBonusRms": f"{by['bonus']['mean_rms_tracking_m']:.4f}",
         "StudyBonusMaxTracking": f"{by['bonus']['max_tracking_m']:.3f}",
         "StudySweepRuns": str(int(float(scale_rows[max(scale_rows)]["runs"]))),
@@ -114,7 +114,7 @@ def _backoff_macros(by: dict) -> dict[str, str]:
     out = {}
     for share, word in words.items():
         row = by[backoff_label(share)]
-        out[f"StudyBackoff{word}MinAltitude"] = format_fixed(1e3 * row["min_altitude_m"], 1e-3)
+        out[f"StudyBackoff{word}MinAltitude"] = format_fixed(1e3 * row["min_altitude_m"], 0.1)
         out[f"StudyBackoff{word}Completion"] = f"{row['completed_pct']:.1f}"
     return out
 
@@ -149,12 +149,12 @@ def _push_model_macros(by: dict) -> dict[str, str]:
     macros = {
         "StudyScheduleRms": f"{schedule['mean_rms_tracking_m']:.4f}",
         "StudyUnknownCostPct": f"{100 * (default['mean_rms_tracking_m'] / schedule['mean_rms_tracking_m'] - 1):.1f}",
-        "StudyScheduleMinAltitude": format_fixed(1e3 * schedule["min_altitude_m"], 1e-3),
+        "StudyScheduleMinAltitude": format_fixed(1e3 * schedule["min_altitude_m"], 0.1),
         "StudyScheduleCompletion": f"{schedule['completed_pct']:.1f}",
         "StudyScheduleCornerMinAltitude": format_fixed(
-            1e3 * by["bonus corner pushes, course-schedule model"]["min_altitude_m"], 1e-3),
+            1e3 * by["bonus corner pushes, course-schedule model"]["min_altitude_m"], 0.1),
         "StudyScheduleFaultMinAltitude": format_fixed(
-            1e3 * by["bonus with 10% QP failures, course-schedule model"]["min_altitude_m"], 1e-3),
+            1e3 * by["bonus with 10% QP failures, course-schedule model"]["min_altitude_m"], 0.1),
         "StudyBonusBackendPerMille": f"{default['backend_steps_per_mille']:.2f}",
         "StudyBonusPninetyNineMs": f"{default['p99_solve_ms']:.2f}",
         "StudyPninetyNineMs": f"{by['part2']['p99_solve_ms']:.2f}",
@@ -166,7 +166,7 @@ def _push_model_macros(by: dict) -> dict[str, str]:
     macros["StudyShiftedPhases"] = ", ".join(map(str, phases[:-1])) + f" and {phases[-1]}" if phases else "--"
     for model, word in (("course schedule", "Schedule"), ("unknown instants", "Unknown")):
         rows = [by[k] for k in shifted if k.endswith(f"{model} model")]
-        macros[f"StudyShifted{word}MinAltitude"] = format_fixed(1e3 * min(r["min_altitude_m"] for r in rows), 1e-3)
+        macros[f"StudyShifted{word}MinAltitude"] = format_fixed(1e3 * min(r["min_altitude_m"] for r in rows), 0.1)
         macros[f"StudyShifted{word}Completion"] = f"{min(r['completed_pct'] for r in rows):.1f}"
         macros[f"StudyShifted{word}Runs"] = str(int(float(rows[0]["runs"])))
     return macros

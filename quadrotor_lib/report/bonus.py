@@ -15,8 +15,8 @@ __all__ = ["bonus_outputs"]
 
 
 def _mm(altitude: float) -> str:
-    """An altitude in mm at 1 um resolution."""
-    return format_fixed(1e3 * altitude, 1e-3)
+    """An altitude in mm at 0.1 mm resolution (the figures' and the robustness table's)."""
+    return format_fixed(1e3 * altitude, 0.1)
 
 
 def _plan_macros(free, bounded, problem, activity: BoundActivity) -> dict:
