@@ -246,8 +246,10 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
     macros["MpcActiveSetIterations"] = str(MPC_ACTIVE_SET_ITERATIONS)
     macros["SqpMpcBudgetMs"] = f"{1e3 * SQP_TIME_BUDGET:g}"
     for key, prefix in (("rti_clarabel", "Rti"), ("rti_bonus", "BonusRti")):  # where a step's time goes
-        for part, ms in _breakdown_ms(by[key]).items():
+        parts = _breakdown_ms(by[key])
+        for part, ms in parts.items():
             macros[f"{prefix}Part{part}Ms"] = bc.macro_value(ms)
+        macros[f"{prefix}PartAfterPreparationMs"] = bc.macro_value(parts["Mean"] - parts["Preparation"])
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)

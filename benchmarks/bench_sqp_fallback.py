@@ -148,4 +148,4 @@ def fallback_macros(rows: list[dict], alone: list[dict] | None = None) -> dict[s
             "FallbackClarabelMs": bc.macro_value(float(np.median([r["clarabel_ms"] for r in rows]))),
             "FallbackRatioMin": bc.macro_value(min(r["ratio"] for r in rows)),
             "FallbackRatioMax": bc.macro_value(max(r["ratio"] for r in rows)),
-            "FallbackObjectiveGap": bc.macro_value(max(r["objective_gap"] for r in rows), 1)}
+            "FallbackObjectiveGap": bc.macro_value(max(r["objective_gap"] for r in rows), 2)}
