@@ -38,6 +38,7 @@ from bench_mpc_outputs import (
     write_closed_loop,
     write_mpc_macros,
 )
+from bench_sqp_cases import SQP_TOLERANCES
 from reference_solvers import IpoptOCP
 
 from quadrotor_lib.course.looping import solve_looping
@@ -162,6 +163,8 @@ def controllers(plan, reference: MPCController, bonus_plan=None) -> list[dict]:
         {"key": "ipopt", "label": "IPOPT NMPC", "ctrl": IpoptNMPC(reference), "main": True},
         {"key": "ipopt_warm", "label": "IPOPT NMPC (warm multipliers)",
          "ctrl": IpoptNMPC(reference, warm_multipliers=True), "main": True},
+        {"key": "ipopt_matched", "label": "IPOPT NMPC (our tolerances)",  # stopped by our SQP's test
+         "ctrl": IpoptNMPC(reference, tol=SQP_TOLERANCES["tol"], options=SQP_TOLERANCES["options"]), "main": True},
     ]
 
 

@@ -38,7 +38,7 @@ TEX_LABELS = {
     "rti_clarabel": "RTI (default)", "sqp_clarabel": "SQP", "rti_clarabel_only": "RTI, Clarabel only",
     "rti_osqp": "RTI, OSQP only", "rti_piqp": "RTI, PIQP only", "rti_proxqp": "RTI, ProxQP only",
     "rti_bonus": "Bonus RTI (default)", "rti_bonus_clarabel_only": "Bonus RTI, Clarabel only",
-    "ipopt": "IPOPT NMPC", "ipopt_warm": "IPOPT NMPC, warm mult.",
+    "ipopt": "IPOPT NMPC", "ipopt_warm": "IPOPT NMPC, warm mult.", "ipopt_matched": "IPOPT NMPC, our tol.",
     "rti_osqp_default": "RTI, OSQP at its default tol.", "rti_proxqp_default": "RTI, ProxQP at its default tol.",
 }
 
@@ -171,7 +171,10 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
     (out / "mpc_benchmark.md").write_text("\n".join(md))
     main = [r for r in runs if r["main"]]
     defaults = [r for r in runs if not r["main"]]  # the backends at their own tolerances: what they need
-    (out / "mpc_benchmark.tex").write_text(LOOP_TABLE.tabular([main[:-4], main[-4:-2], main[-2:], defaults]))
+    ipopt = [r for r in main if r["key"].startswith("ipopt")]
+    bonus = [r for r in main if r["key"].startswith("rti_bonus")]
+    ours = [r for r in main if r not in ipopt and r not in bonus]
+    (out / "mpc_benchmark.tex").write_text(LOOP_TABLE.tabular([ours, bonus, ipopt, defaults]))
 
     # per-step series and figure
     cols = {"step": np.arange(STEPS)}
@@ -209,7 +212,8 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
     by = {r["key"]: r for r in runs}
     macros = {"ControlPeriodMs": bc.fmt(1e3 * QuadrotorParams().dt), "MpcRounds": str(runs[0]["rounds"])}
     for key, prefix in (("rti_clarabel", "Rti"), ("sqp_clarabel", "SqpMpc"), ("ipopt", "IpoptMpc"),
-                        ("ipopt_warm", "IpoptMpcWarm"), ("rti_osqp", "OsqpRti"), ("rti_piqp", "PiqpRti"),
+                        ("ipopt_warm", "IpoptMpcWarm"), ("ipopt_matched", "IpoptMpcMatched"),
+                        ("rti_osqp", "OsqpRti"), ("rti_piqp", "PiqpRti"),
                         ("rti_proxqp", "ProxqpRti"), ("rti_bonus", "BonusRti"),
                         ("rti_clarabel_only", "RtiClarabelOnly"), ("rti_bonus_clarabel_only", "BonusRtiClarabelOnly")):
         r = by[key]
@@ -251,6 +255,8 @@ def write_mpc_macros(out: Path, runs: list[dict]) -> dict:
             macros[f"{prefix}Part{part}Ms"] = bc.macro_value(ms)
         macros[f"{prefix}PartAfterPreparationMs"] = bc.macro_value(parts["Mean"] - parts["Preparation"])
     macros["RtiIpoptRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt"]["median_ms"], 2)
+    macros["RtiIpoptMatchedRatio"] = bc.macro_value(
+        by["rti_clarabel"]["median_ms"] / by["ipopt_matched"]["median_ms"], 2)
     macros["RtiIpoptWarmRatio"] = bc.macro_value(by["rti_clarabel"]["median_ms"] / by["ipopt_warm"]["median_ms"], 2)
     macros["RtiIpoptMaxDu"] = bc.macro_value(by["rti_clarabel"]["max_du_ipopt"], 2)
     macros["SqpMpcIpoptMaxDu"] = bc.macro_value(by["sqp_clarabel"]["max_du_ipopt"], 2)
