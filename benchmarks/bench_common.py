@@ -112,6 +112,23 @@ def machine_markdown(info: Mapping[str, str]) -> str:
     return "\n".join(lines)
 
 
+def doc_paragraph(doc: str, skip: int, **values) -> str:
+    """A script's docstring from its ``skip``-th blank-line-separated paragraph on, as one Markdown paragraph:
+    each ````name```` of ``values`` replaced by its value, the other reST literals in Markdown backticks."""
+    text = doc.split("\n\n", skip)[skip]
+    for name, value in values.items():
+        text = text.replace(f"``{name}``", str(value))
+    return text.replace("``", "`").replace("\n", " ").strip()
+
+
+def write_page(path: Path, lines: list[str], info: Mapping[str, str], started: float) -> None:
+    """A result page: ``lines``, then the machine and the wall time since ``started`` (``time.perf_counter()``);
+    written to ``path`` and printed."""
+    footer = ["## Machine", "", machine_markdown(info), "", f"Wall time: {time.perf_counter() - started:.0f} s.", ""]
+    path.write_text("\n".join(lines + footer))
+    print(path.read_text())
+
+
 # ----------------------------------------------------------------------------- numbers
 # ----------------------------------------------------------------------------- writers
 # (the number formats and table writers live in the library, one source with the notebooks)

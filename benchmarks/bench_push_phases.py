@@ -125,16 +125,13 @@ def main(argv=None) -> dict:
     bc.write_csv(out / "push_phases.csv", runs)
     bc.write_macros(out / "push_phases_macros.tex", phase_macros(runs), "benchmarks/bench_push_phases.py")
     rows = _summary(runs, phases)
-    md = ["# The robust Bonus at every phase of the push period", "", __doc__.split("\n\n", 2)[2].replace(
-        "``seeds``", str(seeds)).replace("``cost_seeds``", str(cost_seeds + seeds)).replace("``", "`").replace(
-        "\n", " ").strip(), "", TABLE.markdown(rows), "",
+    md = ["# The robust Bonus at every phase of the push period", "",
+          bc.doc_paragraph(__doc__, 2, seeds=seeds, cost_seeds=cost_seeds + seeds), "", TABLE.markdown(rows), "",
           "Price of not knowing the instants, phase 0 (the course's), "
           f"{cost_seeds + seeds} seeds: mean RMS tracking error {cost['course schedule']:.4f} m (course schedule) "
           f"against {cost['unknown instants']:.4f} m (unknown instants), "
-          f"+{100 * (cost['unknown instants'] / cost['course schedule'] - 1):.1f} %.", "",
-          "## Machine", "", bc.machine_markdown(info), "", f"Wall time: {time.perf_counter() - t0:.0f} s.", ""]
-    (out / "push_phases.md").write_text("\n".join(md))
-    print((out / "push_phases.md").read_text())
+          f"+{100 * (cost['unknown instants'] / cost['course schedule'] - 1):.1f} %.", ""]
+    bc.write_page(out / "push_phases.md", md, info, t0)
     return {"rows": rows, "cost": cost, "output_dir": out}
 
 

@@ -157,6 +157,13 @@ def _main_studies(pool, arrays, kwargs, n: dict, out: _Collect) -> tuple[dict, d
     return main_records, walls
 
 
+def _corner_specs(seeds: int) -> list[RunSpec]:
+    """Every corner of the push box at every course push of the flight, one at a time, on the pushes of ``seeds``."""
+    pushes_per_run = len(PushModel.course().push_steps(250))
+    return [RunSpec(s, forced_push=(k, c)) for s in range(seeds) for k in range(pushes_per_run)
+            for c in itertools.product((-1.0, 1.0), repeat=3)]
+
+
 def _bonus_studies(pool, bonus, n: dict, main_bonus: list, out: _Collect) -> None:
     """The Bonus altitude guarantee (more seeds, corner pushes) and its margins."""
     print(f"bonus altitude guarantee: {n['guarantee']} seeds, corner pushes on {n['corner']} ...", flush=True)
@@ -164,9 +171,7 @@ def _bonus_studies(pool, bonus, n: dict, main_bonus: list, out: _Collect) -> Non
                      min_altitude=0.0) if n["guarantee"] > n["bonus"] else []
     out.rows.append(_row("bonus guarantee", main_bonus + more))
     out.add("bonus guarantee", more, summary=False)
-    pushes_per_run = len(PushModel.course().push_steps(250))
-    corners = [RunSpec(s, forced_push=(k, c)) for s in range(n["corner"]) for k in range(pushes_per_run)
-               for c in itertools.product((-1.0, 1.0), repeat=3)]
+    corners = _corner_specs(n["corner"])
     out.add("bonus corner pushes", run_study(bonus, corners, executor=pool, min_altitude=0.0))
     print(f"bonus margins, {n['sweep']} seeds ...", flush=True)
     margin_specs = [RunSpec(s) for s in range(MARGIN_FIRST_SEED, MARGIN_FIRST_SEED + n["sweep"])]
@@ -183,9 +188,7 @@ def _push_model_studies(pool, bonus, n: dict, out: _Collect) -> None:
     at shifted instants."""
     print(f"bonus push models: {n['bonus']} seeds, corners, faults, phases {SHIFTED_PHASES} ...", flush=True)
     schedule = {"min_altitude": 0.0, "pushes": PUSH_MODELS["course schedule"]}
-    pushes_per_run = len(PushModel.course().push_steps(250))
-    corners = [RunSpec(s, forced_push=(k, c)) for s in range(n["corner"]) for k in range(pushes_per_run)
-               for c in itertools.product((-1.0, 1.0), repeat=3)]
+    corners = _corner_specs(n["corner"])
     out.add("bonus, course-schedule model", run_study(bonus, [RunSpec(s) for s in range(n["bonus"])],
                                                       executor=pool, **schedule))
     out.add("bonus corner pushes, course-schedule model", run_study(bonus, corners, executor=pool, **schedule))

@@ -161,12 +161,10 @@ def main(argv=None) -> dict:
     info, t0 = bc.machine_info(), time.perf_counter()
     sqp, mpc = sqp_rows(reps, args.quick), mpc_rows(seeds)
     bc.write_csv(out / "safeguards.csv", [{"study": "sqp", **r} for r in sqp] + [{"study": "mpc", **r} for r in mpc])
-    md = ["# What the safeguards buy", "", __doc__.split("\n\n", 2)[2].replace("``reps``", str(reps)).replace(
-        "``", "`").replace("\n", " ").strip(), "", "## SQP solves", "", SQP_TABLE.markdown(sqp), "",
-          f"## RTI MPC ({seeds} disturbed runs of 250 steps per row, course pushes)", "", MPC_TABLE.markdown(mpc), "",
-          "## Machine", "", bc.machine_markdown(info), "", f"Wall time: {time.perf_counter() - t0:.0f} s.", ""]
-    (out / "safeguards.md").write_text("\n".join(md))
-    print((out / "safeguards.md").read_text())
+    md = ["# What the safeguards buy", "", bc.doc_paragraph(__doc__, 2, reps=reps), "", "## SQP solves", "",
+          SQP_TABLE.markdown(sqp), "",
+          f"## RTI MPC ({seeds} disturbed runs of 250 steps per row, course pushes)", "", MPC_TABLE.markdown(mpc), ""]
+    bc.write_page(out / "safeguards.md", md, info, t0)
     return {"sqp": sqp, "mpc": mpc, "output_dir": out}
 
 

@@ -127,7 +127,7 @@ def run_backend_alone(quick: bool, progress=print) -> list[dict]:
 def fallback_markdown(rows: list[dict], reps: int, alone: list[dict] | None = None) -> list[str]:
     """The section of ``sqp_benchmark.md``."""
     return ["## QPs the active-set method hands on: interior point against Clarabel", "",
-            __doc__.split("\n\n", 1)[1].replace("``reps``", str(reps)).replace("``", "`").replace("\n", " ").strip(),
+            bc.doc_paragraph(__doc__, 1, reps=reps),
             "",
             FALLBACK_TABLE.markdown(rows), ""] + ([
             "## Clarabel alone", "", "Every QP to Clarabel through qpsolvers (`qp_solver=\"clarabel\"`), one solve "
