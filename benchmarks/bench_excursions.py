@@ -134,7 +134,7 @@ EXCURSION_TABLE = bc.Table(
                     ("mean RMS tracking [m]", "mean_rms_tracking_m"),
                     ("recovery steps per run", "recovery_steps_per_run"))]
     + [bc.Column("settled (LaTeX)", "settled_pct", text=None)],
-    tex_header=[["Variant", "Push", "\\multicolumn{3}{c}{Deepest below start [m]}",
+    tex_header=[["Variant", "Push", "\\multicolumn{3}{c}{Lowest $p_y$ [m]}",
                  "\\multicolumn{2}{c}{Final error [m]}", "Settled"],
                 ["", "scale", "median", "10\\,\\%", "worst", "median", "max", "[\\%]"]],
     tabcolsep="4pt",
@@ -152,8 +152,8 @@ def write_outputs(out: Path, rows: list[dict], seeds: int, machine: str, wall: f
           f"seeds {first}..{first + seeds - 1}, which the recovery mode was not tuned on, and a heavier vehicle "
           f"(m = {mass:g} kg instead of {course_mass:g} kg: less thrust headroom; its own plan) on seeds "
           f"0..{seeds - 1}. "
-          "*Deepest*: lowest altitude "
-          "below the start over the run; *10 % deepest*: the 10th percentile (one run in ten goes deeper); *final "
+          "*Deepest*: lowest altitude p_y over the run (the start is at p_y = 0); *10 % deepest*: the 10th "
+          "percentile (one run in ten goes deeper); *final "
           "error*: distance to the start at t = 10 s.", "",
           EXCURSION_TABLE.markdown(rows), "",
           f"Wall time {wall:.0f} s.", "", "## Machine", "", machine, ""]

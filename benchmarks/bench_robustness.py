@@ -103,7 +103,7 @@ _ROW_FIELDS = {
     "mean_rms_tracking_m": ("mean_rms_tracking_error", 1), "max_tracking_m": ("max_tracking_error", 1),
     "median_solve_ms": ("median_solve_time", 1e3), "p99_solve_ms": ("p99_solve_time", 1e3),
     "max_solve_ms": ("max_solve_time", 1e3), "qp_failures": ("qp_failures", 1),
-    "backend_steps_per_mille": ("backend_step_share", 1e3),
+    "backend_steps_per_mille": ("backend_step_share", 1e3), "saturated_steps_per_mille": ("saturated_step_share", 1e3),
     "lowest_after_push_m": ("lowest_after_push", 1), "max_bound_multiplier": ("max_bound_multiplier", 1),
     "mean_recovery_steps": ("mean_recovery_steps", 1), "u_min": ("u_min", 1), "u_max": ("u_max", 1),
     "all_finite": ("all_finite", 1),
@@ -189,8 +189,12 @@ def _push_model_studies(pool, bonus, n: dict, out: _Collect) -> None:
     print(f"bonus push models: {n['bonus']} seeds, corners, faults, phases {SHIFTED_PHASES} ...", flush=True)
     schedule = {"min_altitude": 0.0, "pushes": PUSH_MODELS["course schedule"]}
     corners = _corner_specs(n["corner"])
-    out.add("bonus, course-schedule model", run_study(bonus, [RunSpec(s) for s in range(n["bonus"])],
-                                                      executor=pool, **schedule))
+    main = run_study(bonus, [RunSpec(s) for s in range(n["bonus"])], executor=pool, **schedule)
+    out.add("bonus, course-schedule model", main)
+    more = run_study(bonus, [RunSpec(s) for s in range(n["bonus"], n["guarantee"])], executor=pool,
+                     **schedule) if n["guarantee"] > n["bonus"] else []
+    out.rows.append(_row("bonus guarantee, course-schedule model", main + more))
+    out.add("bonus guarantee, course-schedule model", more, summary=False)
     out.add("bonus corner pushes, course-schedule model", run_study(bonus, corners, executor=pool, **schedule))
     out.add(f"bonus with {FAULT_RATE:.0%} QP failures, course-schedule model",
             run_study(bonus, [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n["fault"])], executor=pool,

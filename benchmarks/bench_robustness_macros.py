@@ -151,11 +151,16 @@ def _push_model_macros(by: dict) -> dict[str, str]:
         "StudyUnknownCostPct": f"{100 * (default['mean_rms_tracking_m'] / schedule['mean_rms_tracking_m'] - 1):.1f}",
         "StudyScheduleMinAltitude": format_fixed(1e3 * schedule["min_altitude_m"], 0.1),
         "StudyScheduleCompletion": f"{schedule['completed_pct']:.1f}",
+        "StudyScheduleGuaranteeRuns": str(int(float(by["bonus guarantee, course-schedule model"]["runs"]))),
+        "StudyScheduleGuaranteeMinAltitude": format_fixed(
+            1e3 * by["bonus guarantee, course-schedule model"]["min_altitude_m"], 0.1),
+        "StudyScheduleGuaranteeCompletion": f"{by['bonus guarantee, course-schedule model']['completed_pct']:.1f}",
         "StudyScheduleCornerMinAltitude": format_fixed(
             1e3 * by["bonus corner pushes, course-schedule model"]["min_altitude_m"], 0.1),
         "StudyScheduleFaultMinAltitude": format_fixed(
             1e3 * by["bonus with 10% QP failures, course-schedule model"]["min_altitude_m"], 0.1),
         "StudyBonusBackendPerMille": f"{default['backend_steps_per_mille']:.2f}",
+        "StudyBonusSaturatedPerMille": f"{default['saturated_steps_per_mille']:.2f}",
         "StudyBonusPninetyNineMs": f"{default['p99_solve_ms']:.2f}",
         "StudyPninetyNineMs": f"{by['part2']['p99_solve_ms']:.2f}",
         "StudyBonusMaxStepMs": f"{default['max_solve_ms']:.1f}",

@@ -58,14 +58,13 @@ def _tex_number(spec: str):
     return lambda v: text(v).replace("-", "$-$")
 
 
-# the main and variant studies, then the sweep (every run starts at p_y = 0, so the LaTeX table's
-# deepest point below the start is the lowest altitude too)
+# the main and variant studies, then the sweep (every run starts at p_y = 0: the deepest point is the lowest p_y)
 STUDY_TABLE = bc.Table(
     [bc.Column("study", "study", text=str, tex=tex_study)] + _columns([
         ("runs", "runs", "{:d}"),
         ("completed_pct", "loop completed [%]", "{:.1f}"),
         ("settled_pct", "settled at 10 s [%]", "{:.1f}"),
-        ("deepest_below_start_m", "deepest below start [m]", "{:.3f}"),
+        ("deepest_below_start_m", "lowest p_y [m]", "{:.3f}"),
         ("min_altitude_m", "min altitude [m]", "{:.4f}"),
         ("max_final_error_m", "max final position error [m]", "{:.3f}"),
         ("mean_rms_tracking_m", "mean RMS tracking error [m]", "{:.3f}"),
@@ -134,8 +133,8 @@ EXCURSION_TABLE = bc.Table(_columns([
     ("runs", "runs", "{:d}"),
     ("push_only_bound_m", "single-push bound [m]", "{:.3f}"),
     ("runs_beyond_bound", "runs deeper than plan's lowest point minus the bound", "{:d}"),
-    ("median_deepest_m", "median deepest below start [m]", "{:.3f}"),
-    ("worst_deepest_m", "worst deepest below start [m]", "{:.2f}"),
+    ("median_deepest_m", "median lowest p_y [m]", "{:.3f}"),
+    ("worst_deepest_m", "worst lowest p_y [m]", "{:.2f}"),
     ("worst_seed", "its seed", "{:d}"),
     ("worst_at_push_m", "its altitude after the last push before it [m]", "{:.2f}"),
     ("worst_drop_m", "its drop after that push [m]", "{:.2f}"),
@@ -186,8 +185,8 @@ def write_outputs(out: Path, results: StudyResults, csvs: bool = True) -> None:
         "unless stated. *Loop completed*: the body turns at least 2 pi - 0.3 rad and "
         "the path then comes back within 0.3 m of the start. *Settled at 10 s*: the final position is within "
         "0.3 m of the start and the final attitude within 0.3 rad of one turn (the last push comes at 9 s). "
-        "*Deepest below start*: lowest p_y minus the start "
-        "altitude. Step times are measured on 2 worker processes of a shared 2-core machine (inflated, noisy).", "",
+        "*Lowest p_y*: the lowest altitude of the run (every run starts at p_y = 0). "
+        "Step times are measured on 2 worker processes of a shared 2-core machine (inflated, noisy).", "",
         STUDY_TABLE.markdown(rows), "",
         f"Wrapped angle: largest thrust difference to the raw-angle run of the same seed, Part 2 "
         f"{by['part2']['max_du_wrapped_N']:.1e} N, Bonus {by['bonus']['max_du_wrapped_N']:.1e} N.", "",

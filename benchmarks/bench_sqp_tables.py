@@ -49,8 +49,8 @@ SOLVER_TABLE = bc.Table(
      bc.Column("max abs(u - u_IPOPT) [N]", _ROW, text=lambda r: _fmt2(r["max_du_ipopt"]),
                tex=lambda r: _tex_bound(1e-8)(r["max_du_ipopt"]) if r["solver"] != "ipopt" else "--"),
      bc.Column("build [ms]", lambda r: r.get("build_ms"), tex=None)],
-    tex_header=[["Solver", "$N$", "Time", "Time", "Iter.", "Cost", "Viol.", "$\\max|\\Delta u|$"],
-                ["", "", "[ms]", "/\\,IPOPT", "", "", "", "[N]"]],
+    tex_header=[["Solver", "$N$", "\\multicolumn{2}{c}{Time}", "Iter.", "Cost", "Viol.", "$\\max|\\Delta u|$"],
+                ["\\cmidrule(lr){3-4}", "", "[ms]", "/\\,IPOPT", "", "", "", "[N]"]],
     tabcolsep="4pt",
 )
 
@@ -105,8 +105,8 @@ JACOBIAN_TABLE = bc.Table(
        bc.Column("status", status_text, text=str), _JAC_COLUMNS["cost"],
        bc.Column("max abs(u - u_IPOPT)", "max_du_ipopt", text=_fmt2)],
     tex_columns=[_JAC_COLUMNS[k] for k in ("name", "iterations", "time", "per_it", "ratio", "fallbacks", "cost")],
-    tex_header=[["Solver", "Iter.", "Time", "Per it.", "Time", "Fallb.", "Cost"],
-                ["", "", "[ms]", "[ms]", "/\\,IPOPT", "iter.", ""]],
+    tex_header=[["Solver", "Iter.", "\\multicolumn{3}{c}{Time}", "Fallb.", "Cost"],
+                ["\\cmidrule(lr){3-5}", "", "[ms]", "[ms]/it.", "/\\,IPOPT", "iter.", ""]],
     tabcolsep="4pt",
 )
 

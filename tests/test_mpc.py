@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from quadrotor_lib.course.disturbance import PushModel
+from quadrotor_lib.course.disturbance import ForcedPushRng, PushModel
 from quadrotor_lib.course.looping import solve_looping
 from quadrotor_lib.course.metrics import loop_metrics
 from quadrotor_lib.course.model import QuadrotorParams, hover_thrust, next_state
@@ -526,6 +526,23 @@ def test_pushes_off_the_schedule_keep_the_ground_only_with_unknown_instants(bonu
     assert min(lows) < -1e-3
 
 
+def test_a_flight_thrown_off_the_plan_near_the_ground_turns_upright_first(bonus_plan):
+    """Pushes after steps 15, 40, 65, ... with the corner (+1, -1, +1) on the third (at the loop exit, descending):
+    the flight is thrown far off the plan near the ground. With the recovery mode's tracking scale it swings
+    there, tilted beyond the plan's attitude that the back-off assumes, and goes below the ground; with its
+    bounded scale (the default with the altitude bound) it turns upright first and stays above it."""
+    def lowest(mode: RecoveryMode) -> float:
+        ctrl = MPCController(bonus_plan, min_altitude=0.0, recovery_mode=mode)
+        flight = fly(np.zeros(6), ctrl, STEPS, pushes=PushModel(first_step=15), seed=0,
+                     rng=ForcedPushRng(0, 2, (1.0, -1.0, 1.0)))
+        assert loop_metrics(flight.states, ctrl.reference_states[: STEPS + 1]).completed
+        return float(flight.states[:, 2].min())
+
+    default = RecoveryMode()
+    assert lowest(default) >= -1e-6
+    assert lowest(RecoveryMode(bounded_attitude_scale=default.attitude_scale)) < -0.05
+
+
 def test_recovery_headroom_is_read_off_the_plan_near_the_ground(bonus_plan):
     hover = 2 * 10 / 0.5 - 9.81
     # a plan that only hovers, pushed on v_y alone: the full hover headroom, one step cancels the push
@@ -655,9 +672,21 @@ def test_recovery_mode_enters_and_leaves_with_hysteresis(plan):
 
 
 def test_recovery_weights_scale_only_the_attitude():
-    rec = RecoveryMode(attitude_scale=4.0).weights(MPCWeights())
+    mode = RecoveryMode(attitude_scale=4.0, bounded_attitude_scale=8.0)
+    rec, bounded = mode.weights(MPCWeights()), mode.weights(MPCWeights(), bounded=True)
     np.testing.assert_allclose(rec.q, np.array(MPCWeights().q) * [1, 1, 1, 1, 4, 4])
+    np.testing.assert_allclose(bounded.q, np.array(MPCWeights().q) * [1, 1, 1, 1, 8, 8])
     assert rec.r == MPCWeights().r and rec.terminal == MPCWeights().terminal
+
+
+def test_the_bounded_mpc_recovers_with_the_bounded_scale(bonus_plan):
+    ctrl = MPCController(bonus_plan, min_altitude=0.0)
+    z = np.zeros(6)
+    z[2] = 1.0  # 1 m above the hover point
+    ctrl(z, bonus_plan.controls.shape[0] + 10)
+    assert ctrl.recovering
+    scale = RecoveryMode().bounded_attitude_scale
+    np.testing.assert_allclose(np.diag(ctrl.problem.Q), np.array(MPCWeights().q) * [1, 1, 1, 1, scale, scale])
 
 
 def test_recovery_mode_uses_its_own_problem(plan):
@@ -706,7 +735,7 @@ def test_recovery_mode_keeps_hard_pushes_closer_to_the_start(plan):
 @pytest.mark.parametrize(
     "kwargs",
     [{"enter": 0.0}, {"enter": -1.0}, {"leave": -0.1}, {"enter": 0.2, "leave": 0.3}, {"attitude_scale": 0.0},
-     {"attitude_scale": np.nan}],
+     {"attitude_scale": np.nan}, {"bounded_attitude_scale": 0.0}, {"bounded_attitude_scale": np.nan}],
 )
 def test_recovery_mode_bad_arguments(kwargs):
     with pytest.raises(ValueError):

@@ -42,7 +42,8 @@ metres (a horizon of 100 steps does the same, and so did the SQP-mode MPC iterat
 convergence on the deepest runs we tried: it is this cost's choice, not the real-time
 iteration's). While the position error :math:`\|(p_x, p_y) - (p_x^\star, p_y^\star)\|` exceeds
 ``RecoveryMode.enter`` the controller tracks with the attitude weights (of :math:`\theta, \omega`)
-scaled by ``RecoveryMode.attitude_scale``, until the error is back below ``RecoveryMode.leave``
+scaled by ``RecoveryMode.attitude_scale`` (``RecoveryMode.bounded_attitude_scale`` with the altitude bound),
+until the error is back below ``RecoveryMode.leave``
 (hysteresis): attitude first, then position, as a cascaded controller
 does. Under the course pushes the error rarely reaches the threshold, so those flights keep the
 tracking weights (``benchmarks/bench_excursions.py`` measures both). The thresholds were chosen on
@@ -153,7 +154,8 @@ class MPCController:
 
         problems = {"tracking": problem(s.weights, "mpc")}
         if s.recovery_mode is not None:
-            problems["recovery"] = problem(s.recovery_mode.weights(s.weights), "mpc (recovery)")
+            bounded = s.min_altitude is not None
+            problems["recovery"] = problem(s.recovery_mode.weights(s.weights, bounded), "mpc (recovery)")
         return problems
 
     @property

@@ -96,11 +96,18 @@ class RecoveryMode:
     attitude_scale : float
         Factor on the weights of :math:`\theta` and :math:`\omega` (stage and LQR terminal) while
         recovering.
+    bounded_attitude_scale : float
+        The same factor for an MPC with the robust altitude bound (``min_altitude``). Its back-off assumes
+        that the prediction near the ground keeps the plan's attitude (:mod:`~quadrotor_lib.course.tightening`),
+        so a flight thrown off the plan must turn upright before it flies back: with the default weights
+        :math:`\theta` then weighs twice the position (:math:`20 \cdot 20` against :math:`200`), where
+        ``attitude_scale`` leaves it below.
     """
 
     enter: float = 0.5
     leave: float = 0.25
     attitude_scale: float = 5.0
+    bounded_attitude_scale: float = 20.0
 
     def __post_init__(self) -> None:
         check_real(self.enter, "RecoveryMode.enter", minimum=0.0, strict=True)
@@ -108,6 +115,7 @@ class RecoveryMode:
         if self.leave > self.enter:
             raise ValueError(f"RecoveryMode.leave ({self.leave}) must be at most RecoveryMode.enter ({self.enter})")
         check_real(self.attitude_scale, "RecoveryMode.attitude_scale", minimum=0.0, strict=True)
+        check_real(self.bounded_attitude_scale, "RecoveryMode.bounded_attitude_scale", minimum=0.0, strict=True)
 
     def next(self, z: np.ndarray, reference: np.ndarray, recovering: bool) -> bool:
         """Whether the step at state ``z`` (reference state ``reference``) recovers, given the last step's mode:
@@ -115,9 +123,11 @@ class RecoveryMode:
         error = float(np.hypot(z[PX] - reference[PX], z[PY] - reference[PY]))
         return error > (self.leave if recovering else self.enter)
 
-    def weights(self, tracking: MPCWeights) -> MPCWeights:
-        """The recovery weights: ``tracking`` with the attitude weights scaled."""
-        q = tuple(w * (self.attitude_scale if k >= THETA else 1.0) for k, w in enumerate(tracking.q))
+    def weights(self, tracking: MPCWeights, bounded: bool = False) -> MPCWeights:
+        """The recovery weights: ``tracking`` with the attitude weights scaled (by ``bounded_attitude_scale`` for
+        an MPC with the altitude bound, ``bounded``)."""
+        scale = self.bounded_attitude_scale if bounded else self.attitude_scale
+        q = tuple(w * (scale if k >= THETA else 1.0) for k, w in enumerate(tracking.q))
         return replace(tracking, q=q)
 
 

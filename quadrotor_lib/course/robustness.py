@@ -90,6 +90,7 @@ _FLAT = (
     ("p99_solve_time", "stats", "p99_solve_time"), ("qp_failures", "stats", "failures"),
     ("recovery_steps", "stats", "recovery_steps"), ("max_bound_multiplier", "stats", "max_bound_multiplier"),
     ("steps", "stats", "steps"), ("backend_steps", "stats", "backend_steps"),
+    ("saturated_steps", "stats", "saturated_steps"),
     ("lowest_after_push", "excursion", "lowest_after_push"), ("u_min", "thrust", "u_min"), ("u_max", "thrust", "u_max"),
     ("finite", "thrust", "finite"),
 )
@@ -103,7 +104,8 @@ class RunRecord:
     ``spec`` is the :class:`RunSpec` flown; ``loop`` the :class:`~quadrotor_lib.course.metrics.LoopMetrics` of the
     flight (completed, settled, errors), ``excursion`` its :class:`~quadrotor_lib.course.metrics.PushExcursion`,
     ``stats`` the controller's :meth:`MPCStats.summary() <quadrotor_lib.engine.receding_horizon.MPCStats.summary>`
-    (solve times, failures, recovery-mode steps), ``thrust`` the range of the applied thrusts and whether the
+    (solve times, failures, recovery-mode steps) and ``saturated_steps`` (steps whose largest soft-row multiplier
+    reached the price :math:`\\rho`), ``thrust`` the range of the applied thrusts and whether the
     flight stayed finite, ``faults`` the injected QP failures and the QP calls (runs with faults only).
     :meth:`flat` gives the flat record (the CSV columns); its names also read as attributes
     (``record.rms_tracking_error``, ``record.deepest_push_vy``, ``record.qp_failures``, ...).
@@ -148,6 +150,9 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     z, u = flight.states, flight.controls
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
+    # steps where a soft altitude row's multiplier reached its price: the exact penalty's premise fails there
+    price = controller.settings.slack_penalty if controller.min_altitude is not None else np.inf
+    s["saturated_steps"] = int(np.sum(np.asarray(controller.stats.max_bound_multiplier) >= (1 - 1e-6) * price))
     e = push_excursion(flight, p, window=controller.push_window)
     thrust = {"u_min": float(u.min()), "u_max": float(u.max()),
               "finite": bool(np.all(np.isfinite(z)) and np.all(np.isfinite(u)))}
@@ -278,6 +283,7 @@ def summarize(records: Sequence[RunRecord]) -> dict[str, float]:
         "p99_solve_time": float(np.median(cols["p99_solve_time"])),
         "qp_failures": int(cols["qp_failures"].sum()),
         "backend_step_share": float(cols["backend_steps"].sum() / max(cols["steps"].sum(), 1)),
+        "saturated_step_share": float(cols["saturated_steps"].sum() / max(cols["steps"].sum(), 1)),
         "runs_with_recovery": int((cols["recovery_steps"] > 0).sum()),
         "mean_recovery_steps": float(cols["recovery_steps"].mean()),
         "u_min": float(cols["u_min"].min()),

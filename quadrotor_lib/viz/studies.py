@@ -88,7 +88,7 @@ def plot_push_sweep(records: Sequence, scales: Sequence[float]) -> Figure:
     ax1.set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
     ax1.legend(fontsize=8)
     ax2.plot(scales, deepest, "o-")
-    ax2.set(xlabel="push scale $s$", ylabel="deepest point below start [m]")
+    ax2.set(xlabel="push scale $s$", ylabel="lowest altitude $p_y$ [m]")
     pushed = [r for r in records if np.isfinite(r.drop_after_push)]
     points = ax3.scatter([r.least_drop_after_push for r in pushed], [r.drop_after_push for r in pushed],
                          c=[r.push_scale for r in pushed], s=12)
