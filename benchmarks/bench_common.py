@@ -106,6 +106,15 @@ def machine_info() -> dict[str, str]:
     return info
 
 
+def machine_macros(info: Mapping[str, str]) -> dict[str, str]:
+    """The report's machine line from :func:`machine_info`: CPU, usable cores, Python and the timed packages'
+    versions, BLAS threads."""
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "") or "default"
+    return {"BenchCpu": tex_escape(info["cpu model"]), "BenchCores": info["cores usable (affinity)"],
+            "BenchPython": info["python"], "BenchNumpy": info["numpy"], "BenchScipy": info["scipy"],
+            "BenchCasadi": info["casadi"], "BenchClarabel": info["clarabel"], "BenchBlasThreads": threads}
+
+
 def machine_markdown(info: Mapping[str, str]) -> str:
     lines = ["| item | value |", "| --- | --- |"]
     lines += [f"| {k} | {v} |" for k, v in info.items()]

@@ -104,7 +104,8 @@ def _largest_difference(run: dict, ipopt: dict) -> dict[str, str]:
     k, p, period = int(du.argmax()), QuadrotorParams(), PushModel.course().period
     both = np.concatenate([run["u"][k], ipopt["u"][k]])
     saturated = bool(np.any(np.isclose(both, p.u_min) | np.isclose(both, p.u_max)))
-    return {"RtiIpoptMaxDuAfterPush": str((k - 1) % period + 1), "RtiIpoptMaxDuSaturated": "yes" if saturated else "no",
+    where = "a thrust at its bound" if saturated else "every thrust inside its bounds"
+    return {"RtiIpoptMaxDuAfterPush": str((k - 1) % period + 1), "RtiIpoptMaxDuWhere": where,
             "RtiIpoptDuOverTenthSteps": str(int((du > 0.1).sum())), "RtiIpoptDuSteps": str(du.size)}
 
 

@@ -8,9 +8,10 @@ p = 0..24 (same push bound, one per second), flown by the Bonus MPC (`min_altitu
 model (`PushModel.course()`: it tightens the knots the schedule's next push can hit) and with the unknown-instant
 model (the default, `PushModel.course(known_instants=False)`: the ramp from the first knot at every step).
 Per phase: ``seeds`` random-push runs with each model, and with the unknown-instant model every corner of the
-push box on (v_x, v_y, omega) at every push of the run (on the pushes of seed 0). Then the price of not knowing
-the instants where they are the course's (phase 0): the mean RMS tracking error of both models over
-``cost_seeds`` seeds.
+push box on (v_x, v_y, omega) at every push of the run (on the pushes of seed 0), also with the recovery
+mode's Part-2 attitude factor instead of the Bonus one (`RecoveryMode.attitude_scale` for
+`bounded_attitude_scale`). Then the price of not knowing the instants where they are the course's (phase 0): the
+mean RMS tracking error of both models over ``cost_seeds`` seeds.
 """
 
 from __future__ import annotations
@@ -27,11 +28,17 @@ import numpy as np
 from quadrotor_lib.course.disturbance import ForcedPushRng, PushModel
 from quadrotor_lib.course.looping import solve_looping
 from quadrotor_lib.course.metrics import loop_metrics
-from quadrotor_lib.course.mpc import MPCController
+from quadrotor_lib.course.mpc import MPCController, RecoveryMode
 from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine.parallel import map_chunks
+from quadrotor_lib.viz import format_fixed
 
 MODELS = {"course schedule": PushModel.course(), "unknown instants": PushModel.course(known_instants=False)}
+# the default once more, its recovery mode with the Part-2 attitude factor instead of the Bonus one (the corners)
+PART2_FACTOR = "unknown instants, Part-2 recovery factor"
+CONTROLLERS = {**{m: {"pushes": pushes} for m, pushes in MODELS.items()},
+               PART2_FACTOR: {"pushes": MODELS["unknown instants"],
+                              "recovery_mode": RecoveryMode(bounded_attitude_scale=RecoveryMode().attitude_scale)}}
 CORNERS = tuple(itertools.product((-1.0, 1.0), repeat=3))
 BELOW = 1e-6  # m: a run lower than -BELOW is below the ground (the QP tolerance and rounding above it)
 TABLE = bc.Table([
@@ -46,7 +53,7 @@ TABLE = bc.Table([
 def _fly(plan, task) -> dict:
     """One run: ``task`` is (model name, phase, seed or None, (push index, corner) or None)."""
     model, phase, seed, corner = task
-    mpc = MPCController(plan, min_altitude=0.0, pushes=MODELS[model])
+    mpc = MPCController(plan, min_altitude=0.0, **CONTROLLERS[model])
     rng = None if corner is None else ForcedPushRng(0, *corner)  # the pushes of seed 0, one at a corner
     flight = fly(np.zeros(6), mpc, 250, pushes=PushModel(first_step=phase), seed=0 if seed is None else seed, rng=rng)
     m = loop_metrics(flight.states, mpc.reference_states[:251])
@@ -63,14 +70,15 @@ def _tasks(seeds: int, phases, cost_seeds: int) -> list[tuple]:
     tasks = [(model, p, s, None) for p in phases for model in MODELS for s in range(seeds)]
     for p in phases:
         pushes = len(PushModel(first_step=p).push_steps(250))
-        tasks += [("unknown instants", p, None, (n, c)) for n in range(pushes) for c in CORNERS]
+        tasks += [(m, p, None, (n, c)) for m in ("unknown instants", PART2_FACTOR) for n in range(pushes)
+                  for c in CORNERS]
     tasks += [(model, 0, s, None) for model in MODELS for s in range(seeds, seeds + cost_seeds)]
     return tasks
 
 
 def _summary(runs: list[dict], phases) -> list[dict]:
     rows = []
-    for model, p in itertools.product(MODELS, phases):
+    for model, p in itertools.product(CONTROLLERS, phases):
         group = [r for r in runs if r["model"] == model and r["phase"] == p]
         if not group:
             continue
@@ -87,7 +95,8 @@ def phase_macros(runs: list[dict]) -> dict[str, str]:
     """The report's macros: per model the phases where a run went below the ground, the lowest run, and the worst
     unknown-instant run (phase, lowest altitude); the run counts."""
     macros = {}
-    for model, word in (("course schedule", "Schedule"), ("unknown instants", "Unknown")):
+    words = (("course schedule", "Schedule"), ("unknown instants", "Unknown"), (PART2_FACTOR, "PartTwoFactor"))
+    for model, word in words:
         group = [r for r in runs if r["model"] == model]
         low = sorted({int(r["phase"]) for r in group if float(r["min_altitude"]) < -BELOW})
         worst = min(group, key=lambda r: float(r["min_altitude"]))
@@ -95,10 +104,11 @@ def phase_macros(runs: list[dict]) -> dict[str, str]:
         macros |= {f"Phases{word}Failing": str(len(low)), f"Phases{word}Count": str(len(phases)),
                    f"Phases{word}FailingFirst": str(low[0]) if low else "--",
                    f"Phases{word}FailingLast": str(low[-1]) if low else "--",
-                   f"Phases{word}WorstMm": f"{1e3 * float(worst['min_altitude']):.1f}",
+                   f"Phases{word}WorstMm": format_fixed(1e3 * float(worst["min_altitude"]), 0.1),
                    f"Phases{word}WorstPhase": str(int(worst["phase"]))}
     per_phase = [r for r in runs if r["model"] == "course schedule" and int(r["phase"]) == 12]
-    corners = [r for r in runs if str(r["corner"]) == "True" and int(r["phase"]) == 0]
+    corners = [r for r in runs if str(r["corner"]) == "True" and int(r["phase"]) == 0
+               and r["model"] == "unknown instants"]
     macros |= {"PhasesSeeds": str(len(per_phase)), "PhasesCornerRuns": str(len(corners)),
                "PhasesBelowUm": f"{1e6 * BELOW:g}"}
     return macros

@@ -43,7 +43,7 @@ def study_macros(by: dict, sweep_rows: list[dict], per_run: list[dict], exc: lis
         "StudyMarginRuns": str(int(float(by[backoff_label(1.0)]["runs"]))),
         "StudyMarginFirstSeed": str(int(min(float(r["seed"]) for r in per_run if r["study"] == backoff_label(1.0)))),
         "StudyMarginLastSeed": str(int(max(float(r["seed"]) for r in per_run if r["study"] == backoff_label(1.0)))),
-        "StudyBonusMaxMultiplier": f"{max(float(r['max_bound_multiplier']) for r in bonus_all):.0f}",
+        "StudyBonusMaxMultiplier": f"{max(float(r['max_bound_multiplier']) for r in bonus_all):.3g}",
         "StudyBonusRuns": str(int(float(by["bonus"]["runs"]))),
         "StudyBonusCompletion": f"{by['bonus']['completed_pct']:.1f}",
         "StudyBonusWrappedCompletion": f"{by['bonus wrapped']['completed_pct']:.1f}",

@@ -36,7 +36,7 @@ def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, s
     bc.write_csv(out / "sqp_benchmark.csv", [{"system": "looping", **r} for r in rows] + jac_rows, CSV_FIELDS)
     write_markdown(out, data, info, wall)
     write_tex(out, data)
-    return write_macros(out, data)
+    return write_macros(out, data, info)
 
 
 def _context(data: dict):
@@ -180,7 +180,7 @@ def _horizon_macros(data: dict, rows: list[dict], na: str) -> dict[str, str]:
         macros.update({
             f"SqpTime{word}Ms": bc.macro_value(m["time_ms"]),
             f"IpoptTime{word}Ms": bc.macro_value(ip["time_ms"]),
-            f"SqpIpoptRatio{word}": bc.macro_value(m["time_ms"] / ip["time_ms"], 2),
+            f"SqpIpoptRatio{word}": bc.macro_value(m["time_ms"] / ip["time_ms"]),
             f"SqpIterations{word}": str(m["iterations"]),
             f"IpoptIterations{word}": str(ip["iterations"]),
             f"SlsqpTime{word}Ms": bc.macro_value(sl["time_ms"]) if sl else na,
@@ -217,8 +217,8 @@ def _jacobian_macros(jac_rows: list[dict], na: str) -> dict[str, str]:
     return macros
 
 
-def write_macros(out: Path, data: dict) -> dict[str, str]:
-    """``sqp_macros.tex``; returns the macros."""
+def write_macros(out: Path, data: dict, info: dict) -> dict[str, str]:
+    """``sqp_macros.tex`` (with the machine's, :func:`bench_common.machine_macros`); returns the macros."""
     rows, reps, jac_rows, groups = _context(data)
     m250, ip250 = data["main"][250][0], data["ipopt"][250]
     b = breakdown(m250)
@@ -229,7 +229,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
         "SqpTimeMs": bc.macro_value(m250["time_ms"]),
         "IpoptTimeMs": bc.macro_value(ip250["time_ms"]),
         "IpoptBuildMs": bc.macro_value(ip250["build_ms"]),
-        "SqpIpoptRatio": bc.macro_value(m250["time_ms"] / ip250["time_ms"], 2),
+        "SqpIpoptRatio": bc.macro_value(m250["time_ms"] / ip250["time_ms"]),
         "SqpIterations": str(m250["iterations"]),
         "IpoptIterations": str(ip250["iterations"]),
         "SqpGNIterations": str(gn250["iterations"]),
@@ -258,7 +258,7 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
                "IpoptMatchedConstrViolTol": f"{SQP_TOLERANCES['options']['constr_viol_tol']:.0e}"}
     only = find(rows, "sqp", 250, "clarabel", "exact", active_set=False)
     macros["ClarabelOnlySqpTimeMs"] = bc.macro_value(only["time_ms"])
-    macros["ClarabelOnlySqpIpoptRatio"] = bc.macro_value(only["time_ms"] / ip250["time_ms"], 2)
+    macros["ClarabelOnlySqpIpoptRatio"] = bc.macro_value(only["time_ms"] / ip250["time_ms"])
     macros["ClarabelOnlySqpIpoptMaxDu"] = bc.macro_value(only["max_du_ipopt"], 2)
     macros["SqpQpSolves"] = str(m250["qp_solves"])
     macros["SqpKktSolves"] = str(m250["kkt_solves"])
@@ -275,5 +275,6 @@ def write_macros(out: Path, data: dict) -> dict[str, str]:
     macros.update(elastic_macros(data.get("elastic_rows", [])))
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
     macros["JacTimeTarget"] = f"{TIME_TARGET:g}"
+    macros.update(bc.machine_macros(info))
     bc.write_macros(out / "sqp_macros.tex", macros, "benchmarks/bench_sqp.py")
     return macros

@@ -77,6 +77,11 @@ viz.save_and_show(fig, "bonus_paths", FIG)
 # `pushes=ql.PushModel.course(params)` would tighten only the knots the course's schedule can hit: it tracks
 # the plan a little more closely when the pushes do come on the course's schedule, and goes below the ground
 # when they come at another phase (`benchmarks/bench_push_phases.py`; the report quantifies both).
+#
+# The derivation reads the headroom off the plan, so it assumes that the prediction near the ground keeps the
+# plan's attitude. A push that throws the flight far off the plan starts the recovery mode (as in Part 2); with
+# the altitude bound its attitude weights are 20 times the tracking ones (`RecoveryMode.bounded_attitude_scale`,
+# 5 in Part 2), so the attitude outweighs the position and the body turns upright before it flies back.
 
 # %%
 mpc = ql.MPCController(bounded, params, min_altitude=0.0)   # pushes: the course's bound, instants unknown

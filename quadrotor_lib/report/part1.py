@@ -36,7 +36,7 @@ def _plan_macros(result, problem, frames, poster_step: int) -> dict:
     m = loop_metrics(result.states, problem.x_ref)
     residual = np.abs(problem.dynamics_defects(result.states, result.controls)).max()
     return {
-        "PartOneIterations": result.iterations, "PartOneCost": f"{result.cost:.2f}",
+        "PartOneIterations": result.iterations, "PartOneCost": f"{result.cost:.3f}",
         "PartOneRotation": f"{m.rotation:.4f}", "PartOneFinalError": format_bound(m.final_position_error, 1e-6),
         "PartOneMinAltitude": f"{m.min_altitude:.3f}", "PartOneMaxTrackErr": f"{m.max_tracking_error:.3f}",
         "PartOneUmin": f"{result.controls.min():.2f}", "PartOneUmax": f"{result.controls.max():.2f}",

@@ -73,6 +73,7 @@ def _recovery_macros(hard: RecoveryComparison, course_steps: int) -> dict:
         "PartTwoHardRecoverySteps": int(hard.recovering.sum()), "PartTwoCourseRecoverySteps": course_steps,
         "RecoveryEnter": f"{RecoveryMode().enter:g}", "RecoveryLeave": f"{RecoveryMode().leave:g}",
         "RecoveryScale": f"{RecoveryMode().attitude_scale:g}",
+        "RecoveryBoundScale": f"{RecoveryMode().bounded_attitude_scale:g}",
     }
 
 
