@@ -106,7 +106,7 @@ def test_convergence_shows_residual_and_its_three_components(tmp_path, plan):
     ax_kkt, ax_cost, ax_step = fig.axes
     assert ax_kkt.get_yscale() == "log"
     labels = [t.get_text() for t in ax_kkt.get_legend().get_texts()]
-    assert labels == ["floor 1e-09 (smaller values drawn on it)", "KKT residual", "primal infeasibility",
+    assert labels == ["floor $10^{-9}$ (values below on it)", "KKT residual", "primal infeasibility",
                       "stationarity", "complementarity"]
     floor, kkt, primal, stat, comp = (line.get_ydata() for line in ax_kkt.get_lines())
     np.testing.assert_array_equal(floor, [1e-9, 1e-9])

@@ -14,6 +14,12 @@ from .style import COLORS, LINESTYLES, freeze_layout, style_context
 
 __all__ = ["plot_convergence"]
 
+def _power_of_ten(value: float) -> str:
+    """``value`` in LaTeX as :math:`10^{e}` when it is a power of ten, else :math:`m \\times 10^{e}`."""
+    mantissa, exponent = f"{value:.0e}".split("e")
+    return (f"10^{{{int(exponent)}}}" if mantissa == "1" else f"{mantissa}\\times 10^{{{int(exponent)}}}")
+
+
 def _status_name(status: Any) -> str | None:
     """The name of a status given as a string or as an :class:`~enum.Enum` member."""
     if status is None:
@@ -95,7 +101,7 @@ def plot_convergence(
         )
         floor = check_real(floor, "floor", minimum=0.0, strict=True)
         ax_kkt.axhline(floor, color="0.5", linestyle=":", linewidth=1.0, zorder=1,
-                       label=f"floor {floor:.0e} (smaller values drawn on it)")
+                       label=f"floor ${_power_of_ten(floor)}$ (values below on it)")
         ax_kkt.semilogy(it, np.clip(d["kkt"], floor, None), color="0.75", linewidth=6.0, alpha=0.8,
                         solid_capstyle="round", label="KKT residual", zorder=2)
         components = (("primal infeasibility", d["primal"], "o"), ("stationarity", d["stationarity"], "s"),
@@ -106,7 +112,9 @@ def plot_convergence(
                 markersize=3.5, label=name, zorder=3,
             )
         ax_kkt.set_ylabel("residual (inf-norm)")
-        ax_kkt.legend(loc="best")
+        top = float(np.nanmax(np.clip(d["kkt"], floor, None), initial=floor))
+        ax_kkt.set_ylim(top=top * 1e6)  # room above the data for the legend, so it hides no point
+        ax_kkt.legend(loc="upper right", ncol=2)
         cost = d["cost"]
         positive = cost[np.isfinite(cost)]
         log_cost = positive.size > 0 and positive.min() > 0 and positive.max() / positive.min() > 100
