@@ -54,7 +54,7 @@ def plot_excursions(out: Path, runs: list[dict], lowest: float) -> None:
     ax1.set_yscale("symlog", linthresh=0.5)  # linear above -0.5 m, logarithmic below
     ticks = [0.0, -0.25, -0.5, -1.0, -2.0, -4.0, -8.0]
     ax1.set_yticks(ticks, [f"{t:g}".replace("-", "\u2212") for t in ticks])
-    ax1.set(xlabel="push scale $s$", ylabel="lowest altitude $p_y$ [m]")
+    ax1.set(xlabel="push scale $s$", ylabel="lowest altitude [m]")
     ax1.legend(fontsize=7, loc="lower left")
     top = max(float(r["least_drop_after_push"]) for r in runs if np.isfinite(float(r["least_drop_after_push"])))
     ax2.plot([0, top], [0, top], "k-", linewidth=0.8, label="drop = least possible drop")
@@ -99,7 +99,7 @@ def plot_sweep(out: Path, sweep_rows) -> None:
     axes[0].set(xlabel="push scale $s$", ylabel="runs [%]", ylim=(0, 105))
     axes[0].legend(fontsize=8, loc="lower left")
     axes[1].plot(s, [r["deepest_below_start_m"] for r in scale_rows], "o-")
-    axes[1].set(xlabel="push scale $s$", ylabel="lowest altitude $p_y$ [m]")
+    axes[1].set(xlabel="push scale $s$", ylabel="lowest altitude [m]")
     n = [r["horizon"] for r in horizon_rows]
     rms_mm = [1e3 * r["mean_rms_tracking_m"] for r in horizon_rows]
     axes[2].plot(n, rms_mm, "o-", label="mean RMS error [mm]")
