@@ -164,13 +164,19 @@ def _corner_specs(seeds: int) -> list[RunSpec]:
             for c in itertools.product((-1.0, 1.0), repeat=3)]
 
 
+def _guarantee(pool, bonus, n: dict, main: list, out: _Collect, label: str, **kwargs) -> None:
+    """A guarantee row: the main study's records ``main`` and the seeds after them up to ``n["guarantee"]``, flown
+    with the controller options ``kwargs``; only the new runs are added to the per-run records."""
+    more = run_study(bonus, [RunSpec(s) for s in range(n["bonus"], n["guarantee"])], executor=pool,
+                     **kwargs) if n["guarantee"] > n["bonus"] else []
+    out.rows.append(_row(label, main + more))
+    out.add(label, more, summary=False)
+
+
 def _bonus_studies(pool, bonus, n: dict, main_bonus: list, out: _Collect) -> None:
     """The Bonus altitude guarantee (more seeds, corner pushes) and its margins."""
     print(f"bonus altitude guarantee: {n['guarantee']} seeds, corner pushes on {n['corner']} ...", flush=True)
-    more = run_study(bonus, [RunSpec(s) for s in range(n["bonus"], n["guarantee"])], executor=pool,
-                     min_altitude=0.0) if n["guarantee"] > n["bonus"] else []
-    out.rows.append(_row("bonus guarantee", main_bonus + more))
-    out.add("bonus guarantee", more, summary=False)
+    _guarantee(pool, bonus, n, main_bonus, out, "bonus guarantee", min_altitude=0.0)
     corners = _corner_specs(n["corner"])
     out.add("bonus corner pushes", run_study(bonus, corners, executor=pool, min_altitude=0.0))
     print(f"bonus margins, {n['sweep']} seeds ...", flush=True)
@@ -191,10 +197,7 @@ def _push_model_studies(pool, bonus, n: dict, out: _Collect) -> None:
     corners = _corner_specs(n["corner"])
     main = run_study(bonus, [RunSpec(s) for s in range(n["bonus"])], executor=pool, **schedule)
     out.add("bonus, course-schedule model", main)
-    more = run_study(bonus, [RunSpec(s) for s in range(n["bonus"], n["guarantee"])], executor=pool,
-                     **schedule) if n["guarantee"] > n["bonus"] else []
-    out.rows.append(_row("bonus guarantee, course-schedule model", main + more))
-    out.add("bonus guarantee, course-schedule model", more, summary=False)
+    _guarantee(pool, bonus, n, main, out, "bonus guarantee, course-schedule model", **schedule)
     out.add("bonus corner pushes, course-schedule model", run_study(bonus, corners, executor=pool, **schedule))
     out.add(f"bonus with {FAULT_RATE:.0%} QP failures, course-schedule model",
             run_study(bonus, [RunSpec(s, qp_failure_rate=FAULT_RATE) for s in range(n["fault"])], executor=pool,
