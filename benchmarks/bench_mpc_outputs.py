@@ -116,7 +116,28 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         r["max_du_ipopt"] = float("nan") if r["own_plan"] else float(np.abs(r["u"] - ip["u"]).max())
         r["median_over_ipopt"] = float("nan") if r["own_plan"] else r["median_ms"] / ip["median_ms"]
     bc.write_csv(out / "mpc_benchmark.csv", runs, LOOP_FIELDS)
-    md = [
+    (out / "mpc_benchmark.md").write_text("\n".join(_closed_loop_markdown(runs, by, info, plan_info)))
+    main = [r for r in runs if r["main"]]
+    defaults = [r for r in runs if not r["main"]]  # the backends at their own tolerances: what they need
+    ipopt = [r for r in main if r["key"].startswith("ipopt")]
+    bonus = [r for r in main if r["key"].startswith("rti_bonus")]
+    ours = [r for r in main if r not in ipopt and r not in bonus]
+    (out / "mpc_benchmark.tex").write_text(LOOP_TABLE.tabular([ours, bonus, ipopt, defaults]))
+
+    # per-step series and figure
+    cols = {"step": np.arange(STEPS)}
+    cols.update({f"{r['key']}_ms": 1e3 * r["times"] for r in runs})
+    rows = [{k: (int(v[i]) if k == "step" else f"{v[i]:.4f}") for k, v in cols.items()} for i in range(STEPS)]
+    bc.write_csv(out / "mpc_solve_times.csv", rows, list(cols))
+    # the figure shows the four that matter (the table has all of them)
+    plotted = ("rti_clarabel", "sqp_clarabel", "rti_clarabel_only", "rti_bonus", "ipopt")
+    series = {TEX_LABELS.get(r["key"], r["label"]): r["times"] for r in runs if r["key"] in plotted}
+    plot_times(series, out)
+
+
+def _closed_loop_markdown(runs: list[dict], by: dict, info: dict, plan_info: dict) -> list[str]:
+    """The lines of ``mpc_benchmark.md``: the closed-loop table, what its rows are, the step-time breakdown."""
+    return [
         "# Part 2: MPC solve times in the disturbed 10 s run", "",
         f"Seed {SEED}, {STEPS} steps of 40 ms, horizon N=50, all controllers tracking the Part-1 optimal plan, run "
         "one after the other in the same process. Solve time = wall time of the controller call (warm start, "
@@ -182,23 +203,6 @@ def write_closed_loop(out: Path, runs: list[dict], info: dict, plan_info: dict) 
         "The machine is shared with other work while this runs, so the timings are noisy (the p99 and max "
         "especially); the ratios are measured in one run.", "",
     ]
-    (out / "mpc_benchmark.md").write_text("\n".join(md))
-    main = [r for r in runs if r["main"]]
-    defaults = [r for r in runs if not r["main"]]  # the backends at their own tolerances: what they need
-    ipopt = [r for r in main if r["key"].startswith("ipopt")]
-    bonus = [r for r in main if r["key"].startswith("rti_bonus")]
-    ours = [r for r in main if r not in ipopt and r not in bonus]
-    (out / "mpc_benchmark.tex").write_text(LOOP_TABLE.tabular([ours, bonus, ipopt, defaults]))
-
-    # per-step series and figure
-    cols = {"step": np.arange(STEPS)}
-    cols.update({f"{r['key']}_ms": 1e3 * r["times"] for r in runs})
-    rows = [{k: (int(v[i]) if k == "step" else f"{v[i]:.4f}") for k, v in cols.items()} for i in range(STEPS)]
-    bc.write_csv(out / "mpc_solve_times.csv", rows, list(cols))
-    # the figure shows the four that matter (the table has all of them)
-    plotted = ("rti_clarabel", "sqp_clarabel", "rti_clarabel_only", "rti_bonus", "ipopt")
-    series = {TEX_LABELS.get(r["key"], r["label"]): r["times"] for r in runs if r["key"] in plotted}
-    plot_times(series, out)
 
 
 def plot_times(series: dict, out: Path) -> None:
