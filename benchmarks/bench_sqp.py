@@ -21,8 +21,9 @@ A second part runs systems *without* a hand-written Hessian (``quadrotor_lib/exa
 the pendulum swing-up, the cart-pole swing-up and a cart-pole recovery from a tilted
 state, each with ``hessian="auto"`` (finite differences of the Jacobians),
 ``"gauss-newton"`` and ``"exact"`` (the hand-written Hessian) against IPOPT from the same
-start (the rollout of zero controls), interleaved like the looping runs. Then the QPs the active-set
-method hands on and the backend alone (``bench_sqp_fallback.py``), and a first QP infeasible: the elastic
+start (the rollout of zero controls), interleaved like the looping runs, and the held-out systems
+(``HELD_OUT_SYSTEMS``: other starts and horizons, the default only, on the page, not in the report). Then the QPs the
+active-set method hands on and the backend alone (``bench_sqp_fallback.py``), and a first QP infeasible: the elastic
 phase (``bench_sqp_elastic.py``).
 """
 
@@ -37,6 +38,7 @@ from bench_sqp_cases import (  # noqa: F401  (JACOBIAN_SYSTEMS: the systems, for
     BACKEND_NAMES,
     BACKENDS,
     DEFAULT_TOLERANCE_CHECKS,
+    HELD_OUT_SYSTEMS,
     HORIZONS,
     JACOBIAN_MACRO_KEYS,
     JACOBIAN_REP_FACTOR,
@@ -127,23 +129,24 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
 # systems without a hand-written Hessian: (name, builder, CasADi system, builder overrides)
 
 
-def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
-    """Rows of the Jacobians-only comparison (see the module docstring)."""
+def run_jacobian_systems(reps: int, quick: bool, progress=print, *, which=JACOBIAN_SYSTEMS,
+                         variants=JACOBIAN_VARIANTS) -> list[dict]:
+    """Rows of the Jacobians-only comparison (see the module docstring): ``which`` systems by the SQP ``variants``."""
     rows = []
-    for name, build, casadi_name, overrides, has_hessian in JACOBIAN_SYSTEMS:
-        if quick and name not in ("pendulum swing-up", "cart-pole recovery"):
+    for name, build, casadi_name, overrides, has_hessian in which:
+        if quick and name not in ("pendulum swing-up", "cart-pole recovery", HELD_OUT_SYSTEMS[0][0]):
             continue
-        variants = [v for v in JACOBIAN_VARIANTS if has_hessian or v[1] != "exact"]
+        variants_here = [v for v in variants if has_hessian or v[1] != "exact"]
         problems = {v: build(jacobians_only=h != "exact", **overrides) if has_hessian else build(**overrides)
-                    for v, h, *_ in variants}
-        problem = problems["exact" if has_hessian else "auto"]
+                    for v, h, *_ in variants_here}
+        problem = problems.get("exact", problems["auto"])  # IPOPT and the guess: the same system either way
         U0 = np.zeros((problem.horizon, problem.nu))
         guess = (problem.rollout(U0), U0)
         nlp = IpoptOCP(problem, systems.casadi_dynamics(casadi_name), tol=1e-8)
         ipopt = Case("IPOPT", lambda nlp=nlp, p=problem, g=guess: nlp.solve(p.x0, p.x_ref, p.u_ref, *g), reps)
         cases = {v: Case(f"SQP {v}", lambda p=problems[v], h=h, gl=gl, g=guess: solve_sqp(
             p, *g, options=SQPOptions(hessian=h, globalization=gl, max_iterations=500)), reps)
-            for v, h, gl, *_ in variants}
+            for v, h, gl, *_ in variants_here}
         progress(f"{name}: IPOPT and SQP ({'; '.join(cases)}), {reps} interleaved rounds")
         run_interleaved([ipopt, *cases.values()], progress)
         ires, it_ms = median_run(ipopt.times, ipopt.results)
@@ -153,7 +156,7 @@ def run_jacobian_systems(reps: int, quick: bool, progress=print) -> list[dict]:
                     converged=ires.success, time_over_ipopt=1.0)
         rows.append(irow)
         exact_iterations = None
-        for (v, h, gl, *_), case in zip(variants, cases.values(), strict=True):
+        for (v, h, gl, *_), case in zip(variants_here, cases.values(), strict=True):
             res, t_ms = median_run(case.times, case.results)
             label = f"SQP {h} (active set, IPM, Clarabel{', merit line search' if gl == 'merit' else ''})"
             row = base_row("sqp", label, problem.horizon, case.times, problem, res.states, res.controls, ires.controls)
@@ -227,6 +230,9 @@ def main(argv=None) -> dict:
     data = run(reps, SLSQP_HORIZONS[-1:] if args.quick else SLSQP_HORIZONS, progress=lambda s: print(s, flush=True))
     data["jacobian_reps"] = JACOBIAN_REP_FACTOR * reps
     data["jacobian_rows"] = run_jacobian_systems(data["jacobian_reps"], args.quick,
+                                                 progress=lambda s: print(s, flush=True))
+    data["held_out_rows"] = run_jacobian_systems(data["jacobian_reps"], args.quick, which=HELD_OUT_SYSTEMS,
+                                                 variants=JACOBIAN_VARIANTS[:1],
                                                  progress=lambda s: print(s, flush=True))
     data["fallback_rows"] = run_fallback_qps(reps, args.quick, progress=lambda s: print(s, flush=True))
     data["alone_rows"] = run_backend_alone(args.quick, progress=lambda s: print(s, flush=True))

@@ -162,6 +162,18 @@ JACOBIAN_SYSTEMS = (  # (name, builder, CasADi system, builder overrides, hand-w
     ("acrobot swing-up", systems.acrobot, "acrobot", {}, False),
     ("unicycle lane change", systems.unicycle, "unicycle", {}, False),
 )
+# chosen before any change of the issue-33 session, never tuned on: other starts and horizons of the systems above,
+# run with the library default only and kept out of the report's table (the Jacobians-only target's generality)
+HELD_OUT_SYSTEMS = (
+    ("cart-pole recovery, other start, N=50", systems.cartpole, "cart-pole",
+     {"x0": np.array([-0.4, np.pi + 0.8, 0.3, 0.0]), "horizon": 50}, True),
+    ("cart-pole swing-up N=100", systems.cartpole, "cart-pole", {"horizon": 100}, True),
+    ("pendulum swing-up N=60", systems.pendulum, "pendulum", {"horizon": 60}, True),
+    ("acrobot swing-up N=60", systems.acrobot, "acrobot", {"horizon": 60}, False),
+    ("acrobot swing-up N=100", systems.acrobot, "acrobot", {"horizon": 100}, False),
+    ("unicycle lane change N=50", systems.unicycle, "unicycle", {"horizon": 50}, False),
+    ("unicycle lane change N=80", systems.unicycle, "unicycle", {"horizon": 80}, False),
+)
 JACOBIAN_REP_FACTOR = 3  # the Jacobians-only problems are short and their ratio to IPOPT is the target: more rounds
 JACOBIAN_MACRO_KEYS = {"pendulum swing-up": "Pendulum", "cart-pole swing-up": "Cartpole",
                        "cart-pole recovery": "Recovery", "cart-pole swing-up N=60": "CartpoleShort",

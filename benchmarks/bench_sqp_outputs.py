@@ -33,7 +33,8 @@ __all__ = ["write_outputs"]
 def write_outputs(out: Path, data: dict, info: dict, wall: float) -> dict[str, str]:
     """Write every output of a run to ``out``; returns the report's macros."""
     rows, jac_rows = data["rows"], data.get("jacobian_rows", [])
-    bc.write_csv(out / "sqp_benchmark.csv", [{"system": "looping", **r} for r in rows] + jac_rows, CSV_FIELDS)
+    bc.write_csv(out / "sqp_benchmark.csv", [{"system": "looping", **r} for r in rows] + jac_rows
+                 + data.get("held_out_rows", []), CSV_FIELDS)
     write_markdown(out, data, info, wall)
     write_tex(out, data)
     return write_macros(out, data, info)
@@ -93,7 +94,7 @@ def write_markdown(out: Path, data: dict, info: dict, wall: float) -> None:
            "(set-up, Hessian blocks, packing). Total is the solver's own `solve_time`.", ""]
     md += [BREAKDOWN_TABLE.markdown(_breakdown_rows(rows)), ""]
 
-    md += _hessian_markdown(rows) + _jacobian_markdown(data, jac_rows)
+    md += _hessian_markdown(rows) + _jacobian_markdown(data, jac_rows) + _held_out_markdown(data)
     if data.get("fallback_rows") or data.get("alone_rows"):
         md += fallback_markdown(data.get("fallback_rows", []), data["reps"], data.get("alone_rows"))
     if data.get("elastic_rows"):
@@ -142,6 +143,26 @@ def _jacobian_markdown(data: dict, jac_rows: list[dict]) -> list[str]:
                ""]
         md += [JACOBIAN_TABLE.markdown(jac_rows), ""]
     return md
+
+
+def _held_out_markdown(data: dict) -> list[str]:
+    """The section of the held-out Jacobians-only systems (none without rows)."""
+    held = data.get("held_out_rows", [])
+    if not held:
+        return []
+    ipopt_cost = {r["system"]: r["cost"] for r in held if r["solver"] == "ipopt"}
+    sqp = [r for r in held if r["solver"] == "sqp"]
+    over = [r["system"] for r in sqp if r["time_over_ipopt"] > TIME_TARGET]
+    other = [f"{r['system']} ({bc.fmt(r['cost'], 7)} against IPOPT's {bc.fmt(ipopt_cost[r['system']], 7)})"
+             for r in sqp if abs(r["cost"] - ipopt_cost[r["system"]]) > 1e-6 * (1.0 + abs(ipopt_cost[r["system"]]))]
+    return ["## Held-out systems (the Jacobians-only target's generality)", "",
+            "Other starts and horizons of the systems above, chosen before any change of the session that added "
+            "them and never tuned on; the library default (*SQP auto*) against IPOPT as above, "
+            f"{data['jacobian_reps']} interleaved rounds. Not in the report's table. Above {TIME_TARGET:g} x IPOPT: "
+            f"{len(over)} of {len(sqp)}" + (f" ({', '.join(over)})" if over else "") + ". At another local optimum "
+            "than IPOPT's (cost apart by more than 1e-6 relative; the time ratio then compares two different "
+            "solves): " + ("; ".join(other) if other else "none") + ".", "",
+            JACOBIAN_TABLE.markdown(held), ""]
 
 
 def write_tex(out: Path, data: dict) -> None:
