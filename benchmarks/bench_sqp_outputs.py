@@ -145,24 +145,41 @@ def _jacobian_markdown(data: dict, jac_rows: list[dict]) -> list[str]:
     return md
 
 
-def _held_out_markdown(data: dict) -> list[str]:
-    """The section of the held-out Jacobians-only systems (none without rows)."""
+def _held_out(data: dict) -> tuple[list[dict], list[dict], list[tuple[dict, float]]]:
+    """The held-out systems' SQP rows, those above :data:`TIME_TARGET`, and those at another optimum than IPOPT's
+    (cost apart by more than 1e-6 relative) with IPOPT's cost."""
     held = data.get("held_out_rows", [])
-    if not held:
-        return []
     ipopt_cost = {r["system"]: r["cost"] for r in held if r["solver"] == "ipopt"}
     sqp = [r for r in held if r["solver"] == "sqp"]
-    over = [r["system"] for r in sqp if r["time_over_ipopt"] > TIME_TARGET]
-    other = [f"{r['system']} ({bc.fmt(r['cost'], 7)} against IPOPT's {bc.fmt(ipopt_cost[r['system']], 7)})"
-             for r in sqp if abs(r["cost"] - ipopt_cost[r["system"]]) > 1e-6 * (1.0 + abs(ipopt_cost[r["system"]]))]
+    other = [(r, c) for r in sqp if abs(r["cost"] - (c := ipopt_cost[r["system"]])) > 1e-6 * (1.0 + abs(c))]
+    return sqp, [r for r in sqp if r["time_over_ipopt"] > TIME_TARGET], other
+
+
+def _held_out_markdown(data: dict) -> list[str]:
+    """The section of the held-out Jacobians-only systems (none without rows)."""
+    sqp, over, other = _held_out(data)
+    if not sqp:
+        return []
+    at_other = "; ".join(f"{r['system']} ({bc.fmt(r['cost'], 7)} against IPOPT's {bc.fmt(c, 7)})" for r, c in other)
     return ["## Held-out systems (the Jacobians-only target's generality)", "",
             "Other starts and horizons of the systems above, chosen before any change of the session that added "
             "them and never tuned on; the library default (*SQP auto*) against IPOPT as above, "
             f"{data['jacobian_reps']} interleaved rounds. Not in the report's table. Above {TIME_TARGET:g} x IPOPT: "
-            f"{len(over)} of {len(sqp)}" + (f" ({', '.join(over)})" if over else "") + ". At another local optimum "
-            "than IPOPT's (cost apart by more than 1e-6 relative; the time ratio then compares two different "
-            "solves): " + ("; ".join(other) if other else "none") + ".", "",
-            JACOBIAN_TABLE.markdown(held), ""]
+            f"{len(over)} of {len(sqp)}" + (f" ({', '.join(r['system'] for r in over)})" if over else "")
+            + ". At another local optimum than IPOPT's (cost apart by more than 1e-6 relative; the time ratio then "
+            "compares two different solves): " + (at_other or "none") + ".", "",
+            JACOBIAN_TABLE.markdown(data["held_out_rows"]), ""]
+
+
+def _held_out_macros(data: dict, na: str) -> dict[str, str]:
+    """How many held-out systems exceed the target, how many end at another optimum, the largest ratio of the
+    others."""
+    sqp, over, other = _held_out(data)
+    apart = {r["system"] for r, _ in other}
+    same = [r["time_over_ipopt"] for r in sqp if r["system"] not in apart]
+    return {"HeldOutCount": str(len(sqp)), "HeldOutOverTarget": str(len(over)),
+            "HeldOutOtherOptimum": str(len(other)),
+            "HeldOutSameOptimumWorst": bc.macro_value(max(same)) if same else na}
 
 
 def write_tex(out: Path, data: dict) -> None:
@@ -292,6 +309,7 @@ def write_macros(out: Path, data: dict, info: dict) -> dict[str, str]:
     macros["SlsqpSqpRatio"] = macros["SlsqpSqpRatioNHundred"]
     macros.update(_jacobian_macros(jac_rows, na))
     macros.update(_auto_ratio_range(jac_rows, na))
+    macros.update(_held_out_macros(data, na))
     macros.update(fallback_macros(data.get("fallback_rows", []), data.get("alone_rows")))
     macros.update(elastic_macros(data.get("elastic_rows", [])))
     macros["JacRounds"] = str(data.get("jacobian_reps", reps))
