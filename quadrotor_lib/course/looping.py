@@ -174,7 +174,7 @@ def looping_initial_guess(
     """Initial guess: :func:`flat_trajectory` of the reference path.
 
     It is dynamically consistent (exact Euler flight) wherever the flat thrusts lie in the
-    bounds; at N=250 about 30 of the 500 thrusts are clipped, around the start of the loop.
+    bounds; elsewhere (around the start of the loop) they are clipped to the bounds.
 
     With a ``min_altitude`` bound the reference altitude is lifted onto the bound first.
     """

@@ -33,24 +33,16 @@ The bound stays soft (exact L1 penalty :math:`\rho`, larger than the multipliers
 problem), so the QP is feasible after any push. A push bound of zero gives the nominal soft
 bound.
 
-**Recovery mode** (``recovery_mode``, on by default). The tracking weights are tuned for the course
-pushes: the position is weighted ten times the attitude, so that the loop is flown where the plan
-flies it. Far from the reference, after pushes several times the course's, that cost asks for
-large tilts to bring the position back; the thrust that tilt needs no longer holds the altitude,
-the differential thrust left cannot stop the rotation in time, and the flight swings off by
-metres (a horizon of 100 steps does the same, and so did the SQP-mode MPC iterated to
-convergence on the deepest runs we tried: it is this cost's choice, not the real-time
-iteration's). While the position error :math:`\|(p_x, p_y) - (p_x^\star, p_y^\star)\|` exceeds
-``RecoveryMode.enter`` the controller tracks with the attitude weights (of :math:`\theta, \omega`)
-scaled by ``RecoveryMode.attitude_scale`` (``RecoveryMode.bounded_attitude_scale`` with the altitude bound),
-until the error is back below ``RecoveryMode.leave``
-(hysteresis): attitude first, then position, as a cascaded controller
-does. Under the course pushes the error rarely reaches the threshold, so those flights keep the
-tracking weights (``benchmarks/bench_excursions.py`` measures both). The thresholds were chosen on
-the course vehicle; the benchmark also flies a heavier one (m = 0.6 kg), where the tail of the
-hard-push runs improves too but the median flight returns more slowly. It is a gain schedule,
-without a stability proof of its own, and its gain is statistical: single runs can go either way.
-Re-check it for another vehicle, or pass ``recovery_mode=None``.
+**Recovery mode** (``recovery_mode``, on by default). The tracking weights weigh the position ten times
+the attitude, so that the loop is flown where the plan flies it; far from the reference that cost asks for
+tilts whose thrust no longer holds the altitude. While the position error
+:math:`\|(p_x, p_y) - (p_x^\star, p_y^\star)\|` exceeds ``RecoveryMode.enter`` the controller tracks with the
+attitude weights (of :math:`\theta, \omega`) scaled by ``RecoveryMode.attitude_scale``
+(``RecoveryMode.bounded_attitude_scale`` with the altitude bound), until the error is back below
+``RecoveryMode.leave`` (hysteresis): attitude first, then position, as a cascaded controller does. It is a
+gain schedule without a stability proof of its own, its thresholds chosen on the course vehicle
+(``benchmarks/bench_excursions.py`` measures it with and without); re-check it for another vehicle, or pass
+``recovery_mode=None``.
 
 The receding-horizon loop (warm start, fallback, statistics) is
 :class:`~quadrotor_lib.engine.receding_horizon.RecedingHorizon`'s; this module adds what is the quadrotor's:

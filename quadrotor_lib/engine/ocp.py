@@ -243,18 +243,6 @@ class OptimalControlProblem:
         return lo, hi
 
     # ------------------------------------------------------------------ evaluation
-    def check_trajectory(self, states: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Validate and return a trajectory as float arrays of shapes (N+1, nx), (N, nu)."""
-        X = np.asarray(states, dtype=float)
-        U = np.asarray(controls, dtype=float)
-        if X.shape != (self.horizon + 1, self.nx):
-            raise ValueError(f"states must have shape ({self.horizon + 1}, {self.nx}), got {X.shape}")
-        if U.shape != (self.horizon, self.nu):
-            raise ValueError(f"controls must have shape ({self.horizon}, {self.nu}), got {U.shape}")
-        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(U))):
-            raise ValueError("states and controls must be finite (no NaN or inf)")
-        return X, U
-
     @property
     def cost(self) -> TrackingCost:
         """The tracking cost :math:`J` (value, gradient, Hessian blocks) with the current weights and references."""

@@ -1,8 +1,8 @@
 """Showing figures in Jupyter compactly: a palette PNG instead of the inline backend's full-colour one.
 
 The line plots of this package use a few colours and their anti-aliased blends, so a
-256-colour palette PNG looks the same as the inline backend's RGBA PNG at a third of
-its size; notebooks that keep their outputs stay small enough to review. The encoding
+256-colour palette PNG looks the same as the inline backend's RGBA PNG in a smaller
+file; notebooks that keep their outputs stay small enough to review. The encoding
 is deterministic (median-cut quantization, no dithering, no metadata), so re-executing
 a notebook does not change its outputs.
 """

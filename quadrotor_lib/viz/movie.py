@@ -5,7 +5,7 @@ needed), :func:`save_gif` and :func:`save_mp4` write files, :func:`save_frames` 
 subsampled copy as one GIF, which :func:`unpack_frames` turns into the PNG frames LaTeX's
 ``animate`` package reads, at build time. The GIFs are rendered by :func:`render_frames`: the
 figure is drawn once without the artists a frame changes (and those above them), and each frame
-draws only those on that background -- the same pixels as a full redraw, several times faster.
+draws only those on that background -- the same pixels as a full redraw, with far less drawing per frame.
 """
 
 from __future__ import annotations

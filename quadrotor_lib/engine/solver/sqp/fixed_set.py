@@ -8,9 +8,8 @@ For it, the hard rows of the working set that the iterate sits at are held at th
 and its gradient vanish, so the Riccati convexification of the penalized Hessian
 (:func:`~quadrotor_lib.engine.solver.qp.convexification`) changes the QP only off that active set. The step is
 accepted when the held rows' multipliers in the plain QP, :math:`z_r + \gamma(\sigma_r d_{v_r} - g_r)`,
-are non-negative (a KKT point of the plain QP). What it buys: the acrobot swing-up with Clarabel alone
-converges (it stopped at 500 iterations without it; ``benchmarks/results/sqp_benchmark.md``, "Clarabel alone").
-It is never tried with the default QP method.
+are non-negative (a KKT point of the plain QP). It is never tried with the default QP method (what it buys
+with Clarabel alone: ``benchmarks/results/sqp_benchmark.md``, "Clarabel alone").
 """
 
 from __future__ import annotations
