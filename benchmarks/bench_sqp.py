@@ -22,9 +22,9 @@ the pendulum swing-up, the cart-pole swing-up and a cart-pole recovery from a ti
 state, each with ``hessian="auto"`` (finite differences of the Jacobians),
 ``"gauss-newton"`` and ``"exact"`` (the hand-written Hessian) against IPOPT from the same
 start (the rollout of zero controls), interleaved like the looping runs, and the held-out systems
-(``HELD_OUT_SYSTEMS``: other starts and horizons, the default only, on the page, not in the report). Then the QPs the
-active-set method hands on and the backend alone (``bench_sqp_fallback.py``), and a first QP infeasible: the elastic
-phase (``bench_sqp_elastic.py``).
+(``HELD_OUT_SYSTEMS``: other starts and horizons, the default only; on the page, not in the report's table).
+Then the QPs the active-set method hands on and the backend alone (``bench_sqp_fallback.py``), and a first QP
+infeasible: the elastic phase (``bench_sqp_elastic.py``).
 """
 
 from __future__ import annotations
@@ -130,16 +130,19 @@ def run(reps: int, slsqp_horizons, progress=print) -> dict:
 
 
 def run_jacobian_systems(reps: int, quick: bool, progress=print, *, which=JACOBIAN_SYSTEMS,
-                         variants=JACOBIAN_VARIANTS) -> list[dict]:
-    """Rows of the Jacobians-only comparison (see the module docstring): ``which`` systems by the SQP ``variants``."""
+                         variants=JACOBIAN_VARIANTS, quick_names=("pendulum swing-up", "cart-pole recovery")
+                         ) -> list[dict]:
+    """Rows of the Jacobians-only comparison (see the module docstring): ``which`` systems by the SQP ``variants``
+    (``quick``: the systems ``quick_names`` only)."""
     rows = []
     for name, build, casadi_name, overrides, has_hessian in which:
-        if quick and name not in ("pendulum swing-up", "cart-pole recovery", HELD_OUT_SYSTEMS[0][0]):
+        if quick and name not in quick_names:
             continue
         variants_here = [v for v in variants if has_hessian or v[1] != "exact"]
         problems = {v: build(jacobians_only=h != "exact", **overrides) if has_hessian else build(**overrides)
                     for v, h, *_ in variants_here}
-        problem = problems.get("exact", problems["auto"])  # IPOPT and the guess: the same system either way
+        # IPOPT and the guess: the same system whichever variant's problem they read
+        problem = problems["exact"] if "exact" in problems else next(iter(problems.values()))
         U0 = np.zeros((problem.horizon, problem.nu))
         guess = (problem.rollout(U0), U0)
         nlp = IpoptOCP(problem, systems.casadi_dynamics(casadi_name), tol=1e-8)
@@ -232,7 +235,8 @@ def main(argv=None) -> dict:
     data["jacobian_rows"] = run_jacobian_systems(data["jacobian_reps"], args.quick,
                                                  progress=lambda s: print(s, flush=True))
     data["held_out_rows"] = run_jacobian_systems(data["jacobian_reps"], args.quick, which=HELD_OUT_SYSTEMS,
-                                                 variants=JACOBIAN_VARIANTS[:1],
+                                                 variants=[v for v in JACOBIAN_VARIANTS if v[0] == "auto"],
+                                                 quick_names=(HELD_OUT_SYSTEMS[0][0],),
                                                  progress=lambda s: print(s, flush=True))
     data["fallback_rows"] = run_fallback_qps(reps, args.quick, progress=lambda s: print(s, flush=True))
     data["alone_rows"] = run_backend_alone(args.quick, progress=lambda s: print(s, flush=True))

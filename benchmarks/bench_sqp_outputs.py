@@ -145,41 +145,48 @@ def _jacobian_markdown(data: dict, jac_rows: list[dict]) -> list[str]:
     return md
 
 
-def _held_out(data: dict) -> tuple[list[dict], list[dict], list[tuple[dict, float]]]:
-    """The held-out systems' SQP rows, those above :data:`TIME_TARGET`, and those at another optimum than IPOPT's
-    (cost apart by more than 1e-6 relative) with IPOPT's cost."""
+def _held_out(data: dict) -> tuple[list[dict], list[tuple[dict, float]], list[dict]]:
+    """The held-out systems' SQP rows; those at another optimum than IPOPT's (both converged, costs apart by more
+    than 1e-6 (1 + IPOPT's cost)) with IPOPT's cost; the others."""
     held = data.get("held_out_rows", [])
-    ipopt_cost = {r["system"]: r["cost"] for r in held if r["solver"] == "ipopt"}
+    ipopt = {r["system"]: r for r in held if r["solver"] == "ipopt"}
     sqp = [r for r in held if r["solver"] == "sqp"]
-    other = [(r, c) for r in sqp if abs(r["cost"] - (c := ipopt_cost[r["system"]])) > 1e-6 * (1.0 + abs(c))]
-    return sqp, [r for r in sqp if r["time_over_ipopt"] > TIME_TARGET], other
+    other = [(r, ip["cost"]) for r in sqp if r["converged"] and (ip := ipopt[r["system"]])["converged"]
+             and abs(r["cost"] - ip["cost"]) > 1e-6 * (1.0 + abs(ip["cost"]))]
+    apart = {r["system"] for r, _ in other}
+    return sqp, other, [r for r in sqp if r["system"] not in apart]
 
 
 def _held_out_markdown(data: dict) -> list[str]:
     """The section of the held-out Jacobians-only systems (none without rows)."""
-    sqp, over, other = _held_out(data)
+    sqp, other, same = _held_out(data)
     if not sqp:
         return []
+    over = [r["system"] for r in sqp if r["time_over_ipopt"] > TIME_TARGET]
     at_other = "; ".join(f"{r['system']} ({bc.fmt(r['cost'], 7)} against IPOPT's {bc.fmt(c, 7)})" for r, c in other)
+    same_over = [r["system"] for r in same if r["time_over_ipopt"] > TIME_TARGET]
     return ["## Held-out systems (the Jacobians-only target's generality)", "",
             "Other starts and horizons of the systems above, chosen before any change of the session that added "
             "them and never tuned on; the library default (*SQP auto*) against IPOPT as above, "
-            f"{data['jacobian_reps']} interleaved rounds. Not in the report's table. Above {TIME_TARGET:g} x IPOPT: "
-            f"{len(over)} of {len(sqp)}" + (f" ({', '.join(r['system'] for r in over)})" if over else "")
-            + ". At another local optimum than IPOPT's (cost apart by more than 1e-6 relative; the time ratio then "
-            "compares two different solves): " + (at_other or "none") + ".", "",
+            f"{data['jacobian_reps']} interleaved rounds. Not in the report's table. Median ratio above "
+            f"{TIME_TARGET:g} x IPOPT: {len(over)} of {len(sqp)}" + (f" ({'; '.join(over)})" if over else "")
+            + ". At another local optimum than IPOPT's (both converged, costs apart by more than 1e-6 (1 + |IPOPT's "
+            "cost|); the time ratio then compares two different solves): " + (at_other or "none")
+            + f". At IPOPT's optimum: {len(same_over)} of {len(same)} above {TIME_TARGET:g} x IPOPT"
+            + (f" ({'; '.join(same_over)})" if same_over else "") + ".", "",
             JACOBIAN_TABLE.markdown(data["held_out_rows"]), ""]
 
 
 def _held_out_macros(data: dict, na: str) -> dict[str, str]:
-    """How many held-out systems exceed the target, how many end at another optimum, the largest ratio of the
-    others."""
-    sqp, over, other = _held_out(data)
-    apart = {r["system"] for r, _ in other}
-    same = [r["time_over_ipopt"] for r in sqp if r["system"] not in apart]
-    return {"HeldOutCount": str(len(sqp)), "HeldOutOverTarget": str(len(over)),
-            "HeldOutOtherOptimum": str(len(other)),
-            "HeldOutSameOptimumWorst": bc.macro_value(max(same)) if same else na}
+    """The held-out systems: how many, how many end at another optimum than IPOPT's (and at a lower cost), how
+    many of the others exceed the target and their largest ratio."""
+    sqp, other, same = _held_out(data)
+    ratios = [r["time_over_ipopt"] for r in same]
+    return {"HeldOutCount": str(len(sqp)), "HeldOutOtherOptimum": str(len(other)),
+            "HeldOutOtherLower": str(sum(r["cost"] < c for r, c in other)),
+            "HeldOutSameOptimum": str(len(same)),
+            "HeldOutSameOptimumOver": str(sum(x > TIME_TARGET for x in ratios)),
+            "HeldOutSameOptimumWorst": bc.macro_value(max(ratios)) if ratios else na}
 
 
 def write_tex(out: Path, data: dict) -> None:
