@@ -151,7 +151,7 @@ def run_one(controller: MPCController, spec: RunSpec) -> tuple[RunRecord, Flight
     m = loop_metrics(z, controller.reference_states[: steps + 1])
     s = controller.stats.summary()
     # steps where a soft altitude row's multiplier reached its price: the exact penalty's premise fails there
-    price = controller.settings.slack_penalty if controller.min_altitude is not None else np.inf
+    price = controller.problem.state_bound_penalty or np.inf  # the price the controller's OCPs carry (None: none)
     s["saturated_steps"] = int(np.sum(np.asarray(controller.stats.max_bound_multiplier) >= (1 - 1e-6) * price))
     e = push_excursion(flight, p, window=controller.push_window)
     thrust = {"u_min": float(u.min()), "u_max": float(u.max()),
