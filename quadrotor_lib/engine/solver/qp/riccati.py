@@ -17,7 +17,7 @@ With :math:`\lambda_k = p_k - P_k x_k`, :math:`P_N = H_N`, :math:`p_N = r^x_N`, 
 G_k^{-1} S_k` (the *factorization*, :func:`factor`) and, for a right-hand side,
 :math:`u_k = G_k^{-1}(g_k - S_k x_k)` with :math:`g_k = r^u_k + B_k^\top(p_{k+1} - P_{k+1} c_{k+1})`,
 :math:`p_k = r^x_k + A_k^\top(p_{k+1} - P_{k+1} c_{k+1}) - S_k^\top G_k^{-1} g_k`; then the forward
-pass from :math:`x_0 = c_0` (:func:`solve`), in :math:`O(N (n_x + n_u)^3)` and :math:`O(N (n_x + n_u)^2)`.
+pass from :math:`x_0 = c_0` (:func:`solve_kkt`), in :math:`O(N (n_x + n_u)^3)` and :math:`O(N (n_x + n_u)^2)`.
 :math:`G_k = L D L^\top` without pivoting: its negative pivots count the negative eigenvalues of the
 reduced Hessian (on the null space of the dynamics), so all :math:`G_k \succ 0` is the inertia test.
 """
@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["add_diagonal", "factor", "ldl", "matvec", "penalty_solve", "solve", "solve_kkt"]
+__all__ = ["add_diagonal", "factor", "ldl", "matvec", "penalty_solve", "solve_kkt"]
 
 
 @njit(cache=True)
@@ -54,21 +54,23 @@ def ldl(G: np.ndarray, L: np.ndarray, D: np.ndarray, tol: float = 1e-13) -> int:
     return negative
 
 
-@njit(cache=True)
-def _ldl_solve(L: np.ndarray, D: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    n = b.shape[0]
+@njit(cache=True, inline="always")
+def _ldl_solve(L, D, k, X, r):
+    """Row ``r`` of ``X`` :math:`\\leftarrow G_k^{-1}` itself, in place (:math:`G_k = L_k D_k L_k^\\top`
+    of :func:`ldl`); inlined where it is called."""
+    n = D.shape[1]
     for i in range(n):
-        s = b[i]
+        s = X[r, i]
         for m in range(i):
-            s -= L[i, m] * out[m]
-        out[i] = s
+            s -= L[k, i, m] * X[r, m]
+        X[r, i] = s
     for i in range(n):
-        out[i] /= D[i]
+        X[r, i] /= D[k, i]
     for i in range(n - 1, -1, -1):
-        s = out[i]
+        s = X[r, i]
         for m in range(i + 1, n):
-            s -= L[m, i] * out[m]
-        out[i] = s
+            s -= L[k, m, i] * X[r, m]
+        X[r, i] = s
 
 
 @njit(cache=True)
@@ -117,18 +119,31 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
             return (P, S, L, D), -1
         negative += count
         Pk = P[k]
+        Lk, Dk, Sk = L[k], D[k], S[k]
         for i in range(nx):
             for j in range(nx):
                 s = Hk[i, j]
                 for m in range(nx):
                     s += Ak[m, i] * PA[m, j]
                 Pk[i, j] = s
-        for j in range(nx):  # P_k -= S^T G^{-1} S, one column of G^{-1} S at a time
-            _ldl_solve(L[k], D[k], S[k, :, j].copy(), Ginv_S)
+        for j in range(nx):  # P_k -= S^T G^{-1} S, one column of G^{-1} S at a time (the solve written out:
+            # as an inlined _ldl_solve it takes a third longer)
+            for i in range(nu):
+                s = Sk[i, j]
+                for m in range(i):
+                    s -= Lk[i, m] * Ginv_S[m]
+                Ginv_S[i] = s
+            for i in range(nu):
+                Ginv_S[i] /= Dk[i]
+            for i in range(nu - 1, -1, -1):
+                s = Ginv_S[i]
+                for m in range(i + 1, nu):
+                    s -= Lk[m, i] * Ginv_S[m]
+                Ginv_S[i] = s
             for i in range(nx):
                 s = 0.0
                 for m in range(nu):
-                    s += S[k, m, i] * Ginv_S[m]
+                    s += Sk[m, i] * Ginv_S[m]
                 Pk[i, j] -= s
         for i in range(nx):  # symmetric by construction; remove the rounding asymmetry
             for j in range(i + 1, nx):
@@ -137,92 +152,67 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
 
 
 @njit(cache=True)
-def solve(parts, A, B, rx, ru, c):
-    """Solve the KKT system (module docstring) on the factorization ``parts`` of :func:`factor` for the
-    right-hand sides ``rx`` (N+1, nx), ``ru`` (N, nu) and ``c`` (N+1, nx); returns ``(x, u, lam)``."""
+def solve_kkt(parts, A, B, rhs):
+    """Solve the KKT system (module docstring) on the factorization ``parts`` of :func:`factor` for a
+    right-hand side in the KKT order of :class:`~quadrotor_lib.engine.solver.qp.kkt_system.KKTSystem`
+    (stage blocks :math:`[c_k, r^x_k, r^u_k]`, then :math:`[c_N, r^x_N]`); returns the solution
+    :math:`[\\lambda_k, x_k, u_k]` in that order."""
     P, S, L, D = parts
     N, nx, nu = A.shape[0], A.shape[1], B.shape[2]
+    block = 2 * nx + nu
     p = np.empty((N + 1, nx))
     kff = np.empty((N, nu))
-    p[N] = rx[N]
+    for i in range(nx):
+        p[N, i] = rhs[N * block + nx + i]
     v = np.empty(nx)
-    g = np.empty(nu)
     for k in range(N - 1, -1, -1):
-        Pn = P[k + 1]
+        o = (k + 1) * block  # c_{k+1} at o
         for i in range(nx):  # v = p_{k+1} - P_{k+1} c_{k+1}
             s = p[k + 1, i]
             for m in range(nx):
-                s -= Pn[i, m] * c[k + 1, m]
+                s -= P[k + 1, i, m] * rhs[o + m]
             v[i] = s
-        for i in range(nu):
-            s = ru[k, i]
+        for i in range(nu):  # g_k, then G_k^{-1} g_k
+            s = rhs[k * block + 2 * nx + i]
             for m in range(nx):
                 s += B[k, m, i] * v[m]
-            g[i] = s
-        _ldl_solve(L[k], D[k], g, kff[k])
+            kff[k, i] = s
+        _ldl_solve(L, D, k, kff, k)
         for i in range(nx):
-            s = rx[k, i]
+            s = rhs[k * block + nx + i]
             for m in range(nx):
                 s += A[k, m, i] * v[m]
             for m in range(nu):
                 s -= S[k, m, i] * kff[k, m]
             p[k, i] = s
-    x = np.empty((N + 1, nx))
-    u = np.empty((N, nu))
-    lam = np.empty((N + 1, nx))
-    x[0] = c[0]
-    w = np.empty(nu)
-    for k in range(N):
+    out = np.empty(rhs.shape[0])
+    for i in range(nx):
+        out[nx + i] = rhs[i]
+    w = np.empty((1, nu))
+    for k in range(N + 1):
+        o = k * block
+        for i in range(nx):  # lambda_k = p_k - P_k x_k
+            s = p[k, i]
+            for m in range(nx):
+                s -= P[k, i, m] * out[o + nx + m]
+            out[o + i] = s
+        if k == N:
+            break
         for i in range(nu):
             s = 0.0
             for m in range(nx):
-                s += S[k, i, m] * x[k, m]
-            w[i] = s
-        _ldl_solve(L[k], D[k], w, g)
+                s += S[k, i, m] * out[o + nx + m]
+            w[0, i] = s
+        _ldl_solve(L, D, k, w, 0)
         for i in range(nu):
-            u[k, i] = kff[k, i] - g[i]
-        for i in range(nx):
-            s = c[k + 1, i]
+            out[o + 2 * nx + i] = kff[k, i] - w[0, i]
+        for i in range(nx):  # x_{k+1} = A_k x_k + B_k u_k + c_{k+1}
+            s = rhs[o + block + i]
             for m in range(nx):
-                s += A[k, i, m] * x[k, m]
+                s += A[k, i, m] * out[o + nx + m]
             for m in range(nu):
-                s += B[k, i, m] * u[k, m]
-            x[k + 1, i] = s
-    for k in range(N + 1):
-        for i in range(nx):
-            s = p[k, i]
-            for m in range(nx):
-                s -= P[k, i, m] * x[k, m]
-            lam[k, i] = s
-    return x, u, lam
-
-
-@njit(cache=True)
-def solve_kkt(parts, A, B, rhs):
-    """:func:`solve` for a right-hand side in the KKT order of
-    :class:`~quadrotor_lib.engine.solver.qp.kkt_system.KKTSystem` (stage blocks :math:`[\\lambda_k, x_k, u_k]`, then
-    :math:`[\\lambda_N, x_N]`); returns the solution in that order."""
-    N, nx, nu = A.shape[0], A.shape[1], B.shape[2]
-    block = 2 * nx + nu
-    rx = np.empty((N + 1, nx))
-    ru = np.empty((N, nu))
-    c = np.empty((N + 1, nx))
-    for k in range(N + 1):
-        for i in range(nx):
-            c[k, i] = rhs[k * block + i]
-            rx[k, i] = rhs[k * block + nx + i]
-        if k < N:
-            for i in range(nu):
-                ru[k, i] = rhs[k * block + 2 * nx + i]
-    x, u, lam = solve(parts, A, B, rx, ru, c)
-    out = np.empty(rhs.shape[0])
-    for k in range(N + 1):
-        for i in range(nx):
-            out[k * block + i] = lam[k, i]
-            out[k * block + nx + i] = x[k, i]
-        if k < N:
-            for i in range(nu):
-                out[k * block + 2 * nx + i] = u[k, i]
+                s += B[k, i, m] * out[o + 2 * nx + m]
+            out[o + block + nx + i] = s
     return out
 
 
