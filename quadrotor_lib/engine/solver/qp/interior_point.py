@@ -146,6 +146,23 @@ def _step_length(iterate, direction):
 
 
 @njit(cache=True)
+def _mean_product(iterate, direction, alpha):
+    """:math:`\\sum_r (z_r t_r + y_r s_r)` at ``iterate`` ``(t, z, s, y)`` plus ``alpha`` times ``direction``
+    (``None``: at ``iterate``), summed in row order."""
+    t, z, s, y = iterate
+    total_zt, total_ys = 0.0, 0.0
+    for i in range(t.shape[0]):
+        if direction is None:
+            total_zt += z[i] * t[i]
+            total_ys += y[i] * s[i]
+        else:
+            dt, dz, ds, dy = direction
+            total_zt += (z[i] + alpha * dz[i]) * (t[i] + alpha * dt[i])
+            total_ys += (y[i] + alpha * dy[i]) * (s[i] + alpha * ds[i])
+    return total_zt + total_ys
+
+
+@njit(cache=True)
 def _start(gaps, soft, rho):
     """Slacks and multipliers of the first iterate ``(t, z, s, y)``: :math:`z = 1` (at most :math:`\\rho/2`
     on soft rows), :math:`s = 1` on soft rows, :math:`t = \\max(g + s, 1)`."""
@@ -191,7 +208,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
     scale_p = 1.0 + (np.abs(gaps).max() if m else 0.0)
     for it in range(1, max_iterations + 1):
         r, rp = _residuals(matrix, base, x, rows, (t, z, s, y))
-        mu = ((z * t).sum() + (y * s).sum()) / n_c  # sums, not np.dot: BLAS's dot kernel depends on the CPU
+        mu = _mean_product((t, z, s, y), None, 0.0) / n_c  # loops, not np.dot: BLAS's kernel depends on the CPU
         scale_d = max(scale_q, np.abs(x[lam_pos]).max() + 1.0, (z.max() if m else 0.0) + 1.0)
         stationarity = r.copy()
         stationarity[lam_pos] = 0.0  # the rows of C d - b, tested against the data's scale
@@ -201,17 +218,24 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
             return x, (t, z, s, y), _CONVERGED, it - 1
         near = (worst[0] <= acceptable * scale_d and worst[1] <= acceptable * scale_q
                 and (m == 0 or worst[2] <= acceptable * scale_p) and mu <= acceptable * scale_q)
-        W = 1.0 / (t / z + np.where(soft, s / np.where(soft, y, 1.0), 0.0))
+        W = np.empty(m)
+        for i in range(m):
+            W[i] = 1.0 / (t[i] / z[i] + (s[i] / y[i] if soft[i] else 0.0))
         parts, negative = factor(*add_diagonal(blocks, terminal, pos, W, A.shape[1], B.shape[2]), A, B)
         if negative < 0:  # a vanishing pivot (negative ones are rounding: the caller's QPs are convex)
             return x, (t, z, s, y), _ACCEPTABLE if near else _SINGULAR, it
         iterate = (t, z, s, y)
-        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), (r, rp, z * t, y * s), rows, iterate, W)
-        alpha = min(1.0, _step_length(iterate, (dt, dz, ds, dy)))
-        mu_aff = (((z + alpha * dz) * (t + alpha * dt)).sum() + ((y + alpha * dy) * (s + alpha * ds)).sum()) / n_c
+        dx, step = _direction(parts, (A, B), (r, rp, z * t, y * s), rows, iterate, W)
+        alpha = min(1.0, _step_length(iterate, step))
+        mu_aff = _mean_product(iterate, step, alpha) / n_c
         sigma_mu = (mu_aff / mu) ** 3 * mu if mu > 0.0 else 0.0  # Mehrotra's centering times mu
-        targets = (r, rp, z * t + dz * dt - sigma_mu, (y * s + dy * ds - sigma_mu) * soft)
-        dx, (dt, dz, ds, dy) = _direction(parts, (A, B), targets, rows, iterate, W)
-        alpha = min(1.0, _STEP_TO_BOUNDARY * _step_length(iterate, (dt, dz, ds, dy)))
+        dt, dz, ds, dy = step
+        rc, rcs = np.empty(m), np.empty(m)
+        for i in range(m):
+            rc[i] = z[i] * t[i] + dz[i] * dt[i] - sigma_mu
+            rcs[i] = (y[i] * s[i] + dy[i] * ds[i] - sigma_mu) * soft[i]
+        dx, step = _direction(parts, (A, B), (r, rp, rc, rcs), rows, iterate, W)
+        alpha = min(1.0, _STEP_TO_BOUNDARY * _step_length(iterate, step))
+        dt, dz, ds, dy = step
         x, t, z, s, y = x + alpha * dx, t + alpha * dt, z + alpha * dz, s + alpha * ds, y + alpha * dy
     return x, (t, z, s, y), _NOT_CONVERGED, max_iterations

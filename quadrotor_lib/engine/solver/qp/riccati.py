@@ -73,6 +73,35 @@ def _ldl_solve(L, D, k, X, r):
         X[r, i] = s
 
 
+@njit(cache=True, inline="always")
+def _downdate(Pk, Sk, Lk, Dk, column):
+    """:math:`P_k \\leftarrow P_k - S_k^\\top G_k^{-1} S_k`, symmetrized (:math:`G_k = L_k D_k L_k^\\top`),
+    one column of :math:`G_k^{-1} S_k` at a time into the scratch ``column`` (the solve of :func:`_ldl_solve`
+    written out on the columns of :math:`S_k`); inlined into :func:`factor`."""
+    nu, nx = Sk.shape
+    for j in range(nx):
+        for i in range(nu):
+            s = Sk[i, j]
+            for m in range(i):
+                s -= Lk[i, m] * column[m]
+            column[i] = s
+        for i in range(nu):
+            column[i] /= Dk[i]
+        for i in range(nu - 1, -1, -1):
+            s = column[i]
+            for m in range(i + 1, nu):
+                s -= Lk[m, i] * column[m]
+            column[i] = s
+        for i in range(nx):
+            s = 0.0
+            for m in range(nu):
+                s += Sk[m, i] * column[m]
+            Pk[i, j] -= s
+    for i in range(nx):  # symmetric by construction; remove the rounding asymmetry
+        for j in range(i + 1, nx):
+            Pk[i, j] = Pk[j, i] = 0.5 * (Pk[i, j] + Pk[j, i])
+
+
 @njit(cache=True)
 def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
     """Riccati factorization (module docstring) of the stage blocks ``H`` (N, nx+nu, nx+nu), terminal
@@ -126,28 +155,7 @@ def factor(H: np.ndarray, HN: np.ndarray, A: np.ndarray, B: np.ndarray):
                 for m in range(nx):
                     s += Ak[m, i] * PA[m, j]
                 Pk[i, j] = s
-        for j in range(nx):  # P_k -= S^T G^{-1} S, one column of G^{-1} S at a time (the solve written out:
-            # as an inlined _ldl_solve it takes a third longer)
-            for i in range(nu):
-                s = Sk[i, j]
-                for m in range(i):
-                    s -= Lk[i, m] * Ginv_S[m]
-                Ginv_S[i] = s
-            for i in range(nu):
-                Ginv_S[i] /= Dk[i]
-            for i in range(nu - 1, -1, -1):
-                s = Ginv_S[i]
-                for m in range(i + 1, nu):
-                    s -= Lk[m, i] * Ginv_S[m]
-                Ginv_S[i] = s
-            for i in range(nx):
-                s = 0.0
-                for m in range(nu):
-                    s += Sk[m, i] * Ginv_S[m]
-                Pk[i, j] -= s
-        for i in range(nx):  # symmetric by construction; remove the rounding asymmetry
-            for j in range(i + 1, nx):
-                Pk[i, j] = Pk[j, i] = 0.5 * (Pk[i, j] + Pk[j, i])
+        _downdate(Pk, Sk, Lk, Dk, Ginv_S)
     return (P, S, L, D), negative
 
 
