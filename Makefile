@@ -58,5 +58,8 @@ benchmark: setup
 	$(PY) benchmarks/bench_safeguards.py
 	$(PY) benchmarks/bench_push_phases.py
 
+# also the numba kernels' cache: numba checks a cached kernel against its own module's source only, so after
+# editing a kernel that other modules' kernels call (riccati's) they would run the old one until it is deleted
 clean:
 	rm -rf report/build .pytest_cache
+	find quadrotor_lib -name '*.nbi' -delete -o -name '*.nbc' -delete
