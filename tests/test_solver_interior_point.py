@@ -17,6 +17,7 @@ from quadrotor_lib.course.disturbance import PushModel
 from quadrotor_lib.course.mpc import MPCController
 from quadrotor_lib.course.simulator import fly
 from quadrotor_lib.engine import examples
+from quadrotor_lib.engine.ocp import OptimalControlProblem
 from quadrotor_lib.engine.solver import OCPQP, SQPOptions, make_qp_solver, solve_sqp
 from quadrotor_lib.engine.solver.qp import QPStatus
 from quadrotor_lib.engine.solver.qp.active_set import ActiveSetSolver
@@ -158,6 +159,29 @@ def test_an_infeasible_qp_is_not_solved_and_does_not_raise():
                   np.zeros(qp.n_bounds, dtype=bool))
     sol = InteriorPointSolver(max_iterations=30).solve(data)
     assert sol.status in (QPStatus.NOT_SETTLED, QPStatus.FAILED) and sol.step is None
+
+
+def test_an_infeasible_qp_whose_multipliers_overflow_does_not_raise():
+    """One stage, nx = nu = 1: u_0 >= 0.477 and x_1 >= -1.407 while x_1 = -0.978 - 0.9885 u_0 (a review's random
+    case). The multipliers grow to about 1e307, t/z rounds to 0 and W = 1/(t/z) is infinite: the method stops with
+    a status (the singular KKT matrix), it does not raise, and the default cascade hands the QP on."""
+    a, b = 0.923763875019285, -0.9885391594556918
+    problem = OptimalControlProblem(
+        horizon=1, x0=np.zeros(1), dynamics=lambda X, U: a * X + b * U,
+        dynamics_jacobians=lambda X, U: (np.full((len(X), 1, 1), a), np.full((len(X), 1, 1), b)),
+        Q=np.eye(1), R=np.eye(1), Q_terminal=np.eye(1), x_ref=np.zeros(1), u_ref=np.zeros(1),
+        u_min=[0.0], u_max=[np.inf], x_min=[-10.0])
+    qp = OCPQP(problem)
+    H = np.array([[0.00236692587052123, -0.00090911160329628], [-0.00090911160329628, 0.00202116268779783]])
+    base = np.array([-0.5182641279855074, 1.4201643722457762, -1.4703751098672417, -0.49911912172303297,
+                     -0.4180851156629708])  # KKT order
+    data = QPData(qp, np.concatenate([H.T.ravel(), [4.142055993710865]]),
+                  qp.constraint_values(np.full((1, 1, 1), a), np.full((1, 1, 1), b)), -base[qp.kkt.pos_w],
+                  base[qp.kkt.pos_lam], np.array([-0.47723711283046905, 1.4070736343277144]), 0.0,
+                  np.zeros(qp.n_bounds, dtype=bool))
+    sol = InteriorPointSolver().solve(data)
+    assert sol.status in (QPStatus.NOT_SETTLED, QPStatus.FAILED) and sol.step is None
+    assert make_qp_solver("default").solve(data).status is QPStatus.INFEASIBLE  # Clarabel's verdict
 
 
 def test_sqp_with_and_without_the_interior_point_method_agree():

@@ -8,7 +8,7 @@ below are this package's own business. One job each:
 ``interface``           :class:`QPData`, :class:`QPSolution`, :class:`QPEffort`, :class:`QPSolver`
 ``status``              :class:`QPStatus`
 ``kkt_system``          the KKT algebra: stage blocks, Riccati factorization, KKT order, fixed-variable penalty
-``riccati``             the Riccati recursion on the KKT system (numba kernels: factor, solve, product)
+``riccati``             the Riccati recursion on the KKT system (numba kernels: factor, solve_kkt, matvec)
 ``convexification``     Riccati convexification and the inertia tests (Riccati pivots)
 ``active_set``          :class:`ActiveSetSolver`: the primal-dual active-set method
 ``active_set_steps``    its steps (solve the set, propose, advance), compiled with numba

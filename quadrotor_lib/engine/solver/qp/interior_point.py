@@ -146,17 +146,18 @@ def _step_length(iterate, direction):
 
 
 @njit(cache=True)
-def _mean_product(iterate, direction, alpha):
-    """:math:`\\sum_r (z_r t_r + y_r s_r)` at ``iterate`` ``(t, z, s, y)`` plus ``alpha`` times ``direction``
-    (``None``: at ``iterate``), summed in row order."""
+def _complementarity_sum(iterate, direction, alpha):
+    """:math:`\\sum_r (z_r t_r) + \\sum_r (y_r s_r)` at ``iterate`` ``(t, z, s, y)`` plus ``alpha`` times
+    ``direction`` (``None``: at ``iterate`` itself, ``alpha`` unused), each sum in row order."""
     t, z, s, y = iterate
     total_zt, total_ys = 0.0, 0.0
-    for i in range(t.shape[0]):
-        if direction is None:
+    if direction is None:
+        for i in range(t.shape[0]):
             total_zt += z[i] * t[i]
             total_ys += y[i] * s[i]
-        else:
-            dt, dz, ds, dy = direction
+    else:
+        dt, dz, ds, dy = direction
+        for i in range(t.shape[0]):
             total_zt += (z[i] + alpha * dz[i]) * (t[i] + alpha * dt[i])
             total_ys += (y[i] + alpha * dy[i]) * (s[i] + alpha * ds[i])
     return total_zt + total_ys
@@ -190,7 +191,7 @@ def _residuals(matrix, base, x, rows, iterate):
     return r, rp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # numpy's division: a vanishing t/z makes W inf (then singular), not an error
 def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
     """The method of the module docstring on the :class:`~.kkt_system.KKTMatrix` ``matrix`` with right-hand
     side ``base`` and the bound :class:`Rows` ``rows`` (``lam_pos``: the KKT positions of the multipliers
@@ -208,7 +209,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
     scale_p = 1.0 + (np.abs(gaps).max() if m else 0.0)
     for it in range(1, max_iterations + 1):
         r, rp = _residuals(matrix, base, x, rows, (t, z, s, y))
-        mu = _mean_product((t, z, s, y), None, 0.0) / n_c  # loops, not np.dot: BLAS's kernel depends on the CPU
+        mu = _complementarity_sum((t, z, s, y), None, 0.0) / n_c  # loops, not np.dot: BLAS's kernel depends on the CPU
         scale_d = max(scale_q, np.abs(x[lam_pos]).max() + 1.0, (z.max() if m else 0.0) + 1.0)
         stationarity = r.copy()
         stationarity[lam_pos] = 0.0  # the rows of C d - b, tested against the data's scale
@@ -227,7 +228,7 @@ def _mehrotra(matrix, base, lam_pos, rows, rho, limits):
         iterate = (t, z, s, y)
         dx, step = _direction(parts, (A, B), (r, rp, z * t, y * s), rows, iterate, W)
         alpha = min(1.0, _step_length(iterate, step))
-        mu_aff = _mean_product(iterate, step, alpha) / n_c
+        mu_aff = _complementarity_sum(iterate, step, alpha) / n_c
         sigma_mu = (mu_aff / mu) ** 3 * mu if mu > 0.0 else 0.0  # Mehrotra's centering times mu
         dt, dz, ds, dy = step
         rc, rcs = np.empty(m), np.empty(m)

@@ -56,8 +56,8 @@ def ldl(G: np.ndarray, L: np.ndarray, D: np.ndarray, tol: float = 1e-13) -> int:
 
 @njit(cache=True, inline="always")
 def _ldl_solve(L, D, k, X, r):
-    """Row ``r`` of ``X`` :math:`\\leftarrow G_k^{-1}` itself, in place (:math:`G_k = L_k D_k L_k^\\top`
-    of :func:`ldl`); inlined where it is called."""
+    """``X[r]`` :math:`\\leftarrow G_k^{-1}` ``X[r]``, in place (:math:`G_k = L_k D_k L_k^\\top` of :func:`ldl`);
+    inlined where it is called."""
     n = D.shape[1]
     for i in range(n):
         s = X[r, i]
@@ -76,8 +76,9 @@ def _ldl_solve(L, D, k, X, r):
 @njit(cache=True, inline="always")
 def _downdate(Pk, Sk, Lk, Dk, column):
     """:math:`P_k \\leftarrow P_k - S_k^\\top G_k^{-1} S_k`, symmetrized (:math:`G_k = L_k D_k L_k^\\top`),
-    one column of :math:`G_k^{-1} S_k` at a time into the scratch ``column`` (the solve of :func:`_ldl_solve`
-    written out on the columns of :math:`S_k`); inlined into :func:`factor`."""
+    one column of :math:`G_k^{-1} S_k` at a time into the scratch ``column``; inlined into :func:`factor`. The
+    solve is :func:`_ldl_solve`'s, operation for operation, written out on the columns of :math:`S_k` (through
+    :func:`_ldl_solve` the factorization runs a third slower); keep the two in step."""
     nu, nx = Sk.shape
     for j in range(nx):
         for i in range(nu):
@@ -196,7 +197,7 @@ def solve_kkt(parts, A, B, rhs):
     out = np.empty(rhs.shape[0])
     for i in range(nx):
         out[nx + i] = rhs[i]
-    w = np.empty((1, nu))
+    w = np.empty((1, nu))  # one row, for _ldl_solve's (X, r) form
     for k in range(N + 1):
         o = k * block
         for i in range(nx):  # lambda_k = p_k - P_k x_k
