@@ -157,14 +157,18 @@ def _held_out(data: dict) -> tuple[list[dict], list[tuple[dict, float]], list[di
     return sqp, other, [r for r in sqp if r["system"] not in apart]
 
 
+def _over_target(rows: list[dict]) -> list[str]:
+    """The systems of ``rows`` whose median time ratio to IPOPT exceeds the target."""
+    return [r["system"] for r in rows if r["time_over_ipopt"] > TIME_TARGET]
+
+
 def _held_out_markdown(data: dict) -> list[str]:
     """The section of the held-out Jacobians-only systems (none without rows)."""
     sqp, other, same = _held_out(data)
     if not sqp:
         return []
-    over = [r["system"] for r in sqp if r["time_over_ipopt"] > TIME_TARGET]
+    over, same_over = _over_target(sqp), _over_target(same)
     at_other = "; ".join(f"{r['system']} ({bc.fmt(r['cost'], 7)} against IPOPT's {bc.fmt(c, 7)})" for r, c in other)
-    same_over = [r["system"] for r in same if r["time_over_ipopt"] > TIME_TARGET]
     return ["## Held-out systems (the Jacobians-only target's generality)", "",
             "Other starts and horizons of the systems above, chosen before any change of the session that added "
             "them and never tuned on; the library default (*SQP auto*) against IPOPT as above, "
@@ -185,7 +189,7 @@ def _held_out_macros(data: dict, na: str) -> dict[str, str]:
     return {"HeldOutCount": str(len(sqp)), "HeldOutOtherOptimum": str(len(other)),
             "HeldOutOtherLower": str(sum(r["cost"] < c for r, c in other)),
             "HeldOutSameOptimum": str(len(same)),
-            "HeldOutSameOptimumOver": str(sum(x > TIME_TARGET for x in ratios)),
+            "HeldOutSameOptimumOver": str(len(_over_target(same))),
             "HeldOutSameOptimumWorst": bc.macro_value(max(ratios)) if ratios else na}
 
 
